@@ -1,0 +1,1 @@
+"""Post-processing: metrics (numpy only) and the paper's figures (matplotlib, Agg)."""

@@ -1,0 +1,168 @@
+"""The three sliding-mode controllers of the paper: SOSMC, FOSMC and SOSMC-HGA.
+
+One class, :class:`SlidingModeController`, with the surface per channel and an optional HGA
+stage, so that the three differ only where the paper says they do:
+
+* **Altitude** (eqs 26-38): with ``z'' = c_phi c_theta T / m - g`` (errata: exactly what
+  differentiating (16) along (14)-(19) gives, i.e. (35)-(37)),
+  ``T = m (g + z''_ref + u_eq + u_sw) / (c_phi c_theta)``.
+* **Attitude** (eqs 39-45 and the tau_z law): each Euler channel gives a desired second
+  derivative ``Psi''_des = Psi''_ref + u_eq + u_sw``; the three are solved together,
+  ``omega'_des = W^-1 (Psi''_des - W' omega)``,
+  ``tau = J omega'_des + omega x J omega + omega x h``,
+  with ``h = I_zzm W_G e_z``: (44)-(45) without their algebraic loop in Q', R' (errata).
+* ``u_eq`` holds sigma' = 0 on the surface; ``u_sw = -beta sgn(sigma)`` (eqs 30, 43).
+* **HGA** (eq 46): while ``|sigma| <= sigma_d`` the switching term is replaced by its low-pass
+  ``K / (T s + 1)``. The filter runs at every step on ``-beta sgn(sigma)`` (so it is warm when the
+  band is entered) and is stepped before its output is used.
+
+The Euler rates fed back are rebuilt from the body rates, ``Psi' = W omega`` (what an IMU gives):
+a disturbance added straight to (23)-(24) is therefore not seen by the derivative terms.
+The control is evaluated once per step and held (zero-order hold) over the step.
+W_G is taken from the previous command's rotor speeds through the nominal allocation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from smc_offboard import allocation
+from smc_offboard.control.filters import LowPass
+from smc_offboard.control.flatmap import PositionLoop
+from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface, Surface, sgn
+from smc_offboard.params import (
+    FOSMCGains,
+    HGAParams,
+    PositionLoopParams,
+    SOSMCGains,
+    SOSMCHGAGains,
+    VehicleParams,
+)
+from smc_offboard.types import Command, ControlStatus, Reference, Vec4, VehicleState
+
+#: Controller names as used on the command line, in files and in the metrics JSON.
+CONTROLLERS = ("sosmc", "fosmc", "sosmc_hga")
+
+
+def wrap_pi(a: float) -> float:
+    """Wrap an angle to (-pi, pi]."""
+    a = math.fmod(a + math.pi, 2.0 * math.pi)
+    if a <= 0.0:
+        a += 2.0 * math.pi
+    return a - math.pi
+
+
+@dataclass(frozen=True, slots=True)
+class _HGA:
+    sigma_d: float
+    filters: tuple[LowPass, LowPass, LowPass, LowPass]
+
+
+class SlidingModeController:
+    """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside."""
+
+    def __init__(self, name: str, surfaces: tuple[Surface, Surface, Surface, Surface],
+                 beta: Vec4, vehicle: VehicleParams, position_loop: PositionLoopParams,
+                 hga: HGAParams | None = None) -> None:
+        self.name = name
+        self.surfaces = surfaces
+        self.beta = beta
+        self.vehicle = vehicle
+        self.loop = PositionLoop(position_loop, vehicle.gravity_m_s2)
+        self.min_tilt_cos = position_loop.min_tilt_cos
+        self._hga = None if hga is None else _HGA(hga.sigma_d, tuple(
+            LowPass(k, tc) for k, tc in zip(hga.gain.as_tuple(), hga.time_constant_s.as_tuple(),
+                                            strict=True)))  # type: ignore[arg-type]
+        self._wg = 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget filter states; the rotors are assumed at hover."""
+        self.loop.reset()
+        if self._hga is not None:
+            for f in self._hga.filters:
+                f.reset()
+        self._wg = 0.0  # W_G = 0 at hover: the four rotors turn equally fast
+
+    def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
+            Command, ControlStatus]:
+        v = self.vehicle
+        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self.loop.update(s, r, dt)
+        phi, th, psi = s.euler_rad
+        P, Q, R = s.rates_flu_rad_s
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(th), math.cos(th)
+        tt = st / ct
+        qs_rc = Q * sf + R * cf
+        qc_rs = Q * cf - R * sf
+        phi_d, th_d, psi_d = P + qs_rc * tt, qc_rs, qs_rc / ct  # Psi' = W omega, (23)-(25)
+
+        e = (s.pos_enu_m[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
+        ed = (s.vel_enu_m_s[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,
+              psi_d - r.yaw_rate_rad_s)
+        sigma = [0.0] * 4
+        ueq = [0.0] * 4
+        usw = [0.0] * 4
+        hga = self._hga
+        for i in range(4):
+            surf = self.surfaces[i]
+            sg = surf.sigma(e[i], ed[i])
+            sw = -self.beta[i] * sgn(sg)
+            if hga is not None:
+                filtered = hga.filters[i].update(sw, dt)
+                if abs(sg) <= hga.sigma_d:
+                    sw = filtered
+            sigma[i] = sg
+            ueq[i] = surf.equivalent(e[i], ed[i])
+            usw[i] = sw
+
+        # altitude, eq (37) in its exact form
+        cc = max(cf * ct, self.min_tilt_cos)
+        thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq[0] + usw[0]) / cc
+
+        # attitude: desired Euler accelerations -> body angular acceleration -> torques
+        a_phi = phr_dd + ueq[1] + usw[1]
+        a_th = thr_dd + ueq[2] + usw[2]
+        a_psi = r.yaw_acc_rad_s2 + ueq[3] + usw[3]
+        # W' omega, with W of eq (8) fixed and phi', theta' from above
+        sec2 = 1.0 / (ct * ct)
+        wd0 = phi_d * qc_rs * tt + th_d * qs_rc * sec2
+        wd1 = -phi_d * qs_rc
+        wd2 = phi_d * qc_rs / ct + th_d * qs_rc * tt / ct
+        b0, b1, b2 = a_phi - wd0, a_th - wd1, a_psi - wd2
+        # W^-1 = [[1, 0, -s_theta], [0, c_phi, s_phi c_theta], [0, -s_phi, c_phi c_theta]]
+        dP = b0 - st * b2
+        dQ = cf * b1 + sf * ct * b2
+        dR = -sf * b1 + cf * ct * b2
+        ixx, iyy, izz = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2
+        hz = v.rotor_inertia_kg_m2 * self._wg
+        # tau = J w' + w x J w + w x h,  h = (0, 0, hz)
+        tx = ixx * dP + (Q * izz * R - R * iyy * Q) + Q * hz
+        ty = iyy * dQ + (R * ixx * P - P * izz * R) - P * hz
+        tz = izz * dR + (P * iyy * Q - Q * ixx * P)
+        cmd = Command(thrust, (tx, ty, tz))
+        self._wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
+        status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
+                               (phr, thr, r.yaw_rad))
+        return cmd, status
+
+
+def make_controller(name: str, gains: SOSMCGains | FOSMCGains | SOSMCHGAGains,
+                    vehicle: VehicleParams, position_loop: PositionLoopParams) -> (
+        SlidingModeController):
+    """Build ``sosmc``, ``fosmc`` or ``sosmc_hga`` from its gains file's object."""
+    beta = gains.beta.as_tuple()
+    if name == "fosmc" and isinstance(gains, FOSMCGains):
+        surfaces = tuple(LinearSurface(lam) for lam in gains.lam.as_tuple())
+        return SlidingModeController(name, surfaces, beta, vehicle,  # type: ignore[arg-type]
+                                     position_loop)
+    if name in ("sosmc", "sosmc_hga") and isinstance(gains, SOSMCGains | SOSMCHGAGains):
+        deltas = (gains.reg_length_m, gains.reg_angle_rad, gains.reg_angle_rad,
+                  gains.reg_angle_rad)
+        surfaces = tuple(SecondOrderSurface(c, dl) for c, dl in
+                         zip(gains.c.as_tuple(), deltas, strict=True))
+        hga = gains.hga if isinstance(gains, SOSMCHGAGains) and name == "sosmc_hga" else None
+        return SlidingModeController(name, surfaces, beta, vehicle,  # type: ignore[arg-type]
+                                     position_loop, hga)
+    raise ValueError(f"controller {name!r} does not take {type(gains).__name__}")

@@ -1,0 +1,60 @@
+"""Sliding surfaces of one channel and the reaching law.
+
+Second order (eq 27): ``sigma = e' + c sig(e)`` with ``sig(e) = |e|^1/2 sgn(e)``, regularised as
+``sig(e) = e (e^2 + delta^2)^(-1/4)`` (errata, numerical traps) so that the equivalent
+control ``-c sig'(e) e'``, with ``sig'(e) = (e^2/2 + delta^2)(e^2 + delta^2)^(-5/4)``
+(eq 34: ``c e' / (2|e|^1/2)`` for delta = 0), stays finite where e crosses zero.
+First order (FOSMC of [31]): ``sigma = e' + lambda e``. Both use the reaching law
+``sigma' = -beta sgn(sigma)`` (eqs 30, 43).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+def sgn(x: float) -> float:
+    """Signum with sgn(0) = 0."""
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def sig_half(e: float, delta: float) -> float:
+    """Regularised ``|e|^1/2 sgn(e)``; exact for delta = 0."""
+    return e * (e * e + delta * delta) ** -0.25 if (e != 0.0 or delta != 0.0) else 0.0
+
+
+def sig_half_slope(e: float, delta: float) -> float:
+    """d/de of :func:`sig_half`; ``1 / (2 |e|^1/2)`` for delta = 0 (needs delta > 0 at e = 0)."""
+    r = e * e + delta * delta
+    return (0.5 * e * e + delta * delta) * r**-1.25
+
+
+@dataclass(frozen=True, slots=True)
+class SecondOrderSurface:
+    """sigma = e' + c sig(e) (eq 27, 40); ``delta`` > 0 regularises sig at e = 0."""
+
+    c: float
+    delta: float
+
+    def sigma(self, e: float, e_dot: float) -> float:
+        return e_dot + self.c * sig_half(e, self.delta)
+
+    def equivalent(self, e: float, e_dot: float) -> float:
+        """The e'' that holds sigma' = 0: ``-c sig'(e) e'`` (eqs 34, 41)."""
+        return -self.c * sig_half_slope(e, self.delta) * e_dot
+
+
+@dataclass(frozen=True, slots=True)
+class LinearSurface:
+    """sigma = e' + lambda e (FOSMC of [31])."""
+
+    lam: float
+
+    def sigma(self, e: float, e_dot: float) -> float:
+        return e_dot + self.lam * e
+
+    def equivalent(self, e: float, e_dot: float) -> float:
+        return -self.lam * e_dot
+
+
+Surface = SecondOrderSurface | LinearSurface

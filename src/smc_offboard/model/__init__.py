@@ -1,0 +1,1 @@
+"""The plant: 12-state quadrotor dynamics, mixer, actuators, integrator."""

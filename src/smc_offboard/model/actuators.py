@@ -1,0 +1,83 @@
+"""Actuator models between a controller's command and the plant's input.
+
+* :class:`IdealActuator` applies (T, tau) as commanded, unsaturated: the paper's setting.
+* :class:`MotorActuator` mixes with saturation (:mod:`.mixer`) and, if the vehicle's
+  ``motor_time_constant_s`` > 0, lags each rotor speed by a first-order filter, stepped exactly.
+"""
+
+from __future__ import annotations
+
+import math
+
+from smc_offboard import allocation
+from smc_offboard.model.dynamics import PlantInput
+from smc_offboard.model.mixer import mix
+from smc_offboard.params import VehicleParams
+from smc_offboard.types import Command, Vec4
+
+
+class IdealActuator:
+    """(T, tau) straight to the plant; W_G from A^-1 u. ``saturated`` says the motors could not."""
+
+    name = "ideal"
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        self._p = vehicle
+        self.saturated = False
+        self.omega_sq: Vec4 = (0.0, 0.0, 0.0, 0.0)
+
+    def reset(self, omega_sq: Vec4) -> None:
+        self.omega_sq = omega_sq
+        self.saturated = False
+
+    def apply(self, cmd: Command, dt: float) -> PlantInput:
+        tx, ty, tz = cmd.torque_flu_nm
+        self.omega_sq = allocation.inverse((cmd.thrust_n, tx, ty, tz), self._p)
+        top = self._p.omega_max_rad_s**2
+        self.saturated = min(self.omega_sq) < 0.0 or max(self.omega_sq) > top
+        return PlantInput(cmd.thrust_n, tx, ty, tz, allocation.rotor_speed_sum(self.omega_sq))
+
+
+class MotorActuator:
+    """Mixer with 0 <= Omega^2 <= Omega_max^2, optional first-order lag on each Omega_i."""
+
+    name = "motors"
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        self._p = vehicle
+        self.saturated = False
+        self.omega_sq: Vec4 = (0.0, 0.0, 0.0, 0.0)
+        self._omega = [0.0, 0.0, 0.0, 0.0]
+
+    def reset(self, omega_sq: Vec4) -> None:
+        """Start with the rotors at ``omega_sq`` (e.g. hover)."""
+        self.omega_sq = omega_sq
+        self._omega = [math.sqrt(max(s, 0.0)) for s in omega_sq]
+        self.saturated = False
+
+    def apply(self, cmd: Command, dt: float) -> PlantInput:
+        tx, ty, tz = cmd.torque_flu_nm
+        m = mix(cmd.thrust_n, tx, ty, tz, self._p)
+        self.saturated = m.saturated
+        target = [math.sqrt(s) for s in m.omega_sq]
+        tau = self._p.motor_time_constant_s
+        if tau > 0.0:
+            a = math.exp(-dt / tau)
+            self._omega = [t + (w - t) * a for w, t in zip(self._omega, target, strict=True)]
+        else:
+            self._omega = target
+        w1, w2, w3, w4 = self._omega
+        self.omega_sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
+        t, ax, ay, az = allocation.forward(self.omega_sq, self._p)
+        return PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
+
+
+Actuator = IdealActuator | MotorActuator
+
+
+def make_actuator(name: str, vehicle: VehicleParams) -> Actuator:
+    if name == "ideal":
+        return IdealActuator(vehicle)
+    if name == "motors":
+        return MotorActuator(vehicle)
+    raise ValueError(f"unknown actuator {name!r} (ideal or motors)")

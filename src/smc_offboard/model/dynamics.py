@@ -1,0 +1,126 @@
+"""The quadrotor plant, eqs (14)-(25), as one pure function, with every erratum fixed.
+
+State ``x = (x, y, z, u, v, w, P, Q, R, phi, theta, psi)``: position in the ENU world frame,
+linear and angular velocity in the FLU body frame, ZYX Euler angles. Index ``i`` of the state is
+the paper's equation ``14 + i``, which is how scenario files name disturbance channels.
+
+Fixed typos (``../shared/paper/errata.md``): eq (8)/(23) row 1 is ``[1, s_phi t_theta,
+c_phi t_theta]``; gravity in the body frame is ``R^T [0 0 -mg]^T``; (21) divides by ``Iyy``; the
+gyroscopic term is ``-omega x h`` with ``h = I_zzm W_G e_z``, so (20) carries ``-I_zzm Q W_G / Ixx``
+and (21) ``+I_zzm P W_G / Iyy`` (the sign convention of Bouabdallah et al.).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from smc_offboard.params import VehicleParams
+from smc_offboard.types import Vec3, VehicleState
+
+State = tuple[float, ...]
+
+#: Names of the 12 states, index i = paper equation 14 + i.
+STATE_NAMES = ("x", "y", "z", "u", "v", "w", "P", "Q", "R", "phi", "theta", "psi")
+FIRST_CHANNEL_EQ = 14
+
+
+@dataclass(frozen=True, slots=True)
+class PlantInput:
+    """What the actuators apply over one step: thrust (N), FLU torques (N m), W_G (rad/s)."""
+
+    thrust_n: float
+    torque_x_nm: float
+    torque_y_nm: float
+    torque_z_nm: float
+    rotor_speed_sum_rad_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class PlantConstants:
+    """Vehicle constants pre-combined for :func:`derivatives`."""
+
+    inv_mass: float
+    g: float
+    a1: float  # (Iyy - Izz) / Ixx, eq (20)
+    b1: float  # (Izz - Ixx) / Iyy, eq (21), errata 3
+    d1: float  # (Ixx - Iyy) / Izz, eq (22)
+    inv_ixx: float
+    inv_iyy: float
+    inv_izz: float
+    a2: float  # I_zzm / Ixx
+    b2: float  # I_zzm / Iyy
+
+    @classmethod
+    def of(cls, p: VehicleParams) -> PlantConstants:
+        ixx, iyy, izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
+        return cls(1.0 / p.mass_kg, p.gravity_m_s2, (iyy - izz) / ixx, (izz - ixx) / iyy,
+                   (ixx - iyy) / izz, 1.0 / ixx, 1.0 / iyy, 1.0 / izz,
+                   p.rotor_inertia_kg_m2 / ixx, p.rotor_inertia_kg_m2 / iyy)
+
+
+def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
+                d: Sequence[float] | None = None) -> State:
+    """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel."""
+    _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(th), math.cos(th)
+    sp, cp = math.sin(psi), math.cos(psi)
+    g = c.g
+    wg = u.rotor_speed_sum_rad_s
+    qs_rc = Q * sf + R * cf
+    out = (
+        ct * cp * vu + (sf * st * cp - cf * sp) * vv + (cf * st * cp + sf * sp) * vw,  # (14)
+        ct * sp * vu + (sf * st * sp + cf * cp) * vv + (cf * st * sp - sf * cp) * vw,  # (15)
+        -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
+        R * vv - Q * vw + g * st,  # (17)
+        P * vw - R * vu - g * sf * ct,  # (18)
+        Q * vu - P * vv - g * cf * ct + u.thrust_n * c.inv_mass,  # (19)
+        c.a1 * Q * R + u.torque_x_nm * c.inv_ixx - c.a2 * Q * wg,  # (20)
+        c.b1 * P * R + u.torque_y_nm * c.inv_iyy + c.b2 * P * wg,  # (21)
+        c.d1 * P * Q + u.torque_z_nm * c.inv_izz,  # (22)
+        P + qs_rc * st / ct,  # (23)
+        Q * cf - R * sf,  # (24)
+        qs_rc / ct,  # (25)
+    )
+    if d is None:
+        return out
+    return tuple(a + b for a, b in zip(out, d, strict=True))
+
+
+def rotation(phi: float, theta: float, psi: float) -> tuple[Vec3, Vec3, Vec3]:
+    """R(phi, theta, psi) of eq (6), body (FLU) to world (ENU), as three rows."""
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(theta), math.cos(theta)
+    sp, cp = math.sin(psi), math.cos(psi)
+    return ((ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
+            (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
+            (-st, sf * ct, cf * ct))
+
+
+def euler_rates(euler: Vec3, rates_flu: Vec3) -> Vec3:
+    """Psi' = W(phi, theta) omega, eqs (7)-(8) fixed, i.e. (23)-(25)."""
+    phi, th, _ = euler
+    P, Q, R = rates_flu
+    sf, cf = math.sin(phi), math.cos(phi)
+    qs_rc = Q * sf + R * cf
+    ct = math.cos(th)
+    return (P + qs_rc * math.sin(th) / ct, Q * cf - R * sf, qs_rc / ct)
+
+
+def to_vehicle_state(t: float, x: Sequence[float]) -> VehicleState:
+    """The controller's view of a plant state: world-frame velocity x' = R v (eqs 14-16)."""
+    r0, r1, r2 = rotation(x[9], x[10], x[11])
+    v = (x[3], x[4], x[5])
+    vel = (sum(a * b for a, b in zip(r0, v, strict=True)),
+           sum(a * b for a, b in zip(r1, v, strict=True)),
+           sum(a * b for a, b in zip(r2, v, strict=True)))
+    return VehicleState(t, (x[0], x[1], x[2]), vel, (x[9], x[10], x[11]), (x[6], x[7], x[8]))
+
+
+def from_vehicle_state(s: VehicleState) -> State:
+    """The plant state of a :class:`VehicleState`: body velocity v = R^T x'."""
+    rows = rotation(*s.euler_rad)
+    vb = tuple(sum(rows[i][j] * s.vel_enu_m_s[i] for i in range(3)) for j in range(3))
+    return (*s.pos_enu_m, *vb, *s.rates_flu_rad_s, *s.euler_rad)

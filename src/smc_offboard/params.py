@@ -1,0 +1,441 @@
+"""Typed, frozen parameter objects and the one validated YAML loader.
+
+Every number the plant, the controllers, the simulator and the SITL use comes from ``params/``
+through :func:`load`. Each field carries its unit and bounds in its metadata (see :func:`spec`);
+a missing, unknown, mistyped or out-of-range key raises one :class:`ParamError` that names the
+file and the key path, e.g. ``params/scenarios/s1.yaml: trajectory.radius_m: must be > 0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar, Union, get_args, get_origin, get_type_hints
+
+import yaml
+
+T = TypeVar("T")
+
+#: Root of the shipped parameter files (repo checkout or installed data files).
+PARAMS_DIR = Path(__file__).resolve().parents[2] / "params"
+
+
+class ParamError(ValueError):
+    """A parameter file is malformed; the message names the file and the key path."""
+
+
+def spec(unit: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+         doc: str = "") -> dict[str, Any]:
+    """Field metadata: unit, inclusive bounds (``lo_open`` makes the lower bound strict)."""
+    return {"unit": unit, "lo": lo, "hi": hi, "lo_open": lo_open, "doc": doc}
+
+
+def num(unit: str, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+        doc: str = "", default: Any = dataclasses.MISSING) -> Any:
+    """A dataclass field with :func:`spec` metadata."""
+    return field(default=default, metadata=spec(unit, lo, hi, lo_open=lo_open, doc=doc))
+
+
+Vec3 = tuple[float, float, float]
+
+
+# --------------------------------------------------------------------------------------------
+# Vehicle
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class VehicleParams:
+    """Quadrotor constants of eqs (1)-(25); AscTec Pelican values in ``params/vehicle.yaml``."""
+
+    mass_kg: float = num("kg", 0.0, 100.0, lo_open=True)
+    gravity_m_s2: float = num("m/s^2", 0.0, 20.0, lo_open=True)
+    arm_length_m: float = num("m", 0.0, 5.0, lo_open=True, doc="l in (2), (5)")
+    thrust_coeff_n_s2: float = num("N s^2", 0.0, 1.0, lo_open=True, doc="b: F_i = b Omega_i^2")
+    drag_coeff_nm_s2: float = num("N m s^2", 0.0, 1.0, lo_open=True, doc="d: M_i = d Omega_i^2")
+    ixx_kg_m2: float = num("kg m^2", 0.0, 10.0, lo_open=True)
+    iyy_kg_m2: float = num("kg m^2", 0.0, 10.0, lo_open=True)
+    izz_kg_m2: float = num("kg m^2", 0.0, 10.0, lo_open=True)
+    rotor_inertia_kg_m2: float = num("kg m^2", 0.0, 1.0, doc="I_zzm, gyroscopic term of (20)-(21)")
+    omega_max_rad_s: float = num("rad/s", 0.0, 1e5, lo_open=True, doc="motor speed limit")
+    motor_time_constant_s: float = num("s", 0.0, 1.0, doc="first-order motor lag; 0 = ideal")
+
+    @property
+    def hover_omega_rad_s(self) -> float:
+        """Rotor speed at hover, Omega^2 = m g / (4 b)."""
+        return math.sqrt(self.mass_kg * self.gravity_m_s2 / (4.0 * self.thrust_coeff_n_s2))
+
+    @property
+    def max_thrust_n(self) -> float:
+        return 4.0 * self.thrust_coeff_n_s2 * self.omega_max_rad_s**2
+
+
+# --------------------------------------------------------------------------------------------
+# Controller gains
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Channels:
+    """One value per controlled channel: altitude z and the Euler angles phi, theta, psi."""
+
+    z: float = num("")
+    phi: float = num("")
+    theta: float = num("")
+    psi: float = num("")
+
+    def as_tuple(self) -> tuple[float, float, float, float]:
+        return (self.z, self.phi, self.theta, self.psi)
+
+
+@dataclass(frozen=True)
+class PositionLoopParams:
+    """x-y loop and flat mapping shared by all controllers (errata: "Flat mapping and x-y loop")."""
+
+    kp_xy_1_s2: float = num("1/s^2", 0.0, 1e3, doc="a = p''_ref - kd e' - kp e")
+    kd_xy_1_s: float = num("1/s", 0.0, 1e3)
+    max_tilt_rad: float = num("rad", 0.0, 1.4, lo_open=True, doc="clamp on phi_ref, theta_ref")
+    filter_omega_rad_s: float = num("rad/s", 0.0, 1e4, lo_open=True,
+                                    doc="2nd-order command filter natural frequency")
+    filter_zeta: float = num("", 0.0, 10.0, lo_open=True, doc="command filter damping")
+    min_tilt_cos: float = num("", 0.0, 1.0, lo_open=True,
+                              doc="floor on cos(phi)cos(theta) in the thrust law (37)")
+
+
+@dataclass(frozen=True)
+class SOSMCGains:
+    """Eqs (26)-(45): sigma = e' + c |e|^1/2 sgn e, reaching law sigma' = -beta sgn sigma."""
+
+    c: Channels
+    beta: Channels
+    reg_length_m: float = num("m", 0.0, 1.0, lo_open=True, doc="delta of e (e^2+delta^2)^(-1/4) for z")
+    reg_angle_rad: float = num("rad", 0.0, 1.0, lo_open=True, doc="delta for phi, theta, psi")
+
+
+@dataclass(frozen=True)
+class FOSMCGains:
+    """FOSMC of ref. [31]: sigma = e' + lambda e, same reaching law and beta as SOSMC."""
+
+    lam: Channels
+    beta: Channels
+
+
+@dataclass(frozen=True)
+class HGAParams:
+    """Eq (46): switching term low-pass filtered K/(T s + 1) while |sigma| <= sigma_d."""
+
+    sigma_d: float = num("", 0.0, 1e3, lo_open=True)
+    gain: Channels = field(default_factory=lambda: Channels(1, 1, 1, 1))
+    time_constant_s: Channels = field(default_factory=lambda: Channels(1, 1, 1, 1))
+
+
+@dataclass(frozen=True)
+class SOSMCHGAGains:
+    """SOSMC plus high-gain adaptation, eq (46)."""
+
+    c: Channels
+    beta: Channels
+    reg_length_m: float = num("m", 0.0, 1.0, lo_open=True)
+    reg_angle_rad: float = num("rad", 0.0, 1.0, lo_open=True)
+    hga: HGAParams = field(default_factory=lambda: HGAParams(0.1))
+
+
+ControllerGains = SOSMCGains | FOSMCGains | SOSMCHGAGains
+
+#: Controller name (CLI, metrics JSON) -> gains class; the file is ``params/gains/<name>.yaml``.
+GAINS_CLASSES: dict[str, type] = {
+    "sosmc": SOSMCGains,
+    "fosmc": FOSMCGains,
+    "sosmc_hga": SOSMCHGAGains,
+}
+
+
+# --------------------------------------------------------------------------------------------
+# Scenarios
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class HelixTrajectory:
+    """Scenario-1 climbing helix: (x0 + r cos wt, y0 + r sin wt, z0 + vz t)."""
+
+    kind: Literal["helix"]
+    radius_m: float = num("m", 0.0, 1e3)
+    omega_rad_s: float = num("rad/s", -100.0, 100.0)
+    center_enu_m: Vec3 = num("m", -1e4, 1e4, default=(0.0, 0.0, 0.0))
+    z0_m: float = num("m", -1e4, 1e4, default=0.0)
+    climb_m_s: float = num("m/s", -100.0, 100.0, default=0.0)
+    yaw_rad: float = num("rad", -math.pi, math.pi, default=0.0)
+
+
+@dataclass(frozen=True)
+class VivianiTrajectory:
+    """Viviani's curve ("Vivian"): (a(1+cos s), a sin s, z0 + 2a sin(s/2)), s = w t."""
+
+    kind: Literal["viviani"]
+    a_m: float = num("m", 0.0, 1e3)
+    omega_rad_s: float = num("rad/s", -100.0, 100.0)
+    z0_m: float = num("m", -1e4, 1e4, default=0.0)
+    yaw_rad: float = num("rad", -math.pi, math.pi, default=0.0)
+
+
+@dataclass(frozen=True)
+class HoverTrajectory:
+    """A fixed point with fixed yaw."""
+
+    kind: Literal["hover"]
+    pos_enu_m: Vec3 = num("m", -1e4, 1e4)
+    yaw_rad: float = num("rad", -math.pi, math.pi, default=0.0)
+
+
+Trajectory = HelixTrajectory | VivianiTrajectory | HoverTrajectory
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """Initial condition relative to the reference at t = 0."""
+
+    pos_offset_enu_m: Vec3 = num("m", -1e4, 1e4, default=(0.0, 0.0, 0.0))
+    at_reference_velocity: bool = False
+    euler_rad: Vec3 = num("rad", -math.pi, math.pi, default=(0.0, 0.0, 0.0))
+    rates_flu_rad_s: Vec3 = num("rad/s", -100.0, 100.0, default=(0.0, 0.0, 0.0))
+
+
+@dataclass(frozen=True)
+class PulseDisturbance:
+    """d(t) = amplitude for start <= t < stop (d3 = s(t) - s(t-1)), added to the channels."""
+
+    kind: Literal["pulse"]
+    amplitude: float = num("channel unit/s", -1e4, 1e4)
+    start_s: float = num("s", 0.0, 1e6)
+    stop_s: float = num("s", 0.0, 1e6)
+    channels: tuple[int, ...] = num("paper eq number", 14, 25)
+
+
+@dataclass(frozen=True)
+class SineDisturbance:
+    """d(t) = amplitude sin(omega t + phase) (d4 = 2.5 sin 3t), added to the channels."""
+
+    kind: Literal["sine"]
+    amplitude: float = num("channel unit/s", -1e4, 1e4)
+    omega_rad_s: float = num("rad/s", 0.0, 1e4)
+    channels: tuple[int, ...] = num("paper eq number", 14, 25)
+    phase_rad: float = num("rad", -math.pi, math.pi, default=0.0)
+
+
+Disturbance = PulseDisturbance | SineDisturbance
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One simulation study: trajectory, initial state, disturbances, duration, step."""
+
+    name: str
+    description: str
+    duration_s: float = num("s", 0.0, 1e5, lo_open=True)
+    ts_s: float = num("s", 0.0, 0.1, lo_open=True, doc="plant and control step (paper: 1 ms)")
+    trajectory: Trajectory = field(default_factory=lambda: HoverTrajectory("hover", (0, 0, 1)))
+    initial: InitialState = field(default_factory=InitialState)
+    disturbances: tuple[Disturbance, ...] = ()
+    plant: dict[str, Any] = field(default_factory=dict)
+    """Overrides of vehicle fields for the plant only (model uncertainty); checked by
+    :func:`plant_params`."""
+
+
+# --------------------------------------------------------------------------------------------
+# Loader
+# --------------------------------------------------------------------------------------------
+def _type_name(tp: Any) -> str:
+    if tp is float:
+        return "a number"
+    if tp is int:
+        return "an integer"
+    if tp is bool:
+        return "true or false"
+    if tp is str:
+        return "a string"
+    return getattr(tp, "__name__", str(tp))
+
+
+class _Where:
+    """A file and a key path inside it, for error messages."""
+
+    def __init__(self, file: str, path: str = "") -> None:
+        self.file, self.path = file, path
+
+    def key(self, name: str) -> _Where:
+        return _Where(self.file, f"{self.path}.{name}" if self.path else name)
+
+    def item(self, i: int) -> _Where:
+        return _Where(self.file, f"{self.path}[{i}]")
+
+    def error(self, msg: str) -> ParamError:
+        where = f"{self.file}: {self.path}" if self.path else self.file
+        return ParamError(f"{where}: {msg}")
+
+
+def _kind(cls: Any) -> str:
+    return str(get_args(get_type_hints(cls)["kind"])[0])
+
+
+def _check_bounds(value: float, meta: typing.Mapping[str, Any], where: _Where) -> None:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    if lo is not None:
+        if meta.get("lo_open") and not value > lo:
+            raise where.error(f"must be > {lo}, got {value}")
+        if not meta.get("lo_open") and not value >= lo:
+            raise where.error(f"must be >= {lo}, got {value}")
+    if hi is not None and not value <= hi:
+        raise where.error(f"must be <= {hi}, got {value}")
+
+
+def _convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: _Where) -> Any:
+    origin = get_origin(tp)
+    if origin in (Union, types.UnionType):  # tagged union of dataclasses, tag "kind"
+        members = get_args(tp)
+        kinds = ", ".join(_kind(m) for m in members)
+        if not isinstance(raw, dict) or "kind" not in raw:
+            raise where.error(f"expected a mapping with 'kind' (one of {kinds})")
+        for m in members:
+            if raw["kind"] == _kind(m):
+                return _build(m, raw, where)
+        raise where.key("kind").error(f"unknown kind {raw['kind']!r} (one of {kinds})")
+    if origin is Literal:
+        if raw not in get_args(tp):
+            raise where.error(f"must be one of {get_args(tp)}, got {raw!r}")
+        return raw
+    if origin is tuple:
+        args = get_args(tp)
+        if not isinstance(raw, list | tuple):
+            raise where.error(f"expected a list, got {raw!r}")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(args[0], r, meta, where.item(i)) for i, r in enumerate(raw))
+        if len(raw) != len(args):
+            raise where.error(f"expected a list of {len(args)}, got {len(raw)} items")
+        return tuple(_convert(a, r, meta, where.item(i))
+                     for i, (a, r) in enumerate(zip(args, raw, strict=True)))
+    if origin is dict:
+        if not isinstance(raw, dict):
+            raise where.error(f"expected a mapping, got {raw!r}")
+        return dict(raw)
+    if dataclasses.is_dataclass(tp):
+        return _build(tp, raw, where)  # type: ignore[arg-type]
+    if tp is bool:
+        if not isinstance(raw, bool):
+            raise where.error(f"expected true or false, got {raw!r}")
+        return raw
+    if tp in (float, int):
+        if isinstance(raw, bool) or not isinstance(raw, int | float) or (
+                tp is int and not isinstance(raw, int)):
+            raise where.error(f"expected {_type_name(tp)}, got {raw!r}")
+        value = tp(raw)
+        if not math.isfinite(value):
+            raise where.error(f"must be finite, got {raw!r}")
+        _check_bounds(value, meta, where)
+        return value
+    if tp is str:
+        if not isinstance(raw, str):
+            raise where.error(f"expected a string, got {raw!r}")
+        return raw
+    raise TypeError(f"unsupported parameter type {tp}")
+
+
+def _build(cls: type[T], raw: Any, where: _Where) -> T:
+    if not isinstance(raw, dict):
+        raise where.error(f"expected a mapping, got {raw!r}")
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(str(k) for k in set(raw) - set(fields))
+    if unknown:
+        raise where.key(unknown[0]).error(f"unknown key (known: {', '.join(fields)})")
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name not in raw:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise where.key(name).error("missing key")
+            continue
+        values[name] = _convert(hints[name], raw[name], f.metadata, where.key(name))
+    return cls(**values)
+
+
+def _read_yaml(path: Path) -> Any:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParamError(f"{path}: cannot read: {exc.strerror}") from exc
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" (line {mark.line + 1}, column {mark.column + 1})" if mark else ""
+        raise ParamError(f"{path}: not valid YAML{at}: {getattr(exc, 'problem', exc)}") from exc
+
+
+def load(path: str | Path, cls: type[T]) -> T:
+    """Load and validate ``path`` into the frozen dataclass ``cls``."""
+    p = Path(path)
+    raw = _read_yaml(p)
+    if raw is None:
+        raise ParamError(f"{p}: file is empty")
+    obj = _build(cls, raw, _Where(str(p)))
+    if isinstance(obj, Scenario):
+        _check_scenario(obj, _Where(str(p)))
+    return obj
+
+
+def _check_scenario(sc: Scenario, where: _Where) -> None:
+    for i, d in enumerate(sc.disturbances):
+        w = where.key("disturbances").item(i)
+        if isinstance(d, PulseDisturbance) and d.stop_s < d.start_s:
+            raise w.key("stop_s").error("must be >= start_s")
+        if not d.channels:
+            raise w.key("channels").error("must not be empty")
+    _check_overrides(VehicleParams, sc.plant, where.key("plant"))
+
+
+def _check_overrides(cls: type, overrides: dict[str, Any], where: _Where) -> dict[str, Any]:
+    """Validate a partial mapping of ``cls`` fields (type and bounds of each key)."""
+    hints = get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    out = {}
+    for key, raw in overrides.items():
+        if key not in fields:
+            raise where.key(str(key)).error(f"unknown key (known: {', '.join(fields)})")
+        out[key] = _convert(hints[key], raw, fields[key].metadata, where.key(key))
+    return out
+
+
+def plant_params(vehicle: VehicleParams, scenario: Scenario, source: str | Path = "") -> (
+        VehicleParams):
+    """The plant's vehicle: ``vehicle`` with the scenario's ``plant:`` overrides applied."""
+    if not scenario.plant:
+        return vehicle
+    where = _Where(str(source or scenario.name), "plant")
+    return dataclasses.replace(vehicle, **_check_overrides(VehicleParams, scenario.plant, where))
+
+
+# --------------------------------------------------------------------------------------------
+# The shipped files
+# --------------------------------------------------------------------------------------------
+def scenario_path(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Path:
+    """``s1`` -> ``params/scenarios/s1.yaml``; an existing path is returned as is."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml"):
+        return p
+    return params_dir / "scenarios" / f"{name_or_path}.yaml"
+
+
+def load_vehicle(params_dir: Path = PARAMS_DIR) -> VehicleParams:
+    return load(params_dir / "vehicle.yaml", VehicleParams)
+
+
+def load_scenario(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Scenario:
+    return load(scenario_path(name_or_path, params_dir), Scenario)
+
+
+def load_position_loop(params_dir: Path = PARAMS_DIR) -> PositionLoopParams:
+    return load(params_dir / "position_loop.yaml", PositionLoopParams)
+
+
+def load_gains(controller: str, params_dir: Path = PARAMS_DIR) -> Any:
+    if controller not in GAINS_CLASSES:
+        raise ParamError(f"unknown controller {controller!r} (one of {', '.join(GAINS_CLASSES)})")
+    return load(params_dir / "gains" / f"{controller}.yaml", GAINS_CLASSES[controller])

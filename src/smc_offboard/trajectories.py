@@ -1,0 +1,51 @@
+"""Reference trajectories of the scenarios, analytic with two derivatives."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+from smc_offboard.params import HelixTrajectory, HoverTrajectory, Trajectory, VivianiTrajectory
+from smc_offboard.types import Reference
+
+TrajectoryFn = Callable[[float], Reference]
+
+
+def helix(p: HelixTrajectory) -> TrajectoryFn:
+    """(x0 + r cos wt, y0 + r sin wt, z0 + vz t): scenario 1 (errata proposal)."""
+    r, w, vz = p.radius_m, p.omega_rad_s, p.climb_m_s
+    cx, cy, cz = p.center_enu_m
+
+    def at(t: float) -> Reference:
+        c, s = math.cos(w * t), math.sin(w * t)
+        return Reference((cx + r * c, cy + r * s, cz + p.z0_m + vz * t),
+                         (-r * w * s, r * w * c, vz),
+                         (-r * w * w * c, -r * w * w * s, 0.0), p.yaw_rad)
+    return at
+
+
+def viviani(p: VivianiTrajectory) -> TrajectoryFn:
+    """Viviani's curve: (a(1 + cos s), a sin s, z0 + 2a sin(s/2)), s = w t (errata)."""
+    a, w = p.a_m, p.omega_rad_s
+
+    def at(t: float) -> Reference:
+        s = w * t
+        c, sn = math.cos(s), math.sin(s)
+        ch, sh = math.cos(0.5 * s), math.sin(0.5 * s)
+        return Reference((a * (1.0 + c), a * sn, p.z0_m + 2.0 * a * sh),
+                         (-a * w * sn, a * w * c, a * w * ch),
+                         (-a * w * w * c, -a * w * w * sn, -0.5 * a * w * w * sh), p.yaw_rad)
+    return at
+
+
+def hover(p: HoverTrajectory) -> TrajectoryFn:
+    ref = Reference(p.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), p.yaw_rad)
+    return lambda t: ref
+
+
+def make_trajectory(p: Trajectory) -> TrajectoryFn:
+    if isinstance(p, HelixTrajectory):
+        return helix(p)
+    if isinstance(p, VivianiTrajectory):
+        return viviani(p)
+    return hover(p)

@@ -1,0 +1,62 @@
+"""Typed value objects passed between trajectories, controllers, plant adapters and logs.
+
+All of them are in the paper's frames: ENU world, FLU body, ZYX Euler angles (phi, theta, psi),
+SI units. MAVLink's NED/FRD appears only in :mod:`smc_offboard.frames` and the link adapters.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Vec3 = tuple[float, float, float]
+Vec4 = tuple[float, float, float, float]
+
+#: Controlled channels, in the order of every :class:`Vec4` below.
+CHANNELS = ("z", "phi", "theta", "psi")
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """What a controller sees: pose and rates, from the plant or from telemetry."""
+
+    t_s: float
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    euler_rad: Vec3
+    rates_flu_rad_s: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """A trajectory sample: position and its two derivatives, yaw and its two derivatives."""
+
+    pos_enu_m: Vec3
+    vel_enu_m_s: Vec3
+    acc_enu_m_s2: Vec3
+    yaw_rad: float = 0.0
+    yaw_rate_rad_s: float = 0.0
+    yaw_acc_rad_s2: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """Virtual control u = [T, tau]^T of eq (3): collective thrust along body +z, FLU torques."""
+
+    thrust_n: float
+    torque_flu_nm: Vec3
+
+
+@dataclass(frozen=True, slots=True)
+class ControlStatus:
+    """A controller's internals for logs and figures, per channel (z, phi, theta, psi).
+
+    ``u_eq`` and ``u_sw`` are the equivalent and switching parts of the desired second
+    derivative of each output (m/s^2 for z, rad/s^2 for the angles): e'' = u_eq + u_sw.
+    """
+
+    sigma: Vec4
+    error: Vec4
+    error_rate: Vec4
+    u_eq: Vec4
+    u_sw: Vec4
+    attitude_ref_rad: Vec3
