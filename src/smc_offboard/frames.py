@@ -1,0 +1,135 @@
+"""The one frames module: the paper's ENU/FLU on one side, MAVLink's NED/FRD on the other.
+
+* World: ENU (x east, y north, z up) <-> NED (x north, y east, z down): ``(y, x, -z)``, the same
+  map both ways (positions, velocities, accelerations alike).
+* Body: FLU (x forward, y left, z up) <-> FRD: ``(x, -y, -z)``, both ways (rates, torques).
+* ZYX Euler angles: roll the same, pitch negated, ``yaw_ned = pi/2 - yaw_enu`` wrapped to
+  (-pi, pi].
+* Quaternions ``(w, x, y, z)``, Hamilton product, body-to-world:
+  ``q_ned_frd = q_ned_enu (x) q_enu_flu (x) q_flu_frd`` with ``q_ned_enu = (0, sqrt 1/2, sqrt 1/2,
+  0)`` and ``q_flu_frd = (0, 1, 0, 0)``.
+
+Pure ``math`` on tuples: it runs on every telemetry and setpoint message.
+"""
+
+from __future__ import annotations
+
+import math
+
+Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
+
+_H = math.sqrt(0.5)
+#: Rotation taking ENU world vectors to NED world vectors.
+Q_NED_ENU: Quat = (0.0, _H, _H, 0.0)
+#: Rotation taking FRD body vectors to FLU body vectors.
+Q_FLU_FRD: Quat = (0.0, 1.0, 0.0, 0.0)
+
+
+def wrap_pi(a: float) -> float:
+    """``a`` wrapped to (-pi, pi]."""
+    w = math.fmod(a + math.pi, 2.0 * math.pi)
+    if w <= 0.0:
+        w += 2.0 * math.pi
+    return w - math.pi
+
+
+# ------------------------------------------------------------------------------ world vectors
+def enu_to_ned(v: Vec3) -> Vec3:
+    """A world vector (position, velocity, acceleration) from ENU to NED."""
+    return (v[1], v[0], -v[2])
+
+
+def ned_to_enu(v: Vec3) -> Vec3:
+    """A world vector from NED to ENU."""
+    return (v[1], v[0], -v[2])
+
+
+# ------------------------------------------------------------------------------- body vectors
+def flu_to_frd(v: Vec3) -> Vec3:
+    """A body vector (rates, torques, forces) from FLU to FRD."""
+    return (v[0], -v[1], -v[2])
+
+
+def frd_to_flu(v: Vec3) -> Vec3:
+    """A body vector from FRD to FLU."""
+    return (v[0], -v[1], -v[2])
+
+
+# ------------------------------------------------------------------------------------- Euler
+def euler_enu_to_ned(e: Vec3) -> Vec3:
+    """ZYX Euler (roll, pitch, yaw) of FLU w.r.t. ENU -> of FRD w.r.t. NED."""
+    return (e[0], -e[1], wrap_pi(0.5 * math.pi - e[2]))
+
+
+def euler_ned_to_enu(e: Vec3) -> Vec3:
+    """ZYX Euler of FRD w.r.t. NED -> of FLU w.r.t. ENU."""
+    return (e[0], -e[1], wrap_pi(0.5 * math.pi - e[2]))
+
+
+# -------------------------------------------------------------------------------- quaternions
+def quat_mul(a: Quat, b: Quat) -> Quat:
+    """Hamilton product ``a (x) b``."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return (aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw)
+
+
+def quat_conj(q: Quat) -> Quat:
+    return (q[0], -q[1], -q[2], -q[3])
+
+
+def quat_normalise(q: Quat) -> Quat:
+    """``q / |q|``; raises ValueError for a zero or non-finite quaternion."""
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    if not (n > 0.0 and math.isfinite(n)):
+        raise ValueError(f"cannot normalise quaternion {q}")
+    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
+
+
+def quat_rotate(q: Quat, v: Vec3) -> Vec3:
+    """``q v q*``: a body vector expressed in the world frame (unit ``q``)."""
+    w, x, y, z = q
+    vx, vy, vz = v
+    # t = 2 (q_vec x v); v' = v + w t + q_vec x t
+    tx = 2.0 * (y * vz - z * vy)
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return (vx + w * tx + y * tz - z * ty,
+            vy + w * ty + z * tx - x * tz,
+            vz + w * tz + x * ty - y * tx)
+
+
+def quat_from_euler(e: Vec3) -> Quat:
+    """ZYX Euler (roll, pitch, yaw) -> body-to-world unit quaternion ``qz qy qx``."""
+    hr, hp, hy = 0.5 * e[0], 0.5 * e[1], 0.5 * e[2]
+    cr, sr = math.cos(hr), math.sin(hr)
+    cp, sp = math.cos(hp), math.sin(hp)
+    cy, sy = math.cos(hy), math.sin(hy)
+    return (cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy)
+
+
+def euler_from_quat(q: Quat) -> Vec3:
+    """Body-to-world quaternion (normalised here) -> ZYX Euler; pitch in [-pi/2, pi/2]."""
+    w, x, y, z = quat_normalise(q)
+    roll = math.atan2(2.0 * (w * x + y * z), 1.0 - 2.0 * (x * x + y * y))
+    s = 2.0 * (w * y - z * x)
+    pitch = math.asin(1.0 if s > 1.0 else -1.0 if s < -1.0 else s)
+    yaw = math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    return (roll, pitch, yaw)
+
+
+def quat_enu_to_ned(q_enu_flu: Quat) -> Quat:
+    """Attitude of FLU w.r.t. ENU -> of FRD w.r.t. NED (``q_ned_enu (x) q (x) q_flu_frd``)."""
+    return quat_mul(quat_mul(Q_NED_ENU, q_enu_flu), Q_FLU_FRD)
+
+
+def quat_ned_to_enu(q_ned_frd: Quat) -> Quat:
+    """Attitude of FRD w.r.t. NED -> of FLU w.r.t. ENU."""
+    return quat_mul(quat_mul(quat_conj(Q_NED_ENU), q_ned_frd), quat_conj(Q_FLU_FRD))
