@@ -37,5 +37,7 @@ def inverse(u: Vec4, p: VehicleParams) -> Vec4:
 
 def rotor_speed_sum(omega_sq: Vec4) -> float:
     """W_G = -Omega_1 + Omega_2 - Omega_3 + Omega_4 (errata 4), negative Omega^2 read as 0."""
-    w1, w2, w3, w4 = (math.sqrt(s) if s > 0.0 else 0.0 for s in omega_sq)
-    return -w1 + w2 - w3 + w4
+    s1, s2, s3, s4 = omega_sq
+    sqrt = math.sqrt
+    return ((sqrt(s2) if s2 > 0.0 else 0.0) + (sqrt(s4) if s4 > 0.0 else 0.0)
+            - (sqrt(s1) if s1 > 0.0 else 0.0) - (sqrt(s3) if s3 > 0.0 else 0.0))

@@ -108,7 +108,8 @@ class SOSMCGains:
 
     c: Channels
     beta: Channels
-    reg_length_m: float = num("m", 0.0, 1.0, lo_open=True, doc="delta of e (e^2+delta^2)^(-1/4) for z")
+    reg_length_m: float = num("m", 0.0, 1.0, lo_open=True,
+                              doc="delta of e (e^2+delta^2)^(-1/4) for z")
     reg_angle_rad: float = num("rad", 0.0, 1.0, lo_open=True, doc="delta for phi, theta, psi")
 
 
@@ -439,3 +440,10 @@ def load_gains(controller: str, params_dir: Path = PARAMS_DIR) -> Any:
     if controller not in GAINS_CLASSES:
         raise ParamError(f"unknown controller {controller!r} (one of {', '.join(GAINS_CLASSES)})")
     return load(params_dir / "gains" / f"{controller}.yaml", GAINS_CLASSES[controller])
+
+
+def replace_checked(obj: T, changes: dict[str, Any], source: str = "") -> T:
+    """``obj`` (a frozen params dataclass) with ``changes`` applied, each key checked as the
+    loader checks a file key (known, type, bounds); e.g. the SITL's PARAM_SET."""
+    where = _Where(source or type(obj).__name__)
+    return dataclasses.replace(obj, **_check_overrides(type(obj), changes, where))  # type: ignore[type-var]

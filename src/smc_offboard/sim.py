@@ -25,6 +25,7 @@ from smc_offboard.model.dynamics import (
     from_vehicle_state,
     to_vehicle_state,
 )
+from smc_offboard.model.dynamics import euler_rates as euler_rates_of
 from smc_offboard.model.integrator import rk4_step
 from smc_offboard.params import (
     PositionLoopParams,
@@ -35,6 +36,8 @@ from smc_offboard.params import (
 from smc_offboard.trajectories import make_trajectory
 from smc_offboard.types import VehicleState
 
+EULER_RATE_SOURCES = ("measured", "rebuilt")
+
 
 @dataclass(frozen=True)
 class SimResult:
@@ -44,6 +47,7 @@ class SimResult:
     controller: str
     actuator: str
     control_rate_hz: float
+    euler_rates: str
 
 
 def initial_state(scenario: Scenario) -> State:
@@ -58,9 +62,18 @@ def initial_state(scenario: Scenario) -> State:
 
 def simulate(scenario: Scenario, controller: str, gains: object, vehicle: VehicleParams,
              position_loop: PositionLoopParams, actuator: str = "ideal", decimation: int = 1,
-             progress: Callable[[float], None] | None = None) -> SimResult:
+             progress: Callable[[float], None] | None = None,
+             euler_rates: str = "measured") -> SimResult:
     """Run ``controller`` on ``scenario``; the controller uses ``vehicle``, the plant the
-    scenario's ``plant:`` overrides of it."""
+    scenario's ``plant:`` overrides of it.
+
+    ``euler_rates``: ``measured`` gives the controller the plant's true (phi', theta', psi'),
+    disturbance included; ``rebuilt`` lets it compute W omega from the body rates, as it must
+    over MAVLink. They differ only when a disturbance enters (23)-(25).
+    """
+    if euler_rates not in EULER_RATE_SOURCES:
+        raise ValueError(f"euler_rates must be one of {EULER_RATE_SOURCES}")
+    measured = euler_rates == "measured"
     plant = plant_params(vehicle, scenario)
     consts = PlantConstants.of(plant)
     ctrl = make_controller(controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
@@ -83,7 +96,13 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
 
     for k in range(n + 1):
         t = k * h
-        s = to_vehicle_state(t, x)
+        rates = None
+        if measured:
+            rates = euler_rates_of((x[9], x[10], x[11]), (x[6], x[7], x[8]))
+            d = dist(t)
+            if d is not None:
+                rates = (rates[0] + d[9], rates[1] + d[10], rates[2] + d[11])
+        s = to_vehicle_state(t, x, rates)
         ref = traj(t)
         if k % decimation == 0 or cmd is None:
             cmd, status = ctrl.update(t, s, ref, h * decimation)
@@ -102,4 +121,4 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     if progress is not None:
         progress(1.0)
     return SimResult(rec.arrays(), wall, scenario.name, controller, actuator,
-                     1.0 / (h * decimation))
+                     1.0 / (h * decimation), euler_rates)

@@ -17,13 +17,18 @@ CHANNELS = ("z", "phi", "theta", "psi")
 
 @dataclass(frozen=True, slots=True)
 class VehicleState:
-    """What a controller sees: pose and rates, from the plant or from telemetry."""
+    """What a controller sees: pose and rates, from the plant or from telemetry.
+
+    ``euler_rates_rad_s`` is a measured (phi', theta', psi'); None means the controller rebuilds
+    it from the body rates, Psi' = W omega, which is all that MAVLink telemetry gives.
+    """
 
     t_s: float
     pos_enu_m: Vec3
     vel_enu_m_s: Vec3
     euler_rad: Vec3
     rates_flu_rad_s: Vec3
+    euler_rates_rad_s: Vec3 | None = None
 
 
 @dataclass(frozen=True, slots=True)

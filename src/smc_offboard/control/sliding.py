@@ -16,8 +16,10 @@ stage, so that the three differ only where the paper says they do:
   ``K / (T s + 1)``. The filter runs at every step on ``-beta sgn(sigma)`` (so it is warm when the
   band is entered) and is stepped before its output is used.
 
-The Euler rates fed back are rebuilt from the body rates, ``Psi' = W omega`` (what an IMU gives):
-a disturbance added straight to (23)-(24) is therefore not seen by the derivative terms.
+The Euler rates fed back are those of the state when it carries them (``measured``, e.g. the
+simulator's true Psi', which includes a disturbance added to (23)-(24)); otherwise they are
+rebuilt from the body rates, ``Psi' = W omega`` (what an IMU and MAVLink give), and a disturbance
+added straight to (23)-(24) is not seen by the derivative terms.
 The control is evaluated once per step and held (zero-order hold) over the step.
 W_G is taken from the previous command's rotor speeds through the nominal allocation.
 """
@@ -96,7 +98,10 @@ class SlidingModeController:
         tt = st / ct
         qs_rc = Q * sf + R * cf
         qc_rs = Q * cf - R * sf
-        phi_d, th_d, psi_d = P + qs_rc * tt, qc_rs, qs_rc / ct  # Psi' = W omega, (23)-(25)
+        if s.euler_rates_rad_s is None:
+            phi_d, th_d, psi_d = P + qs_rc * tt, qc_rs, qs_rc / ct  # Psi' = W omega, (23)-(25)
+        else:
+            phi_d, th_d, psi_d = s.euler_rates_rad_s
 
         e = (s.pos_enu_m[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
         ed = (s.vel_enu_m_s[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Vec3, VehicleState
 
-State = tuple[float, ...]
+State = Sequence[float]
 
 #: Names of the 12 states, index i = paper equation 14 + i.
 STATE_NAMES = ("x", "y", "z", "u", "v", "w", "P", "Q", "R", "phi", "theta", "psi")
@@ -61,7 +61,7 @@ class PlantConstants:
 
 
 def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
-                d: Sequence[float] | None = None) -> State:
+                d: Sequence[float] | None = None) -> list[float]:
     """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel."""
     _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
     sf, cf = math.sin(phi), math.cos(phi)
@@ -70,7 +70,7 @@ def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
     g = c.g
     wg = u.rotor_speed_sum_rad_s
     qs_rc = Q * sf + R * cf
-    out = (
+    out = [
         ct * cp * vu + (sf * st * cp - cf * sp) * vv + (cf * st * cp + sf * sp) * vw,  # (14)
         ct * sp * vu + (sf * st * sp + cf * cp) * vv + (cf * st * sp - sf * cp) * vw,  # (15)
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
@@ -83,10 +83,10 @@ def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
         P + qs_rc * st / ct,  # (23)
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
-    )
-    if d is None:
-        return out
-    return tuple(a + b for a, b in zip(out, d, strict=True))
+    ]
+    if d is not None:
+        out = [a + b for a, b in zip(out, d)]
+    return out
 
 
 def rotation(phi: float, theta: float, psi: float) -> tuple[Vec3, Vec3, Vec3]:
@@ -109,17 +109,17 @@ def euler_rates(euler: Vec3, rates_flu: Vec3) -> Vec3:
     return (P + qs_rc * math.sin(th) / ct, Q * cf - R * sf, qs_rc / ct)
 
 
-def to_vehicle_state(t: float, x: Sequence[float]) -> VehicleState:
+def to_vehicle_state(t: float, x: Sequence[float],
+                     euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
     """The controller's view of a plant state: world-frame velocity x' = R v (eqs 14-16)."""
-    r0, r1, r2 = rotation(x[9], x[10], x[11])
-    v = (x[3], x[4], x[5])
-    vel = (sum(a * b for a, b in zip(r0, v, strict=True)),
-           sum(a * b for a, b in zip(r1, v, strict=True)),
-           sum(a * b for a, b in zip(r2, v, strict=True)))
-    return VehicleState(t, (x[0], x[1], x[2]), vel, (x[9], x[10], x[11]), (x[6], x[7], x[8]))
+    (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = rotation(x[9], x[10], x[11])
+    u, v, w = x[3], x[4], x[5]
+    vel = (a0 * u + a1 * v + a2 * w, b0 * u + b1 * v + b2 * w, c0 * u + c1 * v + c2 * w)
+    return VehicleState(t, (x[0], x[1], x[2]), vel, (x[9], x[10], x[11]), (x[6], x[7], x[8]),
+                        euler_rates_rad_s)
 
 
-def from_vehicle_state(s: VehicleState) -> State:
+def from_vehicle_state(s: VehicleState) -> tuple[float, ...]:
     """The plant state of a :class:`VehicleState`: body velocity v = R^T x'."""
     rows = rotation(*s.euler_rad)
     vb = tuple(sum(rows[i][j] * s.vel_enu_m_s[i] for i in range(3)) for j in range(3))

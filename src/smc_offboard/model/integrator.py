@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-State = tuple[float, ...]
+State = list[float]
 
 
 def rk4_step(f: Callable[[float, Sequence[float]], Sequence[float]], t: float,
@@ -16,4 +16,4 @@ def rk4_step(f: Callable[[float, Sequence[float]], Sequence[float]], t: float,
     k3 = f(t + h2, [a + h2 * b for a, b in zip(x, k2)])
     k4 = f(t + h, [a + h * b for a, b in zip(x, k3)])
     h6 = h / 6.0
-    return tuple(a + h6 * (p + 2.0 * (q + r) + s) for a, p, q, r, s in zip(x, k1, k2, k3, k4))
+    return [a + h6 * (p + 2.0 * (q + r) + s) for a, p, q, r, s in zip(x, k1, k2, k3, k4)]

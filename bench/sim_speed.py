@@ -1,0 +1,60 @@
+"""Simulated steps per second of plant (RK4) + SOSMC at Ts = 1 ms, in one process.
+
+    .venv/bin/python bench/sim_speed.py [--scenario s3] [--controller sosmc] [--seconds 10]
+
+Prints the figure for the closed loop as `smc-sim` runs it (trajectory, controller, ideal
+actuator, RK4 plant, history recording) and for the bare plant + controller step.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+
+from smc_offboard import params
+from smc_offboard.control import make_controller
+from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, to_vehicle_state
+from smc_offboard.model.integrator import rk4_step
+from smc_offboard.sim import initial_state, simulate
+from smc_offboard.trajectories import make_trajectory
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="s3")
+    ap.add_argument("--controller", default="sosmc")
+    ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run")
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    vehicle, loop = params.load_vehicle(), params.load_position_loop()
+    gains = params.load_gains(a.controller)
+    sc = dataclasses.replace(params.load_scenario(a.scenario), duration_s=a.seconds)
+    steps = round(sc.duration_s / sc.ts_s)
+
+    best = 0.0
+    for _ in range(a.repeat):
+        r = simulate(sc, a.controller, gains, vehicle, loop, "ideal")
+        best = max(best, steps / r.wall_s)
+    print(f"smc-sim closed loop ({sc.name}, {a.controller}, ideal, recording): "
+          f"{best:,.0f} steps/s")
+
+    consts = PlantConstants.of(vehicle)
+    ctrl = make_controller(a.controller, gains, vehicle, loop)
+    traj = make_trajectory(sc.trajectory)
+    best = 0.0
+    for _ in range(a.repeat):
+        ctrl.reset()
+        x = initial_state(sc)
+        t0 = time.perf_counter()
+        for k in range(steps):
+            t = k * sc.ts_s
+            cmd, _ = ctrl.update(t, to_vehicle_state(t, x), traj(t), sc.ts_s)
+            u = PlantInput(cmd.thrust_n, *cmd.torque_flu_nm)
+            x = rk4_step(lambda tt, xs, u=u: derivatives(xs, u, consts), t, x, sc.ts_s)
+        best = max(best, steps / (time.perf_counter() - t0))
+    print(f"bare plant (RK4) + {a.controller} step: {best:,.0f} steps/s (target >= 50,000)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,134 @@
+"""The paper's figures (Figs. 2-12) from time histories, with matplotlib's headless Agg backend.
+
+Per run: ``trajectory_3d.png`` (Figs. 2, 7, 8, 10), ``sliding.png`` (Figs. 3, 11),
+``errors.png`` (Figs. 4, 9), ``error_rates.png`` (Fig. 5), ``controls.png`` (Figs. 6, 12).
+:func:`comparison_figures` overlays several runs in the same five figures.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from smc_offboard.analysis.metrics import tracking_errors  # noqa: E402
+
+History = Mapping[str, np.ndarray]
+
+_CHANNEL_LABELS = {"z": ("z", "m"), "phi": (r"\phi", "rad"), "theta": (r"\theta", "rad"),
+                   "psi": (r"\psi", "rad")}
+_COMMANDS = (("thrust_n", "T", "N"), ("tau_x_nm", r"\tau_x", "N m"),
+             ("tau_y_nm", r"\tau_y", "N m"), ("tau_z_nm", r"\tau_z", "N m"))
+FIGURES = ("trajectory_3d", "sliding", "errors", "error_rates", "controls")
+
+
+def _has(h: History, *cols: str) -> bool:
+    return all(c in h and len(h[c]) > 0 and np.any(np.isfinite(h[c])) for c in cols)
+
+
+def _grid(title: str, n: int) -> tuple[plt.Figure, np.ndarray]:
+    rows = (n + 1) // 2
+    fig, axes = plt.subplots(rows, 2, figsize=(11, 2.6 * rows + 0.6), sharex=True,
+                             squeeze=False)
+    fig.suptitle(title)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    return fig, axes.ravel()
+
+
+def _save(fig: plt.Figure, path: Path) -> Path:
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _trajectory(runs: Sequence[tuple[str, History]], title: str, path: Path) -> Path:
+    fig = plt.figure(figsize=(8, 7))
+    ax = fig.add_subplot(projection="3d")
+    first = runs[0][1]
+    if _has(first, "x_ref", "y_ref", "z_ref"):
+        ax.plot(first["x_ref"], first["y_ref"], first["z_ref"], "k--", lw=1.2, label="reference")
+    for label, h in runs:
+        ax.plot(h["x"], h["y"], h["z"], lw=1.0, label=label)
+    ax.set_xlabel("x (East) [m]")
+    ax.set_ylabel("y (North) [m]")
+    ax.set_zlabel("z (Up) [m]")
+    ax.set_title(title)
+    ax.legend(loc="upper left")
+    return _save(fig, path)
+
+
+def _channels(runs: Sequence[tuple[str, History]], prefix: str, sym: str, title: str,
+              path: Path, rate: bool = False) -> Path | None:
+    names = [c for c in _CHANNEL_LABELS if any(_has(h, f"{prefix}_{c}") for _, h in runs)]
+    if not names:
+        return None
+    fig, axes = _grid(title, len(names))
+    for ax, c in zip(axes, names, strict=False):
+        var, unit = _CHANNEL_LABELS[c]
+        for label, h in runs:
+            if _has(h, f"{prefix}_{c}"):
+                ax.plot(h["t_s"], h[f"{prefix}_{c}"], lw=0.8, label=label)
+        unit = f"{unit}/s" if rate else ("" if prefix == "sigma" else unit)
+        ax.set_ylabel(f"${sym}_{{{var}}}$" + (f" [{unit}]" if unit else ""))
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[len(names):]:
+        ax.set_visible(False)
+    return _save(fig, path)
+
+
+def _errors(runs: Sequence[tuple[str, History]], title: str, path: Path) -> Path:
+    panels = [("x", "e_x", "m"), ("y", "e_y", "m"), ("z", "e_z", "m"), ("psi", r"e_\psi", "rad")]
+    extra = [(c, f"e_{{\\{c}}}", "rad") for c in ("phi", "theta")
+             if any(_has(h, f"e_{c}") for _, h in runs)]
+    fig, axes = _grid(title, len(panels) + len(extra))
+    for ax, (key, sym, unit) in zip(axes, panels + extra, strict=False):
+        for label, h in runs:
+            e = tracking_errors(h)[key] if key in ("x", "y", "z", "psi") else h[f"e_{key}"]
+            ax.plot(h["t_s"], e, lw=0.8, label=label)
+        ax.set_ylabel(f"${sym}$ [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    for ax in axes[len(panels) + len(extra):]:
+        ax.set_visible(False)
+    return _save(fig, path)
+
+
+def _controls(runs: Sequence[tuple[str, History]], title: str, path: Path) -> Path:
+    fig, axes = _grid(title, 4)
+    for ax, (col, sym, unit) in zip(axes, _COMMANDS, strict=True):
+        for label, h in runs:
+            if _has(h, col):
+                ax.plot(h["t_s"], h[col], lw=0.6, label=label)
+        ax.set_ylabel(f"${sym}$ [{unit}]")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(fig, path)
+
+
+def comparison_figures(runs: Sequence[tuple[str, History]], out_dir: Path,
+                       title: str) -> list[Path]:
+    """The five figures for one or more labelled runs; returns the files written."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [_trajectory(runs, f"Trajectory tracking — {title}", out_dir / "trajectory_3d.png"),
+               _errors(runs, f"Tracking errors — {title}", out_dir / "errors.png"),
+               _controls(runs, f"Control signals — {title}", out_dir / "controls.png")]
+    for prefix, sym, name, fig_title, rate in (
+            ("sigma", r"\sigma", "sliding", "Sliding variables", False),
+            ("edot", r"\dot e", "error_rates", "First derivatives of the tracking errors", True)):
+        p = _channels(runs, prefix, sym, f"{fig_title} — {title}", out_dir / f"{name}.png", rate)
+        if p is not None:
+            written.append(p)
+    return written
+
+
+def run_figures(h: History, out_dir: Path, title: str, label: str) -> list[Path]:
+    """The paper's figures for a single run."""
+    return comparison_figures([(label, h)], out_dir, title)

@@ -1,0 +1,1 @@
+"""Command-line entry points: thin ``main(argv) -> int`` functions over the library."""
