@@ -110,9 +110,9 @@ def test_saturation_priority_roll_pitch_kept_exactly_thrust_gives(vehicle, t, tx
 
 
 def test_saturation_priority_yaw_is_reduced_before_roll_pitch(vehicle):
-    """GIVEN hover thrust, a roll torque that fits and a yaw torque far beyond the motors
+    """GIVEN hover thrust, roll/pitch torques that fit and a yaw torque far beyond the motors
     WHEN mixed THEN roll and pitch are delivered exactly, yaw keeps its sign but is cut down
-    to what fits (some rotor at a limit) and thrust stays at hover."""
+    to the largest share that fits (the rotor spread then uses the whole range)."""
     t = vehicle.mass_kg * vehicle.gravity_m_s2
     for tz in (2.0, -2.0):
         out = mix(t, 0.5, -0.2, tz, vehicle)
@@ -120,21 +120,22 @@ def test_saturation_priority_yaw_is_reduced_before_roll_pitch(vehicle):
         assert out.saturated
         assert_allclose(got[1:3], (0.5, -0.2), rtol=1e-9)
         assert 0.0 < got[3] / tz < 1.0
-        assert got[0] == pytest.approx(t, rel=1e-6)
-        # the yaw share is the largest that fits: the motor spread uses the whole range
         spread = max(out.omega_sq) - min(out.omega_sq)
         assert spread == pytest.approx(top(vehicle), rel=1e-6)
+        assert min(out.omega_sq) == pytest.approx(0.0, abs=1e-6 * top(vehicle))
 
 
 def test_saturation_roll_pitch_beyond_range_are_scaled_keeping_direction(vehicle):
     """GIVEN roll/pitch torques whose differential alone exceeds the motor range WHEN mixed
-    THEN they are scaled by one common factor (direction kept) and yaw is dropped."""
+    THEN they are scaled by one common factor (direction kept), the rotors span the whole
+    range, and at most the demanded yaw (same sign) is added."""
     out = mix(20.0, 6.0, -3.0, 0.1, vehicle)
     got = allocation.forward(out.omega_sq, vehicle)
     assert out.saturated
     assert got[1] / got[2] == pytest.approx(6.0 / -3.0, rel=1e-9)
     assert 0.0 < got[1] < 6.0
-    assert got[3] == pytest.approx(0.0, abs=1e-9)
+    assert max(out.omega_sq) - min(out.omega_sq) == pytest.approx(top(vehicle), rel=1e-9)
+    assert 0.0 <= got[3] <= 0.1 + 1e-12
 
 
 # ---------------------------------------------------------------------------------------------
@@ -151,13 +152,13 @@ def test_motor_lag_step_response_follows_one_minus_exp(vehicle):
     act.reset((w0 * w0,) * 4)
     t_cmd = 1.4 * v.mass_kg * v.gravity_m_s2
     w1 = math.sqrt(t_cmd / (4 * v.thrust_coeff_n_s2))
-    for k in range(1, 301):
+    for k in range(1, 601):
         u = act.apply(Command(t_cmd, (0.0, 0.0, 0.0)), dt)
         expected_w = w1 + (w0 - w1) * math.exp(-k * dt / tau)
         assert_allclose(np.sqrt(act.omega_sq), [expected_w] * 4, rtol=1e-12)
         assert u.thrust_n == pytest.approx(4 * v.thrust_coeff_n_s2 * expected_w**2, rel=1e-12)
         assert u.torque_x_nm == pytest.approx(0.0, abs=1e-12)
-    assert u.thrust_n == pytest.approx(t_cmd, rel=1e-4)  # 6 tau later: within e^-6
+    assert u.thrust_n == pytest.approx(t_cmd, rel=1e-4)  # 12 tau later: within e^-12
 
 
 @given(t=st.floats(-20, 80), tx=torque, ty=torque, tz=st.floats(-0.5, 0.5))
