@@ -15,6 +15,7 @@ import numpy as np
 
 from smc_offboard.control import make_controller
 from smc_offboard.disturbances import make_disturbance
+from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import Recorder
 from smc_offboard.model.actuators import make_actuator
 from smc_offboard.model.dynamics import (
@@ -36,7 +37,7 @@ from smc_offboard.params import (
 from smc_offboard.trajectories import make_trajectory
 from smc_offboard.types import VehicleState
 
-EULER_RATE_SOURCES = ("measured", "rebuilt")
+EULER_RATE_SOURCES = ("measured", "differentiated", "rebuilt")
 
 
 @dataclass(frozen=True)
@@ -68,12 +69,15 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     scenario's ``plant:`` overrides of it.
 
     ``euler_rates``: ``measured`` gives the controller the plant's true (phi', theta', psi'),
-    disturbance included; ``rebuilt`` lets it compute W omega from the body rates, as it must
-    over MAVLink. They differ only when a disturbance enters (23)-(25).
+    disturbance included; ``differentiated`` a backward difference of the attitude at the
+    control rate (what the offboard process can do with MAVLink attitude); ``rebuilt`` lets the
+    controller compute W omega from the body rates. They differ only when a disturbance enters
+    (23)-(25).
     """
     if euler_rates not in EULER_RATE_SOURCES:
         raise ValueError(f"euler_rates must be one of {EULER_RATE_SOURCES}")
     measured = euler_rates == "measured"
+    differentiator = EulerRateDifferentiator() if euler_rates == "differentiated" else None
     plant = plant_params(vehicle, scenario)
     consts = PlantConstants.of(plant)
     ctrl = make_controller(controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
@@ -102,9 +106,12 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
             d = dist(t)
             if d is not None:
                 rates = (rates[0] + d[9], rates[1] + d[10], rates[2] + d[11])
+        control_step = k % decimation == 0
+        if differentiator is not None and control_step:
+            rates = differentiator.update(t, (x[9], x[10], x[11]))
         s = to_vehicle_state(t, x, rates)
         ref = traj(t)
-        if k % decimation == 0 or cmd is None:
+        if control_step:
             cmd, status = ctrl.update(t, s, ref, h * decimation)
         u = act.apply(cmd, h)
         rec.append((t, *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s,

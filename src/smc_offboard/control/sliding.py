@@ -11,7 +11,9 @@ stage, so that the three differ only where the paper says they do:
   ``omega'_des = W^-1 (Psi''_des - W' omega)``,
   ``tau = J omega'_des + omega x J omega + omega x h``,
   with ``h = I_zzm W_G e_z``: (44)-(45) without their algebraic loop in Q', R' (errata).
-* ``u_eq`` holds sigma' = 0 on the surface; ``u_sw = -beta sgn(sigma)`` (eqs 30, 43).
+* ``u_eq`` holds sigma' = 0 on the surface; ``u_sw = -beta sgn(sigma)`` (eqs 30, 43). For a
+  long control period the SOSM regularisation is widened so that the held control stays stable
+  (:meth:`SecondOrderSurface.for_period`).
 * **HGA** (eq 46): while ``|sigma| <= sigma_d`` the switching term is replaced by its low-pass
   ``K / (T s + 1)``. The filter runs at every step on ``-beta sgn(sigma)`` (so it is warm when the
   band is entered) and is stepped before its output is used.
@@ -77,6 +79,8 @@ class SlidingModeController:
             LowPass(k, tc) for k, tc in zip(hga.gain.as_tuple(), hga.time_constant_s.as_tuple(),
                                             strict=True)))  # type: ignore[arg-type]
         self._wg = 0.0
+        self._dt = -1.0
+        self._active = surfaces
         self.reset()
 
     def reset(self) -> None:
@@ -110,8 +114,11 @@ class SlidingModeController:
         ueq = [0.0] * 4
         usw = [0.0] * 4
         hga = self._hga
+        if dt != self._dt:
+            self._active = tuple(sf.for_period(dt) for sf in self.surfaces)
+            self._dt = dt
         for i in range(4):
-            surf = self.surfaces[i]
+            surf = self._active[i]
             sg = surf.sigma(e[i], ed[i])
             sw = -self.beta[i] * sgn(sg)
             if hga is not None:

@@ -43,6 +43,18 @@ class SecondOrderSurface:
         """The e'' that holds sigma' = 0: ``-c sig'(e) e'`` (eqs 34, 41)."""
         return -self.c * sig_half_slope(e, self.delta) * e_dot
 
+    def for_period(self, dt: float) -> SecondOrderSurface:
+        """The surface for a control held over ``dt``: ``delta >= (c dt)^2``.
+
+        Near e = 0 the regularised surface is linear with slope ``c / sqrt(delta)``, and so is
+        the velocity feedback of the equivalent control; with a zero-order hold that loop is
+        stable only while slope * dt stays below 2. The floor keeps it at most 1: no change at
+        the paper's 1 ms (and at 250 Hz) with the paper's gains; at 50 Hz it widens delta_z
+        from 1 cm to 11.6 cm.
+        """
+        floor = (self.c * dt) ** 2
+        return self if self.delta >= floor else SecondOrderSurface(self.c, floor)
+
 
 @dataclass(frozen=True, slots=True)
 class LinearSurface:
@@ -55,6 +67,9 @@ class LinearSurface:
 
     def equivalent(self, e: float, e_dot: float) -> float:
         return -self.lam * e_dot
+
+    def for_period(self, dt: float) -> LinearSurface:
+        return self
 
 
 Surface = SecondOrderSurface | LinearSurface
