@@ -30,6 +30,7 @@ from smc_offboard.model.dynamics import (
     PlantInput,
     derivatives,
     from_vehicle_state,
+    rotation,
 )
 from smc_offboard.types import Reference, VehicleState
 
@@ -417,3 +418,50 @@ def test_command_filter_first_update_starts_at_rest_on_its_input():
     assert f.update(0.3, TS) == (0.3, 0.0, 0.0)
     x, xd, xdd = f.update(0.3, TS)
     assert x == pytest.approx(0.3, abs=1e-15) and abs(xd) < 1e-12 and abs(xdd) < 1e-9
+
+
+# ---------------------------------------------------------------------------------------------
+# Flat mapping and the x-y loop
+# ---------------------------------------------------------------------------------------------
+@given(a=st.tuples(st.floats(-5, 5), st.floats(-5, 5), st.floats(-5, 5)),
+       psi=st.floats(-math.pi, math.pi))
+def test_flat_attitude_points_body_z_along_a_plus_g(a, psi):
+    """GIVEN a desired acceleration a and yaw psi THEN R(phi_ref, theta_ref, psi) e_z is the unit
+    vector of a + g e_z (errata: flat mapping)."""
+    g = 9.81
+    phi, th = flat_attitude(*a, psi, g)
+    ez = np.array(rotation(phi, th, psi))[:, 2]
+    f = np.array([a[0], a[1], a[2] + g])
+    assert_allclose(ez, f / np.linalg.norm(f), atol=1e-12)
+
+
+@pytest.mark.parametrize(("offset", "axis", "sign"), [
+    ((0.2, 0.0), 1, -1),  # east of the reference: pitch down (theta < 0) to accelerate west
+    ((-0.2, 0.0), 1, +1),
+    ((0.0, 0.2), 0, +1),  # north of it: roll right (phi > 0) to accelerate south
+    ((0.0, -0.2), 0, -1),
+])
+def test_position_loop_tilts_toward_the_reference(gains, vehicle, position_loop, offset, axis,
+                                                  sign):
+    """GIVEN the vehicle off a hover reference in x or y, yaw 0, at rest THEN the attitude
+    reference tilts body z back toward the reference."""
+    c = ctrl("sosmc", gains, vehicle, position_loop)
+    ref = hover_ref(yaw=0.0)
+    s = state(pos=(1.0 + offset[0], -2.0 + offset[1], 3.0), euler=(0.0, 0.0, 0.0))
+    _, status = c.update(0.0, s, ref, TS)
+    assert np.sign(status.attitude_ref_rad[axis]) == sign
+    assert status.attitude_ref_rad[1 - axis] == pytest.approx(0.0, abs=1e-15)
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_yaw_error_is_taken_the_short_way_across_pi(name, gains, vehicle, position_loop):
+    """GIVEN psi = pi - 0.05 and psi_ref = -pi + 0.05 (0.1 rad apart across the cut) THEN
+    e_psi = -0.1 rad and tau_z > 0 (turn through pi, not the long way)."""
+    c = ctrl(name, gains, vehicle, position_loop)
+    _, status = c.update(0.0, state(euler=(0.0, 0.0, math.pi - 0.05)),
+                         hover_ref(yaw=-math.pi + 0.05), TS)
+    assert status.error[3] == pytest.approx(-0.1, abs=1e-12)
+    c.reset()
+    cmd, _ = c.update(0.0, state(euler=(0.0, 0.0, math.pi - 0.05)),
+                      hover_ref(yaw=-math.pi + 0.05), TS)
+    assert cmd.torque_flu_nm[2] > 0.0
