@@ -122,3 +122,27 @@ def test_sosmc_rejects_a_stronger_matched_pulse_within_motor_authority(actuator,
     t = h["t_s"]
     assert np.max(np.abs(e[(t >= 2.0) & (t < 3.0)])) < 0.01
     assert np.max(np.abs(e[t >= 4.0])) < 0.01
+
+
+def test_s1_history_columns_are_consistent_with_the_laws_and_the_helix():
+    """GIVEN the s1 SOSMC history THEN the reference columns are the helix (cos 0.5t, sin 0.5t,
+    2 + 0.1t), e_z = z - z_ref, sigma_z = e_z' + c_z sig(e_z), and the recorded thrust is
+    m (g + z''_ref + u_eq + u_sw) / (c_phi c_theta) (eq 37 in its exact form)."""
+    h = run("s1", "sosmc")
+    g = params.load_gains("sosmc")
+    v = params.load_vehicle()
+    t = h["t_s"]
+    assert_allclose = np.testing.assert_allclose
+    assert_allclose(t[1] - t[0], 1e-3)
+    assert_allclose(h["x_ref"], np.cos(0.5 * t), atol=1e-12)
+    assert_allclose(h["y_ref"], np.sin(0.5 * t), atol=1e-12)
+    assert_allclose(h["z_ref"], 2.0 + 0.1 * t, atol=1e-12)
+    assert_allclose(h["e_z"], h["z"] - h["z_ref"], atol=1e-12)
+    assert_allclose(h["edot_z"], h["vz"] - 0.1, atol=1e-12)
+    e = h["e_z"]
+    assert_allclose(h["sigma_z"], h["edot_z"] + g.c.z * e * (e * e + g.reg_length_m**2) ** -0.25,
+                    atol=1e-9)
+    thrust = v.mass_kg * (v.gravity_m_s2 + h["ueq_z"] + h["usw_z"]) / (
+        np.cos(h["phi"]) * np.cos(h["theta"]))
+    assert_allclose(h["thrust_n"], thrust, rtol=1e-9)
+    assert set(np.unique(h["usw_z"])) <= {-g.beta.z, 0.0, g.beta.z}
