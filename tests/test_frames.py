@@ -123,3 +123,23 @@ def test_normalise_rejects_zero_and_nan():
         frames.quat_normalise((0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError):
         frames.quat_normalise((math.nan, 0.0, 0.0, 1.0))
+
+
+@given(euler)
+def test_quat_from_matrix_inverts_rotation(e):
+    assert same_rotation(frames.quat_from_matrix(rotation(*e)), frames.quat_from_euler(e))
+
+
+@given(angle)
+def test_yaw_maps_agree_with_euler(y):
+    assert frames.yaw_ned_to_enu(y) == pytest.approx(frames.euler_ned_to_enu((0.0, 0.0, y))[2])
+    assert frames.yaw_rate_ned_to_enu(0.3) == -0.3
+
+
+def test_geodetic_known_offsets():
+    # GIVEN 1 km north and 1 km east of a point on the equator, 10 m down
+    lat, lon, alt = frames.ned_to_geodetic((1000.0, 1000.0, 10.0), 0.0, 0.0, 100.0)
+    # THEN one degree is 2 pi R / 360 both ways there, and altitude is 90 m
+    assert lat == pytest.approx(1000.0 / (2 * math.pi * frames.EARTH_RADIUS_M / 360))
+    assert lon == pytest.approx(lat)
+    assert alt == pytest.approx(90.0)

@@ -133,3 +133,46 @@ def quat_enu_to_ned(q_enu_flu: Quat) -> Quat:
 def quat_ned_to_enu(q_ned_frd: Quat) -> Quat:
     """Attitude of FRD w.r.t. NED -> of FLU w.r.t. ENU."""
     return quat_mul(quat_mul(quat_conj(Q_NED_ENU), q_ned_frd), quat_conj(Q_FLU_FRD))
+
+
+def quat_from_matrix(r: tuple[Vec3, Vec3, Vec3]) -> Quat:
+    """Rotation matrix (rows) -> unit quaternion with w >= 0 (Shepperd's method)."""
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = r
+    tr = m00 + m11 + m22
+    if tr > 0.0:
+        s = 2.0 * math.sqrt(tr + 1.0)
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+
+
+# ------------------------------------------------------------------------------- yaw, geodesy
+def yaw_ned_to_enu(yaw_ned_rad: float) -> float:
+    """Heading: ``pi/2 - yaw`` wrapped (the same map both ways)."""
+    return wrap_pi(0.5 * math.pi - yaw_ned_rad)
+
+
+def yaw_rate_ned_to_enu(rate_ned_rad_s: float) -> float:
+    """Yaw rate about down -> about up (the same map both ways)."""
+    return -rate_ned_rad_s
+
+
+#: WGS-84 equatorial radius (m), for the flat-earth local <-> geodetic map.
+EARTH_RADIUS_M = 6378137.0
+
+
+def ned_to_geodetic(pos_ned_m: Vec3, lat0_deg: float, lon0_deg: float,
+                    alt0_m: float) -> tuple[float, float, float]:
+    """Local NED about a home point -> (lat deg, lon deg, alt m AMSL), flat-earth (small areas)."""
+    lat = lat0_deg + math.degrees(pos_ned_m[0] / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(pos_ned_m[1] / (EARTH_RADIUS_M * math.cos(math.radians(
+        lat0_deg))))
+    return (lat, lon, alt0_m - pos_ned_m[2])

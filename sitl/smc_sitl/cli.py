@@ -1,0 +1,161 @@
+"""``smc-sitl``: the command line of the SITL flight controller.
+
+    smc-sitl                                  # PX4 ports, real time, on the ground at the origin
+    smc-sitl --scenario s3 --spawn scenario --lockstep
+    smc-sitl --out udp:127.0.0.1:14551 --speed 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import signal
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+
+from smc_offboard import frames
+from smc_offboard.disturbances import make_disturbance
+from smc_offboard.params import PARAMS_DIR, ParamError, load_scenario, load_vehicle, plant_params
+from smc_offboard.sim import initial_state
+from smc_sitl.config import load_sitl
+from smc_sitl.server import LinkSpec, Sitl
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(f"expected HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+def _out(text: str) -> tuple[str, int]:
+    if not text.startswith("udp:"):
+        raise argparse.ArgumentTypeError(f"expected udp:HOST:PORT, got {text!r}")
+    return _host_port(text[4:])
+
+
+def _positive(text: str) -> float:
+    v = float(text)
+    if not v > 0.0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    return v
+
+
+def _port(text: str) -> int:
+    v = int(text)
+    if not 0 <= v < 65536:
+        raise argparse.ArgumentTypeError(f"port out of range: {text}")
+    return v
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="smc-sitl", description=(
+        "Python quadrotor SITL speaking MAVLink 2 over UDP like PX4 SITL: the GCS link binds "
+        "--gcs-port and speaks first to 127.0.0.1:14550, the API link binds --api-port and "
+        "speaks to 127.0.0.1:14540; each then replies to its last peer."))
+    p.add_argument("--params", type=Path, default=PARAMS_DIR, metavar="DIR",
+                   help="parameter directory (vehicle.yaml, sitl.yaml, scenarios/)")
+    p.add_argument("--scenario", help="scenario name or YAML: disturbances, plant overrides")
+    p.add_argument("--spawn", choices=("ground", "scenario"), default="ground",
+                   help="start on the ground at the origin, or armed and held at the "
+                        "scenario's initial state (motors at hover) until OFFBOARD")
+    p.add_argument("--bind", default="127.0.0.1", help="address the links bind to")
+    p.add_argument("--gcs-port", type=_port, help="GCS link bind port (default 18570; 0 any)")
+    p.add_argument("--api-port", type=_port, help="API link bind port (default 14580; 0 any)")
+    p.add_argument("--gcs-remote", type=_host_port, metavar="HOST:PORT",
+                   help="where the GCS link speaks first (default 127.0.0.1:14550)")
+    p.add_argument("--api-remote", type=_host_port, metavar="HOST:PORT",
+                   help="where the API link speaks first (default 127.0.0.1:14540)")
+    p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
+                   help="extra output link (GCS stream rates); repeatable")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--realtime", action="store_true", help="real time (default)")
+    mode.add_argument("--lockstep", action="store_true",
+                      help="simulated time advances only as setpoints arrive")
+    p.add_argument("--lockstep-steps", type=int, metavar="N",
+                   help="plant steps per accepted setpoint (default SIM_LS_STEPS; "
+                        "plant rate / controller rate)")
+    p.add_argument("--speed", type=_positive, default=1.0, help="real-time factor (free running)")
+    p.add_argument("--signing-key", metavar="PASSPHRASE",
+                   help="MAVLink 2 signing, key = SHA-256 of the passphrase (as MAVProxy); "
+                        "unsigned commands and setpoints are then refused")
+    p.add_argument("--duration", type=_positive, metavar="S",
+                   help="stop after S seconds of simulated time")
+    p.add_argument("--quiet", action="store_true", help="no start-up line on stderr")
+    return p
+
+
+def make_sitl(args: argparse.Namespace) -> Sitl:
+    """Build the SITL from parsed arguments (raises ParamError on bad parameter files)."""
+    cfg = load_sitl(args.params)
+    vehicle = load_vehicle(args.params)
+    plant_vehicle, dist = vehicle, make_disturbance(())
+    airborne = args.spawn == "scenario"
+    yaw_enu = frames.yaw_ned_to_enu(cfg.home.spawn_yaw_ned_rad)
+    x0: tuple[float, ...] = (0.0,) * 11 + (yaw_enu,)
+    if args.scenario:
+        sc = load_scenario(args.scenario, args.params)
+        plant_vehicle = plant_params(vehicle, sc, args.scenario)
+        dist = make_disturbance(sc.disturbances)
+        if airborne:
+            x0 = initial_state(sc)
+    elif airborne:
+        raise ParamError("--spawn scenario needs --scenario")
+    lk = cfg.link
+    local = "127.0.0.1"
+    links = [
+        LinkSpec("gcs", (args.bind, lk.gcs_port if args.gcs_port is None else args.gcs_port),
+                 args.gcs_remote or (local, lk.gcs_remote_port), cfg.streams.gcs.as_dict()),
+        LinkSpec("api", (args.bind, lk.api_port if args.api_port is None else args.api_port),
+                 args.api_remote or (local, lk.api_remote_port), cfg.streams.api.as_dict()),
+    ]
+    links += [LinkSpec(f"out{i}", (args.bind, 0), out, cfg.streams.gcs.as_dict())
+              for i, out in enumerate(args.out)]
+    key = hashlib.sha256(args.signing_key.encode()).digest() if args.signing_key else None
+    return Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, airborne=airborne,
+                signing_key=key, lockstep=args.lockstep, lockstep_steps=args.lockstep_steps)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.lockstep_steps is not None and args.lockstep_steps < 1:
+        print("smc-sitl: --lockstep-steps must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        sitl = make_sitl(args)
+    except ParamError as exc:
+        print(f"smc-sitl: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"smc-sitl: cannot open link: {exc}", file=sys.stderr)
+        return 1
+
+    def stop(_sig: int, _frame: object) -> None:
+        sitl.stop = True
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, stop)
+        signal.signal(signal.SIGINT, stop)
+    if not args.quiet:
+        where = ", ".join(f"{lk.name} {args.bind}:{lk.port} -> {lk.peer[0]}:{lk.peer[1]}"
+                          for lk in sitl.links)
+        clock = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
+        print(f"smc-sitl: {where}; {clock}", file=sys.stderr, flush=True)
+    try:
+        if args.lockstep:
+            sitl.run_lockstep(args.duration)
+        else:
+            sitl.run_realtime(args.speed, args.duration)
+    finally:
+        sitl.close()
+    return 0
+
+
+def entry() -> None:
+    sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

@@ -1,0 +1,69 @@
+"""Time: the simulated clock (integer microseconds since boot) and real-time pacing.
+
+:class:`Pacer` paces steps against absolute deadlines ``t0 + k * period / speed`` (never relative
+sleeps, so errors do not accumulate): it waits for I/O until shortly before each deadline, then
+spins the last ``spin_s``, and records how late each step started (``errors_s``). If it falls
+more than ``max_lag_s`` behind (a stopped process, an overloaded machine) it re-anchors instead of
+bursting to catch up. Lockstep needs no pacer: the server advances :class:`SimClock` per setpoint.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import deque
+from collections.abc import Callable
+
+
+class SimClock:
+    """Simulated time since boot, advanced by whole plant steps (no float drift)."""
+
+    def __init__(self, dt_us: int) -> None:
+        self.dt_us = dt_us
+        self.t_us = 0
+        self.steps = 0
+
+    @property
+    def t_s(self) -> float:
+        return self.t_us * 1e-6
+
+    def advance(self) -> None:
+        self.t_us += self.dt_us
+        self.steps += 1
+
+
+class Pacer:
+    """Absolute-deadline pacing of a fixed-period loop at ``speed`` x real time."""
+
+    def __init__(self, period_s: float, speed: float = 1.0, spin_s: float = 2e-4,
+                 max_lag_s: float = 0.1, history: int = 100_000,
+                 now: Callable[[], float] = time.perf_counter) -> None:
+        if not (period_s > 0.0 and speed > 0.0):
+            raise ValueError("period and speed must be > 0")
+        self.period = period_s / speed
+        self.spin_s = spin_s
+        self.max_lag_s = max_lag_s
+        self.now = now
+        self.errors_s: deque[float] = deque(maxlen=history)
+        self.reanchors = 0
+        self._t0 = now()
+        self._k = 0
+
+    def start(self) -> None:
+        self._t0 = self.now()
+        self._k = 0
+
+    def wait(self, wait_io: Callable[[float], None]) -> None:
+        """Return at the next deadline; ``wait_io(timeout_s)`` serves I/O meanwhile."""
+        self._k += 1
+        deadline = self._t0 + self._k * self.period
+        now = self.now()
+        while deadline - now > self.spin_s:
+            wait_io(deadline - now - self.spin_s)
+            now = self.now()
+        while now < deadline:
+            now = self.now()
+        late = now - deadline
+        self.errors_s.append(late)
+        if late > self.max_lag_s:
+            self.reanchors += 1
+            self._t0, self._k = now, 0

@@ -1,0 +1,283 @@
+"""SITL parameters: the schema of ``params/sitl.yaml`` and the MAVLink parameter table from it.
+
+Fields declared with :func:`px4` carry a PX4-style parameter name; :func:`param_entries` walks
+the schema and turns exactly those into the PARAM_* table, with the loader's own bounds, so a
+PARAM_SET is validated like a YAML key (:func:`smc_offboard.params.replace_checked`). Vehicle
+constants are listed read-only (``SIM_*``), from :class:`~smc_offboard.params.VehicleParams`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+from smc_offboard.params import (
+    PARAMS_DIR,
+    ParamError,
+    VehicleParams,
+    load,
+    replace_checked,
+    spec,
+)
+
+
+def px4(name: str, unit: str, lo: float | None = None, hi: float | None = None, *,
+        lo_open: bool = False, writable: bool = True, doc: str = "") -> Any:
+    """A schema field exposed as MAVLink parameter ``name`` (at most 16 characters)."""
+    assert len(name) <= 16, name
+    return field(metadata={**spec(unit, lo, hi, lo_open=lo_open, doc=doc), "param": name,
+                           "writable": writable})
+
+
+@dataclass(frozen=True)
+class Rates:
+    plant_rate_hz: float = px4("SIM_RATE", "Hz", 50.0, 10000.0, writable=False)
+    inner_loop_decimation: int = px4("SIM_CTRL_DEC", "", 1, 20, writable=False)
+    lockstep_steps: int = px4("SIM_LS_STEPS", "", 1, 1000,
+                              doc="plant steps per accepted setpoint in lockstep")
+
+    @property
+    def dt_s(self) -> float:
+        return 1.0 / self.plant_rate_hz
+
+    @property
+    def dt_us(self) -> int:
+        return int(round(1e6 / self.plant_rate_hz))
+
+
+@dataclass(frozen=True)
+class Offboard:
+    loss_timeout_s: float = px4("COM_OF_LOSS_T", "s", 0.0, 60.0, lo_open=True)
+    loss_action: int = px4("COM_OBL_ACT", "", 0, 1, doc="0 land, 1 hold")
+    min_rate_hz: float = px4("COM_OF_MIN_HZ", "Hz", 0.0, 100.0, lo_open=True)
+    stream_time_s: float = px4("COM_OF_STREAM_T", "s", 0.0, 10.0)
+
+
+@dataclass(frozen=True)
+class Commander:
+    disarm_land_s: float = px4("COM_DISARM_LAND", "s", 0.0, 20.0)
+    disarm_preflight_s: float = px4("COM_DISARM_PRFLT", "s", 0.0, 100.0, doc="0 off")
+    takeoff_alt_m: float = px4("MIS_TAKEOFF_ALT", "m", 0.0, 100.0, lo_open=True)
+    takeoff_speed_m_s: float = px4("MPC_TKO_SPEED", "m/s", 0.0, 5.0, lo_open=True)
+    land_speed_m_s: float = px4("MPC_LAND_SPEED", "m/s", 0.0, 5.0, lo_open=True)
+    arm_max_tilt_deg: float = px4("COM_ARM_IMU_ANG", "deg", 0.0, 180.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Home:
+    lat_deg: float = px4("SIM_HOME_LAT", "deg", -90.0, 90.0, writable=False)
+    lon_deg: float = px4("SIM_HOME_LON", "deg", -180.0, 180.0, writable=False)
+    alt_m: float = px4("SIM_HOME_ALT", "m", -500.0, 10000.0, writable=False)
+    spawn_yaw_ned_rad: float = px4("SIM_SPAWN_YAW", "rad", -math.pi, math.pi, writable=False)
+
+
+@dataclass(frozen=True)
+class AttitudeGains:
+    """Attitude P (1/s) and rate PID; the rate loop outputs angular acceleration (tau = J a)."""
+
+    roll_p: float = px4("MC_ROLL_P", "1/s", 0.0, 50.0)
+    pitch_p: float = px4("MC_PITCH_P", "1/s", 0.0, 50.0)
+    yaw_p: float = px4("MC_YAW_P", "1/s", 0.0, 50.0)
+    rollrate_p: float = px4("MC_ROLLRATE_P", "1/s", 0.0, 500.0)
+    rollrate_i: float = px4("MC_ROLLRATE_I", "1/s^2", 0.0, 500.0)
+    rollrate_d: float = px4("MC_ROLLRATE_D", "", 0.0, 10.0)
+    pitchrate_p: float = px4("MC_PITCHRATE_P", "1/s", 0.0, 500.0)
+    pitchrate_i: float = px4("MC_PITCHRATE_I", "1/s^2", 0.0, 500.0)
+    pitchrate_d: float = px4("MC_PITCHRATE_D", "", 0.0, 10.0)
+    yawrate_p: float = px4("MC_YAWRATE_P", "1/s", 0.0, 500.0)
+    yawrate_i: float = px4("MC_YAWRATE_I", "1/s^2", 0.0, 500.0)
+    yawrate_d: float = px4("MC_YAWRATE_D", "", 0.0, 10.0)
+    rate_int_lim_rad_s2: float = px4("MC_RATE_INT_LIM", "rad/s^2", 0.0, 1000.0)
+    rollrate_max_deg_s: float = px4("MC_ROLLRATE_MAX", "deg/s", 0.0, 1800.0, lo_open=True)
+    pitchrate_max_deg_s: float = px4("MC_PITCHRATE_MAX", "deg/s", 0.0, 1800.0, lo_open=True)
+    yawrate_max_deg_s: float = px4("MC_YAWRATE_MAX", "deg/s", 0.0, 1800.0, lo_open=True)
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """Position P (1/s) -> velocity PID -> acceleration, as PX4's mc_pos_control."""
+
+    xy_p: float = px4("MPC_XY_P", "1/s", 0.0, 10.0)
+    z_p: float = px4("MPC_Z_P", "1/s", 0.0, 10.0)
+    xy_vel_p: float = px4("MPC_XY_VEL_P_ACC", "1/s", 0.0, 20.0)
+    xy_vel_i: float = px4("MPC_XY_VEL_I_ACC", "1/s^2", 0.0, 20.0)
+    xy_vel_d: float = px4("MPC_XY_VEL_D_ACC", "", 0.0, 10.0)
+    z_vel_p: float = px4("MPC_Z_VEL_P_ACC", "1/s", 0.0, 30.0)
+    z_vel_i: float = px4("MPC_Z_VEL_I_ACC", "1/s^2", 0.0, 30.0)
+    z_vel_d: float = px4("MPC_Z_VEL_D_ACC", "", 0.0, 10.0)
+    xy_vel_max_m_s: float = px4("MPC_XY_VEL_MAX", "m/s", 0.0, 30.0, lo_open=True)
+    z_vel_max_up_m_s: float = px4("MPC_Z_VEL_MAX_UP", "m/s", 0.0, 10.0, lo_open=True)
+    z_vel_max_dn_m_s: float = px4("MPC_Z_VEL_MAX_DN", "m/s", 0.0, 10.0, lo_open=True)
+    tilt_max_deg: float = px4("MPC_TILTMAX_AIR", "deg", 0.0, 89.0, lo_open=True)
+    acc_int_lim_m_s2: float = px4("MPC_ACC_INT_LIM", "m/s^2", 0.0, 20.0)
+
+
+@dataclass(frozen=True)
+class Battery:
+    voltage_v: float = px4("SIM_BAT_V", "V", 0.0, 60.0, lo_open=True)
+    capacity_mah: float = px4("SIM_BAT_CAP", "mAh", 0.0, 1e6, lo_open=True)
+    drain_a_per_n: float = px4("SIM_BAT_DRAIN", "A/N", 0.0, 100.0)
+
+
+@dataclass(frozen=True)
+class LinkConfig:
+    system_id: int = px4("MAV_SYS_ID", "", 1, 255, writable=False)
+    component_id: int = px4("MAV_COMP_ID", "", 1, 255, writable=False)
+    gcs_port: int = field(metadata=spec("", 0, 65535))
+    gcs_remote_port: int = field(metadata=spec("", 1, 65535))
+    api_port: int = field(metadata=spec("", 0, 65535))
+    api_remote_port: int = field(metadata=spec("", 1, 65535))
+    idle_heartbeat_s: float = field(metadata=spec("s", 0.0, 10.0, lo_open=True))
+
+
+@dataclass(frozen=True)
+class StreamRates:
+    """Default stream rate (Hz, 0 = off) of each telemetry message on one link."""
+
+    attitude: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    attitude_quaternion: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    local_position_ned: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    attitude_target: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    servo_output_raw: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    sys_status: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    extended_sys_state: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    battery_status: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    highres_imu: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    odometry: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    global_position_int: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    home_position: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    system_time: float = field(metadata=spec("Hz", 0.0, 10000.0))
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+@dataclass(frozen=True)
+class Streams:
+    gcs: StreamRates
+    api: StreamRates
+
+
+@dataclass(frozen=True)
+class SitlConfig:
+    rates: Rates
+    offboard: Offboard
+    commander: Commander
+    home: Home
+    attitude: AttitudeGains
+    position: PositionGains
+    battery: Battery
+    link: LinkConfig
+    streams: Streams
+
+
+def load_sitl(params_dir: Path = PARAMS_DIR) -> SitlConfig:
+    """``params_dir/sitl.yaml``, validated."""
+    return load(params_dir / "sitl.yaml", SitlConfig)
+
+
+# --------------------------------------------------------------------------------------------
+# MAVLink parameter table
+# --------------------------------------------------------------------------------------------
+#: Vehicle constants shown read-only in the table.
+VEHICLE_PARAM_NAMES = {
+    "mass_kg": "SIM_MASS", "arm_length_m": "SIM_ARM_L", "thrust_coeff_n_s2": "SIM_KT",
+    "drag_coeff_nm_s2": "SIM_KD", "ixx_kg_m2": "SIM_IXX", "iyy_kg_m2": "SIM_IYY",
+    "izz_kg_m2": "SIM_IZZ", "omega_max_rad_s": "SIM_OMEGA_MAX",
+    "motor_time_constant_s": "SIM_MOTOR_TAU",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class ParamEntry:
+    """One row of the table: name, where it lives, type and bounds."""
+
+    name: str
+    path: tuple[str, ...]
+    is_int: bool
+    writable: bool
+    lo: float | None
+    hi: float | None
+    lo_open: bool
+    unit: str
+
+
+def param_entries(cls: type = SitlConfig, prefix: tuple[str, ...] = ()) -> list[ParamEntry]:
+    """Every field of the schema with a parameter name, depth first, in declaration order."""
+    out: list[ParamEntry] = []
+    hints = get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        tp = hints[f.name]
+        if dataclasses.is_dataclass(tp):
+            out += param_entries(tp, (*prefix, f.name))  # type: ignore[arg-type]
+        elif "param" in f.metadata:
+            m = f.metadata
+            out.append(ParamEntry(m["param"], (*prefix, f.name), tp is int, m["writable"],
+                                  m["lo"], m["hi"], m["lo_open"], m["unit"]))
+    return out
+
+
+def _set_path(obj: Any, path: tuple[str, ...], value: float | int, source: str) -> Any:
+    if len(path) == 1:
+        return replace_checked(obj, {path[0]: value}, source)
+    sub = _set_path(getattr(obj, path[0]), path[1:], value, source)
+    return dataclasses.replace(obj, **{path[0]: sub})
+
+
+class ParamTable:
+    """The PARAM_* view of a :class:`SitlConfig` plus read-only vehicle constants and counters.
+
+    ``config`` is replaced (never mutated) by a successful :meth:`set`.
+    """
+
+    def __init__(self, config: SitlConfig, vehicle: VehicleParams,
+                 counters: dict[str, int] | None = None) -> None:
+        self.config = config
+        self._vehicle = vehicle
+        self.counters = counters if counters is not None else {}
+        self._entries = param_entries()
+        self._by_name = {e.name: e for e in self._entries}
+
+    def names(self) -> list[str]:
+        return ([e.name for e in self._entries] + list(VEHICLE_PARAM_NAMES.values())
+                + list(self.counters))
+
+    def is_int(self, name: str) -> bool:
+        e = self._by_name.get(name)
+        return name in self.counters or (e is not None and e.is_int)
+
+    def get(self, name: str) -> float | int | None:
+        """The value of ``name``, None if there is no such parameter."""
+        e = self._by_name.get(name)
+        if e is not None:
+            obj: Any = self.config
+            for k in e.path:
+                obj = getattr(obj, k)
+            return obj  # type: ignore[no-any-return]
+        for fname, pname in VEHICLE_PARAM_NAMES.items():
+            if pname == name:
+                return getattr(self._vehicle, fname)  # type: ignore[no-any-return]
+        return self.counters.get(name)
+
+    def set(self, name: str, value: float) -> str | None:
+        """Apply ``name = value``; returns None on success, else why it was refused."""
+        e = self._by_name.get(name)
+        if e is None:
+            return f"{name}: unknown or read-only parameter"
+        if not e.writable:
+            return f"{name}: read-only parameter"
+        if not math.isfinite(value):
+            return f"{name}: value must be finite"
+        new: float | int = value
+        if e.is_int:
+            if value != int(value):
+                return f"{name}: value must be an integer"
+            new = int(value)
+        try:
+            self.config = _set_path(self.config, e.path, new, f"PARAM_SET {name}")
+        except ParamError as exc:
+            return str(exc)
+        return None

@@ -1,0 +1,97 @@
+"""The simulated vehicle: the paper's plant f (``smc_offboard.model``), the motor actuator, ground
+contact and the scenario's disturbances, stepped by RK4 at the SITL's plant rate.
+
+Ground contact: the ground is z = 0 (ENU). A step that ends below it puts the vehicle back on it
+at rest, level, keeping its yaw; the vehicle is ``on_ground`` while that keeps happening (thrust
+below weight). Disturbances run on the plant's own scenario clock, which starts when the vehicle
+is released (:meth:`Plant.release`); before that none act.
+
+A *pinned* plant (``--spawn scenario``) holds its initial state with the motors at hover until
+released: the vehicle hangs in a test stand while the offboard side pre-streams setpoints.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from smc_offboard.disturbances import DisturbanceFn
+from smc_offboard.model.actuators import MotorActuator
+from smc_offboard.model.dynamics import (
+    PlantConstants,
+    PlantInput,
+    State,
+    derivatives,
+    to_vehicle_state,
+)
+from smc_offboard.model.integrator import rk4_step
+from smc_offboard.params import VehicleParams
+from smc_offboard.types import Command, Vec3, Vec4, VehicleState
+
+
+class Plant:
+    """12-state quadrotor + motors + ground, one :meth:`step` per plant period ``dt_s``."""
+
+    def __init__(self, vehicle: VehicleParams, disturbance: DisturbanceFn, dt_s: float,
+                 x0: State, *, airborne: bool = False) -> None:
+        self.vehicle = vehicle
+        self.dt_s = dt_s
+        self._c = PlantConstants.of(vehicle)
+        self._dist = disturbance
+        self._act = MotorActuator(vehicle)
+        self.x: State = tuple(x0)
+        self.pinned = airborne
+        self.on_ground = not airborne
+        self.scenario_t_s: float | None = None
+        self.input = PlantInput(0.0, 0.0, 0.0, 0.0)
+        self.specific_force_flu: Vec3 = (0.0, 0.0, vehicle.gravity_m_s2)
+        hover = vehicle.mass_kg * vehicle.gravity_m_s2 / (4.0 * vehicle.thrust_coeff_n_s2)
+        self._act.reset((hover,) * 4 if airborne else (0.0,) * 4)
+        if airborne:
+            self.input = PlantInput(vehicle.mass_kg * vehicle.gravity_m_s2, 0.0, 0.0, 0.0)
+
+    @property
+    def omega_sq(self) -> Vec4:
+        return self._act.omega_sq
+
+    @property
+    def saturated(self) -> bool:
+        return self._act.saturated
+
+    def release(self) -> None:
+        """Unpin, and start the scenario (disturbance) clock, once."""
+        self.pinned = False
+        if self.scenario_t_s is None:
+            self.scenario_t_s = 0.0
+
+    def state(self, t_s: float) -> VehicleState:
+        return to_vehicle_state(t_s, self.x)
+
+    def step(self, cmd: Command) -> None:
+        """Hold ``cmd`` over one period and integrate."""
+        if self.pinned:
+            return
+        u = self._act.apply(cmd, self.dt_s)
+        self.input = u
+        t0 = self.scenario_t_s
+        c = self._c
+        dist = self._dist
+        if t0 is None:
+            def f(t: float, x: Sequence[float]) -> State:
+                return derivatives(x, u, c)
+        else:
+            def f(t: float, x: Sequence[float]) -> State:
+                return derivatives(x, u, c, dist(t))
+        x = rk4_step(f, t0 or 0.0, self.x, self.dt_s)
+        if t0 is not None:
+            self.scenario_t_s = t0 + self.dt_s
+        if x[2] < 0.0:
+            x = (x[0], x[1], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, x[11])
+            self.on_ground = True
+            self.specific_force_flu = (0.0, 0.0, c.g)
+        else:
+            self.on_ground = False
+            self.specific_force_flu = (0.0, 0.0, u.thrust_n * c.inv_mass)
+        if not all(math.isfinite(v) for v in x):
+            raise FloatingPointError(f"plant state not finite: {x}")
+        self.x = x

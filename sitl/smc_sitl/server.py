@@ -1,0 +1,437 @@
+"""The SITL flight controller: links + commander + flight control + plant + streams.
+
+One :class:`Sitl` owns everything and runs in one thread. Per plant step (simulated time
+``dt``): commander update, inner loops (every ``SIM_CTRL_DEC`` steps, actuator setpoints every
+step), plant step, then every stream due in simulated time on every link. Inbound messages are
+handled between steps; in lockstep each accepted setpoint advances ``SIM_LS_STEPS`` steps.
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import time
+import zlib
+from dataclasses import dataclass, field
+
+from smc_offboard.disturbances import DisturbanceFn
+from smc_offboard.model.dynamics import State
+from smc_offboard.params import VehicleParams
+from smc_offboard.types import Command
+from smc_sitl import mavlink_link as ml
+from smc_sitl.autopilot import (
+    FORCE_MAGIC,
+    AutoSub,
+    Commander,
+    Event,
+    MainMode,
+    Result,
+    Severity,
+)
+from smc_sitl.clock import Pacer, SimClock
+from smc_sitl.config import ParamTable, SitlConfig
+from smc_sitl.flight import FlightControl
+from smc_sitl.plant import Plant
+from smc_sitl.setpoints import ActuatorSetpoint, Setpoint
+from smc_sitl.telemetry import (
+    LANDED_IN_AIR,
+    LANDED_LANDING,
+    LANDED_ON_GROUND,
+    LANDED_TAKEOFF,
+    Telemetry,
+    battery_state,
+    snapshot,
+)
+
+# MAV_CMD numbers handled here
+CMD_NAV_LAND = 21
+CMD_NAV_TAKEOFF = 22
+CMD_DO_SET_MODE = 176
+CMD_ARM_DISARM = 400
+CMD_GET_HOME_POSITION = 410
+CMD_GET_MESSAGE_INTERVAL = 510
+CMD_SET_MESSAGE_INTERVAL = 511
+CMD_REQUEST_MESSAGE = 512
+CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
+
+#: Read-only counters exposed in the parameter table (and reported by STATUSTEXT).
+COUNTERS = ("SIM_RX_NOTMAV", "SIM_RX_MAV1", "SIM_RX_UNKNOWN", "SIM_RX_BADSIG", "SIM_RX_TRUNC",
+            "SIM_RX_OTHERSYS", "SIM_RX_REJECTED", "SIM_RX_DROPPED")
+
+
+@dataclass
+class LinkSpec:
+    """Where a link binds and whom it speaks to first; ``streams`` is its default rate table."""
+
+    name: str
+    bind: tuple[str, int]
+    remote: tuple[str, int]
+    streams: dict[str, float]
+
+
+@dataclass
+class _Streams:
+    """Per-link stream schedule in simulated microseconds (interval 0 = off)."""
+
+    default_us: dict[int, int]
+    interval_us: dict[int, int] = field(default_factory=dict)
+    due_us: dict[int, int] = field(default_factory=dict)
+    next_us: int = 0
+
+    def __post_init__(self) -> None:
+        for mid, iv in self.default_us.items():
+            self.set(mid, iv, 0)
+
+    def set(self, mid: int, interval_us: int, now_us: int) -> None:
+        self.interval_us[mid] = interval_us
+        if interval_us > 0:
+            self.due_us[mid] = now_us
+        else:
+            self.due_us.pop(mid, None)
+        self.next_us = min(self.due_us.values(), default=1 << 62)
+
+    def due(self, now_us: int) -> list[int]:
+        if now_us < self.next_us:
+            return []
+        out = []
+        for mid, d in self.due_us.items():
+            if now_us >= d:
+                out.append(mid)
+                iv = self.interval_us[mid]
+                nd = d + iv
+                self.due_us[mid] = nd if nd > now_us else now_us + iv
+        self.next_us = min(self.due_us.values())
+        return out
+
+
+def _hz_to_us(hz: float) -> int:
+    return int(round(1e6 / hz)) if hz > 0.0 else 0
+
+
+class Sitl:
+    """The whole flight controller; :meth:`run_realtime` or :meth:`run_lockstep`."""
+
+    def __init__(self, cfg: SitlConfig, vehicle: VehicleParams, plant_vehicle: VehicleParams,
+                 disturbance: DisturbanceFn, links: list[LinkSpec], x0: State, *,
+                 airborne: bool = False, signing_key: bytes | None = None,
+                 lockstep: bool = False, lockstep_steps: int | None = None) -> None:
+        self.cfg = cfg
+        self.lockstep = lockstep
+        self.vehicle = vehicle
+        self.clock = SimClock(cfg.rates.dt_us)
+        self.plant = Plant(plant_vehicle, disturbance, cfg.rates.dt_s, x0, airborne=airborne)
+        self.commander = Commander(cfg, armed=airborne)
+        self.flight = FlightControl(cfg, vehicle)
+        self.lockstep_steps = lockstep_steps or cfg.rates.lockstep_steps
+        sysid, compid = cfg.link.system_id, cfg.link.component_id
+        self.sysid, self.compid = sysid, compid
+        self.links: list[ml.Link] = []
+        self.streams: list[_Streams] = []
+        for i, spec in enumerate(links):
+            self.links.append(ml.Link(spec.name, spec.bind, spec.remote, sysid, compid,
+                                      signing_key, link_id=i))
+            self.streams.append(_Streams({ml.STREAM_IDS[k]: _hz_to_us(v)
+                                          for k, v in spec.streams.items()}))
+        self.counters = dict.fromkeys(COUNTERS, 0)
+        self.params = ParamTable(cfg, vehicle, self.counters)
+        self.setpoint: Setpoint | None = None
+        self.command = Command(0.0, (0.0, 0.0, 0.0))
+        self.consumed_mah = 0.0
+        self.stop = False
+        self._next_heartbeat_us = 0
+        self._telemetry: Telemetry | None = None
+        self._reported_drops = 0
+        self._last_report_wall = 0.0
+        self._uid = zlib.crc32(repr(cfg.link).encode())
+        self.plant_error: str | None = None
+        self._last_reject = ""
+
+    # -------------------------------------------------------------------------------- run
+    def close(self) -> None:
+        for link in self.links:
+            link.close()
+
+    def _wait_io(self, timeout_s: float) -> None:
+        try:
+            ready, _, _ = select.select(self.links, [], [], max(timeout_s, 0.0))
+        except InterruptedError:
+            return
+        for link in ready:
+            self._serve(link)
+
+    def run_realtime(self, speed: float = 1.0, duration_s: float | None = None,
+                     pacer: Pacer | None = None) -> Pacer:
+        """Free-running at ``speed`` x real time until :attr:`stop` (or ``duration_s``)."""
+        pacer = pacer or Pacer(self.cfg.rates.dt_s, speed)
+        self._heartbeat()
+        pacer.start()
+        end_us = None if duration_s is None else int(duration_s * 1e6)
+        while not self.stop and (end_us is None or self.clock.t_us < end_us):
+            pacer.wait(self._wait_io)
+            self.step()
+        return pacer
+
+    def run_lockstep(self, duration_s: float | None = None) -> None:
+        """Simulated time advances only with accepted setpoints; while none arrive, a heartbeat
+        every ``idle_heartbeat_s`` of wall time lets clients find the vehicle."""
+        self._heartbeat()
+        idle = self.cfg.link.idle_heartbeat_s
+        last_step, last_hb = self.clock.steps, time.monotonic()
+        end_us = None if duration_s is None else int(duration_s * 1e6)
+        while not self.stop and (end_us is None or self.clock.t_us < end_us):
+            now = time.monotonic()
+            self._wait_io(max(0.0, min(last_hb + idle - now, 0.2)))
+            now = time.monotonic()
+            if self.clock.steps != last_step:
+                last_step, last_hb = self.clock.steps, now
+            elif now - last_hb >= idle:
+                self._heartbeat()
+                self._flush_events()
+                last_hb = now
+
+    # ------------------------------------------------------------------------------- step
+    def step(self) -> None:
+        """One plant period."""
+        c, t = self.commander, self.clock.t_s
+        landed = self.plant.on_ground
+        k = self.clock.steps
+        direct = isinstance(self.setpoint, ActuatorSetpoint) and c.main == MainMode.OFFBOARD
+        dec = self.cfg.rates.inner_loop_decimation
+        if direct or k % dec == 0:
+            c.update(t, landed)
+            if c.main == MainMode.OFFBOARD and (self.plant.pinned
+                                                or self.plant.scenario_t_s is None):
+                self.plant.release()
+            self.command = self.flight.update(c.mode, c.armed, self.plant.state(t),
+                                              self.setpoint, self.cfg.rates.dt_s * dec, landed)
+            if self.flight.takeoff_done:
+                c.takeoff_complete()
+        try:
+            self.plant.step(self.command)
+        except FloatingPointError as exc:  # keep serving; report once
+            if self.plant_error is None:
+                self.plant_error = str(exc)
+                c.events.append(Event(Severity.EMERGENCY, "Simulation diverged; plant frozen"))
+            self.plant.pinned = True
+        self.clock.advance()
+        u = self.plant.input
+        current = self.cfg.battery.drain_a_per_n * u.thrust_n
+        self.consumed_mah += current * self.plant.dt_s / 3.6
+        self._telemetry = None
+        now_us = self.clock.t_us
+        if now_us >= self._next_heartbeat_us:
+            self._heartbeat()
+        for link, st in zip(self.links, self.streams, strict=True):
+            for mid in st.due(now_us):
+                link.send(ml.ENCODERS[mid](self.telemetry()))
+        self._flush_events()
+
+    def _heartbeat(self) -> None:
+        c = self.commander
+        msg = ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status))
+        for link in self.links:
+            link.send(msg)
+        self._next_heartbeat_us = self.clock.t_us + 1_000_000
+
+    def telemetry(self) -> Telemetry:
+        if self._telemetry is None:
+            c, p = self.commander, self.plant
+            if p.on_ground:
+                landed = LANDED_ON_GROUND
+            elif c.mode == (MainMode.AUTO, AutoSub.TAKEOFF):
+                landed = LANDED_TAKEOFF
+            elif c.mode == (MainMode.AUTO, AutoSub.LAND):
+                landed = LANDED_LANDING
+            else:
+                landed = LANDED_IN_AIR
+            wmax = p.vehicle.omega_max_rad_s
+            outs = tuple(math.sqrt(max(s, 0.0)) / wmax for s in p.omega_sq)
+            b = self.cfg.battery
+            h = self.cfg.home
+            current = b.drain_a_per_n * p.input.thrust_n
+            self._telemetry = snapshot(
+                self.clock.t_us, p.state(self.clock.t_s), p.specific_force_flu,
+                outs, self.flight.target, c.base_mode, c.custom_mode,  # type: ignore[arg-type]
+                int(c.system_status), landed,
+                battery_state(b.voltage_v, b.capacity_mah, self.consumed_mah, current),
+                (h.lat_deg, h.lon_deg, h.alt_m), self._drops())
+        return self._telemetry
+
+    # ----------------------------------------------------------------------------- events
+    def _flush_events(self) -> None:
+        ev = self.commander.events
+        now = time.monotonic()
+        drops = self._drops()
+        if drops != self._reported_drops and now - self._last_report_wall >= 1.0:
+            why = f": {self._last_reject}" if self._last_reject else ""
+            ev.append(Event(Severity.WARNING, f"Dropped {drops - self._reported_drops} msgs "
+                            f"({drops} total){why}"))
+            self._last_reject = ""
+            self._reported_drops, self._last_report_wall = drops, now
+        if not ev:
+            return
+        for e in ev:
+            msg = ml.encode_statustext(int(e.severity), e.text)
+            for link in self.links:
+                link.send(msg)
+        ev.clear()
+
+    def _drops(self) -> int:
+        cn = self.counters
+        cn["SIM_RX_NOTMAV"] = sum(link.stats.not_mavlink for link in self.links)
+        cn["SIM_RX_MAV1"] = sum(link.stats.mavlink1 for link in self.links)
+        cn["SIM_RX_UNKNOWN"] = sum(link.stats.unknown_id for link in self.links)
+        cn["SIM_RX_BADSIG"] = sum(link.stats.bad_signature for link in self.links)
+        cn["SIM_RX_TRUNC"] = sum(link.stats.truncated for link in self.links)
+        total = sum(v for k, v in cn.items() if k != "SIM_RX_DROPPED")
+        cn["SIM_RX_DROPPED"] = total
+        return total
+
+    # ---------------------------------------------------------------------------- inbound
+    def _serve(self, link: ml.Link) -> None:
+        for m in link.poll():
+            tgt = ml.target_system_of(m)
+            if tgt not in (None, 0, self.sysid):
+                self.counters["SIM_RX_OTHERSYS"] += 1
+                continue
+            try:
+                inbound = ml.decode(m)
+            except ml.BadInputError as exc:
+                self.counters["SIM_RX_REJECTED"] += 1
+                self._last_reject = str(exc)[:34]
+                continue
+            except Exception:  # noqa: BLE001 - a field pymavlink decoded oddly; drop it
+                self.counters["SIM_RX_REJECTED"] += 1
+                continue
+            if inbound is not None:
+                self._handle(link, m.get_srcSystem(), m.get_srcComponent(), inbound)
+
+    def _handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound) -> None:
+        if isinstance(m, ml.SetpointIn):
+            self.setpoint = m.setpoint
+            self.commander.on_setpoint(self.clock.t_s)
+            if self.lockstep:
+                for _ in range(self.lockstep_steps):
+                    self.step()
+        elif isinstance(m, ml.CommandIn):
+            if m.target_component not in (0, self.compid):
+                return
+            result = self._command(link, m)
+            link.send(ml.encode_command_ack(m.command, int(result), src_sys, src_comp))
+            self._flush_events()
+        elif isinstance(m, ml.ParamListIn):
+            names = self.params.names()
+            self._drops()
+            for i, name in enumerate(names):
+                link.send(self._param_value(name, len(names), i))
+        elif isinstance(m, ml.ParamReadIn):
+            names = self.params.names()
+            self._drops()
+            name = names[m.index] if 0 <= m.index < len(names) else m.name
+            if name in names:
+                link.send(self._param_value(name, len(names), names.index(name)))
+        elif isinstance(m, ml.ParamSetIn):
+            self._param_set(link, m)
+        elif isinstance(m, ml.TimesyncIn):
+            if m.tc1 == 0:
+                link.send(ml.encode_timesync(self.clock.t_us * 1000, m.ts1))
+        elif isinstance(m, ml.PingIn):
+            link.send(ml.encode_ping(m.time_usec, m.seq, m.source_system, m.source_component))
+
+    # --------------------------------------------------------------------------- commands
+    def _command(self, link: ml.Link, m: ml.CommandIn) -> Result:
+        p = m.params
+        t = self.clock.t_s
+        c = self.commander
+        if m.command == CMD_ARM_DISARM:
+            if not math.isfinite(p[0]) or p[0] not in (0.0, 1.0):
+                return Result.DENIED
+            force = math.isfinite(p[1]) and int(p[1]) == FORCE_MAGIC
+            phi, theta, _ = self.plant.state(t).euler_rad
+            tilt = math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta))))
+            return c.arm(t, p[0] == 1.0, force, self.plant.on_ground, tilt)
+        if m.command == CMD_DO_SET_MODE:
+            if not (math.isfinite(p[0]) and int(p[0]) & 1 and math.isfinite(p[1])):
+                return Result.DENIED
+            sub = int(p[2]) if math.isfinite(p[2]) else 0
+            return c.set_mode(t, int(p[1]), sub)
+        if m.command == CMD_NAV_LAND:
+            return c.set_mode(t, MainMode.AUTO, AutoSub.LAND)
+        if m.command == CMD_NAV_TAKEOFF:
+            if not c.armed:
+                return Result.TEMPORARILY_REJECTED
+            return c.set_mode(t, MainMode.AUTO, AutoSub.TAKEOFF)
+        if m.command == CMD_SET_MESSAGE_INTERVAL:
+            return self._set_interval(link, p[0], p[1])
+        if m.command == CMD_GET_MESSAGE_INTERVAL:
+            if not math.isfinite(p[0]):
+                return Result.DENIED
+            st = self.streams[self.links.index(link)]
+            mid = int(p[0])
+            iv = st.interval_us.get(mid)
+            link.send(ml.encode_message_interval(mid, -1 if not iv else iv))
+            return Result.ACCEPTED
+        if m.command == CMD_REQUEST_MESSAGE:
+            if not math.isfinite(p[0]):
+                return Result.DENIED
+            return self._request_message(link, int(p[0]))
+        if m.command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return self._request_message(link, ml.MSG_ID_AUTOPILOT_VERSION)
+        if m.command == CMD_GET_HOME_POSITION:
+            return self._request_message(link, ml.STREAM_IDS["home_position"])
+        return Result.UNSUPPORTED
+
+    def _set_interval(self, link: ml.Link, msg_id: float, interval: float) -> Result:
+        if not (math.isfinite(msg_id) and math.isfinite(interval)):
+            return Result.DENIED
+        st = self.streams[self.links.index(link)]
+        mid = int(msg_id)
+        if mid not in st.default_us:
+            return Result.DENIED
+        iv = int(interval)
+        if iv == 0:
+            iv = st.default_us[mid]
+        elif iv < 0:
+            iv = 0
+        st.set(mid, iv, self.clock.t_us)
+        return Result.ACCEPTED
+
+    def _request_message(self, link: ml.Link, mid: int) -> Result:
+        if mid == ml.MSG_ID_AUTOPILOT_VERSION:
+            link.send(ml.encode_autopilot_version(self._uid))
+        elif mid == ml.MSG_ID_HEARTBEAT:
+            c = self.commander
+            link.send(ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status)))
+        elif mid in ml.ENCODERS:
+            link.send(ml.ENCODERS[mid](self.telemetry()))
+        else:
+            return Result.DENIED
+        return Result.ACCEPTED
+
+    # ----------------------------------------------------------------------------- params
+    def _param_value(self, name: str, count: int, index: int) -> ml.Message:
+        value = self.params.get(name)
+        return ml.encode_param_value(name, value if value is not None else 0.0,
+                                     self.params.is_int(name), count, index)
+
+    def _param_set(self, link: ml.Link, m: ml.ParamSetIn) -> None:
+        names = self.params.names()
+        if m.name not in names:
+            self.commander.events.append(Event(Severity.WARNING,
+                                                f"Parameter {m.name[:16]} unknown"))
+            self._flush_events()
+            return
+        why = self.params.set(m.name, m.value)
+        if why is None:
+            self.cfg = self.params.config
+            self.commander.cfg = self.cfg
+            self.flight.configure(self.cfg)
+            self.lockstep_steps = self.cfg.rates.lockstep_steps
+        else:
+            self.commander.events.append(Event(Severity.WARNING, why[-50:]))
+        msg = self._param_value(m.name, len(names), names.index(m.name))
+        for lk in self.links:  # PX4 broadcasts the new value on every link
+            lk.send(msg)
+        self._flush_events()
+
+
