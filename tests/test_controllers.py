@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
@@ -224,13 +224,15 @@ rates = st.floats(-2.0, 2.0)
 vels = st.floats(-2.0, 2.0)
 
 
-def _check_equivalence(name, gains, vehicle, position_loop, s, ref) -> list[float]:
+def _check_equivalence(name, gains, vehicle, position_loop, s, ref, guard=None) -> list[float]:
     v = _asymmetric(vehicle)
     c = make_controller(name, gains[name], v, position_loop)
     consts = PlantConstants.of(v)
     wg, used = 0.0, []
     for _ in range(2):
         cmd, status = c.update(0.0, s, ref, TS)
+        if guard is not None:  # sgn is discontinuous at 0: compare away from it
+            guard(min(abs(x) for x in status.sigma) > 1e-9)
         u = PlantInput(cmd.thrust_n, *cmd.torque_flu_nm, wg)
         xdot = derivatives(from_vehicle_state(s), u, consts)
         laws = _literal_laws(v, s, ref, status.attitude_ref_rad[:2], c, wg)
@@ -254,7 +256,7 @@ def test_joint_torque_solve_equals_literal_per_axis_laws(name, gains, vehicle, p
     first call and W_G of the first command on the second."""
     s = VehicleState(0.0, (0.5, -0.5, 2.0 + dz), vel, euler, pqr)
     ref = Reference((0.3, -0.2, 2.0), (0.1, 0.2, 0.05), (0.0, 0.0, 0.3), *yaw)
-    _check_equivalence(name, gains, vehicle, position_loop, s, ref)
+    _check_equivalence(name, gains, vehicle, position_loop, s, ref, assume)
 
 
 @pytest.mark.parametrize("name", ["sosmc", "fosmc"])
