@@ -21,7 +21,7 @@ SHORT_S = 20.0  # s2 / s3 shortened from 40 s (one x-y loop of the curve) to kee
 
 @functools.cache
 def run(scenario: str, controller: str, actuator: str = "ideal", duration_s: float | None = None,
-        pulse: tuple[float, float, float] | None = None):
+        pulse: tuple[float, float, float] | None = None, euler_rates: str = "measured"):
     """One closed-loop run on the shipped parameters (cached: several tests read the same)."""
     sc = params.load_scenario(scenario)
     if duration_s is not None:
@@ -31,7 +31,8 @@ def run(scenario: str, controller: str, actuator: str = "ideal", duration_s: flo
         sc = dataclasses.replace(sc, disturbances=(
             params.PulseDisturbance("pulse", amp, start, stop, (19,)),))
     return simulate(sc, controller, params.load_gains(controller), params.load_vehicle(),
-                    params.load_position_loop(), actuator=actuator).history
+                    params.load_position_loop(), actuator=actuator,
+                    euler_rates=euler_rates).history
 
 
 @pytest.mark.parametrize("name", ["sosmc", "fosmc"])
@@ -85,6 +86,20 @@ def test_s2_s3_stay_bounded_for_every_controller_and_actuator(scenario, controll
     generous limits (x, y 0.5 m; z 5 cm; psi 0.3 rad; tilt 0.5 rad), thrust within the motors in
     the motors mode."""
     h = run(scenario, controller, actuator, SHORT_S)
+    assert _all_finite(h)
+    e = tracking_errors(h)
+    assert np.max(np.abs(e["x"])) < 0.5 and np.max(np.abs(e["y"])) < 0.5
+    assert np.max(np.abs(e["z"])) < 0.05
+    assert np.max(np.abs(e["psi"])) < 0.3
+    assert np.max(np.abs(h["phi"])) < 0.5 and np.max(np.abs(h["theta"])) < 0.5
+
+
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_s3_stays_bounded_with_euler_rates_differentiated_from_the_attitude(controller):
+    """GIVEN s3 with the controller fed a backward difference of the attitude (what the offboard
+    side can do with MAVLink telemetry) THEN the same generous limits hold as with the measured
+    Euler rates."""
+    h = run("s3", controller, "ideal", SHORT_S, euler_rates="differentiated")
     assert _all_finite(h)
     e = tracking_errors(h)
     assert np.max(np.abs(e["x"])) < 0.5 and np.max(np.abs(e["y"])) < 0.5
