@@ -14,6 +14,7 @@ import math
 import os
 import struct
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -45,6 +46,38 @@ def open_log(path: str | Path) -> Any:
     """A ``.tlog`` reader that skips corrupted bytes (``BAD_DATA``) instead of stopping."""
     return mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True,
                                       notimestamps=False)
+
+
+class LogStream:
+    """The messages of a ``.tlog`` as ``(tlog timestamp s, message)``, and where reading stopped.
+
+    ``BAD_DATA`` fragments (corrupted bytes) are yielded like messages; :attr:`pending` is the
+    number of bytes of an incomplete last message (a truncated file).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self._conn = open_log(path)
+
+    def __iter__(self) -> Iterator[tuple[float, Message]]:
+        recv = self._conn.recv_msg
+        while (msg := recv()) is not None:
+            yield msg._timestamp, msg
+
+    @property
+    def offset(self) -> int:
+        """Bytes read so far."""
+        return int(self._conn.f.tell())
+
+    @property
+    def size(self) -> int:
+        return int(self._conn.filesize)
+
+    @property
+    def pending(self) -> int:
+        return int(self._conn.mav.buf_len())
+
+    def close(self) -> None:
+        self._conn.close()
 
 
 class TlogWriter:
@@ -143,3 +176,122 @@ def statustext_str(msg: Message) -> str:
     if isinstance(t, bytes):
         t = t.decode("utf-8", "replace")
     return t.rstrip("\x00")
+
+
+def enum_name(enum: str, value: int) -> str:
+    """``MAV_TYPE`` 13 -> ``HEXAROTOR``; unknown values as the number."""
+    entry = mavlink.enums.get(enum, {}).get(value)
+    return entry.name.removeprefix(f"{enum}_") if entry is not None else str(value)
+
+
+_NAN3: Vec3 = (math.nan, math.nan, math.nan)
+MAV_FRAME_LOCAL_NED = 1
+
+
+def _or_nan(v: float, ignored: bool) -> float:
+    return math.nan if ignored or not math.isfinite(v) else float(v)
+
+
+def position_target_enu(msg: Message) -> tuple[Vec3, float] | None:
+    """(SET_)POSITION_TARGET_LOCAL_NED -> (position ENU, yaw ENU); NaN where ignored by
+    ``type_mask`` or not finite; None unless in MAV_FRAME_LOCAL_NED."""
+    if msg.coordinate_frame != MAV_FRAME_LOCAL_NED:
+        return None
+    m = msg.type_mask
+    ned = (_or_nan(msg.x, bool(m & 1)), _or_nan(msg.y, bool(m & 2)), _or_nan(msg.z, bool(m & 4)))
+    yaw = _or_nan(msg.yaw, bool(m & 1024))
+    yaw_enu = frames.euler_ned_to_enu((0.0, 0.0, yaw))[2] if math.isfinite(yaw) else math.nan
+    return frames.ned_to_enu(ned), yaw_enu
+
+
+def attitude_target_enu(msg: Message) -> tuple[Vec3, Vec3, float]:
+    """(SET_)ATTITUDE_TARGET -> (Euler ENU/FLU, body rates FLU, thrust 0..1); NaN where ignored
+    by ``type_mask`` (1/2/4 rates, 64 thrust, 128 attitude) or not finite."""
+    m = msg.type_mask
+    euler = _NAN3
+    if not m & 128 and _finite(*msg.q):
+        try:
+            euler = frames.euler_from_quat(frames.quat_ned_to_enu(frames.quat_normalise(
+                tuple(msg.q))))
+        except ValueError:
+            euler = _NAN3
+    rates = _NAN3
+    w = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+    if not m & 7 and _finite(*w):
+        rates = frames.frd_to_flu(w)
+    return euler, rates, _or_nan(msg.thrust, bool(m & 64))
+
+
+def actuator_controls_flu(msg: Message) -> tuple[Vec3, float] | None:
+    """(SET_)ACTUATOR_CONTROL_TARGET group 0 -> (normalised torques FLU, throttle 0..1)."""
+    if msg.group_mlx != 0:
+        return None
+    c = msg.controls
+    return frames.frd_to_flu((c[0], c[1], c[2])), float(c[3])
+
+
+SERVO_CHANNELS = 8
+
+
+def servo_outputs_us(msg: Message) -> tuple[float, ...]:
+    """SERVO_OUTPUT_RAW channels 1-8 (us; 0 = unused)."""
+    return tuple(float(getattr(msg, f"servo{i}_raw")) for i in range(1, SERVO_CHANNELS + 1))
+
+
+# ------------------------------------------------------------------------------- encoding
+MAV_CMD_COMPONENT_ARM_DISARM = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+MAV_CMD_DO_SET_MODE = mavlink.MAV_CMD_DO_SET_MODE
+MAV_CMD_SET_MESSAGE_INTERVAL = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
+MAV_RESULT_ACCEPTED = mavlink.MAV_RESULT_ACCEPTED
+MAV_RESULT_IN_PROGRESS = mavlink.MAV_RESULT_IN_PROGRESS
+MAV_LANDED_STATE_ON_GROUND = mavlink.MAV_LANDED_STATE_ON_GROUND
+MAV_LANDED_STATE_IN_AIR = mavlink.MAV_LANDED_STATE_IN_AIR
+MAV_SEVERITY_INFO = mavlink.MAV_SEVERITY_INFO
+MESSAGE_IDS = {"ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
+               "ATTITUDE_QUATERNION": mavlink.MAVLINK_MSG_ID_ATTITUDE_QUATERNION,
+               "LOCAL_POSITION_NED": mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+               "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE}
+
+
+def mav_result_name(result: int) -> str:
+    """``MAV_RESULT_DENIED`` and so on; unknown values as a number."""
+    entry = mavlink.enums["MAV_RESULT"].get(result)
+    return entry.name if entry is not None else f"MAV_RESULT({result})"
+
+
+def command_name(command: int) -> str:
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name if entry is not None else f"MAV_CMD({command})"
+
+
+def heartbeat_onboard() -> Message:
+    """HEARTBEAT of an onboard (companion) computer: type ONBOARD_CONTROLLER, no autopilot."""
+    return mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_ONBOARD_CONTROLLER,
+                                             mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                             mavlink.MAV_STATE_ACTIVE, 3)
+
+
+def command_long(target: tuple[int, int], command: int, params: tuple[float, ...],
+                 confirmation: int = 0) -> Message:
+    p = tuple(params) + (0.0,) * (7 - len(params))
+    return mavlink.MAVLink_command_long_message(target[0], target[1], command, confirmation, *p)
+
+
+def actuator_control_target(time_usec: int, target: tuple[int, int],
+                            controls: tuple[float, float, float, float]) -> Message:
+    """SET_ACTUATOR_CONTROL_TARGET, group 0: roll, pitch, yaw, throttle."""
+    return mavlink.MAVLink_set_actuator_control_target_message(
+        time_usec, 0, target[0], target[1], [*controls, 0.0, 0.0, 0.0, 0.0])
+
+
+def attitude_target(time_boot_ms: int, target: tuple[int, int], type_mask: int,
+                    q: tuple[float, float, float, float], rates_frd: Vec3,
+                    thrust: float) -> Message:
+    """SET_ATTITUDE_TARGET (q: NED -> FRD, w x y z; thrust 0..1)."""
+    return mavlink.MAVLink_set_attitude_target_message(
+        time_boot_ms & 0xFFFFFFFF, target[0], target[1], type_mask, list(q), rates_frd[0],
+        rates_frd[1], rates_frd[2], thrust)
+
+
+def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> Message:
+    return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])

@@ -49,3 +49,27 @@ def make_trajectory(p: Trajectory) -> TrajectoryFn:
     if isinstance(p, VivianiTrajectory):
         return viviani(p)
     return hover(p)
+
+
+def transition(p0: tuple[float, float, float], yaw0: float, p1: tuple[float, float, float],
+               yaw1: float, duration_s: float) -> TrajectoryFn:
+    """A rest-to-rest quintic (min-jerk) from (p0, yaw0) to (p1, yaw1), then hold at p1.
+
+    s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 has zero velocity and acceleration at both ends;
+    yaw takes the short way round.
+    """
+    dp = tuple(b - a for a, b in zip(p0, p1, strict=True))
+    dyaw = math.remainder(yaw1 - yaw0, 2.0 * math.pi)
+    T = max(duration_s, 1e-6)
+
+    def at(t: float) -> Reference:
+        tau = min(max(t / T, 0.0), 1.0)
+        s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau * tau)
+        ds = 30.0 * tau * tau * (1.0 - tau) ** 2 / T if 0.0 < tau < 1.0 else 0.0
+        dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / (T * T) if 0.0 < tau < 1.0 else 0.0
+        pos = (p0[0] + s * dp[0], p0[1] + s * dp[1], p0[2] + s * dp[2])
+        vel = (ds * dp[0], ds * dp[1], ds * dp[2])
+        acc = (dds * dp[0], dds * dp[1], dds * dp[2])
+        return Reference(pos, vel, acc, math.remainder(yaw0 + s * dyaw, 2.0 * math.pi),
+                         ds * dyaw, dds * dyaw)
+    return at

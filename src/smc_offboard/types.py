@@ -65,3 +65,6 @@ class ControlStatus:
     u_eq: Vec4
     u_sw: Vec4
     attitude_ref_rad: Vec3
+    body_rate_des_flu_rad_s: Vec3 = (0.0, 0.0, 0.0)
+    """The attitude channels as a rate command: omega = W^-1 (Psi'_ref + e'_manifold), the
+    body rates that put each Euler channel on its sliding manifold (``rates`` output)."""

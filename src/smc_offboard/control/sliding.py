@@ -154,9 +154,14 @@ class SlidingModeController:
         ty = iyy * dQ + (R * ixx * P - P * izz * R) - P * hz
         tz = izz * dR + (P * iyy * Q - Q * ixx * P)
         cmd = Command(thrust, (tx, ty, tz))
+        # the rate command that puts the Euler channels on their manifolds
+        rp = phr_d + self._active[1].manifold_rate(e[1])
+        rt = thr_d + self._active[2].manifold_rate(e[2])
+        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3])
+        rates_des = (rp - st * ry, cf * rt + sf * ct * ry, -sf * rt + cf * ct * ry)
         self._wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
         status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
-                               (phr, thr, r.yaw_rad))
+                               (phr, thr, r.yaw_rad), rates_des)
         return cmd, status
 
 

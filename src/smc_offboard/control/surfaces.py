@@ -43,6 +43,10 @@ class SecondOrderSurface:
         """The e'' that holds sigma' = 0: ``-c sig'(e) e'`` (eqs 34, 41)."""
         return -self.c * sig_half_slope(e, self.delta) * e_dot
 
+    def manifold_rate(self, e: float) -> float:
+        """e' on the manifold sigma = 0: ``-c sig(e)``."""
+        return -self.c * sig_half(e, self.delta)
+
     def for_period(self, dt: float) -> SecondOrderSurface:
         """The surface for a control held over ``dt``: ``delta >= (c dt)^2``.
 
@@ -67,6 +71,9 @@ class LinearSurface:
 
     def equivalent(self, e: float, e_dot: float) -> float:
         return -self.lam * e_dot
+
+    def manifold_rate(self, e: float) -> float:
+        return -self.lam * e
 
     def for_period(self, dt: float) -> LinearSurface:
         return self

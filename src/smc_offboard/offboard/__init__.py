@@ -1,0 +1,1 @@
+"""The offboard controller process: telemetry in, sliding-mode setpoints out, over MAVLink."""

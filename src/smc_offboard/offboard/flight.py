@@ -1,0 +1,429 @@
+"""The offboard flight: stream, arm, OFFBOARD (PX4) or GUIDED (ArduPilot), take off, fly the
+scenario, land. The I/O edge: it owns the link, the log and the clock; the control law inside is
+the same object ``smc-sim`` runs.
+
+Control steps are driven by telemetry: one step per new (attitude, local position) pair, so that
+in lockstep each step sees one instant of the simulated vehicle; in real time a new attitude
+alone also triggers a step once 1.5 control periods have passed (a slower position stream). dt
+is measured from the autopilot's timestamps and clamped to [0.5, 2] nominal periods. Non-finite
+telemetry never reaches the law; a non-finite command aborts the flight.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from smc_offboard import flight_modes as fm
+from smc_offboard import link
+from smc_offboard.actuator_normalisation import FullScale
+from smc_offboard.control import make_controller
+from smc_offboard.estimation import EulerRateDifferentiator
+from smc_offboard.history import Recorder
+from smc_offboard.log_schema import END_TEXT, PHASES, START_PREFIX
+from smc_offboard.offboard.commands import CommandQueue
+from smc_offboard.offboard.outputs import (
+    IGNORE_BODY_RATES,
+    ActuatorSetpoint,
+    AttitudeSetpoint,
+    Setpoint,
+    make_setpoint,
+)
+from smc_offboard.offboard.telemetry import TelemetryTracker
+from smc_offboard.params import PositionLoopParams, Scenario, VehicleParams
+from smc_offboard.sim import initial_state
+from smc_offboard.trajectories import TrajectoryFn, make_trajectory, transition
+from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+
+#: Exit codes of a flight (also the CLI's).
+EXIT_OK, EXIT_ABORTED, EXIT_USAGE, EXIT_LINK, EXIT_CONTROLLER = 0, 1, 2, 3, 4
+
+
+class FlightAborted(Exception):
+    """The flight could not go on; ``exit_code`` says why in the CLI's terms."""
+
+    def __init__(self, reason: str, exit_code: int = EXIT_ABORTED) -> None:
+        super().__init__(reason)
+        self.exit_code = exit_code
+
+
+@dataclass(frozen=True)
+class FlightConfig:
+    scenario: Scenario
+    controller: str
+    output: str = "actuator"
+    rate_hz: float = 250.0
+    takeoff: bool = True
+    land: bool = True
+    lockstep: bool = False
+    euler_rates: str = "differentiated"
+    heartbeat_timeout_s: float = 10.0
+    telemetry_timeout_s: float = 1.0
+    prestream_s: float = 1.2
+    takeoff_speed_m_s: float = 0.5
+    settle_s: float = 2.0
+    land_timeout_s: float = 60.0
+
+
+@dataclass
+class FlightResult:
+    history: dict[str, Any]
+    scenario_completed: bool
+    wall_s: float
+    link_stats: dict[str, Any] = field(default_factory=dict)
+
+
+class MavlinkPort:
+    """A pymavlink connection and the ``.tlog`` that records everything crossing it."""
+
+    def __init__(self, conn: Any, tlog: link.TlogWriter | None, address: str) -> None:
+        self.conn = conn
+        self.tlog = tlog
+        self.address = address
+        self._packer = link.packer()
+
+    def send(self, msg: Any) -> None:
+        self.conn.mav.send(msg)
+        if self.tlog is not None:
+            self.tlog.write(msg)
+
+    def log_only(self, msg: Any) -> None:
+        """Record a message in the log without sending it (controller internals)."""
+        if self.tlog is not None:
+            self.tlog.write(link.pack(self._packer, msg))
+
+    def recv(self, timeout_s: float) -> Any:
+        msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
+        if msg is not None and self.tlog is not None and msg.get_type() != "BAD_DATA":
+            self.tlog.write(msg)
+        return msg
+
+
+class OffboardFlight:
+    """One flight of ``cfg.scenario`` with ``cfg.controller`` over ``port``."""
+
+    def __init__(self, cfg: FlightConfig, port: MavlinkPort, vehicle: VehicleParams,
+                 gains: object, position_loop: PositionLoopParams,
+                 status_line: Callable[[str], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        self.cfg = cfg
+        self.port = port
+        self.vehicle = vehicle
+        self.fs = FullScale.of(vehicle)
+        self.ctrl = make_controller(cfg.controller, gains, vehicle,  # type: ignore[arg-type]
+                                    position_loop)
+        self.status_line = status_line
+        self.clock = clock
+        self.tracker = TelemetryTracker(cfg.telemetry_timeout_s)
+        self.commands = CommandQueue(port.send, clock)
+        self.differentiator = EulerRateDifferentiator()
+        self.period = 1.0 / cfg.rate_hz
+        self.traj = make_trajectory(cfg.scenario.trajectory)
+        init = initial_state(cfg.scenario)
+        self.initial_pos = (init[0], init[1], init[2])
+        self.recorder = Recorder()
+        self.target: tuple[int, int] | None = None
+        self.autopilot = fm.MAV_AUTOPILOT_PX4
+        self.armed = False
+        self.custom_mode = 0
+        self.phase = "connect"
+        self.phase_t0 = 0.0
+        self.hold_ref: Reference | None = None
+        self.takeoff_traj: TrajectoryFn | None = None
+        self.takeoff_end = 0.0
+        self.last_step_t: float | None = None
+        self.last_step_wall = -math.inf
+        self.last_setpoint: Any = None
+        self.scenario_done = False
+        self._next_heartbeat = -math.inf
+        self._next_status = -math.inf
+        self._last_error = 0.0
+
+    # ------------------------------------------------------------------ top level
+    def run(self) -> FlightResult:
+        started = self.clock()
+        self._wait_heartbeat()
+        self._request_streams()
+        # a neutral setpoint until the first control step: it also starts a lockstep SITL,
+        # which streams nothing before a setpoint arrives (ignored outside OFFBOARD)
+        neutral = (ActuatorSetpoint((0.0, 0.0, 0.0, 0.0), False) if self.cfg.output == "actuator"
+                   else AttitudeSetpoint(IGNORE_BODY_RATES, (1.0, 0.0, 0.0, 0.0),
+                                         (0.0, 0.0, 0.0), 0.0, False))
+        self.last_setpoint = self._setpoint_message(neutral, 0.0)
+        self.phase = "prestream"
+        while self.phase != "done":
+            self._spin()
+        return FlightResult(self.recorder.arrays(), self.scenario_done,
+                            self.clock() - started, self._stats())
+
+    def abort_to_safe_mode(self) -> None:
+        """Best effort after a fault: stop commanding, ask for hold (in air) or land."""
+        if self.target is None:
+            return
+        try:
+            self._set_mode("land" if self.cfg.land else "hold", wait=False)
+        except Exception:  # noqa: BLE001 - best effort on the way out
+            pass
+
+    # ------------------------------------------------------------------ link
+    def _wait_heartbeat(self) -> None:
+        deadline = self.clock() + self.cfg.heartbeat_timeout_s
+        while self.clock() < deadline:
+            self._heartbeat_out()
+            msg = self.port.recv(0.1)
+            if msg is None or msg.get_type() != "HEARTBEAT":
+                continue
+            if msg.autopilot == 8 or msg.type in (6, 18):  # no autopilot: GCS, companion
+                continue
+            self.target = (msg.get_srcSystem(), msg.get_srcComponent())
+            self.autopilot = msg.autopilot
+            if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA and self.cfg.output == "actuator":
+                raise FlightAborted("ArduPilot does not take SET_ACTUATOR_CONTROL_TARGET: use "
+                                    "--output rates or --output attitude", EXIT_USAGE)
+            self.commands.target = self.target
+            self._on_message(msg)
+            return
+        raise FlightAborted(f"no autopilot heartbeat on {self.port.address} within "
+                            f"{self.cfg.heartbeat_timeout_s:g} s", EXIT_LINK)
+
+    def _request_streams(self) -> None:
+        interval_us = 1e6 / self.cfg.rate_hz
+        for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"):
+            self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 (link.MESSAGE_IDS[name], interval_us), optional=True)
+        self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                             (link.MESSAGE_IDS["EXTENDED_SYS_STATE"], 2e5), optional=True)
+
+    def _heartbeat_out(self) -> None:
+        now = self.clock()
+        if now >= self._next_heartbeat:
+            self.port.send(link.heartbeat_onboard())
+            self._next_heartbeat = now + 1.0
+
+    def _spin(self) -> None:
+        self._heartbeat_out()
+        msg = self.port.recv(0.001 if self.cfg.lockstep else 0.0005)
+        now = self.clock()
+        if msg is not None:
+            self._on_message(msg)
+        self.commands.poll()
+        if self.cfg.lockstep and self.commands.busy():
+            pass  # in lockstep a command takes effect between two control steps
+        elif self.tracker.ready() or self._realtime_step_due(now):
+            self._control_step(now)
+            self.commands.poll()  # commands queued by this step leave after its setpoint
+        elif now - self.last_step_wall > 0.1:
+            self.port.send(self.last_setpoint)  # keep a lockstep SITL moving
+            self.last_step_wall = now
+        if self.tracker.has_state() and self.phase != "connect":
+            reason = self.tracker.stale(now)
+            if reason is not None:
+                raise FlightAborted(f"telemetry lost: {reason}", EXIT_LINK)
+        elif now - self.commands.created > self.cfg.heartbeat_timeout_s + 5.0:
+            raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
+        self._status(now)
+
+    def _realtime_step_due(self, now: float) -> bool:
+        return (not self.cfg.lockstep and self.tracker.has_state()
+                and self.tracker.attitude_is_new()
+                and now - self.last_step_wall >= 1.5 * self.period)
+
+    def _on_message(self, msg: Any) -> None:
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            self.tracker.stats.count("BAD_DATA")
+            return
+        if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
+            return
+        self.tracker.stats.count(mtype)
+        self.tracker.stats.sequence(msg.get_seq())
+        now = self.clock()
+        if mtype == "ATTITUDE" or mtype == "ATTITUDE_QUATERNION":
+            dec = (link.attitude_enu(msg) if mtype == "ATTITUDE"
+                   else link.attitude_quaternion_enu(msg))
+            if dec is None:
+                self.tracker.stats.rejected += 1
+            else:
+                self.tracker.attitude(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+        elif mtype == "LOCAL_POSITION_NED":
+            dec = link.local_position_enu(msg)
+            if dec is None:
+                self.tracker.stats.rejected += 1
+            else:
+                self.tracker.position(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+        elif mtype == "HEARTBEAT":
+            self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.custom_mode = msg.custom_mode
+        elif mtype == "COMMAND_ACK":
+            accepted = self.commands.on_ack(msg.command, msg.result)
+            if accepted is not None:  # take effect now; the next HEARTBEAT confirms
+                self._accepted(msg.command, accepted)
+
+    def _accepted(self, command: int, p: tuple[float, ...]) -> None:
+        if command == link.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.armed = p[0] == 1.0
+        elif command == link.MAV_CMD_DO_SET_MODE:
+            if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+                self.custom_mode = int(p[1])
+            else:
+                self.custom_mode = fm.px4_custom_mode(int(p[1]), int(p[2]))
+
+    # ------------------------------------------------------------------ control
+    def _control_step(self, now: float) -> None:
+        s = self.tracker.take()
+        if self.last_step_t is not None and s.t_s <= self.last_step_t:
+            return
+        dt = self.period if self.last_step_t is None else min(
+            max(s.t_s - self.last_step_t, 0.5 * self.period), 2.0 * self.period)
+        self.last_step_t = s.t_s
+        self.last_step_wall = now
+        self._advance_phase(s)
+        rates = (self.differentiator.update(s.t_s, s.euler_rad)
+                 if self.cfg.euler_rates == "differentiated" else None)
+        s = replace(s, euler_rates_rad_s=rates)
+        t_ref, ref = self._reference(s)
+        cmd, status = self.ctrl.update(t_ref, s, ref, dt)
+        if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):
+            raise FlightAborted(f"controller fault: non-finite command at t = {s.t_s:.3f} s",
+                                EXIT_CONTROLLER)
+        sp = make_setpoint(self.cfg.output, cmd, status, self.fs)
+        msg = self._setpoint_message(sp, s.t_s)
+        self.port.send(msg)
+        self.last_setpoint = msg
+        self._log_internals(s, t_ref, ref, cmd, status, sp)
+        if self.phase == "scenario" and t_ref >= self.cfg.scenario.duration_s - 1e-9:
+            self.scenario_done = True
+            self.port.log_only(link.statustext(END_TEXT))
+            self._enter("landing", s)
+
+    def _setpoint_message(self, sp: Setpoint, t_s: float) -> Any:
+        assert self.target is not None
+        if isinstance(sp, ActuatorSetpoint):
+            return link.actuator_control_target(int(t_s * 1e6), self.target, sp.controls)
+        return link.attitude_target(int(t_s * 1e3), self.target, sp.type_mask, sp.q_ned_frd,
+                                    sp.body_rates_frd_rad_s, sp.thrust)
+
+    def _reference(self, s: VehicleState) -> tuple[float, Reference]:
+        if self.phase == "scenario":
+            t = s.t_s - self.phase_t0
+            return t, self.traj(t)
+        if self.phase == "takeoff" and self.takeoff_traj is not None:
+            return s.t_s - self.phase_t0, self.takeoff_traj(s.t_s - self.phase_t0)
+        if self.hold_ref is None:
+            self.hold_ref = Reference(s.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                      s.euler_rad[2])
+        return 0.0, self.hold_ref
+
+    def _log_internals(self, s: VehicleState, t_ref: float, ref: Reference, cmd: Command,
+                       status: ControlStatus, sp: Setpoint) -> None:
+        row = (t_ref, *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s,
+               *ref.pos_enu_m, ref.yaw_rad, status.attitude_ref_rad[0],
+               status.attitude_ref_rad[1], cmd.thrust_n, *cmd.torque_flu_nm,
+               1.0 if sp.clipped else 0.0, *status.sigma, *status.error, *status.error_rate,
+               *status.u_eq, *status.u_sw)
+        values = dict(zip(self.recorder.columns, row, strict=True))
+        values["phase"] = PHASES.get(self.phase, -1.0)
+        self.port.log_only(link.smc_array(int(s.t_s * 1e6), values))
+        if self.phase == "scenario":
+            self.recorder.append(row)
+            e = math.dist(s.pos_enu_m, ref.pos_enu_m)
+            self._last_error = e
+
+    # ------------------------------------------------------------------ phases
+    def _in_companion_mode(self) -> bool:
+        return fm.is_offboard(self.autopilot, self.custom_mode)
+
+    def _advance_phase(self, s: VehicleState) -> None:
+        """Phase transitions, evaluated at each control step on the autopilot's clock."""
+        if self.phase == "prestream":
+            if self.hold_ref is None:
+                self.phase_t0 = s.t_s
+            if s.t_s - self.phase_t0 >= self.cfg.prestream_s and not self.commands.busy():
+                if self.armed:
+                    self._enter("mode", s)
+                else:
+                    self._enter("arm", s)
+        elif self.phase == "arm":
+            if self.armed:
+                self._enter("mode", s)
+        elif self.phase == "mode":
+            if self._in_companion_mode():
+                self._enter("takeoff" if self.cfg.takeoff else "scenario", s)
+        elif self.phase in ("takeoff", "scenario"):
+            if not self._in_companion_mode():
+                raise FlightAborted(f"the autopilot left "
+                                    f"{'OFFBOARD' if self.autopilot == 12 else 'GUIDED'} "
+                                    f"(now {fm.mode_name(self.autopilot, self.custom_mode)})")
+            if self.phase == "takeoff" and s.t_s - self.phase_t0 >= self.takeoff_end:
+                self._enter("scenario", s)
+        elif self.phase == "landing":
+            if not self.armed or not self.cfg.land:
+                self.phase = "done"
+            elif s.t_s - self.phase_t0 > self.cfg.land_timeout_s:
+                self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 21196.0))
+                self.phase = "done"
+
+    def _enter(self, phase: str, s: VehicleState) -> None:
+        self.phase = phase
+        self.phase_t0 = s.t_s
+        if phase == "arm":
+            self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+        elif phase == "mode":
+            self._set_mode("offboard")
+        elif phase == "takeoff":
+            dist = math.dist(s.pos_enu_m, self.initial_pos)
+            duration = max(3.0, dist / self.cfg.takeoff_speed_m_s)
+            yaw1 = self.cfg.scenario.trajectory.yaw_rad
+            self.takeoff_traj = transition(s.pos_enu_m, s.euler_rad[2], self.initial_pos, yaw1,
+                                           duration)
+            self.takeoff_end = duration + self.cfg.settle_s
+        elif phase == "scenario":
+            if not self.cfg.takeoff:  # spawned at the initial state: start as smc-sim does
+                self.ctrl.reset()
+                self.differentiator.reset()
+            self.port.log_only(link.statustext(
+                f"{START_PREFIX} scenario={self.cfg.scenario.name} "
+                f"controller={self.cfg.controller} output={self.cfg.output} "
+                f"rate_hz={self.cfg.rate_hz:g}"))
+        elif phase == "landing":
+            end = self.traj(self.cfg.scenario.duration_s)
+            self.hold_ref = Reference(end.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                                      end.yaw_rad)
+            self._set_mode("land" if self.cfg.land else "hold")
+
+    def _set_mode(self, which: str, wait: bool = True) -> None:
+        if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            number = {"offboard": "GUIDED", "land": "LAND", "hold": "BRAKE"}[which]
+            params: tuple[float, ...] = (float(fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
+                                         float(fm.ARDUCOPTER[number]))
+        else:
+            main, sub = {"offboard": (fm.PX4_MAIN["OFFBOARD"], 0),
+                         "land": (fm.PX4_MAIN["AUTO"], fm.PX4_AUTO_SUB["LAND"]),
+                         "hold": (fm.PX4_MAIN["AUTO"], fm.PX4_AUTO_SUB["LOITER"])}[which]
+            params = (float(fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub))
+        if wait:
+            self.commands.submit(link.MAV_CMD_DO_SET_MODE, params)
+        else:
+            self.commands.send_once(link.MAV_CMD_DO_SET_MODE, params)
+
+    # ------------------------------------------------------------------ reporting
+    def _stats(self) -> dict[str, Any]:
+        st = self.tracker.stats
+        return {"messages_received": st.total, "messages_lost": st.lost,
+                "loss_fraction": st.loss_fraction, "telemetry_rejected": st.rejected}
+
+    def _status(self, now: float) -> None:
+        if self.status_line is None or now < self._next_status:
+            return
+        self._next_status = now + 0.5
+        t = (self.last_step_t or 0.0) - (self.phase_t0 if self.phase == "scenario" else 0.0)
+        self.status_line(f"t={t:7.2f} s  {fm.mode_name(self.autopilot, self.custom_mode):<12} "
+                         f"{'armed' if self.armed else 'disarmed':<8} {self.phase:<9} "
+                         f"|e_pos|={self._last_error:.3f} m")
+
+
+__all__ = ["FlightAborted", "FlightConfig", "FlightResult", "MavlinkPort",
+           "OffboardFlight"]
