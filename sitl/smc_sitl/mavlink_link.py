@@ -272,7 +272,7 @@ def encode_autopilot_version(uid: int) -> Message:
             | mav2.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
             | mav2.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
             | mav2.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
-            | mav2.MAV_PROTOCOL_CAPABILITY_SET_ACTUATOR_TARGET)
+            | mav2.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT)
     version = (1 << 24) | (13 << 16) | (3 << 8) | 255  # reports as PX4 v1.13.3 release
     return mav2.MAVLink_autopilot_version_message(caps, version, version, 0, 0, [0] * 8,
                                                   [0] * 8, [0] * 8, 0, 0, uid)

@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 import select
+import sys
 import time
+import traceback
 import zlib
 from dataclasses import dataclass, field
 
@@ -56,7 +58,7 @@ CMD_REQUEST_AUTOPILOT_CAPABILITIES = 520
 
 #: Read-only counters exposed in the parameter table (and reported by STATUSTEXT).
 COUNTERS = ("SIM_RX_NOTMAV", "SIM_RX_MAV1", "SIM_RX_UNKNOWN", "SIM_RX_BADSIG", "SIM_RX_TRUNC",
-            "SIM_RX_OTHERSYS", "SIM_RX_REJECTED", "SIM_RX_DROPPED")
+            "SIM_RX_OTHERSYS", "SIM_RX_REJECTED", "SIM_RX_DROPPED", "SIM_INT_ERRORS")
 
 
 @dataclass
@@ -145,6 +147,7 @@ class Sitl:
         self._uid = zlib.crc32(repr(cfg.link).encode())
         self.plant_error: str | None = None
         self._last_reject = ""
+        self._after_ack: list[ml.Message] = []
 
     # -------------------------------------------------------------------------------- run
     def close(self) -> None:
@@ -283,7 +286,7 @@ class Sitl:
         cn["SIM_RX_UNKNOWN"] = sum(link.stats.unknown_id for link in self.links)
         cn["SIM_RX_BADSIG"] = sum(link.stats.bad_signature for link in self.links)
         cn["SIM_RX_TRUNC"] = sum(link.stats.truncated for link in self.links)
-        total = sum(v for k, v in cn.items() if k != "SIM_RX_DROPPED")
+        total = sum(v for k, v in cn.items() if k.startswith("SIM_RX_") and k != "SIM_RX_DROPPED")
         cn["SIM_RX_DROPPED"] = total
         return total
 
@@ -303,8 +306,13 @@ class Sitl:
             except Exception:  # noqa: BLE001 - a field pymavlink decoded oddly; drop it
                 self.counters["SIM_RX_REJECTED"] += 1
                 continue
-            if inbound is not None:
+            if inbound is None:
+                continue
+            try:
                 self._handle(link, m.get_srcSystem(), m.get_srcComponent(), inbound)
+            except Exception:  # noqa: BLE001 - a bug must not take the vehicle down
+                self.counters["SIM_INT_ERRORS"] += 1
+                traceback.print_exc(file=sys.stderr)
 
     def _handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound) -> None:
         if isinstance(m, ml.SetpointIn):
@@ -316,8 +324,11 @@ class Sitl:
         elif isinstance(m, ml.CommandIn):
             if m.target_component not in (0, self.compid):
                 return
+            self._after_ack: list[ml.Message] = []
             result = self._command(link, m)
             link.send(ml.encode_command_ack(m.command, int(result), src_sys, src_comp))
+            for reply in self._after_ack:
+                link.send(reply)
             self._flush_events()
         elif isinstance(m, ml.ParamListIn):
             names = self.params.names()
@@ -369,7 +380,7 @@ class Sitl:
             st = self.streams[self.links.index(link)]
             mid = int(p[0])
             iv = st.interval_us.get(mid)
-            link.send(ml.encode_message_interval(mid, -1 if not iv else iv))
+            self._after_ack.append(ml.encode_message_interval(mid, -1 if not iv else iv))
             return Result.ACCEPTED
         if m.command == CMD_REQUEST_MESSAGE:
             if not math.isfinite(p[0]):
@@ -397,13 +408,14 @@ class Sitl:
         return Result.ACCEPTED
 
     def _request_message(self, link: ml.Link, mid: int) -> Result:
+        out = self._after_ack
         if mid == ml.MSG_ID_AUTOPILOT_VERSION:
-            link.send(ml.encode_autopilot_version(self._uid))
+            out.append(ml.encode_autopilot_version(self._uid))
         elif mid == ml.MSG_ID_HEARTBEAT:
             c = self.commander
-            link.send(ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status)))
+            out.append(ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status)))
         elif mid in ml.ENCODERS:
-            link.send(ml.ENCODERS[mid](self.telemetry()))
+            out.append(ml.ENCODERS[mid](self.telemetry()))
         else:
             return Result.DENIED
         return Result.ACCEPTED
