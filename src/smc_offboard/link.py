@@ -81,7 +81,11 @@ class LogStream:
 
 
 class TlogWriter:
-    """Append messages to a ``.tlog`` with wall-clock timestamps; flushed as it goes."""
+    """Append messages to a ``.tlog`` with wall-clock timestamps.
+
+    The owner calls :meth:`flush` once per loop iteration (the offboard flight does, after each
+    control step), so a crash or Ctrl-C keeps everything written up to the last iteration.
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -93,6 +97,8 @@ class TlogWriter:
             return
         usec = int((time.time() if unix_time_s is None else unix_time_s) * 1e6)
         self._f.write(struct.pack(">Q", usec) + bytes(buf))
+
+    def flush(self) -> None:
         self._f.flush()
 
     def close(self) -> None:
@@ -168,6 +174,19 @@ def smc_array(time_usec: int, values: dict[str, float]) -> Message:
     data += [0.0] * (58 - len(data))
     return mavlink.MAVLink_debug_float_array_message(time_usec, SMC_ARRAY_NAME.encode(),
                                                      SMC_ARRAY_ID, data)
+
+
+STATUSTEXT_LEN = 50
+
+
+def statustext_chunks(m: MAVLink, severity: int, text: str, text_id: int = 1) -> list[Message]:
+    """STATUSTEXT messages for ``text``: one if it fits in 50 bytes, else MAVLink 2 chunks
+    (``id`` = ``text_id``, ``chunk_seq`` 0, 1, ...; the last one shorter than 50 bytes)."""
+    raw = text.encode()
+    if len(raw) <= STATUSTEXT_LEN:
+        return [m.statustext_encode(severity, raw)]
+    parts = [raw[i:i + STATUSTEXT_LEN] for i in range(0, len(raw) + 1, STATUSTEXT_LEN)]
+    return [m.statustext_encode(severity, part, text_id, k) for k, part in enumerate(parts)]
 
 
 def statustext_str(msg: Message) -> str:

@@ -42,6 +42,14 @@ from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
 EXIT_OK, EXIT_ABORTED, EXIT_USAGE, EXIT_LINK, EXIT_CONTROLLER = 0, 1, 2, 3, 4
 
 
+def _measured_dt(dt: float, period: float) -> float:
+    """The step's dt: the nominal period when the timestamps agree with it to within 5 %
+    (millisecond timestamps carry rounding), else the measured one clamped to [0.5, 2] periods."""
+    if abs(dt - period) <= 0.05 * period:
+        return period
+    return min(max(dt, 0.5 * period), 2.0 * period)
+
+
 class FlightAborted(Exception):
     """The flight could not go on; ``exit_code`` says why in the CLI's terms."""
 
@@ -138,7 +146,7 @@ class OffboardFlight:
         self.last_step_wall = -math.inf
         self.last_setpoint: Any = None
         self.scenario_done = False
-        self._next_heartbeat = -math.inf
+        self._next_heartbeat = -math.inf  # wall clock
         self._next_status = -math.inf
         self._last_error = 0.0
 
@@ -191,7 +199,7 @@ class OffboardFlight:
 
     def _request_streams(self) -> None:
         interval_us = 1e6 / self.cfg.rate_hz
-        for name in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"):
+        for name in ("ATTITUDE", "LOCAL_POSITION_NED"):  # ATTITUDE_QUATERNION: used if sent
             self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
                                  (link.MESSAGE_IDS[name], interval_us), optional=True)
         self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
@@ -225,6 +233,8 @@ class OffboardFlight:
         elif now - self.commands.created > self.cfg.heartbeat_timeout_s + 5.0:
             raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
         self._status(now)
+        if self.port.tlog is not None:
+            self.port.tlog.flush()
 
     def _realtime_step_due(self, now: float) -> bool:
         return (not self.cfg.lockstep and self.tracker.has_state()
@@ -276,14 +286,13 @@ class OffboardFlight:
         s = self.tracker.take()
         if self.last_step_t is not None and s.t_s <= self.last_step_t:
             return
-        dt = self.period if self.last_step_t is None else min(
-            max(s.t_s - self.last_step_t, 0.5 * self.period), 2.0 * self.period)
+        dt = self.period if self.last_step_t is None else _measured_dt(
+            s.t_s - self.last_step_t, self.period)
         self.last_step_t = s.t_s
         self.last_step_wall = now
         self._advance_phase(s)
-        rates = (self.differentiator.update(s.t_s, s.euler_rad)
-                 if self.cfg.euler_rates == "differentiated" else None)
-        s = replace(s, euler_rates_rad_s=rates)
+        if self.cfg.euler_rates == "differentiated":
+            s = replace(s, euler_rates_rad_s=self.differentiator.update(s.t_s, s.euler_rad))
         t_ref, ref = self._reference(s)
         cmd, status = self.ctrl.update(t_ref, s, ref, dt)
         if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):
