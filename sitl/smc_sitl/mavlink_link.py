@@ -123,9 +123,8 @@ def _finite(*vals: float) -> None:
 
 def _masked(values: tuple[float, float, float], mask: int, bits: tuple[int, int, int]) -> (
         tuple[float, float, float]):
-    out = tuple(NAN if mask & b else v for v, b in zip(values, bits, strict=True))
-    _finite(*(v for v in out if v == v))
-    return out  # type: ignore[return-value]
+    _finite(*(v for v, b in zip(values, bits, strict=True) if not mask & b))
+    return tuple(NAN if mask & b else v for v, b in zip(values, bits, strict=True))  # type: ignore[return-value]
 
 
 def _decode_actuator(m: Message) -> SetpointIn:
@@ -169,9 +168,7 @@ def _decode_position(m: Message) -> SetpointIn:
     acc = _masked((m.afx, m.afy, m.afz), mask, (64, 128, 256))
     if mask & 512:
         raise BadInputError("force setpoints not supported")
-    yaw = NAN if mask & 1024 else m.yaw
-    yaw_rate = NAN if mask & 2048 else m.yaw_rate
-    _finite(*(v for v in (yaw, yaw_rate) if v == v))
+    yaw, yaw_rate = _masked((m.yaw, m.yaw_rate, 0.0), mask, (1024, 2048, 0))[:2]
     if all(v != v for v in pos + vel + acc):
         raise BadInputError("position target ignores position, velocity and acceleration")
     return SetpointIn(PositionSetpoint(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 import subprocess
 import time
 from collections.abc import Callable
@@ -31,6 +32,7 @@ class Client:
         self.conn = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255,
                                                source_component=190)
         self.port = self.conn.port.getsockname()[1]
+        self.conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.log: list = []
 
     def close(self) -> None:
@@ -67,6 +69,7 @@ class Client:
     def command(self, cmd: int, *params: float, timeout: float = 3.0, use_int: bool = False):
         """COMMAND_LONG (or COMMAND_INT) -> the matching COMMAND_ACK's result, None if none."""
         p = list(params) + [0.0] * (7 - len(params))
+        self.drain()  # a full socket buffer would drop the ACK
         if use_int:
             self.conn.mav.command_int_send(SYSID, 1, mav.MAV_FRAME_GLOBAL, cmd, 0, 0, *p[:4],
                                            int(p[4]), int(p[5]), p[6])
@@ -81,9 +84,9 @@ class Client:
     def set_mode(self, main: int, sub: int = 0) -> int | None:
         return self.command(mav.MAV_CMD_DO_SET_MODE, 1, main, sub)
 
-    def arm(self, arm: bool = True, force: bool = False) -> int | None:
+    def arm(self, arm: bool = True, force: bool = False, timeout: float = 3.0) -> int | None:
         return self.command(mav.MAV_CMD_COMPONENT_ARM_DISARM, 1 if arm else 0,
-                            21196 if force else 0)
+                            21196 if force else 0, timeout=timeout)
 
 
 @dataclass

@@ -1,0 +1,66 @@
+"""Loopback, real time: default stream rates per link (+-20 %), SET_MESSAGE_INTERVAL."""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+
+import pytest
+from sitl_client import mav
+
+pytestmark = pytest.mark.loopback
+
+WINDOW_S = 2.0
+
+GCS = {"ATTITUDE": 50, "ATTITUDE_QUATERNION": 50, "LOCAL_POSITION_NED": 50,
+       "ATTITUDE_TARGET": 50, "SERVO_OUTPUT_RAW": 50, "GLOBAL_POSITION_INT": 5}
+API = {"ATTITUDE": 100, "ATTITUDE_QUATERNION": 50, "LOCAL_POSITION_NED": 30,
+       "ATTITUDE_TARGET": 10, "SERVO_OUTPUT_RAW": 10, "SYS_STATUS": 5,
+       "EXTENDED_SYS_STATE": 5, "HIGHRES_IMU": 50, "ODOMETRY": 30, "GLOBAL_POSITION_INT": 50}
+
+
+def count(client, seconds: float) -> Counter:
+    client.drain()
+    c: Counter = Counter()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        m = client.conn.recv_match(blocking=True, timeout=0.05)
+        if m is not None:
+            c[m.get_type()] += 1
+    return c
+
+
+def test_default_stream_rates_per_link(start_sitl):
+    s = start_sitl()
+    for client, expected, slow in ((s.gcs, GCS, ("SYS_STATUS", "EXTENDED_SYS_STATE")),
+                                   (s.api, API, ())):
+        got = count(client, WINDOW_S)
+        for name, hz in expected.items():
+            rate = got[name] / WINDOW_S
+            assert abs(rate - hz) <= 0.2 * hz, f"{client.name} {name}: {rate} Hz, want {hz}"
+        for name in slow:  # 1 Hz streams: one or two per 2 s window... or three at the edges
+            assert 1 <= got[name] <= 3, f"{client.name} {name}: {got[name]}"
+        if client is s.gcs:  # HIGHRES_IMU and ODOMETRY are API-link streams only
+            assert got["HIGHRES_IMU"] == 0 and got["ODOMETRY"] == 0
+
+
+def test_set_message_interval_changes_and_disables_a_stream(start_sitl):
+    s = start_sitl()
+    att = mav.MAVLINK_MSG_ID_ATTITUDE
+    # WHEN the API link asks for ATTITUDE at 20 Hz  THEN it gets 20 Hz there, GCS keeps 50
+    assert s.api.set_interval(att, 50_000) == mav.MAV_RESULT_ACCEPTED
+    assert count(s.api, WINDOW_S)["ATTITUDE"] / WINDOW_S == pytest.approx(20, rel=0.2)
+    assert count(s.gcs, 1.0)["ATTITUDE"] == pytest.approx(50, rel=0.2)
+    # AND GET_MESSAGE_INTERVAL reports it
+    assert s.api.command(mav.MAV_CMD_GET_MESSAGE_INTERVAL, att) == mav.MAV_RESULT_ACCEPTED
+    assert s.api.recv("MESSAGE_INTERVAL", 2.0).interval_us == 50_000
+    # WHEN 250 Hz is asked for a stream that is off by default  THEN 250 Hz
+    assert s.gcs.set_interval(mav.MAVLINK_MSG_ID_HIGHRES_IMU, 4_000) == mav.MAV_RESULT_ACCEPTED
+    assert count(s.gcs, 1.0)["HIGHRES_IMU"] == pytest.approx(250, rel=0.2)
+    # WHEN -1  THEN off; WHEN 0  THEN back to the default
+    assert s.api.set_interval(att, -1) == mav.MAV_RESULT_ACCEPTED
+    assert count(s.api, 0.5)["ATTITUDE"] == 0
+    assert s.api.set_interval(att, 0) == mav.MAV_RESULT_ACCEPTED
+    assert count(s.api, 1.0)["ATTITUDE"] == pytest.approx(100, rel=0.2)
+    # an unknown message id is refused
+    assert s.api.set_interval(60000, 1000) == mav.MAV_RESULT_DENIED
