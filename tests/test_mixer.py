@@ -109,20 +109,46 @@ def test_saturation_priority_roll_pitch_kept_exactly_thrust_gives(vehicle, t, tx
     assert (got[0] < t) if t > 10 else (got[0] > t)
 
 
-def test_saturation_priority_yaw_is_reduced_before_roll_pitch(vehicle):
+def test_saturation_priority_yaw_last_with_bounded_thrust_change(vehicle):
     """GIVEN hover thrust, roll/pitch torques that fit and a yaw torque far beyond the motors
-    WHEN mixed THEN roll and pitch are delivered exactly, yaw keeps its sign but is cut down
-    to the largest share that fits (the rotor spread then uses the whole range)."""
+    WHEN mixed THEN roll and pitch are delivered exactly, yaw keeps its sign but is cut down,
+    and the collective thrust moves by at most 15 % of full scale to make room for it."""
     t = vehicle.mass_kg * vehicle.gravity_m_s2
+    full_scale = 4 * vehicle.thrust_coeff_n_s2 * top(vehicle)
     for tz in (2.0, -2.0):
         out = mix(t, 0.5, -0.2, tz, vehicle)
         got = allocation.forward(out.omega_sq, vehicle)
         assert out.saturated
         assert_allclose(got[1:3], (0.5, -0.2), rtol=1e-9)
         assert 0.0 < got[3] / tz < 1.0
-        spread = max(out.omega_sq) - min(out.omega_sq)
-        assert spread == pytest.approx(top(vehicle), rel=1e-6)
-        assert min(out.omega_sq) == pytest.approx(0.0, abs=1e-6 * top(vehicle))
+        assert abs(got[0] - t) <= 0.15 * full_scale * (1 + 1e-9)
+
+
+def test_yaw_fits_without_thrust_change_when_it_can(vehicle):
+    """GIVEN thrust above the motors and a small yaw torque WHEN mixed THEN the yaw is delivered
+    whole and the collective stays where roll/pitch alone put it."""
+    out_no_yaw = mix(60.0, 0.1, 0.0, 0.0, vehicle)
+    out = mix(60.0, 0.1, 0.0, 0.01, vehicle)
+    got = allocation.forward(out.omega_sq, vehicle)
+    assert got[3] == pytest.approx(0.01, rel=1e-6)
+    assert got[0] == pytest.approx(allocation.forward(out_no_yaw.omega_sq, vehicle)[0], rel=1e-3)
+
+
+finite = st.floats(allow_nan=False, allow_infinity=False)
+
+
+@given(t=finite, tx=finite, ty=finite, tz=finite)
+@settings(max_examples=300)
+def test_mixer_output_within_range_for_every_finite_input(vehicle, t, tx, ty, tz):
+    """0 <= Omega^2 <= Omega_max^2 for any finite (T, tau), up to 1e308 (no inf * 0 = NaN)."""
+    out = mix(t, tx, ty, tz, vehicle)
+    assert all(0.0 <= s <= top(vehicle) for s in out.omega_sq), out
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_mixer_refuses_non_finite_demand(vehicle, bad):
+    with pytest.raises(ValueError, match="non-finite"):
+        mix(10.0, bad, 0.0, 0.0, vehicle)
 
 
 def test_saturation_roll_pitch_beyond_range_are_scaled_keeping_direction(vehicle):

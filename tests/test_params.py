@@ -13,6 +13,7 @@ import yaml
 from smc_offboard import params
 from smc_offboard.params import (
     PARAMS_DIR,
+    FOSMCGains,
     ParamError,
     PositionLoopParams,
     Scenario,
@@ -161,6 +162,29 @@ def test_wrong_type_for_a_bool(tmp_path, value):
 def test_out_of_range(tmp_path, edit, key):
     msg = load_error(write(tmp_path, scenario_with(edit)), Scenario)
     assert key in msg and "must be" in msg
+
+
+@pytest.mark.parametrize(("edit", "key"), [
+    (lambda d: d["beta"].update(z=-100.0), "beta.z"),
+    (lambda d: d["c"].update(phi=-5.0), "c.phi"),
+    (lambda d: d["c"].update(psi=0.0), "c.psi"),
+    (lambda d: d["hga"]["time_constant_s"].update(z=-0.04), "hga.time_constant_s.z"),
+    (lambda d: d["hga"]["gain"].update(theta=-0.01), "hga.gain.theta"),
+    (lambda d: d.update(reg_length_m=0.0), "reg_length_m"),
+], ids=["beta<0", "c<0", "c=0", "T<0", "K<0", "delta=0"])
+def test_gains_out_of_range_are_rejected(tmp_path, edit, key):
+    """c, beta are positive constants (the paper); K/(Ts+1) needs K, T >= 0; delta > 0."""
+    d = copy.deepcopy(shipped("gains/sosmc_hga.yaml"))
+    edit(d)
+    msg = load_error(write(tmp_path, d), SOSMCHGAGains)
+    assert key in msg and "must be" in msg
+
+
+def test_fosmc_negative_lambda_is_rejected(tmp_path):
+    d = copy.deepcopy(shipped("gains/fosmc.yaml"))
+    d["lam"]["z"] = -17.0
+    msg = load_error(write(tmp_path, d), FOSMCGains)
+    assert "lam.z" in msg and "must be" in msg
 
 
 @pytest.mark.parametrize("value", [-1.32, 0.0, 1e9, float("nan"), float("inf")])

@@ -77,15 +77,26 @@ class VehicleParams:
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Channels:
-    """One value per controlled channel: altitude z and the Euler angles phi, theta, psi."""
+    """One positive value per controlled channel: altitude z and the Euler angles phi, theta,
+    psi (the paper's c, beta and FOSMC's lambda are "positive constants")."""
 
-    z: float = num("")
-    phi: float = num("")
-    theta: float = num("")
-    psi: float = num("")
+    z: float = num("", 0.0, 1e6, lo_open=True)
+    phi: float = num("", 0.0, 1e6, lo_open=True)
+    theta: float = num("", 0.0, 1e6, lo_open=True)
+    psi: float = num("", 0.0, 1e6, lo_open=True)
 
     def as_tuple(self) -> tuple[float, float, float, float]:
         return (self.z, self.phi, self.theta, self.psi)
+
+
+@dataclass(frozen=True)
+class FilterChannels(Channels):
+    """Per-channel low-pass gains K >= 0 and time constants T >= 0 (T = 0: no filtering)."""
+
+    z: float = num("", 0.0, 1e6)
+    phi: float = num("", 0.0, 1e6)
+    theta: float = num("", 0.0, 1e6)
+    psi: float = num("", 0.0, 1e6)
 
 
 @dataclass(frozen=True)
@@ -126,8 +137,8 @@ class HGAParams:
     """Eq (46): switching term low-pass filtered K/(T s + 1) while |sigma| <= sigma_d."""
 
     sigma_d: float = num("", 0.0, 1e3, lo_open=True)
-    gain: Channels = field(default_factory=lambda: Channels(1, 1, 1, 1))
-    time_constant_s: Channels = field(default_factory=lambda: Channels(1, 1, 1, 1))
+    gain: FilterChannels = field(default_factory=lambda: FilterChannels(1, 1, 1, 1))
+    time_constant_s: FilterChannels = field(default_factory=lambda: FilterChannels(1, 1, 1, 1))
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ RK4 stage times.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,6 +37,11 @@ from smc_offboard.params import (
 )
 from smc_offboard.trajectories import make_trajectory
 from smc_offboard.types import VehicleState
+
+
+class SimulationDiverged(RuntimeError):
+    """The closed loop produced a non-finite command."""
+
 
 EULER_RATE_SOURCES = ("measured", "differentiated", "rebuilt")
 
@@ -113,6 +119,9 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         ref = traj(t)
         if control_step:
             cmd, status = ctrl.update(t, s, ref, h * decimation)
+            if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
+                raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s "
+                                         f"(state {s})")
         u = act.apply(cmd, h)
         rec.append((t, *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s,
                     *ref.pos_enu_m, ref.yaw_rad, status.attitude_ref_rad[0],

@@ -19,7 +19,7 @@ from smc_offboard.analysis.plots import comparison_figures, run_figures
 from smc_offboard.analysis.report import metrics_table
 from smc_offboard.control import CONTROLLERS
 from smc_offboard.history import save_npz
-from smc_offboard.sim import EULER_RATE_SOURCES, SimResult, simulate
+from smc_offboard.sim import EULER_RATE_SOURCES, SimResult, SimulationDiverged, simulate
 
 SUBCOMMANDS = ("run", "compare", "table")
 
@@ -162,6 +162,9 @@ def main(argv: list[str] | None = None) -> int:
     except params.ParamError as exc:
         print(f"smc-sim: {exc}", file=sys.stderr)
         return 2
+    except SimulationDiverged as exc:
+        print(f"smc-sim: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("smc-sim: interrupted", file=sys.stderr)
         return 130

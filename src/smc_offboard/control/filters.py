@@ -72,7 +72,8 @@ class CommandFilter:
 
 
 class LowPass:
-    """G(s) = K / (T s + 1), ZOH-exact: y_k+1 = a y_k + K (1 - a) u_k, a = exp(-dt / T)."""
+    """G(s) = K / (T s + 1), ZOH-exact: y_k+1 = a y_k + K (1 - a) u_k, a = exp(-dt / T);
+    T = 0 is a pure gain K."""
 
     def __init__(self, gain: float, time_constant_s: float) -> None:
         self.gain, self.time_constant_s = gain, time_constant_s

@@ -1,18 +1,28 @@
 """Mixer: (T, tau) -> Omega^2 per rotor within 0 <= Omega_i^2 <= Omega_max^2.
 
-Desaturation priority (as PX4's sequential desaturation, roll/pitch first): roll and pitch
-torques are kept and scaled down only if their spread alone exceeds the motor range; then as
-much of the yaw torque as fits; collective thrust comes last and is shifted into whatever range
-is left. With no saturation, the result is exactly ``A^-1 u`` of eq (5).
+With no saturation the result is exactly ``A^-1 u`` of eq (5). Otherwise the priority follows
+PX4's sequential desaturation (``ControlAllocationSequentialDesaturation``):
+
+1. roll and pitch torques are kept; only if their spread alone exceeds the motor range are
+   they scaled down together (direction kept);
+2. collective thrust is the feasible one nearest to the demand;
+3. yaw torque comes last: the largest share of it that fits while the collective moves by at
+   most 15 % of full-scale thrust (PX4 allows yaw a 15 % thrust reduction; here it may also raise
+   thrust by as much, so that yaw keeps authority at zero thrust).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from smc_offboard import allocation
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Vec4
+
+YAW_THRUST_SHARE = 0.15
+#: Demands beyond this many full scales saturate anyway; clamping them avoids inf * 0.
+_MAX_FULL_SCALES = 1e3
 
 
 @dataclass(frozen=True, slots=True)
@@ -21,34 +31,52 @@ class MixerOutput:
     saturated: bool
 
 
-def _spread(a: Vec4) -> float:
-    return max(a) - min(a)
+def _shift(a: Vec4, k: float, b: Vec4) -> Vec4:
+    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2], a[3] + k * b[3])
+
+
+def _clamp(v: float, lim: float) -> float:
+    return -lim if v < -lim else (lim if v > lim else v)
 
 
 def mix(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> MixerOutput:
-    """Allocate u = [T, tau]^T to rotor speeds squared with the priority above."""
+    """Allocate u = [T, tau]^T to rotor speeds squared with the priority above.
+
+    Raises ValueError for a non-finite demand (callers reject those before the mixer).
+    """
+    if not all(math.isfinite(v) for v in (thrust_n, tx, ty, tz)):
+        raise ValueError(f"non-finite mixer input {(thrust_n, tx, ty, tz)}")
     top = p.omega_max_rad_s * p.omega_max_rad_s
     ideal = allocation.inverse((thrust_n, tx, ty, tz), p)
     if min(ideal) >= 0.0 and max(ideal) <= top:
         return MixerOutput(ideal, False)
-    rp = allocation.inverse((0.0, tx, ty, 0.0), p)
-    spread = _spread(rp)
+    b = p.thrust_coeff_n_s2
+    lim_t = _MAX_FULL_SCALES * 4.0 * b * top
+    lim_rp = _MAX_FULL_SCALES * b * p.arm_length_m * top
+    lim_y = _MAX_FULL_SCALES * 2.0 * p.drag_coeff_nm_s2 * top
+    rp = allocation.inverse((0.0, _clamp(tx, lim_rp), _clamp(ty, lim_rp), 0.0), p)
+    spread = max(rp) - min(rp)
     if spread > top:
-        k = top / spread
-        rp = (rp[0] * k, rp[1] * k, rp[2] * k, rp[3] * k)
-    yaw = allocation.inverse((0.0, 0.0, 0.0, tz), p)
+        rp = _shift((0.0, 0.0, 0.0, 0.0), top / spread, rp)
+    base = min(max(_clamp(thrust_n, lim_t) / (4.0 * b), -min(rp)), top - max(rp))
+    yaw = allocation.inverse((0.0, 0.0, 0.0, _clamp(tz, lim_y)), p)
+    room = YAW_THRUST_SHARE * top
 
-    def with_yaw(k: float) -> Vec4:
-        return (rp[0] + k * yaw[0], rp[1] + k * yaw[1], rp[2] + k * yaw[2], rp[3] + k * yaw[3])
+    def collective_range(k: float) -> tuple[float, float]:
+        d = _shift(rp, k, yaw)
+        return max(-min(d), base - room), min(top - max(d), base + room)
 
-    diff = with_yaw(1.0)
-    if _spread(diff) > top:  # largest yaw share that fits; spread is convex in k
-        lo, hi = 0.0, 1.0
-        for _ in range(30):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if _spread(with_yaw(mid)) <= top else (lo, mid)
-        diff = with_yaw(lo)
-    base = thrust_n / (4.0 * p.thrust_coeff_n_s2)
-    base = min(max(base, -min(diff)), top - max(diff))
-    out = tuple(min(max(base + di, 0.0), top) for di in diff)
+    k = 1.0
+    lo, hi = collective_range(k)
+    if lo > hi:  # feasible shares form an interval [0, k_max] (a convex polytope's projection)
+        a, z = 0.0, 1.0
+        for _ in range(40):
+            mid = 0.5 * (a + z)
+            lo_m, hi_m = collective_range(mid)
+            a, z = (mid, z) if lo_m <= hi_m else (a, mid)
+        k = a
+        lo, hi = collective_range(k)
+    c = min(max(base, lo), hi)
+    d = _shift(rp, k, yaw)
+    out = tuple(min(max(c + di, 0.0), top) for di in d)
     return MixerOutput(out, True)  # type: ignore[arg-type]
