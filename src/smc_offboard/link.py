@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import socket
 import struct
 import time
 from collections.abc import Iterator
@@ -37,9 +38,18 @@ OFFBOARD_COMPID = 191
 def connect(url: str, source_system: int = OFFBOARD_SYSID,
             source_component: int = OFFBOARD_COMPID) -> Any:
     """A MAVLink 2 connection from a pymavlink connection string."""
-    return mavutil.mavlink_connection(url, source_system=source_system,
+    conn = mavutil.mavlink_connection(url, source_system=source_system,
                                       source_component=source_component, dialect="ardupilotmega",
                                       autoreconnect=True)
+    sock = getattr(conn, "port", None)
+    if isinstance(sock, socket.socket) and sock.type == socket.SOCK_DGRAM:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts (param lists)
+    return conn
+
+
+def local_port(conn: Any) -> int:
+    """The UDP port a ``udpin:`` connection is bound to (after binding port 0)."""
+    return int(conn.port.getsockname()[1])
 
 
 def open_log(path: str | Path) -> Any:
@@ -51,17 +61,44 @@ def open_log(path: str | Path) -> Any:
 class LogStream:
     """The messages of a ``.tlog`` as ``(tlog timestamp s, message)``, and where reading stopped.
 
-    ``BAD_DATA`` fragments (corrupted bytes) are yielded like messages; :attr:`pending` is the
-    number of bytes of an incomplete last message (a truncated file).
+    Opened with :func:`open_log`; the loop is ``mavlogfile.recv_msg``'s (an 8-byte timestamp,
+    then ``parse_char`` on the bytes the parser asks for) without its per-message bookkeeping
+    (``post_message``), which took a third of the time; after ``BAD_DATA`` it skips forward
+    to a timestamp within 3 days of the last good one, as ``mavlogfile`` does. ``BAD_DATA``
+    fragments (corrupted bytes) are yielded like messages; :attr:`pending` counts the bytes of
+    an incomplete last message or timestamp (a truncated file).
     """
+
+    _STAMP = struct.Struct(">Q")
+    RESYNC_WINDOW_S = 3 * 24 * 3600.0
 
     def __init__(self, path: str | Path) -> None:
         self._conn = open_log(path)
+        self._tail = 0
 
     def __iter__(self) -> Iterator[tuple[float, Message]]:
-        recv = self._conn.recv_msg
-        while (msg := recv()) is not None:
-            yield msg._timestamp, msg
+        read, mav, unpack = self._conn.f.read, self._conn.mav, self._STAMP.unpack
+        last_t, after_bad = None, False
+        while True:
+            stamp = read(8)
+            if len(stamp) < 8:
+                self._tail = len(stamp)
+                return
+            t = unpack(stamp)[0] * 1e-6
+            if after_bad and last_t is not None:  # re-align on a plausible timestamp
+                while abs(t - last_t) > self.RESYNC_WINDOW_S and (c := read(1)):
+                    stamp = stamp[1:] + c
+                    t = unpack(stamp)[0] * 1e-6
+            msg = None
+            while msg is None:
+                chunk = read(mav.bytes_needed())
+                if not chunk:
+                    return
+                msg = mav.parse_char(chunk)
+            after_bad = msg.get_type() == "BAD_DATA"
+            if not after_bad:
+                last_t = t
+            yield t, msg
 
     @property
     def offset(self) -> int:
@@ -74,7 +111,7 @@ class LogStream:
 
     @property
     def pending(self) -> int:
-        return int(self._conn.mav.buf_len())
+        return int(self._conn.mav.buf_len()) + self._tail
 
     def close(self) -> None:
         self._conn.close()

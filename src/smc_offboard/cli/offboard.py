@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import json
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -84,12 +83,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def _start_sitl(args: argparse.Namespace, port: int) -> subprocess.Popen[bytes]:
     from smc_sitl.config import load_sitl  # only the embedded default knows the SITL
 
@@ -99,7 +92,16 @@ def _start_sitl(args: argparse.Namespace, port: int) -> subprocess.Popen[bytes]:
            "--api-port", "0", "--api-remote", f"127.0.0.1:{port}", "--quiet"]
     if not args.realtime:
         cmd += ["--lockstep", "--lockstep-steps", str(max(1, round(plant_hz / args.rate)))]
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL)
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+
+
+def _die_with_parent() -> None:
+    """In the SITL child: get SIGTERM if smc-offboard dies, even by SIGKILL (Linux)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
 
 
 def _stop_child(child: subprocess.Popen[bytes] | None) -> None:
@@ -175,8 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     child = None
     if args.sitl:
-        port = _free_udp_port()
-        url = f"udpin:127.0.0.1:{port}"
+        url = "udpin:127.0.0.1:0"  # an ephemeral port, given to the SITL as its API peer
     elif args.connect:
         url = args.connect
     else:
@@ -194,9 +195,11 @@ def main(argv: list[str] | None = None) -> int:
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         conn = link.connect(url)
-        port = MavlinkPort(conn, tlog, url)
         if args.sitl:
-            child = _start_sitl(args, int(url.rsplit(":", 1)[1]))
+            bound = link.local_port(conn)
+            url = f"udpin:127.0.0.1:{bound}"
+            child = _start_sitl(args, bound)
+        port = MavlinkPort(conn, tlog, url)
         flight = OffboardFlight(cfg, port, vehicle, gains, loop, status)
         result = flight.run()
         status.end()
@@ -230,3 +233,7 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

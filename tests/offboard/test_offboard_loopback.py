@@ -1,0 +1,291 @@
+"""smc-offboard against the built-in SITL over MAVLink on 127.0.0.1 (marker ``loopback``).
+
+Reproduction: in lockstep, with the SITL spawned at the scenario's initial state, a flight must
+give the in-process ``smc-sim --actuator motors`` result at the same control rate (same
+controller code, same actuator model, Euler rates differentiated from the attitude on both
+sides): RMSE within 10 % or 2 mm, whichever is larger.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402
+
+from smc_offboard import params  # noqa: E402
+from smc_offboard.analysis.metrics import compute_metrics  # noqa: E402
+from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.control import CONTROLLERS  # noqa: E402
+from smc_offboard.sim import simulate  # noqa: E402
+
+pytestmark = pytest.mark.loopback
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _short_scenario(tmp_path: Path, name: str, duration_s: float) -> Path:
+    d = yaml.safe_load((params.PARAMS_DIR / "scenarios" / f"{name}.yaml").read_text())
+    d["duration_s"] = duration_s
+    p = tmp_path / f"{name}_{duration_s:g}s.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+def _fly(capsys, tmp_path: Path, *args: str) -> dict:
+    out = tmp_path / "flight"
+    rc = main(["--sitl", "--spawn", "scenario", "--no-land", "--json", "--quiet",
+               "--no-figures", "--out", str(out), *args])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert (out / "flight.tlog").stat().st_size > 0
+    return json.loads(captured.out.strip().splitlines()[-1])
+
+
+def _sim(scenario: str | Path, controller: str, rate_hz: float) -> dict:
+    sc = params.load_scenario(str(scenario))
+    res = simulate(sc, controller, params.load_gains(controller), params.load_vehicle(),
+                   params.load_position_loop(), "motors", round(1.0 / (rate_hz * sc.ts_s)),
+                   euler_rates="differentiated")
+    return compute_metrics(res.history, sc.name, controller)
+
+
+def _assert_reproduces(flown: dict, sim: dict) -> None:
+    for k in ("x", "y", "z", "psi"):
+        a, b = flown["rmse"][k], sim["rmse"][k]
+        assert abs(a - b) <= max(0.10 * b, 0.002), (k, a, b)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scenario", ["s1", "s2", "s3"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_lockstep_flight_reproduces_smc_sim_motors(capsys, tmp_path, scenario, controller):
+    """GIVEN the SITL spawned at the scenario's initial state WHEN flown at 250 Hz THEN the
+    RMSE of x, y, z, psi equal the in-process motors simulation's (10 % or 2 mm)."""
+    flown = _fly(capsys, tmp_path, "--scenario", scenario, "--controller", controller)
+    assert flown["completed"] and flown["link"]["messages_lost"] == 0
+    _assert_reproduces(flown, _sim(scenario, controller, 250.0))
+
+
+@pytest.mark.parametrize("rate", [50.0, 1000.0])
+def test_actuator_output_flies_at_50_and_1000_hz(capsys, tmp_path, rate):
+    sc = _short_scenario(tmp_path, "s1", 6.0)
+    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", f"{rate:g}")
+    assert flown["control_rate_hz"] == rate and flown["completed"]
+    _assert_reproduces(flown, _sim(sc, "sosmc", rate))
+
+
+def test_rates_output_flies_at_50_hz_through_the_sitl_inner_loop(capsys, tmp_path):
+    """SET_ATTITUDE_TARGET body rates + thrust (the PX4 >= 1.14 / ArduPilot path) tracks s1."""
+    sc = _short_scenario(tmp_path, "s1", 10.0)
+    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", "50", "--output", "rates")
+    assert flown["completed"]
+    assert flown["rmse"]["x"] < 0.1 and flown["rmse"]["y"] < 0.1 and flown["rmse"]["z"] < 0.6
+    assert flown["settle_s"]["z"] is not None or flown["rmse"]["z"] < 0.6
+
+
+def test_attitude_output_flies(capsys, tmp_path):
+    sc = _short_scenario(tmp_path, "s1", 10.0)
+    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", "100",
+                 "--output", "attitude")
+    # the SITL's PX4-style attitude P loop lags the flat-mapped reference: looser than rates
+    assert flown["completed"] and flown["rmse"]["z"] < 0.6 and flown["rmse"]["x"] < 0.3
+
+
+def test_from_the_ground_takeoff_fly_and_land(capsys, tmp_path):
+    """The embedded default: from the ground, take off (not scored), fly, land, disarm; the
+    figures are written."""
+    sc = _short_scenario(tmp_path, "s1", 4.0)
+    out = tmp_path / "ground"
+    rc = main(["--sitl", "--scenario", str(sc), "--rate", "100", "--json", "--quiet",
+               "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    m = json.loads(captured.out.strip().splitlines()[-1])
+    assert m["completed"] and m["duration_s"] == pytest.approx(4.0, abs=0.011)
+    for name in ("trajectory_3d", "errors", "controls", "sliding"):
+        assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+# ---------------------------------------------------------------------------- safety paths
+def test_no_autopilot_is_a_clear_error_within_the_timeout(capsys, tmp_path):
+    t0 = time.monotonic()
+    rc = main(["--connect", "udpin:127.0.0.1:0", "--heartbeat-timeout", "1", "--quiet",
+               "--out", str(tmp_path)])
+    assert rc == 3
+    assert time.monotonic() - t0 < 3.0
+    err = capsys.readouterr().err.strip()
+    assert "no autopilot heartbeat on udpin:127.0.0.1:0 within 1 s" in err
+    assert len(err.splitlines()) == 1
+
+
+class FakeArduCopter(threading.Thread):
+    """HEARTBEAT autopilot=3 (ArduPilotMega), ATTITUDE and LOCAL_POSITION_NED at 50 Hz, every
+    COMMAND_LONG ACKed; records what it receives."""
+
+    def __init__(self, port: int) -> None:
+        super().__init__(daemon=True)
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=1,
+                                               source_component=1)
+        self.commands: list = []
+        self.setpoint_types: set[str] = set()
+        self.stop = False
+
+    def run(self) -> None:
+        mav = self.conn.mav
+        t0 = time.monotonic()
+        next_hb = 0.0
+        guided_at = None
+        while not self.stop and time.monotonic() - t0 < 20:
+            now = time.monotonic() - t0
+            if guided_at is None and self._guided():
+                guided_at = now
+            if guided_at is not None and now - guided_at > 0.5:
+                return  # go silent: the offboard must stop on lost telemetry
+            if now >= next_hb:
+                mav.heartbeat_send(2, 3, 1 | (128 if self._armed() else 0),
+                                   4 if self._guided() else 0, 4)
+                next_hb = now + 0.1
+            ms = int(now * 1000)
+            mav.attitude_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            mav.local_position_ned_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            end = time.monotonic() + 0.02
+            while (m := self._recv(end)) is not None:
+                if m.get_type() == "COMMAND_LONG":
+                    self.commands.append(m)
+                    mav.command_ack_send(m.command, 0)
+                elif m.get_type().startswith("SET_"):
+                    self.setpoint_types.add(m.get_type())
+
+    def _recv(self, until: float):
+        return self.conn.recv_match(blocking=True, timeout=max(0.0, until - time.monotonic()))
+
+    def _armed(self) -> bool:
+        return any(c.command == 400 and c.param1 == 1 for c in self.commands)
+
+    def _guided(self) -> bool:
+        return any(c.command == 176 and c.param2 == 4 for c in self.commands)
+
+
+def _ardupilot_flight(tmp_path: Path, output: str) -> tuple[int, FakeArduCopter]:
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0")
+    port = listener.port.getsockname()[1]
+    listener.close()
+    fake = FakeArduCopter(port)
+    fake.start()
+    try:
+        rc = main(["--connect", f"udpin:127.0.0.1:{port}", "--output", output, "--rate", "50",
+                   "--telemetry-timeout", "1", "--quiet", "--no-figures",
+                   "--out", str(tmp_path)])
+    finally:
+        fake.stop = True
+        fake.join(5)
+    return rc, fake
+
+
+def test_ardupilot_heartbeat_gets_guided_requested(tmp_path, capsys):
+    """GIVEN an autopilot whose HEARTBEAT says ArduPilotMega WHEN the offboard takes control
+    THEN it arms and asks for GUIDED (custom mode 4) and streams SET_ATTITUDE_TARGET."""
+    rc, fake = _ardupilot_flight(tmp_path, "rates")
+    modes = [c for c in fake.commands if c.command == 176]
+    assert modes and modes[0].param1 == 1 and modes[0].param2 == 4
+    assert any(c.command == 400 and c.param1 == 1 for c in fake.commands)
+    assert "SET_ATTITUDE_TARGET" in fake.setpoint_types
+    assert "SET_ACTUATOR_CONTROL_TARGET" not in fake.setpoint_types
+    assert rc == 3  # the fake goes silent after GUIDED: the flight ends on lost telemetry
+
+
+def test_ardupilot_refuses_actuator_output_before_arming(tmp_path, capsys):
+    rc, fake = _ardupilot_flight(tmp_path, "actuator")
+    assert rc == 2
+    assert "ArduPilot does not take SET_ACTUATOR_CONTROL_TARGET" in capsys.readouterr().err
+    assert not any(c.command == 400 for c in fake.commands)
+
+
+def _realtime_pair(tmp_path: Path, *offboard_args: str):
+    """An smc-offboard process and a real-time SITL; a GCS client watches the SITL."""
+    gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255)
+    listener = mavutil.mavlink_connection("udpin:127.0.0.1:0")
+    api_port = listener.port.getsockname()[1]
+    listener.close()
+    off = subprocess.Popen([sys.executable, "-m", "smc_offboard.cli.offboard", "--connect",
+                            f"udpin:127.0.0.1:{api_port}", "--rate", "100", "--quiet",
+                            "--no-figures", "--out", str(tmp_path), *offboard_args],
+                           stderr=subprocess.PIPE, text=True)
+    sitl = subprocess.Popen([sys.executable, "-m", "smc_sitl.cli", "--quiet", "--gcs-port",
+                             "0", "--api-port", "0", "--api-remote", f"127.0.0.1:{api_port}",
+                             "--gcs-remote", f"127.0.0.1:{gcs.port.getsockname()[1]}"])
+    return gcs, off, sitl
+
+
+def _wait_offboard(gcs, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+        if hb is not None and (hb.custom_mode >> 16) & 0xFF == 6:
+            return True
+    return False
+
+
+def _stop(*procs: subprocess.Popen) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGCONT)
+            p.terminate()
+            try:
+                p.wait(5)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+
+
+def test_offboard_killed_mid_flight_sitl_leaves_offboard(tmp_path):
+    """GIVEN a real-time flight in OFFBOARD WHEN the offboard process is killed (SIGKILL)
+    THEN the SITL leaves OFFBOARD within COM_OF_LOSS_T (+ one step of slack) and says so."""
+    loss_t = 1.0  # params/sitl.yaml COM_OF_LOSS_T
+    gcs, off, sitl = _realtime_pair(tmp_path)
+    try:
+        assert _wait_offboard(gcs, 25.0), "never reached OFFBOARD"
+        off.kill()
+        t_kill = time.monotonic()
+        text = None
+        while time.monotonic() - t_kill < loss_t + 2.0:
+            m = gcs.recv_match(type="STATUSTEXT", blocking=True, timeout=0.2)
+            if m is not None and "offboard" in m.text.lower():
+                text = m
+                break
+        assert text is not None, "no failsafe STATUSTEXT"
+        assert time.monotonic() - t_kill <= loss_t + 0.3
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=2.0)
+        assert hb is not None and (hb.custom_mode >> 16) & 0xFF != 6
+    finally:
+        _stop(off, sitl)
+        gcs.close()
+
+
+def test_telemetry_cut_offboard_stops_and_exits_non_zero(tmp_path):
+    """GIVEN a real-time flight WHEN the autopilot stops talking (SITL frozen by SIGSTOP) THEN
+    smc-offboard exits with code 3 and one line naming the lost telemetry."""
+    gcs, off, sitl = _realtime_pair(tmp_path, "--telemetry-timeout", "0.5")
+    try:
+        assert _wait_offboard(gcs, 25.0), "never reached OFFBOARD"
+        sitl.send_signal(signal.SIGSTOP)
+        t_cut = time.monotonic()
+        rc = off.wait(10)
+        assert rc == 3
+        assert time.monotonic() - t_cut < 3.0
+        err = off.stderr.read()
+        assert "telemetry lost" in err and "Traceback" not in err
+        assert (tmp_path / "flight.tlog").stat().st_size > 0
+    finally:
+        _stop(off, sitl)
+        gcs.close()

@@ -1,0 +1,178 @@
+"""The offboard process's pure parts: command queue, telemetry tracker, output encodings."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from smc_offboard import frames, link
+from smc_offboard.actuator_normalisation import FullScale
+from smc_offboard.offboard.commands import CommandQueue, CommandRefused
+from smc_offboard.offboard.flight import _measured_dt
+from smc_offboard.offboard.outputs import (
+    IGNORE_ATTITUDE,
+    IGNORE_BODY_RATES,
+    make_setpoint,
+)
+from smc_offboard.offboard.telemetry import LinkStats, TelemetryTracker
+from smc_offboard.types import Command, ControlStatus
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def _queue():
+    sent: list = []
+    clock = FakeClock()
+    q = CommandQueue(sent.append, clock)
+    return q, sent, clock
+
+
+# ------------------------------------------------------------------------------- commands
+def test_commands_leave_in_order_one_at_a_time():
+    """GIVEN two queued commands WHEN polled THEN only the first goes out until it is ACKed."""
+    q, sent, _ = _queue()
+    q.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+    q.submit(link.MAV_CMD_DO_SET_MODE, (1.0, 6.0))
+    assert sent == []  # nothing leaves before poll (after the step's setpoint)
+    q.poll()
+    q.poll()
+    assert [m.command for m in sent] == [link.MAV_CMD_COMPONENT_ARM_DISARM]
+    assert q.on_ack(link.MAV_CMD_COMPONENT_ARM_DISARM, link.MAV_RESULT_ACCEPTED) == (1.0,)
+    q.poll()
+    assert [m.command for m in sent][-1] == link.MAV_CMD_DO_SET_MODE
+    assert sent[-1].param2 == 6.0
+
+
+def test_command_retried_with_confirmation_then_given_up():
+    """MAVSDK-like: resent after 0.5 s with confirmation 1, 2, 3; then a clear error."""
+    q, sent, clock = _queue()
+    q.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+    q.poll()
+    for _ in range(3):
+        clock.t += 0.51
+        q.poll()
+    assert [m.confirmation for m in sent] == [0, 1, 2, 3]
+    clock.t += 0.51
+    with pytest.raises(CommandRefused, match="MAV_CMD_COMPONENT_ARM_DISARM: no COMMAND_ACK"):
+        q.poll()
+
+
+def test_refusal_names_the_mav_result():
+    q, _, _ = _queue()
+    q.submit(link.MAV_CMD_DO_SET_MODE, (1.0, 6.0))
+    q.poll()
+    with pytest.raises(CommandRefused, match="TEMPORARILY_REJECTED"):
+        q.on_ack(link.MAV_CMD_DO_SET_MODE, 1)  # MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_optional_refusal_is_only_a_warning_and_in_progress_extends():
+    q, sent, clock = _queue()
+    q.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL, (30.0, 4000.0), optional=True)
+    q.poll()
+    clock.t += 0.4
+    q.on_ack(link.MAV_CMD_SET_MESSAGE_INTERVAL, link.MAV_RESULT_IN_PROGRESS)
+    clock.t += 0.4  # 0.8 s after sending, 0.4 s after IN_PROGRESS: no resend yet
+    q.poll()
+    assert len(sent) == 1
+    q.on_ack(link.MAV_CMD_SET_MESSAGE_INTERVAL, 3)  # UNSUPPORTED
+    assert not q.busy()
+    assert "UNSUPPORTED" in q.warnings[0]
+
+
+def test_ack_for_another_command_is_ignored():
+    q, _, _ = _queue()
+    q.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+    q.poll()
+    assert q.on_ack(link.MAV_CMD_DO_SET_MODE, link.MAV_RESULT_ACCEPTED) is None
+    assert q.busy()
+
+
+# ------------------------------------------------------------------------------ telemetry
+def test_step_due_only_when_attitude_and_position_are_both_new():
+    tr = TelemetryTracker(stale_after_s=0.5)
+    tr.attitude(1.000, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0), 10.0)
+    assert not tr.ready()
+    tr.position(1.000, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0), 10.0)
+    assert tr.ready()
+    s = tr.take()
+    assert (s.t_s, s.pos_enu_m, s.euler_rad[0]) == (1.0, (1.0, 2.0, 3.0), 0.1)
+    assert not tr.ready()
+    tr.attitude(1.004, (0.1, 0.0, 0.0), (0.0, 0.0, 0.0), 10.004)
+    assert not tr.ready()  # position not updated yet
+
+
+def test_out_of_order_telemetry_rejected_and_staleness_reported():
+    tr = TelemetryTracker(stale_after_s=0.5)
+    tr.attitude(2.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0)
+    tr.position(2.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.0)
+    tr.attitude(1.5, (9.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1.1)  # older than what we have
+    assert tr.stats.rejected == 1
+    assert tr.take().euler_rad[0] == 0.0
+    assert tr.stale(1.4) is None
+    assert "telemetry for 0.60 s" in tr.stale(1.6)
+
+
+def test_sequence_gaps_count_as_lost():
+    st = LinkStats()
+    for seq in (250, 251, 254, 255, 1):  # 252, 253 and 0 missing (wrap at 256)
+        st.count("ATTITUDE")
+        st.sequence(seq)
+    assert st.lost == 3
+    assert st.loss_fraction == pytest.approx(3 / 8)
+
+
+def test_measured_dt_snaps_to_nominal_and_clamps():
+    assert _measured_dt(0.004001, 0.004) == 0.004
+    assert _measured_dt(0.0061, 0.004) == pytest.approx(0.0061)
+    assert _measured_dt(0.1, 0.004) == 0.008
+    assert _measured_dt(0.0005, 0.004) == 0.002
+
+
+# -------------------------------------------------------------------------------- outputs
+def _status(att=(0.1, -0.2, 0.3), rates=(0.01, 0.02, -0.03)) -> ControlStatus:
+    z4 = (0.0, 0.0, 0.0, 0.0)
+    return ControlStatus(z4, z4, z4, z4, z4, att, rates)
+
+
+def test_actuator_output_normalises_and_flags_clipping(vehicle):
+    fs = FullScale.of(vehicle)
+    sp = make_setpoint("actuator", Command(0.5 * fs.thrust_n, (0.1 * fs.torque_xy_nm,
+                                                               0.2 * fs.torque_xy_nm,
+                                                               0.3 * fs.torque_z_nm)),
+                       _status(), fs)
+    # FLU -> FRD: pitch and yaw change sign
+    assert sp.controls == pytest.approx((0.1, -0.2, -0.3, 0.5))
+    assert not sp.clipped
+    sp = make_setpoint("actuator", Command(-100.0, (0.0, 0.0, 0.0)), _status(), fs)
+    assert sp.controls[3] == 0.0 and sp.clipped
+
+
+def test_rates_output_is_frd_body_rates_with_attitude_ignored(vehicle):
+    fs = FullScale.of(vehicle)
+    sp = make_setpoint("rates", Command(0.25 * fs.thrust_n, (0.0, 0.0, 0.0)), _status(), fs)
+    assert sp.type_mask == IGNORE_ATTITUDE
+    assert sp.body_rates_frd_rad_s == pytest.approx((0.01, -0.02, 0.03))
+    assert sp.thrust == pytest.approx(0.25)
+
+
+def test_attitude_output_quaternion_is_the_reference_in_ned_frd(vehicle):
+    """GIVEN references (phi, theta, psi) in ENU/FLU THEN q is NED->FRD with roll kept, pitch
+    negated and yaw_ned = pi/2 - yaw_enu."""
+    fs = FullScale.of(vehicle)
+    sp = make_setpoint("attitude", Command(fs.thrust_n, (0.0, 0.0, 0.0)), _status(), fs)
+    assert sp.type_mask == IGNORE_BODY_RATES
+    roll, pitch, yaw = frames.euler_from_quat(sp.q_ned_frd)
+    assert (roll, pitch, yaw) == pytest.approx((0.1, 0.2, math.pi / 2 - 0.3))
+    assert sp.thrust == 1.0
+
+
+def test_unknown_output_mode_is_an_error(vehicle):
+    with pytest.raises(ValueError, match="unknown output mode"):
+        make_setpoint("servo", Command(1.0, (0.0, 0.0, 0.0)), _status(), FullScale.of(vehicle))
