@@ -19,6 +19,7 @@ from smc_offboard import frames
 from smc_offboard.disturbances import make_disturbance
 from smc_offboard.params import PARAMS_DIR, ParamError, load_scenario, load_vehicle, plant_params
 from smc_offboard.sim import initial_state
+from smc_sitl.clock import request_realtime_priority
 from smc_sitl.config import load_sitl
 from smc_sitl.server import LinkSpec, Sitl
 
@@ -78,6 +79,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plant steps per accepted setpoint (default SIM_LS_STEPS; "
                         "plant rate / controller rate)")
     p.add_argument("--speed", type=_positive, default=1.0, help="real-time factor (free running)")
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="real time: ask for SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE)")
     p.add_argument("--signing-key", metavar="PASSPHRASE",
                    help="MAVLink 2 signing, key = SHA-256 of the passphrase (as MAVProxy); "
                         "unsigned commands and setpoints are then refused")
@@ -143,6 +146,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                           for lk in sitl.links)
         clock = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
         print(f"smc-sitl: {where}; {clock}", file=sys.stderr, flush=True)
+    if args.rt_priority and not args.lockstep:
+        why = request_realtime_priority(args.rt_priority)
+        if why:
+            print(f"smc-sitl: {why}", file=sys.stderr)
     try:
         if args.lockstep:
             sitl.run_lockstep(args.duration)

@@ -9,6 +9,7 @@ bursting to catch up. Lockstep needs no pacer: the server advances :class:`SimCl
 
 from __future__ import annotations
 
+import os
 import time
 from collections import deque
 from collections.abc import Callable
@@ -67,3 +68,13 @@ class Pacer:
         if late > self.max_lag_s:
             self.reanchors += 1
             self._t0, self._k = now, 0
+
+
+def request_realtime_priority(priority: int) -> str | None:
+    """Ask the OS for SCHED_FIFO at ``priority`` (Linux, needs CAP_SYS_NICE); None on success,
+    else why not. On a loaded machine this is what keeps the period error small."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return f"real-time priority not granted: {exc}"
+    return None

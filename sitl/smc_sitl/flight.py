@@ -103,6 +103,10 @@ class FlightControl:
                                   (NAN, NAN, NAN), self._hold_yaw, dt, landed)
         return self._hold(s, q, dt, landed)
 
+    def direct(self, sp: ActuatorSetpoint) -> Command:
+        """The actuator path alone, between inner-loop periods (OFFBOARD, armed)."""
+        return denormalise(sp.controls, self.fs)
+
     def _hold(self, s: VehicleState, q: Quat, dt: float, landed: bool) -> Command:
         return self._position(s, q, self._hold_pos, (NAN, NAN, NAN), (NAN, NAN, NAN),
                               self._hold_yaw, dt, landed)

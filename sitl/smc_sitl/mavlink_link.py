@@ -424,6 +424,8 @@ class Link:
     """One UDP MAVLink 2 endpoint of the SITL."""
 
     MAX_DATAGRAMS_PER_POLL = 256
+    #: Frames queued in one step go out together up to this size (Ethernet MTU minus headers).
+    MAX_DATAGRAM = 1400
 
     def __init__(self, name: str, bind: tuple[str, int], remote: tuple[str, int],
                  system_id: int, component_id: int, signing_key: bytes | None = None,
@@ -436,6 +438,7 @@ class Link:
         self.mav = mav2.MAVLink(None, system_id, component_id)
         self.mav.robust_parsing = True
         self.stats = RxStats()
+        self._out = bytearray()
         if signing_key is not None:
             s = self.mav.signing
             s.secret_key = signing_key
@@ -455,12 +458,21 @@ class Link:
         self.sock.close()
 
     def send(self, msg: Message) -> None:
+        """Queue ``msg``; :meth:`flush` sends what is queued as one datagram (as PX4 does)."""
         buf = msg.pack(self.mav)
         self.mav.seq = (self.mav.seq + 1) % 256
+        if len(self._out) + len(buf) > self.MAX_DATAGRAM:
+            self.flush()
+        self._out += buf
+
+    def flush(self) -> None:
+        if not self._out:
+            return
         try:
-            self.sock.sendto(buf, self.peer)
+            self.sock.sendto(self._out, self.peer)
         except OSError:
             pass  # nobody listening (ICMP unreachable) or buffer full: UDP drops, as PX4's
+        self._out = bytearray()
 
     def poll(self) -> list[Message]:
         """Parse every pending datagram; bad frames are counted in :attr:`stats` and dropped."""

@@ -92,6 +92,6 @@ class Plant:
         else:
             self.on_ground = False
             self.specific_force_flu = (0.0, 0.0, u.thrust_n * c.inv_mass)
-        if not all(math.isfinite(v) for v in x):
+        if not math.isfinite(sum(x)):
             raise FloatingPointError(f"plant state not finite: {x}")
         self.x = x

@@ -42,7 +42,6 @@ from smc_sitl.telemetry import (
     LANDED_TAKEOFF,
     Telemetry,
     battery_state,
-    snapshot,
 )
 
 # MAV_CMD numbers handled here
@@ -161,12 +160,15 @@ class Sitl:
             return
         for link in ready:
             self._serve(link)
+        if ready:
+            self.flush()
 
     def run_realtime(self, speed: float = 1.0, duration_s: float | None = None,
                      pacer: Pacer | None = None) -> Pacer:
         """Free-running at ``speed`` x real time until :attr:`stop` (or ``duration_s``)."""
         pacer = pacer or Pacer(self.cfg.rates.dt_s, speed)
         self._heartbeat()
+        self.flush()
         pacer.start()
         end_us = None if duration_s is None else int(duration_s * 1e6)
         while not self.stop and (end_us is None or self.clock.t_us < end_us):
@@ -178,6 +180,7 @@ class Sitl:
         """Simulated time advances only with accepted setpoints; while none arrive, a heartbeat
         every ``idle_heartbeat_s`` of wall time lets clients find the vehicle."""
         self._heartbeat()
+        self.flush()
         idle = self.cfg.link.idle_heartbeat_s
         last_step, last_hb = self.clock.steps, time.monotonic()
         end_us = None if duration_s is None else int(duration_s * 1e6)
@@ -190,6 +193,7 @@ class Sitl:
             elif now - last_hb >= idle:
                 self._heartbeat()
                 self._flush_events()
+                self.flush()
                 last_hb = now
 
     # ------------------------------------------------------------------------------- step
@@ -198,9 +202,12 @@ class Sitl:
         c, t = self.commander, self.clock.t_s
         landed = self.plant.on_ground
         k = self.clock.steps
-        direct = isinstance(self.setpoint, ActuatorSetpoint) and c.main == MainMode.OFFBOARD
+        direct = (isinstance(self.setpoint, ActuatorSetpoint) and c.main == MainMode.OFFBOARD
+                  and c.armed)
         dec = self.cfg.rates.inner_loop_decimation
-        if direct or k % dec == 0:
+        if direct and k % dec:
+            self.command = self.flight.direct(self.setpoint)  # type: ignore[arg-type]
+        elif k % dec == 0:
             c.update(t, landed)
             if c.main == MainMode.OFFBOARD and (self.plant.pinned
                                                 or self.plant.scenario_t_s is None):
@@ -228,6 +235,12 @@ class Sitl:
             for mid in st.due(now_us):
                 link.send(ml.ENCODERS[mid](self.telemetry()))
         self._flush_events()
+        self.flush()
+
+    def flush(self) -> None:
+        """Send what every link has queued."""
+        for link in self.links:
+            link.flush()
 
     def _heartbeat(self) -> None:
         c = self.commander
@@ -252,25 +265,25 @@ class Sitl:
             b = self.cfg.battery
             h = self.cfg.home
             current = b.drain_a_per_n * p.input.thrust_n
-            self._telemetry = snapshot(
-                self.clock.t_us, p.state(self.clock.t_s), p.specific_force_flu,
-                outs, self.flight.target, c.base_mode, c.custom_mode,  # type: ignore[arg-type]
-                int(c.system_status), landed,
+            self._telemetry = Telemetry(
+                self.clock.t_us, p.x, p.specific_force_flu, outs,  # type: ignore[arg-type]
+                self.flight.target, c.base_mode, c.custom_mode, int(c.system_status), landed,
                 battery_state(b.voltage_v, b.capacity_mah, self.consumed_mah, current),
-                (h.lat_deg, h.lon_deg, h.alt_m), self._drops())
+                (h.lat_deg, h.lon_deg, h.alt_m), self.counters["SIM_RX_DROPPED"])
         return self._telemetry
 
     # ----------------------------------------------------------------------------- events
     def _flush_events(self) -> None:
         ev = self.commander.events
         now = time.monotonic()
-        drops = self._drops()
-        if drops != self._reported_drops and now - self._last_report_wall >= 1.0:
-            why = f": {self._last_reject}" if self._last_reject else ""
-            ev.append(Event(Severity.WARNING, f"Dropped {drops - self._reported_drops} msgs "
-                            f"({drops} total){why}"))
-            self._last_reject = ""
-            self._reported_drops, self._last_report_wall = drops, now
+        if now - self._last_report_wall >= 1.0:
+            self._last_report_wall = now
+            drops = self._drops()
+            if drops != self._reported_drops:
+                why = f": {self._last_reject}" if self._last_reject else ""
+                ev.append(Event(Severity.WARNING, f"Dropped {drops - self._reported_drops} msgs "
+                                f"({drops} total){why}"))
+                self._reported_drops, self._last_reject = drops, ""
         if not ev:
             return
         for e in ev:

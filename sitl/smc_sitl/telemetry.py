@@ -1,65 +1,97 @@
 """One telemetry snapshot of the vehicle, in MAVLink's frames (NED/FRD), built through
-:mod:`smc_offboard.frames`; the codec turns it into messages. Pure values, no I/O."""
+:mod:`smc_offboard.frames`; the codec turns it into messages. Pure values, no I/O.
+
+Derived fields are computed on first use and cached: at 1 kHz lockstep most steps send only
+ATTITUDE, which needs the Euler angles and rates alone.
+"""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from functools import cached_property
 
 from smc_offboard import frames
-from smc_offboard.types import Vec3, Vec4, VehicleState
+from smc_offboard.model.dynamics import State, to_vehicle_state
+from smc_offboard.types import Vec3, Vec4
 from smc_sitl.flight import AttitudeTarget
-
-
-@dataclass(frozen=True, slots=True)
-class Telemetry:
-    time_boot_us: int
-    pos_ned_m: Vec3
-    vel_ned_m_s: Vec3
-    euler_ned_rad: Vec3
-    q_ned_frd: frames.Quat
-    rates_frd_rad_s: Vec3
-    accel_frd_m_s2: Vec3
-    motor_outputs: Vec4
-    target_q_ned_frd: frames.Quat
-    target_rates_frd_rad_s: Vec3
-    target_thrust: float
-    base_mode: int
-    custom_mode: int
-    system_status: int
-    landed_state: int
-    battery_v: float
-    battery_a: float
-    battery_remaining_pct: int
-    battery_consumed_mah: float
-    lat_deg: float
-    lon_deg: float
-    alt_amsl_m: float
-    home_lat_deg: float
-    home_lon_deg: float
-    home_alt_m: float
-    rx_errors: int
-
 
 #: MAV_LANDED_STATE
 LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
 
 
-def snapshot(time_boot_us: int, s: VehicleState, specific_force_flu: Vec3, motor_outputs: Vec4,
-             target: AttitudeTarget, base_mode: int, custom_mode: int, system_status: int,
-             landed_state: int, battery: tuple[float, float, int, float],
-             home: tuple[float, float, float], rx_errors: int) -> Telemetry:
-    """Telemetry of state ``s`` (ENU/FLU) at ``time_boot_us``; ``motor_outputs`` in 0..1."""
-    pos = frames.enu_to_ned(s.pos_enu_m)
-    lat, lon, alt = frames.ned_to_geodetic(pos, *home)
-    q_tgt = frames.quat_enu_to_ned(target.q_enu_flu)
-    return Telemetry(
-        time_boot_us, pos, frames.enu_to_ned(s.vel_enu_m_s), frames.euler_enu_to_ned(s.euler_rad),
-        frames.quat_enu_to_ned(frames.quat_from_euler(s.euler_rad)),
-        frames.flu_to_frd(s.rates_flu_rad_s), frames.flu_to_frd(specific_force_flu),
-        motor_outputs, q_tgt if q_tgt[0] >= 0.0 else tuple(-c for c in q_tgt),  # type: ignore
-        frames.flu_to_frd(target.rates_flu_rad_s), target.thrust, base_mode, custom_mode,
-        system_status, landed_state, *battery, lat, lon, alt, *home, rx_errors)
+class Telemetry:
+    """The vehicle at ``time_boot_us``: plant state ``x`` (ENU/FLU), status and battery."""
+
+    def __init__(self, time_boot_us: int, x: State, specific_force_flu: Vec3,
+                 motor_outputs: Vec4, target: AttitudeTarget, base_mode: int, custom_mode: int,
+                 system_status: int, landed_state: int, battery: tuple[float, float, int, float],
+                 home: tuple[float, float, float], rx_errors: int) -> None:
+        self.time_boot_us = time_boot_us
+        self._x = x
+        self._f = specific_force_flu
+        self.motor_outputs = motor_outputs
+        self._target = target
+        self.base_mode, self.custom_mode, self.system_status = base_mode, custom_mode, system_status
+        self.landed_state = landed_state
+        (self.battery_v, self.battery_a, self.battery_remaining_pct,
+         self.battery_consumed_mah) = battery
+        self.home_lat_deg, self.home_lon_deg, self.home_alt_m = home
+        self.rx_errors = rx_errors
+
+    @cached_property
+    def euler_ned_rad(self) -> Vec3:
+        return frames.euler_enu_to_ned((self._x[9], self._x[10], self._x[11]))
+
+    @cached_property
+    def rates_frd_rad_s(self) -> Vec3:
+        return frames.flu_to_frd((self._x[6], self._x[7], self._x[8]))
+
+    @cached_property
+    def pos_ned_m(self) -> Vec3:
+        return frames.enu_to_ned((self._x[0], self._x[1], self._x[2]))
+
+    @cached_property
+    def vel_ned_m_s(self) -> Vec3:
+        return frames.enu_to_ned(to_vehicle_state(0.0, self._x).vel_enu_m_s)
+
+    @cached_property
+    def q_ned_frd(self) -> frames.Quat:
+        return frames.quat_enu_to_ned(frames.quat_from_euler((self._x[9], self._x[10],
+                                                              self._x[11])))
+
+    @cached_property
+    def accel_frd_m_s2(self) -> Vec3:
+        return frames.flu_to_frd(self._f)
+
+    @cached_property
+    def target_q_ned_frd(self) -> frames.Quat:
+        q = frames.quat_enu_to_ned(self._target.q_enu_flu)
+        return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
+
+    @cached_property
+    def target_rates_frd_rad_s(self) -> Vec3:
+        return frames.flu_to_frd(self._target.rates_flu_rad_s)
+
+    @property
+    def target_thrust(self) -> float:
+        return self._target.thrust
+
+    @cached_property
+    def _geodetic(self) -> tuple[float, float, float]:
+        return frames.ned_to_geodetic(self.pos_ned_m, self.home_lat_deg, self.home_lon_deg,
+                                      self.home_alt_m)
+
+    @property
+    def lat_deg(self) -> float:
+        return self._geodetic[0]
+
+    @property
+    def lon_deg(self) -> float:
+        return self._geodetic[1]
+
+    @property
+    def alt_amsl_m(self) -> float:
+        return self._geodetic[2]
 
 
 def battery_state(v_full: float, capacity_mah: float, consumed_mah: float, current_a: float) -> (

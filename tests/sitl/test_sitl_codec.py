@@ -9,9 +9,10 @@ from pymavlink.dialects.v20 import common as mav2
 from smc_sitl import mavlink_link as ml
 from smc_sitl.flight import AttitudeTarget
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, PositionSetpoint
-from smc_sitl.telemetry import snapshot
+from smc_sitl.telemetry import Telemetry
 
 from smc_offboard import frames
+from smc_offboard.model.dynamics import from_vehicle_state
 from smc_offboard.types import VehicleState
 
 TX = mav2.MAVLink(None, 255, 190)
@@ -113,8 +114,8 @@ def test_every_stream_encodes_and_parses_in_ned():
     # GIVEN hovering 2 m up at east 1, north 3, facing east, climbing 0.5 m/s
     s = VehicleState(1.5, (1.0, 3.0, 2.0), (0.0, 0.0, 0.5), (0.1, 0.0, 0.0), (0.0, 0.0, 0.2))
     tgt = AttitudeTarget(frames.quat_from_euler((0.0, 0.0, 0.0)), (0.0, 0.0, 0.0), 0.3)
-    t = snapshot(1_500_000, s, (0.0, 0.0, 9.81), (0.5, 0.5, 0.5, 0.5), tgt, 0x81, 6 << 16, 4, 2,
-                 (12.0, 5.0, 90, 100.0), (47.0, 8.0, 400.0), 3)
+    t = Telemetry(1_500_000, from_vehicle_state(s), (0.0, 0.0, 9.81), (0.5, 0.5, 0.5, 0.5), tgt,
+                  0x81, 6 << 16, 4, 2, (12.0, 5.0, 90, 100.0), (47.0, 8.0, 400.0), 3)
     got = {mid: wire(enc(t)) for mid, enc in ml.ENCODERS.items()}
     att = got[ml.STREAM_IDS["attitude"]]
     assert (att.time_boot_ms, att.yaw) == (1500, pytest.approx(math.pi / 2))

@@ -8,10 +8,10 @@ import math
 import random
 import struct
 import time
+from collections import Counter
 
 import pytest
 from sitl_client import SYSID, Client, actuator_sp, attitude_sp, mav
-from test_sitl_streams import count
 
 pytestmark = pytest.mark.loopback
 
@@ -86,16 +86,22 @@ def test_fuzz_then_still_answers_and_streams(start_sitl):
         time.sleep(0.003)
         while (m := api.conn.recv_match(blocking=False)) is not None:
             seen_report |= m.get_type() == "STATUSTEXT" and "Dropped" in m.text
-    # THEN the process is alive, streams at rate, answers commands, counted the drops
+    # THEN the process is alive, streams at rate, reports the drops, answers, counted them
     assert s.proc.poll() is None
-    assert count(api, 1.0)["ATTITUDE"] == pytest.approx(100, rel=0.2)
+    got = Counter()
+    end = time.monotonic() + 1.5
+    while time.monotonic() < end:
+        if (m := api.conn.recv_match(blocking=True, timeout=0.05)) is not None:
+            got[m.get_type()] += 1
+            seen_report |= m.get_type() == "STATUSTEXT" and "Dropped" in m.text
+    assert got["ATTITUDE"] / 1.5 == pytest.approx(100, rel=0.2)
+    assert seen_report
     assert api.recv("HEARTBEAT", 2.0) is not None
     assert api.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION) == 0
     api.conn.mav.param_request_read_send(SYSID, 1, b"SIM_RX_DROPPED", -1)
     dropped = api.recv("PARAM_VALUE", 2.0, lambda m: m.param_id == "SIM_RX_DROPPED")
     as_int = struct.unpack("<i", struct.pack("<f", dropped.param_value))[0]
     assert as_int > 3000
-    assert seen_report or api.recv("STATUSTEXT", 2.0, lambda m: "Dropped" in m.text)
     # and none of the bad setpoints or foreign commands did anything: on the ground, disarmed
     hb = api.recv("HEARTBEAT", 2.0)
     assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
