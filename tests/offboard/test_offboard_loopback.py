@@ -289,3 +289,32 @@ def test_telemetry_cut_offboard_stops_and_exits_non_zero(tmp_path):
     finally:
         _stop(off, sitl)
         gcs.close()
+
+
+def test_sigterm_mid_flight_asks_for_land_and_keeps_the_log(tmp_path):
+    """GIVEN a real-time flight in OFFBOARD WHEN smc-offboard gets SIGTERM THEN it asks the
+    autopilot to land (AUTO.LAND in the next HEARTBEATs), exits 143 with one line, and the
+    tlog holds the flight so far."""
+    gcs, off, sitl = _realtime_pair(tmp_path)
+    try:
+        assert _wait_offboard(gcs, 25.0), "never reached OFFBOARD"
+        off.send_signal(signal.SIGTERM)
+        assert off.wait(10) == 143
+        err = off.stderr.read().strip()
+        assert err.endswith("terminated; asked the autopilot to land")
+        assert "Traceback" not in err and len(err.splitlines()) == 1
+        end = time.monotonic() + 3.0
+        landing = False
+        while time.monotonic() < end and not landing:
+            hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            landing = hb is not None and hb.custom_mode == (4 << 16) | (6 << 24)
+        assert landing, "the SITL was not asked to land"
+        log = mavutil.mavlink_connection(str(tmp_path / "flight.tlog"))
+        kinds = set()
+        while (m := log.recv_match()) is not None:
+            kinds.add(m.get_type())
+        assert {"HEARTBEAT", "ATTITUDE", "SET_ACTUATOR_CONTROL_TARGET",
+                "DEBUG_FLOAT_ARRAY"} <= kinds
+    finally:
+        _stop(off, sitl)
+        gcs.close()

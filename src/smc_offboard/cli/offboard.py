@@ -162,6 +162,14 @@ def _finish(args: argparse.Namespace, flight: OffboardFlight, result: Any,
     return EXIT_OK
 
 
+def _abort(flight: OffboardFlight | None, status: _StatusLine, reason: str, code: int) -> int:
+    """Stop commanding, ask for land/hold, one line on stderr; the log is closed by main."""
+    status.end()
+    done = flight.abort_to_safe_mode() if flight is not None else "nothing was flying"
+    print(f"smc-offboard: {reason}; {done}", file=sys.stderr)
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if not 1.0 <= args.rate <= 1000.0:
@@ -205,23 +213,11 @@ def main(argv: list[str] | None = None) -> int:
         status.end()
         return _finish(args, flight, result, scenario)
     except (FlightAborted, CommandRefused) as exc:
-        status.end()
-        print(f"smc-offboard: {exc}", file=sys.stderr)
-        if flight is not None:
-            flight.abort_to_safe_mode()
-        return exc.exit_code
+        return _abort(flight, status, str(exc), exc.exit_code)
     except KeyboardInterrupt:
-        status.end()
-        print("smc-offboard: interrupted; asked the autopilot to hold/land", file=sys.stderr)
-        if flight is not None:
-            flight.abort_to_safe_mode()
-        return 130
+        return _abort(flight, status, "interrupted", 130)
     except Terminated:
-        status.end()
-        print("smc-offboard: terminated; asked the autopilot to hold/land", file=sys.stderr)
-        if flight is not None:
-            flight.abort_to_safe_mode()
-        return 143
+        return _abort(flight, status, "terminated", 143)
     except OSError as exc:
         print(f"smc-offboard: cannot open {url}: {exc}", file=sys.stderr)
         return EXIT_USAGE

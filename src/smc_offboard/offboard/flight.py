@@ -167,14 +167,18 @@ class OffboardFlight:
         return FlightResult(self.recorder.arrays(), self.scenario_done,
                             self.clock() - started, self._stats())
 
-    def abort_to_safe_mode(self) -> None:
-        """Best effort after a fault: stop commanding, ask for hold (in air) or land."""
-        if self.target is None:
-            return
+    def abort_to_safe_mode(self) -> str:
+        """Best effort after a fault: stop commanding, ask for land (or hold with --no-land).
+
+        Returns what was done, for the one-line exit message."""
+        if self.target is None or self.phase in ("connect", "prestream", "arm"):
+            return "nothing was flying"
+        which = "land" if self.cfg.land else "hold"
         try:
-            self._set_mode("land" if self.cfg.land else "hold", wait=False)
-        except Exception:  # noqa: BLE001 - best effort on the way out
-            pass
+            self._set_mode(which, wait=False)
+        except OSError as exc:
+            return f"could not ask the autopilot to {which}: {exc}"
+        return f"asked the autopilot to {which}"
 
     # ------------------------------------------------------------------ link
     def _wait_heartbeat(self) -> None:
