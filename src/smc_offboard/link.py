@@ -61,7 +61,8 @@ def open_log(path: str | Path) -> Any:
 class LogStream:
     """The messages of a ``.tlog`` as ``(tlog timestamp s, message)``, and where reading stopped.
 
-    Opened with :func:`open_log`; the loop is ``mavlogfile.recv_msg``'s (an 8-byte timestamp,
+    A plain ``mavlogfile`` (the factory would build a ``mavmmaplog``, which indexes the whole
+    file before the first message); the loop is ``mavlogfile.recv_msg``'s (an 8-byte timestamp,
     then ``parse_char`` on the bytes the parser asks for) without its per-message bookkeeping
     (``post_message``), which took a third of the time; after ``BAD_DATA`` it skips forward
     to a timestamp within 3 days of the last good one, as ``mavlogfile`` does. ``BAD_DATA``
@@ -73,7 +74,8 @@ class LogStream:
     RESYNC_WINDOW_S = 3 * 24 * 3600.0
 
     def __init__(self, path: str | Path) -> None:
-        self._conn = open_log(path)
+        mavutil.set_dialect("ardupilotmega")
+        self._conn = mavutil.mavlogfile(str(path), robust_parsing=True)
         self._tail = 0
 
     def __iter__(self) -> Iterator[tuple[float, Message]]:
@@ -161,7 +163,7 @@ def pack(m: MAVLink, msg: Message) -> Message:
 
 # ------------------------------------------------------------------------------- decoding
 def _finite(*vals: float) -> bool:
-    return all(math.isfinite(v) for v in vals)
+    return all(map(math.isfinite, vals))
 
 
 def attitude_enu(msg: Message) -> tuple[Vec3, Vec3] | None:
