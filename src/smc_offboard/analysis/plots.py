@@ -132,3 +132,54 @@ def comparison_figures(runs: Sequence[tuple[str, History]], out_dir: Path,
 def run_figures(h: History, out_dir: Path, title: str, label: str) -> list[Path]:
     """The paper's figures for a single run."""
     return comparison_figures([(label, h)], out_dir, title)
+
+
+# ------------------------------------------------------------------------- flight-log figures
+Curve = tuple[str, np.ndarray, np.ndarray]  # label, t, y
+
+
+def series_figure(panels: Sequence[tuple[str, Sequence[Curve]]], path: Path,
+                  title: str) -> Path | None:
+    """One panel per (y label, curves); panels without a finite sample are left out."""
+    panels = [(lab, [c for c in curves if len(c[2]) and np.any(np.isfinite(c[2]))])
+              for lab, curves in panels]
+    panels = [(lab, curves) for lab, curves in panels if curves]
+    if not panels:
+        return None
+    fig, axes = _grid(title, len(panels))
+    for ax, (ylabel, curves) in zip(axes, panels, strict=False):
+        for label, t, y in curves:
+            ax.plot(t, y, lw=0.7, label=label)
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3)
+        if len(curves) > 1:
+            ax.legend(fontsize=7, ncol=min(4, len(curves)))
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
+    return _save(fig, path)
+
+
+def mode_timeline_figure(modes: Sequence[tuple[float, float, str]],
+                         armed: Sequence[tuple[float, float]], path: Path, title: str,
+                         altitude: tuple[np.ndarray, np.ndarray] | None = None) -> Path:
+    """Flight modes as coloured bars, armed intervals shaded, altitude (z up) on top."""
+    fig, (ax_z, ax_m) = plt.subplots(2, 1, figsize=(11, 4.6), sharex=True,
+                                     gridspec_kw={"height_ratios": [2, 1]})
+    fig.suptitle(title)
+    for t0, t1 in armed:
+        ax_z.axvspan(t0, t1, color="tab:red", alpha=0.12, lw=0)
+    if altitude is not None and np.any(np.isfinite(altitude[1])):
+        ax_z.plot(altitude[0], altitude[1], lw=0.8, color="k")
+    ax_z.set_ylabel("z (Up) [m]\n(armed shaded)")
+    ax_z.grid(alpha=0.3)
+    names = list(dict.fromkeys(m for _, _, m in modes))
+    colours = plt.get_cmap("tab10")
+    for t0, t1, m in modes:
+        ax_m.broken_barh([(t0, t1 - t0)], (0, 1), color=colours(names.index(m) % 10))
+    ax_m.set_yticks([])
+    ax_m.set_xlabel("t [s]")
+    handles = [plt.Rectangle((0, 0), 1, 1, color=colours(i % 10)) for i in range(len(names))]
+    if names:
+        ax_m.legend(handles, names, fontsize=8, ncol=min(6, len(names)), loc="upper center",
+                    bbox_to_anchor=(0.5, -0.45))
+    return _save(fig, path)
