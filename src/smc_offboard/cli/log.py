@@ -1,0 +1,155 @@
+"""``smc-log``: flight logs (.tlog) to the paper's metrics and figures.
+
+    smc-log report FLIGHT.tlog --out DIR [--json]   # metrics.json, figures, summary.txt
+    smc-log compare A.tlog B.tlog ... --out DIR     # table.md (a row per log), overlaid figures
+    smc-log summary FLIGHT.tlog [--json]            # counts, rates, link loss, modes, duration
+
+Exit codes: 0 everything computed, 1 a report of the readable part but no tracking metrics or
+reading stopped early, 2 usage error or nothing readable. Problems go to stderr, one line each.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from smc_offboard.analysis.report import metrics_table
+from smc_offboard.logs.evaluate import (
+    EXIT_OK,
+    EXIT_PARTIAL,
+    EXIT_UNREADABLE,
+    Evaluation,
+    Unreadable,
+    evaluate,
+    load,
+    nan_to_none,
+)
+from smc_offboard.logs.figures import paper_figures, paper_runs, write_report
+from smc_offboard.logs.summary import format_summary, structure, summarize
+
+PROG = "smc-log"
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0],
+                                     epilog="exit codes: 0 ok, 1 partial (no tracking metrics "
+                                            "or reading stopped early), 2 usage / unreadable")
+    sub = parser.add_subparsers(dest="command", required=True)
+    rep = sub.add_parser("report", help="metrics and figures of one log")
+    rep.add_argument("log", type=Path, metavar="FLIGHT.tlog")
+    rep.add_argument("--out", type=Path, required=True, help="output directory")
+    rep.add_argument("--json", action="store_true", help="print the metrics JSON last on stdout")
+    cmp_ = sub.add_parser("compare", help="a metrics table and overlaid figures of several logs")
+    cmp_.add_argument("logs", type=Path, nargs="+", metavar="LOG.tlog")
+    cmp_.add_argument("--out", type=Path, required=True, help="output directory")
+    summ = sub.add_parser("summary", help="message counts and rates, link loss, modes, duration")
+    summ.add_argument("log", type=Path, metavar="FLIGHT.tlog")
+    summ.add_argument("--json", action="store_true", help="print the summary as JSON instead")
+    return parser
+
+
+def _say(ev: Evaluation) -> None:
+    for line in ev.problems:
+        print(f"{PROG}: {ev.raw.path.name}: {line}", file=sys.stderr)
+
+
+def _headline(ev: Evaluation) -> str:
+    m = ev.metrics
+    if m is None:
+        return "no tracking metrics"
+    r = m["rmse"]
+    return (f"RMSE x {r['x']:.4g} m, y {r['y']:.4g} m, z {r['z']:.4g} m, psi {r['psi']:.4g} rad "
+            f"over {m['duration_s']:.1f} s ({ev.extra.get('source')})")
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    ev = evaluate(args.log)
+    _say(ev)
+    obj = write_report(ev, args.out)
+    print(f"{PROG}: {args.log.name}: {_headline(ev)}; wrote {args.out} "
+          f"({len(obj['figures'])} figures)", file=sys.stderr)
+    if args.json:
+        print(json.dumps(obj))
+    return ev.exit_code
+
+
+def _blank(scenario: str, controller: str) -> dict[str, Any]:
+    nan = math.nan
+    out: dict[str, Any] = {"scenario": scenario, "controller": controller,
+                           "thrust_n": {"min": nan, "max": nan}}
+    for k in ("rmse", "iae", "settle_s"):
+        out[k] = dict.fromkeys(("x", "y", "z", "psi"), nan)
+    out["chattering"] = dict.fromkeys(("thrust", "tau_x", "tau_y", "tau_z"), nan)
+    return out
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    rows, runs, notes, codes = [], [], [], []
+    for path in args.logs:
+        try:
+            ev = evaluate(path)
+        except Unreadable as exc:
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            rows.append(_blank(f"{path.stem} (unreadable)", ""))
+            notes.append(f"- `{path.name}`: {exc}")
+            codes.append(EXIT_UNREADABLE)
+            continue
+        _say(ev)
+        codes.append(ev.exit_code)
+        label = path.stem if ev.scenario == path.stem else f"{path.stem} / {ev.scenario}"
+        row = dict(ev.metrics) if ev.metrics is not None else _blank(label, ev.controller)
+        row["scenario"] = label
+        rows.append(row)
+        notes += [f"- `{path.name}`: {p}" for p in ev.problems]
+        h = ev.history if ev.history is not None else next(iter(
+            [r[1] for r in paper_runs(ev)]), None)
+        if h is not None:
+            runs.append((path.stem, {**h, "t_s": h["t_s"] - h["t_s"][0]}))
+    if all(c == EXIT_UNREADABLE for c in codes):
+        return EXIT_UNREADABLE
+    args.out.mkdir(parents=True, exist_ok=True)
+    table = metrics_table(rows) + ("\n" + "\n".join(notes) + "\n" if notes else "")
+    (args.out / "table.md").write_text(table)
+    (args.out / "metrics.json").write_text(json.dumps(nan_to_none(rows), indent=2) + "\n")
+    if runs:
+        paper_figures(runs, args.out, "log comparison")
+    print(table)
+    return EXIT_OK if all(c == EXIT_OK for c in codes) else EXIT_PARTIAL
+
+
+def _cmd_summary(args: argparse.Namespace) -> int:
+    raw = load(args.log)
+    d = summarize(raw, structure(raw))
+    print(json.dumps(d) if args.json else format_summary(d))
+    if raw.stopped:
+        print(f"{PROG}: {args.log.name}: reading stopped: {raw.stopped}", file=sys.stderr)
+        return EXIT_PARTIAL
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help is 0, a usage error 2
+        return int(exc.code or 0)
+    try:
+        return {"report": _cmd_report, "compare": _cmd_compare,
+                "summary": _cmd_summary}[args.command](args)
+    except Unreadable as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_UNREADABLE
+    except OSError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_UNREADABLE
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+
+
+def entry() -> None:
+    sys.exit(main())

@@ -1,0 +1,131 @@
+"""The figures and files of ``smc-log report``: the paper's figures (via
+:mod:`smc_offboard.analysis.plots`) plus the flight's mode timeline, attitude and outputs."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smc_offboard.analysis import plots
+from smc_offboard.history import save_npz
+from smc_offboard.logs import tracks
+from smc_offboard.logs.evaluate import Evaluation, result
+from smc_offboard.logs.summary import format_summary, summarize
+
+#: Samples drawn per curve at most (every k-th sample; metrics always use all of them).
+MAX_PLOT_POINTS = 20_000
+_ANGLES = (("phi", r"$\phi$ [rad]"), ("theta", r"$\theta$ [rad]"), ("psi", r"$\psi$ [rad]"))
+_RATES = (("p", "p [rad/s]"), ("q", "q [rad/s]"), ("r", "r [rad/s]"))
+
+
+def paper_runs(ev: Evaluation) -> list[tuple[str, tracks.History]]:
+    """Labelled histories for the paper's figures: the SMC arrays and the telemetry lined up on
+    the scenario clock, or the whole telemetry of a plain log."""
+    if ev.smc is not None:
+        runs = [(f"{ev.controller} (SMC arrays)", ev.smc.history)]
+        v = ev.structure.vehicle
+        tel = None if v is None else tracks.telemetry_history(ev.raw, v, ev.smc.clock_offset_s)
+        if tel is not None:
+            t, ts = tel.history["t_s"], ev.smc.history["t_s"]
+            mask = (t >= ts[0]) & (t <= ts[-1])
+            if mask.sum() >= 2:
+                runs.append((f"telemetry ({tel.base})", tracks.select(tel.history, mask)))
+        return runs
+    if ev.telemetry is not None:
+        return [(f"telemetry ({ev.telemetry.base})", ev.telemetry.history)]
+    return []
+
+
+def thin(h: tracks.History) -> tracks.History:
+    """Every k-th sample, so that at most :data:`MAX_PLOT_POINTS` are drawn."""
+    n = len(h["t_s"])
+    return h if n <= MAX_PLOT_POINTS else {c: v[::-(-n // MAX_PLOT_POINTS)] for c, v in h.items()}
+
+
+def _thin_curve(c: plots.Curve) -> plots.Curve:
+    k = max(1, -(-len(c[1]) // MAX_PLOT_POINTS))
+    return (c[0], c[1][::k], c[2][::k])
+
+
+def paper_figures(runs: list[tuple[str, tracks.History]], out: Path, title: str) -> list[Path]:
+    """:func:`plots.comparison_figures` on thinned histories, without ``controls.png`` when no
+    run has commands."""
+    with warnings.catch_warnings():  # legends of panels without commands
+        warnings.simplefilter("ignore", UserWarning)
+        written = plots.comparison_figures([(lab, thin(h)) for lab, h in runs], out, title)
+    if not any(np.any(np.isfinite(h["thrust_n"])) for _, h in runs):
+        (out / "controls.png").unlink()
+        written = [p for p in written if p.name != "controls.png"]
+    return written
+
+
+def _attitude(ev: Evaluation, out: Path) -> Path | None:
+    tel = ev.telemetry
+    if tel is None:
+        return None
+    h = thin(tel.history)
+    panels = [(lab, [("telemetry", h["t_s"], h[c]), ("setpoint", h["t_s"], h[f"{c}_ref"])])
+              for c, lab in _ANGLES]
+    panels += [(lab, [("telemetry", h["t_s"], h[c])]) for c, lab in _RATES]
+    return plots.series_figure(panels, out / "attitude.png", f"Attitude — {ev.raw.path.name}")
+
+
+def _outputs(ev: Evaluation, out: Path) -> Path | None:
+    raw, v = ev.raw, ev.structure.vehicle
+    panels: list[tuple[str, list[plots.Curve]]] = []
+    if v is not None:
+        servo = raw.series["servo_output"].from_source(v.sysid, v.compid)
+        used = [c for c, y in servo.cols.items() if np.any(y > 0)]
+        panels.append(("SERVO_OUTPUT_RAW [us]", [(c, servo.t, servo.cols[c]) for c in used]))
+        for kind, name in (("actuator_control", "ACTUATOR_CONTROL_TARGET"),
+                           ("attitude_target", "ATTITUDE_TARGET")):
+            s = raw.series[kind].from_source(v.sysid, v.compid)
+            cols = ("roll", "pitch", "yaw", "throttle") if kind == "actuator_control" else (
+                "thrust",)
+            panels.append((f"{name} (normalised)", [(c, s.t, s.cols[c]) for c in cols]))
+    for kind, name in (("set_actuator_control", "SET_ACTUATOR_CONTROL_TARGET"),
+                       ("set_attitude_target", "SET_ATTITUDE_TARGET")):
+        s = raw.series[kind]
+        cols = ("roll", "pitch", "yaw", "throttle") if kind == "set_actuator_control" else (
+            "thrust",)
+        panels.append((f"{name} (sent, normalised)", [(c, s.t, s.cols[c]) for c in cols]))
+    panels = [(lab, [_thin_curve(c) for c in curves]) for lab, curves in panels]
+    return plots.series_figure(panels, out / "outputs.png",
+                               f"Actuator outputs — {raw.path.name}")
+
+
+def _timeline(ev: Evaluation, out: Path) -> Path | None:
+    st = ev.structure
+    if st.vehicle is None:
+        return None
+    alt = None
+    if ev.telemetry is not None:
+        h = thin(ev.telemetry.history)
+        alt = (h["t_s"], h["z"])
+    return plots.mode_timeline_figure([(s.t0_s, s.t1_s, s.label) for s in st.modes],
+                                      [(s.t0_s, s.t1_s) for s in st.armed],
+                                      out / "mode_timeline.png",
+                                      f"Modes and armed intervals — {ev.raw.path.name}", alt)
+
+
+def write_report(ev: Evaluation, out: Path) -> dict[str, Any]:
+    """Figures, ``metrics.json``, ``summary.txt`` and ``history.npz`` into ``out``; returns the
+    JSON object written to ``metrics.json``."""
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    runs = paper_runs(ev)
+    if runs:
+        written += paper_figures(runs, out, f"{ev.scenario}, {ev.controller}")
+        save_npz(out / "history.npz", runs[0][1], scenario=ev.scenario,
+                 controller=ev.controller, source=runs[0][0])
+    for p in (_timeline(ev, out), _attitude(ev, out), _outputs(ev, out)):
+        if p is not None:
+            written.append(p)
+    obj = result(ev, [p.name for p in written])
+    (out / "metrics.json").write_text(json.dumps(obj, indent=2) + "\n")
+    (out / "summary.txt").write_text(format_summary(summarize(ev.raw, ev.structure)) + "\n")
+    return obj
