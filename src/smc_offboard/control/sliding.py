@@ -35,6 +35,7 @@ from smc_offboard import allocation
 from smc_offboard.control.filters import LowPass
 from smc_offboard.control.flatmap import PositionLoop
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface, Surface, sgn
+from smc_offboard.frames import wrap_pi
 from smc_offboard.params import (
     FOSMCGains,
     HGAParams,
@@ -47,14 +48,6 @@ from smc_offboard.types import Command, ControlStatus, Reference, Vec4, VehicleS
 
 #: Controller names as used on the command line, in files and in the metrics JSON.
 CONTROLLERS = ("sosmc", "fosmc", "sosmc_hga")
-
-
-def wrap_pi(a: float) -> float:
-    """Wrap an angle to (-pi, pi]."""
-    a = math.fmod(a + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 @dataclass(frozen=True, slots=True)
