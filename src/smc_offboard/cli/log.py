@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 from pathlib import Path
 from typing import Any
@@ -32,6 +33,7 @@ from smc_offboard.logs.figures import paper_figures, paper_runs, write_report
 from smc_offboard.logs.summary import format_summary, structure, summarize
 
 PROG = "smc-log"
+_NAN = re.compile(r"\bnan( %|\.\.nan)?(?= \|)")  # not computed: a dash in the table
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -112,7 +114,8 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     if all(c == EXIT_UNREADABLE for c in codes):
         return EXIT_UNREADABLE
     args.out.mkdir(parents=True, exist_ok=True)
-    table = metrics_table(rows) + ("\n" + "\n".join(notes) + "\n" if notes else "")
+    table = _NAN.sub("—", metrics_table(rows)) + ("\n" + "\n".join(notes) + "\n" if notes
+                                                   else "")
     (args.out / "table.md").write_text(table)
     (args.out / "metrics.json").write_text(json.dumps(nan_to_none(rows), indent=2) + "\n")
     if runs:
