@@ -151,7 +151,7 @@ class Commander:
             return Result.ACCEPTED
         if arm:
             if not force:
-                reason = self._arm_denied(t, landed, tilt_rad)
+                reason = self.arm_check(t, landed, tilt_rad)
                 if reason:
                     self._say(Severity.CRITICAL, f"Arming denied: {reason}")
                     return Result.TEMPORARILY_REJECTED
@@ -165,7 +165,8 @@ class Commander:
         self._disarm("Disarmed by external command")
         return Result.ACCEPTED
 
-    def _arm_denied(self, t: float, landed: bool, tilt_rad: float) -> str:
+    def arm_check(self, t: float, landed: bool, tilt_rad: float) -> str:
+        """Why arming would be refused now; empty if the pre-arm checks pass."""
         if not landed:
             return "vehicle not landed"
         if math.degrees(tilt_rad) > self.cfg.commander.arm_max_tilt_deg:

@@ -323,8 +323,10 @@ _SENSORS = (mav2.MAV_SYS_STATUS_SENSOR_3D_GYRO | mav2.MAV_SYS_STATUS_SENSOR_3D_A
 
 
 def _sys_status(t: Telemetry) -> Message:
+    pre = mav2.MAV_SYS_STATUS_PREARM_CHECK
     return mav2.MAVLink_sys_status_message(
-        _SENSORS, _SENSORS, _SENSORS, 0, int(t.battery_v * 1000), int(t.battery_a * 100),
+        _SENSORS | pre, _SENSORS | pre, _SENSORS | (pre if t.prearm_ok else 0), 0,
+        int(t.battery_v * 1000), int(t.battery_a * 100),
         t.battery_remaining_pct, 0, min(t.rx_errors, 0xFFFF), 0, 0, 0, 0, 0, 0, 0)
 
 

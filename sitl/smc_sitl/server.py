@@ -249,6 +249,11 @@ class Sitl:
             link.send(msg)
         self._next_heartbeat_us = self.clock.t_us + 1_000_000
 
+    def _tilt(self) -> float:
+        """Angle between body z and world z (rad)."""
+        x = self.plant.x
+        return math.acos(max(-1.0, min(1.0, math.cos(x[9]) * math.cos(x[10]))))
+
     def telemetry(self) -> Telemetry:
         if self._telemetry is None:
             c, p = self.commander, self.plant
@@ -269,7 +274,8 @@ class Sitl:
                 self.clock.t_us, p.x, p.specific_force_flu, outs,  # type: ignore[arg-type]
                 self.flight.target, c.base_mode, c.custom_mode, int(c.system_status), landed,
                 battery_state(b.voltage_v, b.capacity_mah, self.consumed_mah, current),
-                (h.lat_deg, h.lon_deg, h.alt_m), self.counters["SIM_RX_DROPPED"])
+                (h.lat_deg, h.lon_deg, h.alt_m), self.counters["SIM_RX_DROPPED"],
+                c.armed or not c.arm_check(self.clock.t_s, p.on_ground, self._tilt()))
         return self._telemetry
 
     # ----------------------------------------------------------------------------- events
@@ -371,9 +377,7 @@ class Sitl:
             if not math.isfinite(p[0]) or p[0] not in (0.0, 1.0):
                 return Result.DENIED
             force = math.isfinite(p[1]) and int(p[1]) == FORCE_MAGIC
-            phi, theta, _ = self.plant.state(t).euler_rad
-            tilt = math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta))))
-            return c.arm(t, p[0] == 1.0, force, self.plant.on_ground, tilt)
+            return c.arm(t, p[0] == 1.0, force, self.plant.on_ground, self._tilt())
         if m.command == CMD_DO_SET_MODE:
             if not (math.isfinite(p[0]) and int(p[0]) & 1 and math.isfinite(p[1])):
                 return Result.DENIED

@@ -25,7 +25,7 @@ class Telemetry:
     def __init__(self, time_boot_us: int, x: State, specific_force_flu: Vec3,
                  motor_outputs: Vec4, target: AttitudeTarget, base_mode: int, custom_mode: int,
                  system_status: int, landed_state: int, battery: tuple[float, float, int, float],
-                 home: tuple[float, float, float], rx_errors: int) -> None:
+                 home: tuple[float, float, float], rx_errors: int, prearm_ok: bool) -> None:
         self.time_boot_us = time_boot_us
         self._x = x
         self._f = specific_force_flu
@@ -37,6 +37,7 @@ class Telemetry:
          self.battery_consumed_mah) = battery
         self.home_lat_deg, self.home_lon_deg, self.home_alt_m = home
         self.rx_errors = rx_errors
+        self.prearm_ok = prearm_ok
 
     @cached_property
     def euler_ned_rad(self) -> Vec3:

@@ -115,7 +115,7 @@ def test_every_stream_encodes_and_parses_in_ned():
     s = VehicleState(1.5, (1.0, 3.0, 2.0), (0.0, 0.0, 0.5), (0.1, 0.0, 0.0), (0.0, 0.0, 0.2))
     tgt = AttitudeTarget(frames.quat_from_euler((0.0, 0.0, 0.0)), (0.0, 0.0, 0.0), 0.3)
     t = Telemetry(1_500_000, from_vehicle_state(s), (0.0, 0.0, 9.81), (0.5, 0.5, 0.5, 0.5), tgt,
-                  0x81, 6 << 16, 4, 2, (12.0, 5.0, 90, 100.0), (47.0, 8.0, 400.0), 3)
+                  0x81, 6 << 16, 4, 2, (12.0, 5.0, 90, 100.0), (47.0, 8.0, 400.0), 3, False)
     got = {mid: wire(enc(t)) for mid, enc in ml.ENCODERS.items()}
     att = got[ml.STREAM_IDS["attitude"]]
     assert (att.time_boot_ms, att.yaw) == (1500, pytest.approx(math.pi / 2))
@@ -134,3 +134,7 @@ def test_every_stream_encodes_and_parses_in_ned():
     od = got[ml.STREAM_IDS["odometry"]]
     assert (od.x, od.y, od.z) == pytest.approx((3.0, 1.0, -2.0))
     assert got[ml.STREAM_IDS["attitude_target"]].thrust == pytest.approx(0.3)
+    ss = got[ml.STREAM_IDS["sys_status"]]
+    pre = mav2.MAV_SYS_STATUS_PREARM_CHECK
+    assert ss.onboard_control_sensors_present & pre and not ss.onboard_control_sensors_health & pre
+    assert ss.voltage_battery == 12000 and ss.errors_comm == 3

@@ -1,0 +1,62 @@
+"""Loopback: scenario spawn (held until OFFBOARD, disturbance clock from release), extra
+outputs, and the autonomous modes end to end: takeoff, hold, land, auto-disarm."""
+
+from __future__ import annotations
+
+import pytest
+from sitl_client import HOVER_THROTTLE, Client, Lockstep, actuator_sp, mav
+
+pytestmark = pytest.mark.loopback
+
+
+def test_spawn_scenario_held_until_offboard_then_disturbed(start_sitl):
+    # GIVEN s2 spawned at its initial state: ENU (2, 0, 2.5) -> NED (0, 2, -2.5), moving
+    s = start_sitl("--lockstep", "--lockstep-steps", "10", "--scenario", "s2",
+                   "--spawn", "scenario")
+    hb = s.api.recv("HEARTBEAT", 2.0)
+    assert hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED  # motors at hover
+    ls = Lockstep(s.api, 10)
+    ls.fly(110, lambda i: actuator_sp(throttle=HOVER_THROTTLE))
+    # THEN held exactly there while the setpoints are pre-streamed
+    p = ls.pos
+    assert (p.x, p.y, p.z) == pytest.approx((0.0, 2.0, -2.5), abs=1e-6)
+    assert (p.vx, p.vy, p.vz) == pytest.approx((0.314, 0.0, -0.314), abs=1e-3)
+    # WHEN OFFBOARD starts at hover throttle  THEN d3 (1 m/s^2 up from release) acts
+    assert s.api.set_mode(6) == mav.MAV_RESULT_ACCEPTED
+    assert s.api.arm() == mav.MAV_RESULT_ACCEPTED  # already armed
+    ls.fly(50, lambda i: actuator_sp(throttle=HOVER_THROTTLE))
+    assert ls.pos.vz == pytest.approx(-0.314 - 0.5, abs=0.02)
+    assert ls.pos.vx == pytest.approx(0.314, abs=0.01)
+
+
+def test_extra_out_link_speaks_first(start_sitl):
+    extra = Client("out")
+    try:
+        start_sitl("--out", f"udp:127.0.0.1:{extra.port}")
+        hb = extra.recv("HEARTBEAT", 3.0)
+        assert hb is not None and hb.autopilot == mav.MAV_AUTOPILOT_PX4
+        assert extra.recv("ATTITUDE", 1.0) is not None
+        assert extra.arm() == mav.MAV_RESULT_ACCEPTED  # and answers on it
+    finally:
+        extra.close()
+
+
+def test_takeoff_hold_land_and_auto_disarm(start_sitl):
+    s = start_sitl("--speed", "4")
+    g = s.gcs
+    assert g.command(mav.MAV_CMD_NAV_TAKEOFF) == mav.MAV_RESULT_TEMPORARILY_REJECTED  # disarmed
+    assert g.arm() == mav.MAV_RESULT_ACCEPTED
+    assert g.command(mav.MAV_CMD_NAV_TAKEOFF) == mav.MAV_RESULT_ACCEPTED
+    # climbs to MIS_TAKEOFF_ALT (2.5 m) and switches to Hold
+    assert g.recv("STATUSTEXT", 8.0, lambda m: m.text == "Mode: Hold") is not None
+    p = g.recv("LOCAL_POSITION_NED", 1.0)
+    assert p.z == pytest.approx(-2.5, abs=0.15)
+    assert g.recv("EXTENDED_SYS_STATE", 2.0).landed_state == mav.MAV_LANDED_STATE_IN_AIR
+    # NAV_LAND: descends at MPC_LAND_SPEED, lands, disarms by itself
+    assert g.command(mav.MAV_CMD_NAV_LAND) == mav.MAV_RESULT_ACCEPTED
+    p = g.recv("LOCAL_POSITION_NED", 3.0, lambda m: m.z > -1.5)
+    assert p.vz == pytest.approx(0.7, abs=0.15)
+    assert g.recv("STATUSTEXT", 10.0, lambda m: m.text == "Disarmed by landing") is not None
+    hb = g.recv("HEARTBEAT", 2.0)
+    assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
+    assert g.recv("LOCAL_POSITION_NED", 1.0).z == 0.0
