@@ -37,14 +37,24 @@ OFFBOARD_COMPID = 191
 
 def connect(url: str, source_system: int = OFFBOARD_SYSID,
             source_component: int = OFFBOARD_COMPID) -> Any:
-    """A MAVLink 2 connection from a pymavlink connection string."""
-    conn = mavutil.mavlink_connection(url, source_system=source_system,
+    """A MAVLink 2 connection from a pymavlink connection string; a serial device may carry
+    its baud rate MAVProxy-style, ``/dev/ttyACM0,921600`` (default 57600)."""
+    device, baud = serial_device(url)
+    conn = mavutil.mavlink_connection(device, baud=baud, source_system=source_system,
                                       source_component=source_component, dialect="ardupilotmega",
                                       autoreconnect=True)
     sock = getattr(conn, "port", None)
     if isinstance(sock, socket.socket) and sock.type == socket.SOCK_DGRAM:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts (param lists)
     return conn
+
+
+def serial_device(url: str) -> tuple[str, int]:
+    """``DEVICE,BAUD`` -> (DEVICE, BAUD); anything else is passed on with 57600."""
+    head, sep, tail = url.rpartition(",")
+    if sep and tail.isdigit() and ":" not in head:
+        return head, int(tail)
+    return url, 57600
 
 
 def local_port(conn: Any) -> int:

@@ -176,3 +176,13 @@ def test_attitude_output_quaternion_is_the_reference_in_ned_frd(vehicle):
 def test_unknown_output_mode_is_an_error(vehicle):
     with pytest.raises(ValueError, match="unknown output mode"):
         make_setpoint("servo", Command(1.0, (0.0, 0.0, 0.0)), _status(), FullScale.of(vehicle))
+
+
+@pytest.mark.parametrize(("url", "expected"), [
+    ("/dev/ttyACM0,921600", ("/dev/ttyACM0", 921600)),
+    ("/dev/ttyUSB0", ("/dev/ttyUSB0", 57600)),
+    ("udpin:0.0.0.0:14540", ("udpin:0.0.0.0:14540", 57600)),
+    ("tcp:127.0.0.1:5760", ("tcp:127.0.0.1:5760", 57600)),
+])
+def test_serial_device_takes_a_mavproxy_style_baud_rate(url, expected):
+    assert link.serial_device(url) == expected
