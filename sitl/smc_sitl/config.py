@@ -38,6 +38,9 @@ class Rates:
     inner_loop_decimation: int = px4("SIM_CTRL_DEC", "", 1, 20, writable=False)
     lockstep_steps: int = px4("SIM_LS_STEPS", "", 1, 1000,
                               doc="plant steps per accepted setpoint in lockstep")
+    lockstep_stall_s: float = px4("SIM_LS_STALL_T", "s", 0.0, 60.0, lo_open=True,
+                                  doc="lockstep, armed: real time after this long without "
+                                      "setpoints (wall s)")
 
     @property
     def dt_s(self) -> float:

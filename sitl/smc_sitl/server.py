@@ -147,6 +147,7 @@ class Sitl:
         self.plant_error: str | None = None
         self._last_reject = ""
         self._after_ack: list[ml.Message] = []
+        self.setpoints_received = 0
 
     # -------------------------------------------------------------------------------- run
     def close(self) -> None:
@@ -178,14 +179,32 @@ class Sitl:
 
     def run_lockstep(self, duration_s: float | None = None) -> None:
         """Simulated time advances only with accepted setpoints; while none arrive, a heartbeat
-        every ``idle_heartbeat_s`` of wall time lets clients find the vehicle."""
+        every ``idle_heartbeat_s`` of wall time lets clients find the vehicle.
+
+        A vehicle does not freeze in the air when its offboard computer dies: if it is armed,
+        has had setpoints, and none has come for ``SIM_LS_STALL_T`` wall seconds, it runs in
+        real time (so ``COM_OF_LOSS_T`` and the other failsafes act) until they come back."""
         self._heartbeat()
         self.flush()
         idle = self.cfg.link.idle_heartbeat_s
         last_step, last_hb = self.clock.steps, time.monotonic()
+        last_sp, n_sp = last_hb, self.setpoints_received
+        pacer: Pacer | None = None
         end_us = None if duration_s is None else int(duration_s * 1e6)
         while not self.stop and (end_us is None or self.clock.t_us < end_us):
             now = time.monotonic()
+            if self.setpoints_received != n_sp:
+                last_sp, n_sp, pacer = now, self.setpoints_received, None
+            if (self.commander.armed and n_sp and not self.plant.pinned
+                    and now - last_sp >= self.cfg.rates.lockstep_stall_s):
+                if pacer is None:
+                    pacer = Pacer(self.cfg.rates.dt_s)
+                    self.commander.events.append(Event(
+                        Severity.WARNING, "Lockstep: no setpoints, running in real time"))
+                pacer.wait(self._wait_io)
+                if self.setpoints_received == n_sp:
+                    self.step()
+                continue
             self._wait_io(max(0.0, min(last_hb + idle - now, 0.2)))
             now = time.monotonic()
             if self.clock.steps != last_step:
@@ -336,6 +355,7 @@ class Sitl:
     def _handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound) -> None:
         if isinstance(m, ml.SetpointIn):
             self.setpoint = m.setpoint
+            self.setpoints_received += 1
             self.commander.on_setpoint(self.clock.t_s)
             if self.lockstep:
                 for _ in range(self.lockstep_steps):
@@ -343,7 +363,7 @@ class Sitl:
         elif isinstance(m, ml.CommandIn):
             if m.target_component not in (0, self.compid):
                 return
-            self._after_ack: list[ml.Message] = []
+            self._after_ack = []
             result = self._command(link, m)
             link.send(ml.encode_command_ack(m.command, int(result), src_sys, src_comp))
             for reply in self._after_ack:

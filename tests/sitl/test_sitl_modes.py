@@ -60,3 +60,21 @@ def test_takeoff_hold_land_and_auto_disarm(start_sitl):
     hb = g.recv("HEARTBEAT", 2.0)
     assert not hb.base_mode & mav.MAV_MODE_FLAG_SAFETY_ARMED
     assert g.recv("LOCAL_POSITION_NED", 1.0).z == 0.0
+
+
+def test_lockstep_offboard_loss_runs_real_time_and_fails_safe(start_sitl):
+    # GIVEN lockstep, flying in OFFBOARD
+    s = start_sitl("--lockstep", "--lockstep-steps", "10")
+    ls = Lockstep(s.api, 10)
+    ls.offboard(lambda i: actuator_sp(throttle=1.1 * HOVER_THROTTLE), prestream=110)
+    ls.fly(100, lambda i: actuator_sp(throttle=HOVER_THROTTLE))
+    t_last = ls.pos.time_boot_ms
+    # WHEN the offboard side goes silent  THEN after SIM_LS_STALL_T (1 s wall) time runs on
+    # and the COM_OF_LOSS_T (1 s) failsafe fires, one second of simulated time after the last
+    # setpoint
+    assert s.api.recv("STATUSTEXT", 4.0, lambda m: "real time" in m.text) is not None
+    assert s.api.recv("STATUSTEXT", 3.0, lambda m: "Failsafe" in m.text) is not None
+    t_fs = s.api.recv("LOCAL_POSITION_NED", 1.0).time_boot_ms
+    assert 1.0 <= (t_fs - t_last) / 1000 <= 1.0 + 0.2
+    hb = s.api.recv("HEARTBEAT", 2.0)
+    assert hb.custom_mode == (4 << 16) | (6 << 24)
