@@ -58,6 +58,7 @@ def test_summary_lists_counts_rates_link_loss_modes_and_duration(
                                                                         abs=1e-3)
     assert d["duration_s"] == pytest.approx(3.0 + 10.0 + 2.0)
     assert all(s["lost"] == 0 for s in d["sources"])
+    assert d["vehicle_clock_ratio"] == pytest.approx(1.0, abs=1e-3)
     assert [s["mode"] for s in d["modes"]["timeline"]] == ["POSCTL", "OFFBOARD", "POSCTL"]
     assert d["offboard_segments"][0]["t0_s"] == pytest.approx(3.0)
 

@@ -55,6 +55,7 @@ def test_ardupilot_guided_segment_without_landing(ardupilot: Evaluation) -> None
     s = summarize(ardupilot.raw, ardupilot.structure)
     assert s["modes"]["heartbeats"] == {"GUIDED": 353, "STABILIZE": 48}
     assert s["messages"] == 55_165 and s["bad_data"] == 0
+    assert s["vehicle_clock_ratio"] == pytest.approx(0.81, abs=0.01)  # SITL slower than real
 
 
 def test_ardupilot_setpoints_from_the_companion_give_tracking_metrics(

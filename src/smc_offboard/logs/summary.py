@@ -11,10 +11,15 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from typing import Any
 
+import numpy as np
+
 from smc_offboard import flight_modes
 from smc_offboard.logs import segments
 from smc_offboard.logs.reader import RawLog
 from smc_offboard.logs.segments import Span, Vehicle
+
+#: A vehicle clock running this much faster or slower than the log's is worth saying.
+CLOCK_RATIO_TOL = 0.05
 
 
 @dataclass(frozen=True)
@@ -82,7 +87,18 @@ def summarize(raw: RawLog, st: Structure) -> dict[str, Any]:
     out["armed_s"] = round(sum(s.duration_s for s in st.armed), 3)
     out["offboard_segments"] = [s.as_dict() for s in st.offboard]
     out["heartbeat_silences"] = [s.as_dict() for s in st.silences]
+    out["vehicle_clock_ratio"] = clock_ratio(raw, v)
     return out
+
+
+def clock_ratio(raw: RawLog, v: Vehicle) -> float | None:
+    """Vehicle clock (ATTITUDE time_boot_ms) over log clock across the vehicle's ATTITUDE: about
+    1 for a real flight, other values for a simulation not run in real time (lockstep)."""
+    s = raw.series["attitude"].from_source(v.sysid, v.compid)
+    if len(s) < 2 or np.any(np.diff(s.boot_s) < 0):  # too short, or the vehicle rebooted
+        return None
+    d_log = float(s.t[-1] - s.t[0])
+    return round(float(s.boot_s[-1] - s.boot_s[0]) / d_log, 3) if d_log > 0 else None
 
 
 def format_summary(d: dict[str, Any], top: int = 15) -> str:
@@ -111,6 +127,10 @@ def format_summary(d: dict[str, Any], top: int = 15) -> str:
         lines.append("OFFBOARD/GUIDED: " + (", ".join(
             f"{s['mode']} {s['t0_s']:.1f}-{s['t1_s']:.1f} s" for s in d["offboard_segments"])
             or "none"))
+        ratio = d["vehicle_clock_ratio"]
+        if ratio is not None and abs(ratio - 1.0) > CLOCK_RATIO_TOL:
+            lines.append(f"the vehicle's clock ran {ratio:.2f} x the log's (a simulation "
+                         "not in real time?): times and rates here are log time")
         if d["heartbeat_silences"]:
             lines.append("no vehicle HEARTBEAT: " + ", ".join(
                 f"{s['t0_s']:.1f}-{s['t1_s']:.1f} s" for s in d["heartbeat_silences"]))
