@@ -33,10 +33,10 @@ def paper_runs(ev: Evaluation) -> list[tuple[str, tracks.History]]:
             t, ts = tel.history["t_s"], ev.smc.history["t_s"]
             mask = (t >= ts[0]) & (t <= ts[-1])
             if mask.sum() >= 2:
-                runs.append((f"telemetry ({tel.base})", tracks.select(tel.history, mask)))
+                runs.append(("telemetry", tracks.select(tel.history, mask)))
         return runs
     if ev.telemetry is not None:
-        return [(f"telemetry ({ev.telemetry.base})", ev.telemetry.history)]
+        return [("telemetry", ev.telemetry.history)]
     return []
 
 
