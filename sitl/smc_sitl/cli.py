@@ -97,7 +97,7 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
     plant_vehicle, dist = vehicle, make_disturbance(())
     airborne = args.spawn == "scenario"
     yaw_enu = frames.yaw_ned_to_enu(cfg.home.spawn_yaw_ned_rad)
-    x0: tuple[float, ...] = (0.0,) * 11 + (yaw_enu,)
+    x0: Sequence[float] = (0.0,) * 11 + (yaw_enu,)
     if args.scenario:
         sc = load_scenario(args.scenario, args.params)
         plant_vehicle = plant_params(vehicle, sc, args.scenario)

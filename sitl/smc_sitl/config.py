@@ -127,13 +127,13 @@ class Battery:
 
 @dataclass(frozen=True)
 class LinkConfig:
-    system_id: int = px4("MAV_SYS_ID", "", 1, 255, writable=False)
-    component_id: int = px4("MAV_COMP_ID", "", 1, 255, writable=False)
     gcs_port: int = field(metadata=spec("", 0, 65535))
     gcs_remote_port: int = field(metadata=spec("", 1, 65535))
     api_port: int = field(metadata=spec("", 0, 65535))
     api_remote_port: int = field(metadata=spec("", 1, 65535))
     idle_heartbeat_s: float = field(metadata=spec("s", 0.0, 10.0, lo_open=True))
+    system_id: int = px4("MAV_SYS_ID", "", 1, 255, writable=False)
+    component_id: int = px4("MAV_COMP_ID", "", 1, 255, writable=False)
 
 
 @dataclass(frozen=True)

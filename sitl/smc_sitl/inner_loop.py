@@ -138,8 +138,8 @@ class PositionControl:
         fx, fy = self.mass * acc[0], self.mass * acc[1]
         fxy = math.hypot(fx, fy)
         if fxy > fz * self.tan_tilt:
-            k = fz * self.tan_tilt / fxy
-            fx, fy = fx * k, fy * k
+            shrink = fz * self.tan_tilt / fxy
+            fx, fy = fx * shrink, fy * shrink
         n = math.sqrt(fx * fx + fy * fy + fz * fz)
         z_b = (fx / n, fy / n, fz / n)
         z_now = quat_rotate(q, (0.0, 0.0, 1.0))

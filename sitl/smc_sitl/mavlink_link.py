@@ -16,6 +16,7 @@ import struct
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypeAlias
 
 from pymavlink.dialects.v20 import common as mav2
 
@@ -23,7 +24,7 @@ from smc_offboard import frames
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, PositionSetpoint, Setpoint
 from smc_sitl.telemetry import Telemetry
 
-Message = mav2.MAVLink_message
+Message: TypeAlias = mav2.MAVLink_message
 NAN = math.nan
 
 #: True when pymavlink computes CRCs with fastcrc (the fast path).

@@ -82,7 +82,7 @@ class Plant:
         else:
             def f(t: float, x: Sequence[float]) -> State:
                 return derivatives(x, u, c, dist(t))
-        x = rk4_step(f, t0 or 0.0, self.x, self.dt_s)
+        x: State = rk4_step(f, t0 or 0.0, self.x, self.dt_s)
         if t0 is not None:
             self.scenario_t_s = t0 + self.dt_s
         if x[2] < 0.0:
