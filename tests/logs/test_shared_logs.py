@@ -67,6 +67,7 @@ def test_ardupilot_setpoints_from_the_companion_give_tracking_metrics(
     assert all(0.0 < m["rmse"][k] < 0.5 for k in ("x", "y", "z"))
     assert m["segment"]["t0_s"] >= 137.0 and m["chattering"]["thrust"] is None
     assert "chattering" in m["not_computed"]
+    assert m["telemetry"]["setpoints"] == "SET_POSITION_TARGET_LOCAL_NED from 1/191"
     assert ardupilot.exit_code == 0
 
 

@@ -244,6 +244,10 @@ def result(ev: Evaluation, figures: list[str] | None = None) -> dict[str, Any]:
         "computed": ev.computed + (["figures"] if figures else []),
         "not_computed": ev.not_computed, "read_error": ev.raw.stopped,
     })
+    if ev.telemetry is not None:
+        out["telemetry"] = {"time_base": ev.telemetry.base,
+                            "samples": len(ev.telemetry.history["t_s"]),
+                            "setpoints": ev.telemetry.setpoints}
     if figures is not None:
         out["figures"] = figures
     return nan_to_none(out)
