@@ -4,7 +4,8 @@ frames (decoded by :mod:`smc_offboard.link`), plus where and why reading stopped
 Times: ``t`` is the tlog timestamp in seconds from the first message; ``boot_s`` is the sender's
 own clock (``time_boot_ms`` / ``time_usec``), used to line telemetry up with the SMC arrays.
 A tlog timestamp that jumps back by more than 1 s or ahead by more than an hour (corruption) is
-replaced by the previous good one and counted.
+replaced by the previous good one and counted (after 50 such in a row, the clock follows them:
+a real gap); smaller steps back are held at the previous time, so that ``t`` never decreases.
 """
 
 from __future__ import annotations
@@ -87,13 +88,15 @@ class SourceStats:
         if c and (seq - c[0]) % 256 == 1:  # the common case
             c[0] = seq
             return
+        if seq in c:  # a duplicate
+            c.remove(seq)
+            c.insert(0, seq)
+            return
         gaps = [(seq - last) % 256 for last in c]
-        best = min(range(len(c)), key=lambda i: gaps[i] or 256, default=-1)
-        if best >= 0 and 0 < gaps[best] < MAX_SEQ_GAP:
+        best = min(range(len(c)), key=gaps.__getitem__, default=-1)
+        if best >= 0 and gaps[best] < MAX_SEQ_GAP:
             self.lost += gaps[best] - 1
             c.pop(best)
-        elif best >= 0 and seq in c:  # a duplicate
-            c.remove(seq)
         elif len(c) >= MAX_COUNTERS:
             c.pop()
         c.insert(0, seq)
