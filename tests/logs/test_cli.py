@@ -124,9 +124,10 @@ def test_corrupted_log_counts_bad_data_and_still_reports(
         data[i:i + 30] = rng.integers(0, 256, 30, dtype=np.uint8).tobytes()
     path = tmp_path / "corrupt.tlog"
     path.write_bytes(bytes(data))
-    rc, out, _ = _run(["report", str(path), "--out", str(tmp_path / "r"), "--json"], capsys)
+    rc, out, err = _run(["report", str(path), "--out", str(tmp_path / "r"), "--json"], capsys)
     obj = json.loads(out.strip().splitlines()[-1])
     assert rc == 0 and obj["bad_data"] > 0
+    assert f"{obj['bad_data']} BAD_DATA fragments (" in err
     assert obj["rmse"]["y"] == pytest.approx(0.02, rel=1e-3)
 
 

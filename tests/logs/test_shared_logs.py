@@ -38,6 +38,7 @@ def test_px4_three_armed_intervals_all_in_posctl(px4: Evaluation) -> None:
 def test_px4_has_no_offboard_segment_but_a_setpoint_error(px4: Evaluation) -> None:
     assert px4.structure.offboard == [] and px4.metrics is None
     assert px4.problems.count(NO_OFFBOARD) == 1 and px4.exit_code == 1
+    assert "475 BAD_DATA fragments (9,500 corrupted bytes) skipped" in px4.problems
     err = px4.extra["setpoint_error"]
     assert err["source"] == "POSITION_TARGET_LOCAL_NED"
     assert all(0.0 < err["rmse"][k] < 1.0 for k in ("x", "y", "z"))

@@ -102,6 +102,12 @@ def evaluate(path: Path) -> Evaluation:
     ev.computed.append("summary")
     if raw.stopped:
         ev.problem(None, f"reading stopped: {raw.stopped}; reporting the part before it")
+    if raw.bad_data:
+        ev.problem(None, f"{raw.bad_data} BAD_DATA fragments ({raw.bad_data_bytes:,} corrupted "
+                         "bytes) skipped")
+    if raw.bad_timestamps:
+        ev.problem(None, f"{raw.bad_timestamps} implausible tlog timestamps replaced by the "
+                         "previous one")
     v = st.vehicle
     if v is None:
         ev.problem("mode_timeline", "no vehicle HEARTBEAT: modes, armed intervals and OFFBOARD "
