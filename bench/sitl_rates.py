@@ -4,8 +4,9 @@
 
 1. Real time: the SITL (default streams on both links, sent to a sink socket) runs in-process
    for ``--seconds``; the pacer's lateness per step (absolute deadlines) gives median / p99 / max.
-   Run twice: default scheduling, then SCHED_FIFO (``--rt-priority``, as ``smc-sitl
-   --rt-priority``), which is what holds the error down when other processes load the CPUs.
+   Three runs: the default (sleep, then poll the last SIM_RT_SPIN = 200 us), never sleeping
+   (``smc-sitl --spin-us 1000``: a virtual machine can take a millisecond to wake a sleeping
+   process), and SCHED_FIFO with the default spin (``smc-sitl --rt-priority``).
 2. Lockstep: the SITL as a child process (``--lockstep --lockstep-steps 1``), and a trivial
    pymavlink responder on the API link that answers every ATTITUDE (asked at 1 kHz) with one
    SET_ACTUATOR_CONTROL_TARGET: plant steps per wall second, one setpoint per step.
@@ -30,7 +31,7 @@ mavutil.set_dialect("common")
 mav = mavutil.mavlink
 
 
-def realtime(seconds: float, rt_priority: int) -> None:
+def realtime(seconds: float, rt_priority: int = 0, spin_us: float | None = None) -> None:
     sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sink.bind(("127.0.0.1", 0))
     port = sink.getsockname()[1]
@@ -38,12 +39,12 @@ def realtime(seconds: float, rt_priority: int) -> None:
         ["--gcs-port", "0", "--api-port", "0", "--gcs-remote", f"127.0.0.1:{port}",
          "--api-remote", f"127.0.0.1:{port}"])
     sitl = cli.make_sitl(args)
-    note = "default scheduling"
+    note = "default spin" if spin_us is None else f"spin {spin_us:g} us"
     if rt_priority:
         why = request_realtime_priority(rt_priority)
-        note = why or f"SCHED_FIFO {rt_priority}"
+        note += ", " + (why or f"SCHED_FIFO {rt_priority}")
     try:
-        pacer = sitl.run_realtime(1.0, seconds)
+        pacer = sitl.run_realtime(1.0, seconds, spin_us)
     finally:
         sitl.close()
         sink.close()
@@ -109,7 +110,8 @@ def main() -> None:
     p.add_argument("--rt-priority", type=int, default=10, help="SCHED_FIFO priority, 2nd run")
     a = p.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
-    realtime(a.seconds, 0)
+    realtime(a.seconds)
+    realtime(a.seconds, spin_us=1000.0)
     lockstep(a.seconds)
     realtime(a.seconds, a.rt_priority)  # last: the priority stays with this process
 

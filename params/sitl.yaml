@@ -4,6 +4,8 @@
 rates:
   plant_rate_hz: 1000            # SIM_RATE: RK4 step of the plant (paper: 1 ms)
   inner_loop_decimation: 2       # SIM_CTRL_DEC: inner loops run every N plant steps (500 Hz)
+  rt_spin_us: 200.0              # SIM_RT_SPIN: real time, poll (busy-wait) this long before each
+                                 #   deadline; >= one period never sleeps (precise, one busy core)
   lockstep_steps: 1              # SIM_LS_STEPS: plant steps per accepted setpoint in lockstep
   lockstep_stall_s: 1.0          # SIM_LS_STALL_T: lockstep, armed, no setpoint for this long
                                  #   (wall s): run in real time so that the failsafes act

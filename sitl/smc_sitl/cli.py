@@ -79,6 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="plant steps per accepted setpoint (default SIM_LS_STEPS; "
                         "plant rate / controller rate)")
     p.add_argument("--speed", type=_positive, default=1.0, help="real-time factor (free running)")
+    p.add_argument("--spin-us", type=float, metavar="US",
+                   help="real time: busy-poll this long before each deadline (default "
+                        "SIM_RT_SPIN; one period = never sleep, most precise)")
     p.add_argument("--rt-priority", type=int, default=0, metavar="N",
                    help="real time: ask for SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE)")
     p.add_argument("--signing-key", metavar="PASSPHRASE",
@@ -154,7 +157,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.lockstep:
             sitl.run_lockstep(args.duration)
         else:
-            sitl.run_realtime(args.speed, args.duration)
+            sitl.run_realtime(args.speed, args.duration, args.spin_us)
     finally:
         sitl.close()
     return 0

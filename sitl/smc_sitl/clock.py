@@ -2,9 +2,11 @@
 
 :class:`Pacer` paces steps against absolute deadlines ``t0 + k * period / speed`` (never relative
 sleeps, so errors do not accumulate): it waits for I/O until shortly before each deadline, then
-spins the last ``spin_s``, and records how late each step started (``errors_s``). If it falls
-more than ``max_lag_s`` behind (a stopped process, an overloaded machine) it re-anchors instead of
-bursting to catch up. Lockstep needs no pacer: the server advances :class:`SimClock` per setpoint.
+polls it (spinning) for the last ``spin_s``, and records how late each step started
+(``errors_s``). Waking from a sleep can take a millisecond on a virtual machine: a ``spin_s`` of
+one period never sleeps, at the price of a busy core. If it falls more than ``max_lag_s`` behind
+(a stopped process, an overloaded machine) it re-anchors instead of bursting to catch up.
+Lockstep needs no pacer: the server advances :class:`SimClock` per setpoint.
 """
 
 from __future__ import annotations
@@ -58,10 +60,9 @@ class Pacer:
         self._k += 1
         deadline = self._t0 + self._k * self.period
         now = self.now()
-        while deadline - now > self.spin_s:
-            wait_io(deadline - now - self.spin_s)
-            now = self.now()
         while now < deadline:
+            left = deadline - now
+            wait_io(left - self.spin_s if left > self.spin_s else 0.0)
             now = self.now()
         late = now - deadline
         self.errors_s.append(late)

@@ -38,6 +38,8 @@ class Rates:
     inner_loop_decimation: int = px4("SIM_CTRL_DEC", "", 1, 20, writable=False)
     lockstep_steps: int = px4("SIM_LS_STEPS", "", 1, 1000,
                               doc="plant steps per accepted setpoint in lockstep")
+    rt_spin_us: float = px4("SIM_RT_SPIN", "us", 0.0, 1e5, writable=False,
+                            doc="real time: poll (busy) this long before each deadline")
     lockstep_stall_s: float = px4("SIM_LS_STALL_T", "s", 0.0, 60.0, lo_open=True,
                                   doc="lockstep, armed: real time after this long without "
                                       "setpoints (wall s)")

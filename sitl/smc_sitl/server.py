@@ -165,9 +165,10 @@ class Sitl:
             self.flush()
 
     def run_realtime(self, speed: float = 1.0, duration_s: float | None = None,
-                     pacer: Pacer | None = None) -> Pacer:
+                     spin_us: float | None = None) -> Pacer:
         """Free-running at ``speed`` x real time until :attr:`stop` (or ``duration_s``)."""
-        pacer = pacer or Pacer(self.cfg.rates.dt_s, speed)
+        spin = self.cfg.rates.rt_spin_us if spin_us is None else spin_us
+        pacer = Pacer(self.cfg.rates.dt_s, speed, spin_s=spin * 1e-6)
         self._heartbeat()
         self.flush()
         pacer.start()
@@ -198,7 +199,7 @@ class Sitl:
             if (self.commander.armed and n_sp and not self.plant.pinned
                     and now - last_sp >= self.cfg.rates.lockstep_stall_s):
                 if pacer is None:
-                    pacer = Pacer(self.cfg.rates.dt_s)
+                    pacer = Pacer(self.cfg.rates.dt_s, spin_s=self.cfg.rates.rt_spin_us * 1e-6)
                     self.commander.events.append(Event(
                         Severity.WARNING, "Lockstep: no setpoints, running in real time"))
                 pacer.wait(self._wait_io)
