@@ -41,6 +41,17 @@ def test_pacer_uses_absolute_deadlines():
     assert max(p.errors_s) < 1e-5 and served
 
 
+def test_pacer_spinning_a_whole_period_never_sleeps_but_polls_io():
+    now = FakeTime()
+    p = Pacer(0.001, now=now, spin_s=0.001)
+    timeouts = []
+    p.start()
+    for _ in range(10):
+        p.wait(timeouts.append)
+    assert timeouts and all(t == 0.0 for t in timeouts)  # polled, never slept
+    assert max(p.errors_s) < 5e-6
+
+
 def test_pacer_reanchors_after_a_stall():
     now = FakeTime()
     p = Pacer(0.001, now=now, max_lag_s=0.05)
