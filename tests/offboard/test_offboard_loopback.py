@@ -318,3 +318,26 @@ def test_sigterm_mid_flight_asks_for_land_and_keeps_the_log(tmp_path):
     finally:
         _stop(off, sitl)
         gcs.close()
+
+
+def test_smc_log_report_of_a_flight_equals_its_live_metrics(capsys, tmp_path):
+    """Round trip: the metrics ``smc-log report`` computes from a loopback flight's tlog agree
+    with what the same flight printed live (``--json``) within 1 %."""
+    from smc_offboard.cli.log import main as log_main
+
+    sc = _short_scenario(tmp_path, "s2", 6.0)
+    live = _fly(capsys, tmp_path, "--scenario", str(sc), "--controller", "sosmc_hga")
+    rc = log_main(["report", str(tmp_path / "flight" / "flight.tlog"), "--out",
+                   str(tmp_path / "report"), "--json"])
+    out = capsys.readouterr()
+    assert rc == 0, out.err
+    logged = json.loads(out.out.strip().splitlines()[-1])
+    assert (logged["scenario"], logged["controller"]) == (live["scenario"], live["controller"])
+    assert logged["control_rate_hz"] == 250.0 and logged["actuator"] == "mavlink:actuator"
+    for group in ("rmse", "iae", "chattering"):
+        for k, v in live[group].items():
+            assert logged[group][k] == pytest.approx(v, rel=0.01, abs=1e-9), (group, k)
+    for k in ("min", "max"):
+        assert logged["thrust_n"][k] == pytest.approx(live["thrust_n"][k], rel=0.01)
+    assert logged["duration_s"] == pytest.approx(live["duration_s"], rel=0.01)
+    assert logged["saturated_fraction"] == pytest.approx(live["saturated_fraction"], abs=0.01)

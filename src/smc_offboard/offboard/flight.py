@@ -91,7 +91,7 @@ class MavlinkPort:
         self.conn = conn
         self.tlog = tlog
         self.address = address
-        self._packer = link.packer()
+        self.packer = link.packer()
 
     def send(self, msg: Any) -> None:
         self.conn.mav.send(msg)
@@ -101,7 +101,7 @@ class MavlinkPort:
     def log_only(self, msg: Any) -> None:
         """Record a message in the log without sending it (controller internals)."""
         if self.tlog is not None:
-            self.tlog.write(link.pack(self._packer, msg))
+            self.tlog.write(link.pack(self.packer, msg))
 
     def recv(self, timeout_s: float) -> Any:
         msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
@@ -309,7 +309,7 @@ class OffboardFlight:
         self._log_internals(s, t_ref, ref, cmd, status, sp)
         if self.phase == "scenario" and t_ref >= self.cfg.scenario.duration_s - 1e-9:
             self.scenario_done = True
-            self.port.log_only(link.statustext(END_TEXT))
+            self._log_text(END_TEXT)
             self._enter("landing", s)
 
     def _setpoint_message(self, sp: Setpoint, t_s: float) -> Any:
@@ -397,15 +397,19 @@ class OffboardFlight:
             if not self.cfg.takeoff:  # spawned at the initial state: start as smc-sim does
                 self.ctrl.reset()
                 self.differentiator.reset()
-            self.port.log_only(link.statustext(
-                f"{START_PREFIX} scenario={self.cfg.scenario.name} "
-                f"controller={self.cfg.controller} output={self.cfg.output} "
-                f"rate_hz={self.cfg.rate_hz:g}"))
+            self._log_text(f"{START_PREFIX} scenario={self.cfg.scenario.name} "
+                           f"controller={self.cfg.controller} output={self.cfg.output} "
+                           f"rate_hz={self.cfg.rate_hz:g}")
         elif phase == "landing":
             end = self.traj(self.cfg.scenario.duration_s)
             self.hold_ref = Reference(end.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                       end.yaw_rad)
             self._set_mode("land" if self.cfg.land else "hold")
+
+    def _log_text(self, text: str) -> None:
+        """A STATUSTEXT into the log only; MAVLink 2 chunks when longer than 50 bytes."""
+        for msg in link.statustext_chunks(self.port.packer, link.MAV_SEVERITY_INFO, text):
+            self.port.log_only(msg)
 
     def _set_mode(self, which: str, wait: bool = True) -> None:
         if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
