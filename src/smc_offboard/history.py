@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,8 @@ class Recorder:
 
 
 def save_npz(path: Path, history: Mapping[str, np.ndarray], **meta: str) -> None:
-    np.savez_compressed(path, **history, **{f"meta_{k}": np.array(v) for k, v in meta.items()})
+    arrays: dict[str, Any] = {**history, **{f"meta_{k}": np.array(v) for k, v in meta.items()}}
+    np.savez_compressed(path, **arrays)
 
 
 def load_npz(path: Path) -> dict[str, np.ndarray]:

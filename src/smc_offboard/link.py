@@ -27,8 +27,8 @@ from smc_offboard import frames  # noqa: E402
 from smc_offboard.log_schema import SMC_ARRAY_ID, SMC_ARRAY_NAME, SMC_FIELDS  # noqa: E402
 from smc_offboard.types import Vec3  # noqa: E402
 
-Message = Any  # a pymavlink MAVLink_message
-MAVLink = mavlink.MAVLink
+Message = Any  # a pymavlink MAVLink_message (pymavlink ships no type information)
+MAVLink = Any  # a pymavlink MAVLink encoder/decoder
 
 #: Identity of the offboard process on the wire (MAV_COMP_ID_ONBOARD_COMPUTER).
 OFFBOARD_SYSID = 1
@@ -159,7 +159,7 @@ class TlogWriter:
 def packer(source_system: int = OFFBOARD_SYSID, source_component: int = OFFBOARD_COMPID) -> (
         MAVLink):
     """A MAVLink 2 encoder with no transport, for messages that only go into the log."""
-    m = MAVLink(None, srcSystem=source_system, srcComponent=source_component)
+    m = mavlink.MAVLink(None, srcSystem=source_system, srcComponent=source_component)
     m.robust_parsing = True
     return m
 

@@ -122,6 +122,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
             if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
                 raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s "
                                          f"(state {s})")
+        assert cmd is not None and status is not None  # k = 0 is a control step
         u = act.apply(cmd, h)
         rec.append((t, *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s,
                     *ref.pos_enu_m, ref.yaw_rad, status.attitude_ref_rad[0],

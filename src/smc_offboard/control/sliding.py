@@ -59,7 +59,7 @@ class _HGA:
 class SlidingModeController:
     """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside."""
 
-    def __init__(self, name: str, surfaces: tuple[Surface, Surface, Surface, Surface],
+    def __init__(self, name: str, surfaces: tuple[Surface, ...],
                  beta: Vec4, vehicle: VehicleParams, position_loop: PositionLoopParams,
                  hga: HGAParams | None = None) -> None:
         self.name = name
@@ -73,7 +73,7 @@ class SlidingModeController:
                                             strict=True)))  # type: ignore[arg-type]
         self._wg = 0.0
         self._dt = -1.0
-        self._active = surfaces
+        self._active: tuple[Surface, ...] = surfaces
         self.reset()
 
     def reset(self) -> None:
@@ -164,15 +164,13 @@ def make_controller(name: str, gains: SOSMCGains | FOSMCGains | SOSMCHGAGains,
     """Build ``sosmc``, ``fosmc`` or ``sosmc_hga`` from its gains file's object."""
     beta = gains.beta.as_tuple()
     if name == "fosmc" and isinstance(gains, FOSMCGains):
-        surfaces = tuple(LinearSurface(lam) for lam in gains.lam.as_tuple())
-        return SlidingModeController(name, surfaces, beta, vehicle,  # type: ignore[arg-type]
-                                     position_loop)
+        linear: tuple[Surface, ...] = tuple(LinearSurface(lam) for lam in gains.lam.as_tuple())
+        return SlidingModeController(name, linear, beta, vehicle, position_loop)
     if name in ("sosmc", "sosmc_hga") and isinstance(gains, SOSMCGains | SOSMCHGAGains):
         deltas = (gains.reg_length_m, gains.reg_angle_rad, gains.reg_angle_rad,
                   gains.reg_angle_rad)
-        surfaces = tuple(SecondOrderSurface(c, dl) for c, dl in
-                         zip(gains.c.as_tuple(), deltas, strict=True))
+        second: tuple[Surface, ...] = tuple(SecondOrderSurface(c, dl) for c, dl in
+                                            zip(gains.c.as_tuple(), deltas, strict=True))
         hga = gains.hga if isinstance(gains, SOSMCHGAGains) and name == "sosmc_hga" else None
-        return SlidingModeController(name, surfaces, beta, vehicle,  # type: ignore[arg-type]
-                                     position_loop, hga)
+        return SlidingModeController(name, second, beta, vehicle, position_loop, hga)
     raise ValueError(f"controller {name!r} does not take {type(gains).__name__}")
