@@ -477,10 +477,14 @@ class Link:
             pass  # nobody listening (ICMP unreachable) or buffer full: UDP drops, as PX4's
         self._out = bytearray()
 
-    def poll(self) -> list[Message]:
-        """Parse every pending datagram; bad frames are counted in :attr:`stats` and dropped."""
+    def poll(self, until: float | None = None) -> list[Message]:
+        """Parse pending datagrams (at most MAX_DATAGRAMS_PER_POLL, and, past the first few,
+        none after ``perf_counter() > until``: a flood cannot hold up the steps); bad frames
+        are counted in :attr:`stats` and dropped."""
         out: list[Message] = []
-        for _ in range(self.MAX_DATAGRAMS_PER_POLL):
+        for i in range(self.MAX_DATAGRAMS_PER_POLL):
+            if until is not None and i and i % 8 == 0 and time.perf_counter() > until:
+                break
             try:
                 data, addr = self.sock.recvfrom(65535)
             except (BlockingIOError, InterruptedError):

@@ -155,12 +155,14 @@ class Sitl:
             link.close()
 
     def _wait_io(self, timeout_s: float) -> None:
+        """Serve what arrives within ``timeout_s``; in real time, not much beyond it."""
         try:
             ready, _, _ = select.select(self.links, [], [], max(timeout_s, 0.0))
         except InterruptedError:
             return
+        until = None if self.lockstep else time.perf_counter() + max(timeout_s, 0.0)
         for link in ready:
-            self._serve(link)
+            self._serve(link, until)
         if ready:
             self.flush()
 
@@ -330,8 +332,8 @@ class Sitl:
         return total
 
     # ---------------------------------------------------------------------------- inbound
-    def _serve(self, link: ml.Link) -> None:
-        for m in link.poll():
+    def _serve(self, link: ml.Link, until: float | None = None) -> None:
+        for m in link.poll(until):
             tgt = ml.target_system_of(m)
             if tgt not in (None, 0, self.sysid):
                 self.counters["SIM_RX_OTHERSYS"] += 1

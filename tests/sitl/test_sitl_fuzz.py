@@ -80,12 +80,22 @@ def test_fuzz_then_still_answers_and_streams(start_sitl):
     addr = next(iter(api.conn.clients))
     datagrams = hostile(api, random.Random(1234), 6000)
     seen_report = False
+    att_ms = []
+    t0 = time.monotonic()
     for i in range(0, len(datagrams), 50):  # bursts of 50, reading what comes back
         for d in datagrams[i:i + 50]:
             api.conn.port.sendto(d, addr)
         time.sleep(0.003)
         while (m := api.conn.recv_match(blocking=False)) is not None:
             seen_report |= m.get_type() == "STATUSTEXT" and "Dropped" in m.text
+            if m.get_type() == "ATTITUDE":
+                att_ms.append(m.time_boot_ms)
+    wall_s = time.monotonic() - t0
+    # the streams ran on during the flood: simulated time kept up with the wall clock and
+    # ATTITUDE came at 100 Hz of it, none missing
+    span_s = (att_ms[-1] - att_ms[0]) / 1000
+    assert span_s > 0.8 * wall_s - 0.05
+    assert len(att_ms) == pytest.approx(100 * span_s + 1, rel=0.05)
     # THEN the process is alive, streams at rate, reports the drops, answers, counted them
     assert s.proc.poll() is None
     got = Counter()
