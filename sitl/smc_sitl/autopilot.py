@@ -173,8 +173,6 @@ class Commander:
             return "vehicle tilted"
         if self.main == MainMode.OFFBOARD and not self.offboard_signal(t):
             return "no offboard setpoint stream"
-        if self.mode == (MainMode.AUTO, AutoSub.LAND):
-            return "in Land mode"
         return ""
 
     def _disarm(self, text: str) -> None:
@@ -219,9 +217,9 @@ class Commander:
 
     # ----------------------------------------------------------------------------- periodic
     def update(self, t: float, landed: bool) -> None:
-        """Failsafes and auto-disarm, once per control step."""
+        """Failsafes (armed) and auto-disarm, once per control step."""
         cm = self.cfg.commander
-        if self.main == MainMode.OFFBOARD and self._last_sp is not None and (
+        if self.armed and self.main == MainMode.OFFBOARD and self._last_sp is not None and (
                 t - self._last_sp > self.cfg.offboard.loss_timeout_s):
             land = self.cfg.offboard.loss_action == 0
             self.failsafe = True

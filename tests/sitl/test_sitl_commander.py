@@ -97,6 +97,16 @@ def test_loss_failsafe_after_timeout(cfg, action, mode):
     assert any("Failsafe" in e.text for e in c.events)
 
 
+def test_no_loss_failsafe_while_disarmed(cfg):
+    c = Commander(cfg)
+    stream(c, 0.0, 2.0, 50.0)
+    assert c.set_mode(2.0, MainMode.OFFBOARD, 0) == Result.ACCEPTED
+    c.update(10.0, landed=True)
+    assert c.main == MainMode.OFFBOARD and not c.failsafe
+    # and arming then needs the stream again
+    assert c.arm(10.0, True, False, True, 0.0) == Result.TEMPORARILY_REJECTED
+
+
 def test_auto_disarm_after_landing_and_preflight(cfg):
     c = Commander(cfg)
     assert c.arm(0.0, True, False, True, 0.0) == Result.ACCEPTED
