@@ -223,19 +223,19 @@ class Sitl:
         """One plant period."""
         c, t = self.commander, self.clock.t_s
         landed = self.plant.on_ground
-        k = self.clock.steps
-        direct = (isinstance(self.setpoint, ActuatorSetpoint) and c.main == MainMode.OFFBOARD
-                  and c.armed)
         dec = self.cfg.rates.inner_loop_decimation
-        if direct and k % dec:
-            self.command = self.flight.direct(self.setpoint)  # type: ignore[arg-type]
-        elif k % dec == 0:
+        control = self.clock.steps % dec == 0
+        if control:
             c.update(t, landed)
             if c.main == MainMode.OFFBOARD and (self.plant.pinned
                                                 or self.plant.scenario_t_s is None):
                 self.plant.release()
-            self.command = self.flight.update(c.mode, c.armed, self.plant.state(t),
-                                              self.setpoint, self.cfg.rates.dt_s * dec, landed)
+        sp = self.setpoint
+        if isinstance(sp, ActuatorSetpoint) and c.main == MainMode.OFFBOARD and c.armed:
+            self.command = self.flight.direct(sp)  # every step: straight to the mixer
+        elif control:
+            self.command = self.flight.update(c.mode, c.armed, self.plant.state(t), sp,
+                                              self.cfg.rates.dt_s * dec, landed)
             if self.flight.takeoff_done:
                 c.takeoff_complete()
         try:

@@ -8,12 +8,29 @@ ATTITUDE, which needs the Euler angles and rates alone.
 from __future__ import annotations
 
 import math
-from functools import cached_property
+from collections.abc import Callable
+from typing import Any, Generic, TypeVar
 
 from smc_offboard import frames
 from smc_offboard.model.dynamics import State, to_vehicle_state
 from smc_offboard.types import Vec3, Vec4
 from smc_sitl.flight import AttitudeTarget
+
+T = TypeVar("T")
+
+
+class _lazy(Generic[T]):  # noqa: N801 - used as a decorator, like functools.cached_property
+    """Computed on first access, then a plain instance attribute (no lock, unlike
+    functools.cached_property in Python 3.11, which costs microseconds per message)."""
+
+    def __init__(self, f: Callable[[Any], T]) -> None:
+        self.f, self.name = f, f.__name__
+
+    def __get__(self, obj: Any, cls: type | None = None) -> T:
+        value = self.f(obj)
+        obj.__dict__[self.name] = value
+        return value
+
 
 #: MAV_LANDED_STATE
 LANDED_ON_GROUND, LANDED_IN_AIR, LANDED_TAKEOFF, LANDED_LANDING = 1, 2, 3, 4
@@ -39,37 +56,37 @@ class Telemetry:
         self.rx_errors = rx_errors
         self.prearm_ok = prearm_ok
 
-    @cached_property
+    @_lazy
     def euler_ned_rad(self) -> Vec3:
         return frames.euler_enu_to_ned((self._x[9], self._x[10], self._x[11]))
 
-    @cached_property
+    @_lazy
     def rates_frd_rad_s(self) -> Vec3:
         return frames.flu_to_frd((self._x[6], self._x[7], self._x[8]))
 
-    @cached_property
+    @_lazy
     def pos_ned_m(self) -> Vec3:
         return frames.enu_to_ned((self._x[0], self._x[1], self._x[2]))
 
-    @cached_property
+    @_lazy
     def vel_ned_m_s(self) -> Vec3:
         return frames.enu_to_ned(to_vehicle_state(0.0, self._x).vel_enu_m_s)
 
-    @cached_property
+    @_lazy
     def q_ned_frd(self) -> frames.Quat:
         return frames.quat_enu_to_ned(frames.quat_from_euler((self._x[9], self._x[10],
                                                               self._x[11])))
 
-    @cached_property
+    @_lazy
     def accel_frd_m_s2(self) -> Vec3:
         return frames.flu_to_frd(self._f)
 
-    @cached_property
+    @_lazy
     def target_q_ned_frd(self) -> frames.Quat:
         q = frames.quat_enu_to_ned(self._target.q_enu_flu)
         return q if q[0] >= 0.0 else (-q[0], -q[1], -q[2], -q[3])
 
-    @cached_property
+    @_lazy
     def target_rates_frd_rad_s(self) -> Vec3:
         return frames.flu_to_frd(self._target.rates_flu_rad_s)
 
@@ -77,7 +94,7 @@ class Telemetry:
     def target_thrust(self) -> float:
         return self._target.thrust
 
-    @cached_property
+    @_lazy
     def _geodetic(self) -> tuple[float, float, float]:
         return frames.ned_to_geodetic(self.pos_ned_m, self.home_lat_deg, self.home_lon_deg,
                                       self.home_alt_m)
