@@ -54,10 +54,6 @@ class Plant:
     def omega_sq(self) -> Vec4:
         return self._act.omega_sq
 
-    @property
-    def saturated(self) -> bool:
-        return self._act.saturated
-
     def release(self) -> None:
         """Unpin, and start the scenario (disturbance) clock, once."""
         self.pinned = False

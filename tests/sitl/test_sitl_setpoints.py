@@ -116,3 +116,15 @@ def test_lockstep_runs_are_identical(start_sitl):
     # and the flight did move (the comparison is not between two idle vehicles)
     zs = [dict(m)["z"] for m in a if dict(m)["mavpackettype"] == "LOCAL_POSITION_NED"]
     assert min(zs) < -0.3
+
+
+def test_nose_down_pitch_torque_moves_north_and_yaw_torque_turns_right(start_sitl):
+    ls = takeoff(start_sitl)
+    # WHEN a short negative FRD pitch torque (nose down)  THEN pitch < 0 and it goes north
+    ls.fly(10, lambda i: actuator_sp(pitch=-0.01, throttle=HOVER_THROTTLE))
+    ls.fly(40, lambda i: actuator_sp(throttle=HOVER_THROTTLE / math.cos(ls.att.pitch)))
+    assert ls.att.pitch < -0.05 and abs(ls.att.roll) < 0.01
+    assert ls.pos.vx > 0.1 and abs(ls.pos.vy) < 0.05
+    # WHEN a positive FRD yaw torque  THEN the heading increases (clockwise from above)
+    ls.fly(30, lambda i: actuator_sp(yaw=0.05, throttle=HOVER_THROTTLE / math.cos(ls.att.pitch)))
+    assert ls.att.yawspeed > 0.05
