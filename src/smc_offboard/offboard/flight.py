@@ -103,8 +103,10 @@ class MavlinkPort:
         if self.tlog is not None:
             self.tlog.write(link.pack(self.packer, msg))
 
-    def recv(self, timeout_s: float) -> Any:
-        msg = self.conn.recv_match(blocking=True, timeout=timeout_s)
+    def recv(self, timeout_s: float | None) -> Any:
+        """The next message, waiting up to ``timeout_s`` (None: only what is already there)."""
+        msg = (self.conn.recv_match(blocking=False) if timeout_s is None
+               else self.conn.recv_match(blocking=True, timeout=timeout_s))
         if msg is not None and self.tlog is not None and msg.get_type() != "BAD_DATA":
             self.tlog.write(msg)
         return msg
@@ -218,9 +220,10 @@ class OffboardFlight:
     def _spin(self) -> None:
         self._heartbeat_out()
         msg = self.port.recv(0.001 if self.cfg.lockstep else 0.0005)
-        now = self.clock()
-        if msg is not None:
+        while msg is not None:  # all that has arrived, then one decision
             self._on_message(msg)
+            msg = self.port.recv(None)
+        now = self.clock()
         self.commands.poll()
         if self.cfg.lockstep and self.commands.busy():
             pass  # in lockstep a command takes effect between two control steps
