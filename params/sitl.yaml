@@ -69,7 +69,8 @@ link:
   api_port: 14580                # offboard / API link
   api_remote_port: 14540
   idle_heartbeat_s: 1.0          # lockstep: heartbeat period (wall s) while no setpoint arrives
-streams:                         # default rates (Hz) per link, PX4 "normal" / "onboard" modes
+streams:                         # default rates (Hz) per link, PX4 "normal" / "onboard" modes;
+                                 # parameters SR_GCS_<MSG> / SR_API_<MSG> (ATT, ATT_Q, LPOS, ...)
   gcs:
     attitude: 50.0
     attitude_quaternion: 50.0

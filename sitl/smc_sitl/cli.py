@@ -113,11 +113,11 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
     local = "127.0.0.1"
     links = [
         LinkSpec("gcs", (args.bind, lk.gcs_port if args.gcs_port is None else args.gcs_port),
-                 args.gcs_remote or (local, lk.gcs_remote_port), cfg.streams.gcs.as_dict()),
+                 args.gcs_remote or (local, lk.gcs_remote_port), "gcs"),
         LinkSpec("api", (args.bind, lk.api_port if args.api_port is None else args.api_port),
-                 args.api_remote or (local, lk.api_remote_port), cfg.streams.api.as_dict()),
+                 args.api_remote or (local, lk.api_remote_port), "api"),
     ]
-    links += [LinkSpec(f"out{i}", (args.bind, 0), out, cfg.streams.gcs.as_dict())
+    links += [LinkSpec(f"out{i}", (args.bind, 0), out, "gcs")
               for i, out in enumerate(args.out)]
     key = hashlib.sha256(args.signing_key.encode()).digest() if args.signing_key else None
     return Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, airborne=airborne,

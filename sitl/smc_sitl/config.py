@@ -27,7 +27,6 @@ from smc_offboard.params import (
 def px4(name: str, unit: str, lo: float | None = None, hi: float | None = None, *,
         lo_open: bool = False, writable: bool = True, doc: str = "") -> Any:
     """A schema field exposed as MAVLink parameter ``name`` (at most 16 characters)."""
-    assert len(name) <= 16, name
     return field(metadata={**spec(unit, lo, hi, lo_open=lo_open, doc=doc), "param": name,
                            "writable": writable})
 
@@ -138,23 +137,28 @@ class LinkConfig:
     component_id: int = px4("MAV_COMP_ID", "", 1, 255, writable=False)
 
 
+def _hz(suffix: str) -> Any:
+    """A stream-rate field; its parameter is the link's prefix + ``suffix`` (SR_GCS_ATT)."""
+    return px4(suffix, "Hz", 0.0, 10000.0)
+
+
 @dataclass(frozen=True)
 class StreamRates:
     """Default stream rate (Hz, 0 = off) of each telemetry message on one link."""
 
-    attitude: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    attitude_quaternion: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    local_position_ned: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    attitude_target: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    servo_output_raw: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    sys_status: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    extended_sys_state: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    battery_status: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    highres_imu: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    odometry: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    global_position_int: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    home_position: float = field(metadata=spec("Hz", 0.0, 10000.0))
-    system_time: float = field(metadata=spec("Hz", 0.0, 10000.0))
+    attitude: float = _hz("ATT")
+    attitude_quaternion: float = _hz("ATT_Q")
+    local_position_ned: float = _hz("LPOS")
+    attitude_target: float = _hz("ATT_TGT")
+    servo_output_raw: float = _hz("SERVO")
+    sys_status: float = _hz("SYS_STAT")
+    extended_sys_state: float = _hz("EXT_STAT")
+    battery_status: float = _hz("BATTERY")
+    highres_imu: float = _hz("IMU")
+    odometry: float = _hz("ODOM")
+    global_position_int: float = _hz("GPOS")
+    home_position: float = _hz("HOME")
+    system_time: float = _hz("SYS_TIME")
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -162,8 +166,11 @@ class StreamRates:
 
 @dataclass(frozen=True)
 class Streams:
-    gcs: StreamRates
-    api: StreamRates
+    """Per-link defaults: ``gcs`` for the GCS link and ``--out`` links, ``api`` for the API
+    link; a PARAM_SET of ``SR_<LINK>_<MSG>`` changes the default and the current rate."""
+
+    gcs: StreamRates = field(metadata={"param_prefix": "SR_GCS_"})
+    api: StreamRates = field(metadata={"param_prefix": "SR_API_"})
 
 
 @dataclass(frozen=True)
@@ -210,17 +217,21 @@ class ParamEntry:
     unit: str
 
 
-def param_entries(cls: type = SitlConfig, prefix: tuple[str, ...] = ()) -> list[ParamEntry]:
+def param_entries(cls: type = SitlConfig, prefix: tuple[str, ...] = (),
+                  name_prefix: str = "") -> list[ParamEntry]:
     """Every field of the schema with a parameter name, depth first, in declaration order."""
     out: list[ParamEntry] = []
     hints = get_type_hints(cls)
     for f in dataclasses.fields(cls):
         tp = hints[f.name]
         if dataclasses.is_dataclass(tp):
-            out += param_entries(tp, (*prefix, f.name))  # type: ignore[arg-type]
+            out += param_entries(tp, (*prefix, f.name),  # type: ignore[arg-type]
+                                 name_prefix + f.metadata.get("param_prefix", ""))
         elif "param" in f.metadata:
             m = f.metadata
-            out.append(ParamEntry(m["param"], (*prefix, f.name), tp is int, m["writable"],
+            name = name_prefix + m["param"]
+            assert len(name) <= 16, name
+            out.append(ParamEntry(name, (*prefix, f.name), tp is int, m["writable"],
                                   m["lo"], m["hi"], m["lo_open"], m["unit"]))
     return out
 

@@ -62,12 +62,13 @@ COUNTERS = ("SIM_RX_NOTMAV", "SIM_RX_MAV1", "SIM_RX_UNKNOWN", "SIM_RX_BADSIG", "
 
 @dataclass
 class LinkSpec:
-    """Where a link binds and whom it speaks to first; ``streams`` is its default rate table."""
+    """Where a link binds and whom it speaks to first; ``profile`` names its default stream
+    rates in the config (``gcs`` or ``api``)."""
 
     name: str
     bind: tuple[str, int]
     remote: tuple[str, int]
-    streams: dict[str, float]
+    profile: str
 
 
 @dataclass
@@ -131,8 +132,8 @@ class Sitl:
         for i, spec in enumerate(links):
             self.links.append(ml.Link(spec.name, spec.bind, spec.remote, sysid, compid,
                                       signing_key, link_id=i))
-            self.streams.append(_Streams({ml.STREAM_IDS[k]: _hz_to_us(v)
-                                          for k, v in spec.streams.items()}))
+            self.streams.append(_Streams(self._defaults(spec.profile)))
+        self.profiles = [spec.profile for spec in links]
         self.counters = dict.fromkeys(COUNTERS, 0)
         self.params = ParamTable(cfg, vehicle, self.counters)
         self.setpoint: Setpoint | None = None
@@ -148,6 +149,10 @@ class Sitl:
         self._last_reject = ""
         self._after_ack: list[ml.Message] = []
         self.setpoints_received = 0
+
+    def _defaults(self, profile: str) -> dict[int, int]:
+        rates = getattr(self.cfg.streams, profile).as_dict()
+        return {ml.STREAM_IDS[k]: _hz_to_us(v) for k, v in rates.items()}
 
     # -------------------------------------------------------------------------------- run
     def close(self) -> None:
@@ -461,6 +466,15 @@ class Sitl:
         return Result.ACCEPTED
 
     # ----------------------------------------------------------------------------- params
+    def _apply_stream_defaults(self) -> None:
+        """New default rates (a PARAM_SET): streams that changed take them now."""
+        for st, profile in zip(self.streams, self.profiles, strict=True):
+            new = self._defaults(profile)
+            for mid, iv in new.items():
+                if st.default_us[mid] != iv:
+                    st.default_us[mid] = iv
+                    st.set(mid, iv, self.clock.t_us)
+
     def _param_value(self, name: str, count: int, index: int) -> ml.Message:
         value = self.params.get(name)
         return ml.encode_param_value(name, value if value is not None else 0.0,
@@ -479,6 +493,8 @@ class Sitl:
             self.commander.cfg = self.cfg
             self.flight.configure(self.cfg)
             self.lockstep_steps = self.cfg.rates.lockstep_steps
+            if m.name.startswith("SR_"):
+                self._apply_stream_defaults()
         else:
             self.commander.events.append(Event(Severity.WARNING, why[-50:]))
         msg = self._param_value(m.name, len(names), names.index(m.name))

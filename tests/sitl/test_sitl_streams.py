@@ -64,3 +64,16 @@ def test_set_message_interval_changes_and_disables_a_stream(start_sitl):
     assert count(s.api, 1.0)["ATTITUDE"] == pytest.approx(100, rel=0.2)
     # an unknown message id is refused
     assert s.api.set_interval(60000, 1000) == mav.MAV_RESULT_DENIED
+
+
+def test_stream_rate_parameters_change_the_defaults(start_sitl):
+    s = start_sitl()
+    # WHEN SR_API_ATT is set to 20 Hz  THEN the API link streams ATTITUDE at 20 Hz, GCS at 50
+    s.api.conn.mav.param_set_send(1, 1, b"SR_API_ATT", 20.0, mav.MAV_PARAM_TYPE_REAL32)
+    assert s.api.recv("PARAM_VALUE", 2.0, lambda m: m.param_id == "SR_API_ATT"
+                      ).param_value == pytest.approx(20.0)
+    assert count(s.api, WINDOW_S)["ATTITUDE"] / WINDOW_S == pytest.approx(20, rel=0.2)
+    assert count(s.gcs, 1.0)["ATTITUDE"] == pytest.approx(50, rel=0.2)
+    # AND SET_MESSAGE_INTERVAL 0 ("default") now means the new default
+    assert s.api.set_interval(mav.MAVLINK_MSG_ID_ATTITUDE, 0) == mav.MAV_RESULT_ACCEPTED
+    assert count(s.api, 1.0)["ATTITUDE"] == pytest.approx(20, rel=0.25)
