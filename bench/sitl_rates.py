@@ -55,11 +55,12 @@ def realtime(seconds: float, rt_priority: int = 0, spin_us: float | None = None)
           f"re-anchors {pacer.reanchors}")
 
 
-def _cpu_s(pid: int) -> float:
-    """User + system CPU seconds of process ``pid`` (Linux /proc)."""
+def _cpu_s(pid: int) -> tuple[float, float]:
+    """(user, system) CPU seconds of process ``pid`` (Linux /proc)."""
     with open(f"/proc/{pid}/stat") as f:
         fields = f.read().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    tck = os.sysconf("SC_CLK_TCK")
+    return int(fields[11]) / tck, int(fields[12]) / tck
 
 
 def lockstep(seconds: float) -> None:
@@ -91,12 +92,13 @@ def lockstep(seconds: float) -> None:
             last = m.time_boot_ms
             api.mav.send(sp)
         wall = time.perf_counter() - t0
-        sitl_cpu, mine = _cpu_s(proc.pid) - cpu0, time.process_time() - mine0
+        (u1, s1), (u0, s0) = _cpu_s(proc.pid), cpu0
+        sitl_user, sitl_sys, mine = u1 - u0, s1 - s0, time.process_time() - mine0
         steps = (last - first)  # 1 ms plant steps
         print(f"lockstep, 1 setpoint per 1 ms step: {steps / wall:,.0f} plant steps/s "
               f"({steps} steps in {wall:.2f} s wall, real-time factor {steps / 1000 / wall:.1f}); "
-              f"CPU per step: SITL {sitl_cpu / steps * 1e6:.0f} us, responder "
-              f"{mine / steps * 1e6:.0f} us")
+              f"CPU per step: SITL {sitl_user / steps * 1e6:.0f} us user + "
+              f"{sitl_sys / steps * 1e6:.0f} us system, responder {mine / steps * 1e6:.0f} us")
     finally:
         proc.terminate()
         proc.wait(5)
