@@ -138,3 +138,30 @@ def test_every_stream_encodes_and_parses_in_ned():
     pre = mav2.MAV_SYS_STATUS_PREARM_CHECK
     assert ss.onboard_control_sensors_present & pre and not ss.onboard_control_sensors_health & pre
     assert ss.voltage_battery == 12000 and ss.errors_comm == 3
+
+
+@pytest.mark.loopback
+def test_link_counts_each_kind_of_bad_datagram():
+    link = ml.Link("t", ("127.0.0.1", 0), ("127.0.0.1", 9), 1, 1)
+    try:
+        good = bytes(mav2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(TX))
+        out: list = []
+        assert link._parse(good, out) and len(out) == 1
+        assert link._parse(good + good, out) and len(out) == 3  # two frames, one datagram
+        bad_crc = bytearray(good)
+        bad_crc[-1] ^= 0xFF
+        unknown = bytearray(good)
+        unknown[7:10] = b"\xef\xcd\xab"
+        mav1 = bytes(mav2.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3).pack(TX,
+                                                                           force_mavlink1=True))
+        cases = [(b"hello world", "not_mavlink"), (bytes(bad_crc), "not_mavlink"),
+                 (good[:7], "truncated"), (bytes(unknown), "unknown_id"), (mav1, "mavlink1")]
+        for data, field in cases:
+            before = getattr(link.stats, field)
+            assert not link._parse(data, out), field
+            assert getattr(link.stats, field) == before + 1, field
+        assert len(out) == 3
+        # and the parser is clean again: the next good frame parses
+        assert link._parse(good, out) and len(out) == 4
+    finally:
+        link.close()
