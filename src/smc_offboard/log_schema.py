@@ -19,8 +19,9 @@ SMC_ARRAY_ID = 1
 START_PREFIX = "SMC start"
 END_TEXT = "SMC end"
 
-#: Phase codes in the ``phase`` field.
+#: Phase codes in the ``phase`` field; -1 before the take-off (pre-stream, arming, mode switch).
 PHASES = {"takeoff": 0.0, "scenario": 1.0, "landing": 2.0}
+PHASE_BEFORE_TAKEOFF = -1.0
 
 SMC_FIELDS: tuple[str, ...] = (
     "t_s",  # scenario time (s), 0 at the start of the scored phase

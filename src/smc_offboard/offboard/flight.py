@@ -23,7 +23,7 @@ from smc_offboard.actuator_normalisation import FullScale
 from smc_offboard.control import make_controller
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import Recorder
-from smc_offboard.log_schema import END_TEXT, PHASES, START_PREFIX
+from smc_offboard.log_schema import END_TEXT, PHASE_BEFORE_TAKEOFF, PHASES, START_PREFIX
 from smc_offboard.offboard.commands import CommandQueue
 from smc_offboard.offboard.outputs import (
     IGNORE_BODY_RATES,
@@ -341,7 +341,7 @@ class OffboardFlight:
                1.0 if sp.clipped else 0.0, *status.sigma, *status.error, *status.error_rate,
                *status.u_eq, *status.u_sw)
         values = dict(zip(self.recorder.columns, row, strict=True))
-        values["phase"] = PHASES.get(self.phase, -1.0)
+        values["phase"] = PHASES.get(self.phase, PHASE_BEFORE_TAKEOFF)
         self.port.log_only(link.smc_array(int(s.t_s * 1e6), values))
         if self.phase == "scenario":
             self.recorder.append(row)
