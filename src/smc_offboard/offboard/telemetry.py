@@ -42,61 +42,67 @@ class LinkStats:
         return self.lost / n if n else 0.0
 
 
+@dataclass
+class _Sample:
+    """The newest sample of one kind: autopilot time, two vectors, wall time of arrival."""
+
+    boot_s: float = -math.inf
+    a: Vec3 = (0.0, 0.0, 0.0)
+    b: Vec3 = (0.0, 0.0, 0.0)
+    rx_s: float = -math.inf
+    seen: bool = False
+    new: bool = False
+
+    def update(self, boot_s: float, a: Vec3, b: Vec3, rx_s: float) -> bool:
+        """Take a sample; False (and nothing changes) if it is older than the one held."""
+        if self.seen and boot_s < self.boot_s:
+            return False
+        self.new = self.new or not self.seen or boot_s > self.boot_s
+        self.boot_s, self.a, self.b, self.rx_s, self.seen = boot_s, a, b, rx_s, True
+        return True
+
+
 class TelemetryTracker:
     """Holds the newest attitude and position; hands out a :class:`VehicleState` per step."""
 
     def __init__(self, stale_after_s: float) -> None:
         self.stale_after_s = stale_after_s
         self.stats = LinkStats()
-        self._att: tuple[float, Vec3, Vec3] | None = None  # boot time, euler, rates
-        self._pos: tuple[float, Vec3, Vec3] | None = None  # boot time, pos, vel
-        self._att_rx = self._pos_rx = -math.inf
-        self._att_new = self._pos_new = False
-        self._used_t = -math.inf
+        self._att = _Sample()  # euler ENU/FLU, body rates FLU
+        self._pos = _Sample()  # position ENU, velocity ENU
 
     def attitude(self, boot_s: float, euler_enu: Vec3, rates_flu: Vec3, rx_s: float) -> None:
-        if self._att is not None and boot_s < self._att[0]:
+        if not self._att.update(boot_s, euler_enu, rates_flu, rx_s):
             self.stats.rejected += 1
-            return
-        if self._att is None or boot_s > self._att[0]:
-            self._att_new = True
-        self._att = (boot_s, euler_enu, rates_flu)
-        self._att_rx = rx_s
 
     def position(self, boot_s: float, pos_enu: Vec3, vel_enu: Vec3, rx_s: float) -> None:
-        if self._pos is not None and boot_s < self._pos[0]:
+        if not self._pos.update(boot_s, pos_enu, vel_enu, rx_s):
             self.stats.rejected += 1
-            return
-        if self._pos is None or boot_s > self._pos[0]:
-            self._pos_new = True
-        self._pos = (boot_s, pos_enu, vel_enu)
-        self._pos_rx = rx_s
 
     def ready(self) -> bool:
         """Both attitude and position updated since the last :meth:`take`."""
-        return self._att_new and self._pos_new
+        return self._att.new and self._pos.new
 
     def attitude_is_new(self) -> bool:
-        return self._att_new
+        return self._att.new
 
     def has_state(self) -> bool:
-        return self._att is not None and self._pos is not None
+        return self._att.seen and self._pos.seen
 
-    def take(self) -> VehicleState:
+    def take(self, euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
         """The current state (time = the attitude's autopilot time) and clear the new flags."""
-        if self._att is None or self._pos is None:
+        if not self.has_state():
             raise RuntimeError("no telemetry yet")
-        self._att_new = self._pos_new = False
-        t, euler, rates = self._att
-        self._used_t = t
-        return VehicleState(t, self._pos[1], self._pos[2], euler, rates)
+        self._att.new = self._pos.new = False
+        a, p = self._att, self._pos
+        return VehicleState(a.boot_s, p.a, p.b, a.a, a.b, euler_rates_rad_s)
 
     def stale(self, now_s: float) -> str | None:
         """Why the telemetry cannot be used at wall time ``now_s``, or None."""
-        if self._att is None or self._pos is None:
+        if not self.has_state():
             return "no attitude and local position yet"
-        age = now_s - min(self._att_rx, self._pos_rx)
+        age = now_s - min(self._att.rx_s, self._pos.rx_s)
         if age > self.stale_after_s:
-            which = "attitude" if self._att_rx <= self._pos_rx else "local position"
+            which = "attitude" if self._att.rx_s <= self._pos.rx_s else "local position"
             return f"no {which} telemetry for {age:.2f} s"
         return None
