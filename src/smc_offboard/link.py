@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import select
 import socket
 import struct
 import time
@@ -47,6 +48,37 @@ def connect(url: str, source_system: int = OFFBOARD_SYSID,
     if isinstance(sock, socket.socket) and sock.type == socket.SOCK_DGRAM:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts (param lists)
     return conn
+
+
+def receive(conn: Any, timeout_s: float) -> list[Message]:
+    """Every message that arrives within ``timeout_s`` (then all that is already queued).
+
+    For a UDP listener it reads whole datagrams and parses each with one ``parse_buffer``
+    (a PX4-like peer packs one step's frames into one datagram), keeping mavutil's record of
+    the peers it replies to; any other connection goes through ``recv_match``.
+    """
+    sock = getattr(conn, "port", None)
+    if not (isinstance(conn, mavutil.mavudp) and conn.udp_server
+            and isinstance(sock, socket.socket)):
+        out = []
+        msg = conn.recv_match(blocking=True, timeout=timeout_s)
+        while msg is not None:
+            out.append(msg)
+            msg = conn.recv_match(blocking=False)
+        return out
+    if not select.select([sock], [], [], timeout_s)[0]:
+        return []
+    out = []
+    while True:
+        try:
+            data, peer = sock.recvfrom(65535)
+        except (BlockingIOError, InterruptedError):
+            return out
+        except ConnectionRefusedError:
+            continue
+        conn.clients.add(peer)
+        conn.clients_last_alive[peer] = time.time()
+        out.extend(conn.mav.parse_buffer(data) or ())
 
 
 def serial_device(url: str) -> tuple[str, int]:

@@ -186,3 +186,36 @@ def test_unknown_output_mode_is_an_error(vehicle):
 ])
 def test_serial_device_takes_a_mavproxy_style_baud_rate(url, expected):
     assert link.serial_device(url) == expected
+
+
+@pytest.mark.loopback
+def test_receive_returns_every_frame_of_a_datagram_and_replies_reach_the_peer():
+    """A PX4-like peer packs one step's frames into one datagram: all of them come back in
+    order from one call, and what the listener sends then goes to that peer."""
+    import socket
+
+    from pymavlink.dialects.v20 import ardupilotmega as mav
+
+    conn = link.connect("udpin:127.0.0.1:0")
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    peer.bind(("127.0.0.1", 0))
+    peer.settimeout(2.0)
+    enc = mav.MAVLink(None, srcSystem=1, srcComponent=1)
+    frames = b"".join(bytes(m.pack(enc)) for m in (
+        mav.MAVLink_attitude_message(10, 0.1, 0.2, 0.3, 0.0, 0.0, 0.0),
+        mav.MAVLink_local_position_ned_message(10, 1.0, 2.0, -3.0, 0.0, 0.0, 0.0),
+        mav.MAVLink_heartbeat_message(2, 12, 1, 0, 3, 3)))
+    try:
+        peer.sendto(frames + b"\xff\x00garbage", ("127.0.0.1", link.local_port(conn)))
+        got = link.receive(conn, 2.0)
+        assert [m.get_type() for m in got[:3]] == ["ATTITUDE", "LOCAL_POSITION_NED",
+                                                   "HEARTBEAT"]
+        assert got[1].z == pytest.approx(-3.0)
+        conn.mav.send(link.heartbeat_onboard())
+        data, _ = peer.recvfrom(1024)
+        assert data[0] == 0xFD  # a MAVLink 2 frame came back to the peer
+        assert all(m.get_type() == "BAD_DATA" for m in got[3:])  # the trailing garbage
+        assert link.receive(conn, 0.05) == []
+    finally:
+        peer.close()
+        conn.close()

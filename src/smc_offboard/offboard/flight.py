@@ -103,13 +103,14 @@ class MavlinkPort:
         if self.tlog is not None:
             self.tlog.write(link.pack(self.packer, msg))
 
-    def recv(self, timeout_s: float | None) -> Any:
-        """The next message, waiting up to ``timeout_s`` (None: only what is already there)."""
-        msg = (self.conn.recv_match(blocking=False) if timeout_s is None
-               else self.conn.recv_match(blocking=True, timeout=timeout_s))
-        if msg is not None and self.tlog is not None and msg.get_type() != "BAD_DATA":
-            self.tlog.write(msg)
-        return msg
+    def receive(self, timeout_s: float) -> list[Any]:
+        """Every message that arrives within ``timeout_s`` and all queued after it, logged."""
+        msgs = link.receive(self.conn, timeout_s)
+        if self.tlog is not None:
+            for msg in msgs:
+                if msg.get_type() != "BAD_DATA":
+                    self.tlog.write(msg)
+        return msgs
 
 
 class OffboardFlight:
@@ -187,11 +188,11 @@ class OffboardFlight:
         deadline = self.clock() + self.cfg.heartbeat_timeout_s
         while self.clock() < deadline:
             self._heartbeat_out()
-            msg = self.port.recv(0.1)
-            if msg is None or msg.get_type() != "HEARTBEAT":
+            found = [m for m in self.port.receive(0.1) if m.get_type() == "HEARTBEAT"
+                     and m.autopilot != 8 and m.type not in (6, 18)]  # not a GCS, companion
+            if not found:
                 continue
-            if msg.autopilot == 8 or msg.type in (6, 18):  # no autopilot: GCS, companion
-                continue
+            msg = found[0]
             self.target = (msg.get_srcSystem(), msg.get_srcComponent())
             self.autopilot = msg.autopilot
             if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA and self.cfg.output == "actuator":
@@ -219,10 +220,8 @@ class OffboardFlight:
 
     def _spin(self) -> None:
         self._heartbeat_out()
-        msg = self.port.recv(0.001 if self.cfg.lockstep else 0.0005)
-        while msg is not None:  # all that has arrived, then one decision
-            self._on_message(msg)
-            msg = self.port.recv(None)
+        for msg in self.port.receive(0.001 if self.cfg.lockstep else 0.0005):
+            self._on_message(msg)  # all that has arrived, then one decision
         now = self.clock()
         self.commands.poll()
         if self.cfg.lockstep and self.commands.busy():
