@@ -4,9 +4,13 @@
 rates:
   plant_rate_hz: 1000            # SIM_RATE: RK4 step of the plant (paper: 1 ms)
   inner_loop_decimation: 2       # SIM_CTRL_DEC: inner loops run every N plant steps (500 Hz)
-  rt_spin_us: 200.0              # SIM_RT_SPIN: real time, poll (busy-wait) this long before each
-                                 #   deadline; >= one period never sleeps (precise, one busy core)
+  rt_spin_us: 1000.0             # SIM_RT_SPIN: real time, poll (busy-wait) this long before each
+                                 #   deadline; >= one period never sleeps (precise, one busy core:
+                                 #   a wake-up from sleep takes this VM up to ~1 ms)
   lockstep_steps: 1              # SIM_LS_STEPS: plant steps per accepted setpoint in lockstep
+  lockstep_spin_us: 2000.0       # SIM_LS_SPIN: lockstep, poll this long for the next setpoint
+                                 #   before sleeping: a wake-up from sleep costs this VM ~0.1-0.5 ms
+                                 #   per step, more than the step itself
   lockstep_stall_s: 1.0          # SIM_LS_STALL_T: lockstep, armed, no setpoint for this long
                                  #   (wall s): run in real time so that the failsafes act
 offboard:

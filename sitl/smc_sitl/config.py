@@ -39,6 +39,9 @@ class Rates:
                               doc="plant steps per accepted setpoint in lockstep")
     rt_spin_us: float = px4("SIM_RT_SPIN", "us", 0.0, 1e5, writable=False,
                             doc="real time: poll (busy) this long before each deadline")
+    lockstep_spin_us: float = px4("SIM_LS_SPIN", "us", 0.0, 1e5, writable=False,
+                                  doc="lockstep: poll (busy) this long for the next setpoint "
+                                      "before sleeping")
     lockstep_stall_s: float = px4("SIM_LS_STALL_T", "s", 0.0, 60.0, lo_open=True,
                                   doc="lockstep, armed: real time after this long without "
                                       "setpoints (wall s)")

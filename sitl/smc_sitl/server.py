@@ -159,10 +159,13 @@ class Sitl:
         for link in self.links:
             link.close()
 
-    def _wait_io(self, timeout_s: float) -> None:
-        """Serve what arrives within ``timeout_s``; in real time, not much beyond it."""
+    def _wait_io(self, timeout_s: float, spin_s: float = 0.0) -> None:
+        """Serve what arrives within ``timeout_s``; in real time, not much beyond it. The first
+        ``spin_s`` of the wait polls instead of sleeping (low latency, one busy core)."""
         try:
-            ready, _, _ = select.select(self.links, [], [], max(timeout_s, 0.0))
+            ready = self._poll_links(min(spin_s, timeout_s))
+            if not ready:
+                ready, _, _ = select.select(self.links, [], [], max(timeout_s - spin_s, 0.0))
         except InterruptedError:
             return
         until = None if self.lockstep else time.perf_counter() + max(timeout_s, 0.0)
@@ -170,6 +173,14 @@ class Sitl:
             self._serve(link, until)
         if ready:
             self.flush()
+
+    def _poll_links(self, spin_s: float) -> list[ml.Link]:
+        """Links with input, polled without sleeping for up to ``spin_s``."""
+        end = time.perf_counter() + spin_s
+        while True:
+            ready, _, _ = select.select(self.links, [], [], 0.0)
+            if ready or time.perf_counter() >= end:
+                return ready
 
     def run_realtime(self, speed: float = 1.0, duration_s: float | None = None,
                      spin_us: float | None = None) -> Pacer:
@@ -213,7 +224,8 @@ class Sitl:
                 if self.setpoints_received == n_sp:
                     self.step()
                 continue
-            self._wait_io(max(0.0, min(last_hb + idle - now, 0.2)))
+            self._wait_io(max(0.0, min(last_hb + idle - now, 0.2)),
+                          self.cfg.rates.lockstep_spin_us * 1e-6)
             now = time.monotonic()
             if self.clock.steps != last_step:
                 last_step, last_hb = self.clock.steps, now

@@ -50,12 +50,14 @@ def connect(url: str, source_system: int = OFFBOARD_SYSID,
     return conn
 
 
-def receive(conn: Any, timeout_s: float) -> list[Message]:
+def receive(conn: Any, timeout_s: float, spin_s: float = 0.0) -> list[Message]:
     """Every message that arrives within ``timeout_s`` (then all that is already queued).
 
     For a UDP listener it reads whole datagrams and parses each with one ``parse_buffer``
     (a PX4-like peer packs one step's frames into one datagram), keeping mavutil's record of
-    the peers it replies to; any other connection goes through ``recv_match``.
+    the peers it replies to; the first ``spin_s`` of the wait polls instead of sleeping (a
+    lockstep peer answers within a fraction of a millisecond, less than a wake-up costs).
+    Any other connection goes through ``recv_match``.
     """
     sock = getattr(conn, "port", None)
     if not (isinstance(conn, mavutil.mavudp) and conn.udp_server
@@ -66,8 +68,12 @@ def receive(conn: Any, timeout_s: float) -> list[Message]:
             out.append(msg)
             msg = conn.recv_match(blocking=False)
         return out
-    if not select.select([sock], [], [], timeout_s)[0]:
-        return []
+    end = time.perf_counter() + min(spin_s, timeout_s)
+    while not select.select([sock], [], [], 0.0)[0]:
+        if time.perf_counter() >= end:
+            if not select.select([sock], [], [], max(timeout_s - spin_s, 0.0))[0]:
+                return []
+            break
     out = []
     while True:
         try:

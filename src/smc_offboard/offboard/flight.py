@@ -38,6 +38,10 @@ from smc_offboard.sim import initial_state
 from smc_offboard.trajectories import TrajectoryFn, make_trajectory, transition
 from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
 
+#: In lockstep, poll this long for the simulator's answer before sleeping: it comes within a
+#: fraction of a millisecond, and a wake-up from sleep costs about as much on a small VM.
+LOCKSTEP_SPIN_S = 0.002
+
 #: Exit codes of a flight (also the CLI's).
 EXIT_OK, EXIT_ABORTED, EXIT_USAGE, EXIT_LINK, EXIT_CONTROLLER = 0, 1, 2, 3, 4
 
@@ -103,9 +107,9 @@ class MavlinkPort:
         if self.tlog is not None:
             self.tlog.write(link.pack(self.packer, msg))
 
-    def receive(self, timeout_s: float) -> list[Any]:
+    def receive(self, timeout_s: float, spin_s: float = 0.0) -> list[Any]:
         """Every message that arrives within ``timeout_s`` and all queued after it, logged."""
-        msgs = link.receive(self.conn, timeout_s)
+        msgs = link.receive(self.conn, timeout_s, spin_s)
         if self.tlog is not None:
             for msg in msgs:
                 if msg.get_type() != "BAD_DATA":
@@ -220,7 +224,8 @@ class OffboardFlight:
 
     def _spin(self) -> None:
         self._heartbeat_out()
-        for msg in self.port.receive(0.001 if self.cfg.lockstep else 0.0005):
+        wait, spin = (0.002, LOCKSTEP_SPIN_S) if self.cfg.lockstep else (0.0005, 0.0)
+        for msg in self.port.receive(wait, spin):
             self._on_message(msg)  # all that has arrived, then one decision
         now = self.clock()
         self.commands.poll()
