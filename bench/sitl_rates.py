@@ -4,12 +4,14 @@
 
 1. Real time: the SITL (default streams on both links, sent to a sink socket) runs in-process
    for ``--seconds``; the pacer's lateness per step (absolute deadlines) gives median / p99 / max.
-   Three runs: the default (sleep, then poll the last SIM_RT_SPIN = 200 us), never sleeping
-   (``smc-sitl --spin-us 1000``: a virtual machine can take a millisecond to wake a sleeping
-   process), and SCHED_FIFO with the default spin (``smc-sitl --rt-priority``).
+   Three runs: the default (SIM_RT_SPIN = 1000 us: never sleeps, one busy core), sleeping
+   until 200 us before each deadline (``smc-sitl --spin-us 200``: a virtual machine can take a
+   millisecond to wake a sleeping process), and SCHED_FIFO with the default spin
+   (``smc-sitl --rt-priority``; with a busy-polling SITL it starves the kernel's own threads).
 2. Lockstep: the SITL as a child process (``--lockstep --lockstep-steps 1``), and a trivial
-   pymavlink responder on the API link that answers every ATTITUDE (asked at 1 kHz) with one
-   SET_ACTUATOR_CONTROL_TARGET: plant steps per wall second, one setpoint per step.
+   pymavlink responder on the API link that polls for every ATTITUDE (asked at 1 kHz) and
+   answers it with one SET_ACTUATOR_CONTROL_TARGET: plant steps per wall second, one setpoint
+   per step.
 """
 
 from __future__ import annotations
@@ -84,9 +86,11 @@ def lockstep(seconds: float) -> None:
         t0 = time.perf_counter()
         cpu0, mine0 = _cpu_s(proc.pid), time.process_time()
         while time.perf_counter() < t_end:
-            m = api.recv_match(type="ATTITUDE", blocking=True, timeout=2)
-            if m is None:
-                raise SystemExit("lockstep SITL stopped answering")
+            m, give_up = None, time.perf_counter() + 2.0
+            while m is None:  # poll, as a lockstep client does (a wake-up costs more)
+                m = api.recv_match(type="ATTITUDE", blocking=False)
+                if m is None and time.perf_counter() > give_up:
+                    raise SystemExit("lockstep SITL stopped answering")
             if first is None:
                 first, t0 = m.time_boot_ms, time.perf_counter()
             last = m.time_boot_ms
@@ -113,7 +117,7 @@ def main() -> None:
     a = p.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     realtime(a.seconds)
-    realtime(a.seconds, spin_us=1000.0)
+    realtime(a.seconds, spin_us=200.0)
     lockstep(a.seconds)
     realtime(a.seconds, a.rt_priority)  # last: the priority stays with this process
 
