@@ -301,15 +301,14 @@ def test_sig_half_slope_is_its_derivative_and_finite_at_zero(e, delta):
 def test_surfaces_sigma_and_equivalent_term(e, ed):
     """sigma = e' + c sig(e) (27), equivalent e'' = -c sig'(e) e' (34); linear: e' + lam e."""
     s = SecondOrderSurface(17.0, 0.01)
-    assert s.sigma(e, ed) == pytest.approx(ed + 17.0 * e * (e * e + 1e-4) ** -0.25)
+    sigma, eq = s.evaluate(e, ed)
+    assert sigma == pytest.approx(ed + 17.0 * e * (e * e + 1e-4) ** -0.25)
     # sigma' = e'' + c sig'(e) e' = 0 on e'' = equivalent
     h = 1e-7
-    sig_dot = (s.sigma(e + h * ed, ed + h * s.equivalent(e, ed))
-               - s.sigma(e - h * ed, ed - h * s.equivalent(e, ed))) / (2 * h)
+    sig_dot = (s.evaluate(e + h * ed, ed + h * eq)[0]
+               - s.evaluate(e - h * ed, ed - h * eq)[0]) / (2 * h)
     assert sig_dot == pytest.approx(0.0, abs=1e-4 * (1 + abs(ed)) * 17 * 10)
-    lin = LinearSurface(3.0)
-    assert lin.sigma(e, ed) == pytest.approx(ed + 3.0 * e)
-    assert lin.equivalent(e, ed) == pytest.approx(-3.0 * ed)
+    assert LinearSurface(3.0).evaluate(e, ed) == pytest.approx((ed + 3.0 * e, -3.0 * ed))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -467,3 +466,12 @@ def test_yaw_error_is_taken_the_short_way_across_pi(name, gains, vehicle, positi
     cmd, _ = c.update(0.0, state(euler=(0.0, 0.0, math.pi - 0.05)),
                       hover_ref(yaw=-math.pi + 0.05), TS)
     assert cmd.torque_flu_nm[2] > 0.0
+
+
+@given(e=st.floats(-10.0, 10.0), ed=st.floats(-10.0, 10.0), delta=st.floats(1e-4, 0.5))
+def test_surface_evaluate_is_the_sliding_variable_and_its_equivalent_control(e, ed, delta):
+    """Equivalence: SecondOrderSurface.evaluate = (e' + c sig(e), -c sig'(e) e') of eqs (27),
+    (34) with the regularised sig; LinearSurface.evaluate = (e' + lambda e, -lambda e')."""
+    sigma, eq = SecondOrderSurface(17.0, delta).evaluate(e, ed)
+    assert sigma == pytest.approx(ed + 17.0 * sig_half(e, delta), rel=1e-12, abs=1e-12)
+    assert eq == pytest.approx(-17.0 * sig_half_slope(e, delta) * ed, rel=1e-12, abs=1e-12)

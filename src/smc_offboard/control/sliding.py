@@ -111,15 +111,13 @@ class SlidingModeController:
             self._active = tuple(sf.for_period(dt) for sf in self.surfaces)
             self._dt = dt
         for i in range(4):
-            surf = self._active[i]
-            sg = surf.sigma(e[i], ed[i])
+            sg, ueq[i] = self._active[i].evaluate(e[i], ed[i])
             sw = -self.beta[i] * sgn(sg)
             if hga is not None:
                 filtered = hga.filters[i].update(sw, dt)
                 if abs(sg) <= hga.sigma_d:
                     sw = filtered
             sigma[i] = sg
-            ueq[i] = surf.equivalent(e[i], ed[i])
             usw[i] = sw
 
         # altitude, eq (37) in its exact form

@@ -36,12 +36,14 @@ class SecondOrderSurface:
     c: float
     delta: float
 
-    def sigma(self, e: float, e_dot: float) -> float:
-        return e_dot + self.c * sig_half(e, self.delta)
-
-    def equivalent(self, e: float, e_dot: float) -> float:
-        """The e'' that holds sigma' = 0: ``-c sig'(e) e'`` (eqs 34, 41)."""
-        return -self.c * sig_half_slope(e, self.delta) * e_dot
+    def evaluate(self, e: float, e_dot: float) -> tuple[float, float]:
+        """(sigma, e''_eq): the sliding variable (27) and the e'' that holds sigma' = 0,
+        ``-c sig'(e) e'`` (eqs 34, 41); :func:`sig_half` and :func:`sig_half_slope` with the
+        power computed once."""
+        d2 = self.delta * self.delta
+        r = e * e + d2
+        q = r**-0.25  # r > 0: delta > 0 (the loader's bound)
+        return e_dot + self.c * e * q, -self.c * (0.5 * e * e + d2) * (q / r) * e_dot
 
     def manifold_rate(self, e: float) -> float:
         """e' on the manifold sigma = 0: ``-c sig(e)``."""
@@ -66,11 +68,9 @@ class LinearSurface:
 
     lam: float
 
-    def sigma(self, e: float, e_dot: float) -> float:
-        return e_dot + self.lam * e
-
-    def equivalent(self, e: float, e_dot: float) -> float:
-        return -self.lam * e_dot
+    def evaluate(self, e: float, e_dot: float) -> tuple[float, float]:
+        """(sigma, e''_eq) = (e' + lambda e, -lambda e')."""
+        return e_dot + self.lam * e, -self.lam * e_dot
 
     def manifold_rate(self, e: float) -> float:
         return -self.lam * e

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Vec3, VehicleState
@@ -37,9 +38,8 @@ class PlantInput:
     rotor_speed_sum_rad_s: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class PlantConstants:
-    """Vehicle constants pre-combined for :func:`derivatives`."""
+class PlantConstants(NamedTuple):
+    """Vehicle constants pre-combined for :func:`derivatives` (a tuple: unpacked per call)."""
 
     inv_mass: float
     g: float
@@ -64,10 +64,10 @@ def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
                 d: Sequence[float] | None = None) -> list[float]:
     """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel."""
     _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
+    inv_mass, g, a1, b1, d1, inv_ixx, inv_iyy, inv_izz, a2, b2 = c
     sf, cf = math.sin(phi), math.cos(phi)
     st, ct = math.sin(th), math.cos(th)
     sp, cp = math.sin(psi), math.cos(psi)
-    g = c.g
     wg = u.rotor_speed_sum_rad_s
     qs_rc = Q * sf + R * cf
     out = [
@@ -76,10 +76,10 @@ def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
         R * vv - Q * vw + g * st,  # (17)
         P * vw - R * vu - g * sf * ct,  # (18)
-        Q * vu - P * vv - g * cf * ct + u.thrust_n * c.inv_mass,  # (19)
-        c.a1 * Q * R + u.torque_x_nm * c.inv_ixx - c.a2 * Q * wg,  # (20)
-        c.b1 * P * R + u.torque_y_nm * c.inv_iyy + c.b2 * P * wg,  # (21)
-        c.d1 * P * Q + u.torque_z_nm * c.inv_izz,  # (22)
+        Q * vu - P * vv - g * cf * ct + u.thrust_n * inv_mass,  # (19)
+        a1 * Q * R + u.torque_x_nm * inv_ixx - a2 * Q * wg,  # (20)
+        b1 * P * R + u.torque_y_nm * inv_iyy + b2 * P * wg,  # (21)
+        d1 * P * Q + u.torque_z_nm * inv_izz,  # (22)
         P + qs_rc * st / ct,  # (23)
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
