@@ -77,21 +77,25 @@ def _all_finite(h) -> bool:
     return all(np.all(np.isfinite(col)) for col in h.values())
 
 
-@pytest.mark.parametrize("actuator", ["ideal", "motors"])
-@pytest.mark.parametrize("controller", CONTROLLERS)
-@pytest.mark.parametrize("scenario", ["s2", "s3"])
-def test_s2_s3_stay_bounded_for_every_controller_and_actuator(scenario, controller, actuator):
-    """GIVEN s2 (d3 pulse on (19)) or s3 (d4 = 2.5 sin 3t on (20)-(24)), 20 s WHEN flown by
-    each controller with ideal or saturating motors THEN no NaN, and the errors stay within
-    generous limits (x, y 0.5 m; z 5 cm; psi 0.3 rad; tilt 0.5 rad), thrust within the motors in
-    the motors mode."""
-    h = run(scenario, controller, actuator, SHORT_S)
+def _assert_bounded(h) -> None:
+    """The generous limits: x, y 0.5 m; z 5 cm; psi 0.3 rad; tilt 0.5 rad; nothing NaN."""
     assert _all_finite(h)
     e = tracking_errors(h)
     assert np.max(np.abs(e["x"])) < 0.5 and np.max(np.abs(e["y"])) < 0.5
     assert np.max(np.abs(e["z"])) < 0.05
     assert np.max(np.abs(e["psi"])) < 0.3
     assert np.max(np.abs(h["phi"])) < 0.5 and np.max(np.abs(h["theta"])) < 0.5
+
+
+@pytest.mark.parametrize("actuator", ["ideal", "motors"])
+@pytest.mark.parametrize("controller", CONTROLLERS)
+@pytest.mark.parametrize("scenario", ["s2", "s3"])
+def test_s2_s3_stay_bounded_for_every_controller_and_actuator(scenario, controller, actuator):
+    """GIVEN s2 (d3 pulse on (19)) or s3 (d4 = 2.5 sin 3t on (20)-(24)), 20 s WHEN flown by
+    each controller with ideal or saturating motors THEN no NaN, and the errors stay within
+    generous limits (x, y 0.5 m; z 5 cm; psi 0.3 rad; tilt 0.5 rad)."""
+    h = run(scenario, controller, actuator, SHORT_S)
+    _assert_bounded(h)
 
 
 @pytest.mark.parametrize("controller", CONTROLLERS)
@@ -100,12 +104,7 @@ def test_s3_stays_bounded_with_euler_rates_differentiated_from_the_attitude(cont
     side can do with MAVLink telemetry) THEN the same generous limits hold as with the measured
     Euler rates."""
     h = run("s3", controller, "ideal", SHORT_S, euler_rates="differentiated")
-    assert _all_finite(h)
-    e = tracking_errors(h)
-    assert np.max(np.abs(e["x"])) < 0.5 and np.max(np.abs(e["y"])) < 0.5
-    assert np.max(np.abs(e["z"])) < 0.05
-    assert np.max(np.abs(e["psi"])) < 0.3
-    assert np.max(np.abs(h["phi"])) < 0.5 and np.max(np.abs(h["theta"])) < 0.5
+    _assert_bounded(h)
 
 
 def test_s3_hga_cuts_thrust_chattering():
