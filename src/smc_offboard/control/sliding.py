@@ -108,7 +108,7 @@ class SlidingModeController:
         usw = [0.0] * 4
         hga = self._hga
         if dt != self._dt:
-            self._active = tuple(sf.for_period(dt) for sf in self.surfaces)
+            self._active = tuple(surf.for_period(dt) for surf in self.surfaces)
             self._dt = dt
         for i in range(4):
             sg, ueq[i] = self._active[i].evaluate(e[i], ed[i])
