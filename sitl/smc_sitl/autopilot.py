@@ -16,27 +16,16 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
+from smc_offboard import flight_modes as fm
 from smc_sitl.config import SitlConfig
 
 #: COMPONENT_ARM_DISARM param2 magic that skips the checks.
 FORCE_MAGIC = 21196
 
 
-class MainMode(IntEnum):
-    MANUAL = 1
-    ALTCTL = 2
-    POSCTL = 3
-    AUTO = 4
-    ACRO = 5
-    OFFBOARD = 6
-    STABILIZED = 7
-
-
-class AutoSub(IntEnum):
-    NONE = 0
-    TAKEOFF = 2
-    LOITER = 3
-    LAND = 6
+#: PX4 main modes and AUTO sub modes: the one definition both sides use.
+MainMode = fm.PX4Main
+AutoSub = fm.PX4AutoSub
 
 
 class Result(IntEnum):
@@ -68,21 +57,12 @@ class SystemStatus(IntEnum):
 
 
 #: HEARTBEAT base_mode flags.
-BASE_CUSTOM_MODE_ENABLED = 0x01
-BASE_SAFETY_ARMED = 0x80
+BASE_CUSTOM_MODE_ENABLED = fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+BASE_SAFETY_ARMED = fm.MAV_MODE_FLAG_SAFETY_ARMED
 
 MODE_NAMES = {(MainMode.POSCTL, AutoSub.NONE): "Position", (MainMode.OFFBOARD, AutoSub.NONE):
               "Offboard", (MainMode.AUTO, AutoSub.LOITER): "Hold",
               (MainMode.AUTO, AutoSub.LAND): "Land", (MainMode.AUTO, AutoSub.TAKEOFF): "Takeoff"}
-
-
-def encode_custom_mode(main: int, sub: int) -> int:
-    """PX4 ``px4_custom_mode``: main mode in byte 2, sub mode in byte 3."""
-    return (main << 16) | (sub << 24)
-
-
-def decode_custom_mode(custom_mode: int) -> tuple[int, int]:
-    return (custom_mode >> 16) & 0xFF, (custom_mode >> 24) & 0xFF
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,7 +94,7 @@ class Commander:
 
     @property
     def custom_mode(self) -> int:
-        return encode_custom_mode(self.main, self.sub)
+        return fm.px4_custom_mode(self.main, self.sub)
 
     @property
     def base_mode(self) -> int:

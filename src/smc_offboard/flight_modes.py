@@ -7,19 +7,41 @@ armed. ArduPilot Copter puts its mode number straight into ``custom_mode``.
 
 from __future__ import annotations
 
+from enum import IntEnum
+
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_PX4 = 12
 MAV_MODE_FLAG_CUSTOM_MODE_ENABLED = 1
 MAV_MODE_FLAG_SAFETY_ARMED = 128
 
-PX4_MAIN = {"MANUAL": 1, "ALTCTL": 2, "POSCTL": 3, "AUTO": 4, "ACRO": 5, "OFFBOARD": 6,
-            "STABILIZED": 7}
-PX4_AUTO_SUB = {"READY": 1, "TAKEOFF": 2, "LOITER": 3, "MISSION": 4, "RTL": 5, "LAND": 6}
+
+class PX4Main(IntEnum):
+    """PX4 main modes (``px4_custom_mode.h``)."""
+
+    MANUAL = 1
+    ALTCTL = 2
+    POSCTL = 3
+    AUTO = 4
+    ACRO = 5
+    OFFBOARD = 6
+    STABILIZED = 7
+
+
+class PX4AutoSub(IntEnum):
+    """PX4 AUTO sub modes; NONE for the other main modes."""
+
+    NONE = 0
+    READY = 1
+    TAKEOFF = 2
+    LOITER = 3
+    MISSION = 4
+    RTL = 5
+    LAND = 6
+
+
 ARDUCOPTER = {"STABILIZE": 0, "ACRO": 1, "ALT_HOLD": 2, "AUTO": 3, "GUIDED": 4, "LOITER": 5,
               "RTL": 6, "CIRCLE": 7, "LAND": 9, "POSHOLD": 16, "BRAKE": 17, "GUIDED_NOGPS": 20}
 
-_PX4_MAIN_NAMES = {v: k for k, v in PX4_MAIN.items()}
-_PX4_SUB_NAMES = {v: k for k, v in PX4_AUTO_SUB.items()}
 _ARDUCOPTER_NAMES = {v: k for k, v in ARDUCOPTER.items()}
 
 
@@ -35,12 +57,16 @@ def px4_split(custom_mode: int) -> tuple[int, int]:
 def px4_mode_name(custom_mode: int) -> str:
     """``POSCTL``, ``AUTO.LOITER``, ``OFFBOARD``...; unknown numbers as ``MODE(main.sub)``."""
     main, sub = px4_split(custom_mode)
-    name = _PX4_MAIN_NAMES.get(main)
-    if name is None:
+    try:
+        name = PX4Main(main).name
+    except ValueError:
         return f"MODE({main}.{sub})"
-    if main == PX4_MAIN["AUTO"]:
-        return f"AUTO.{_PX4_SUB_NAMES.get(sub, str(sub))}"
-    return name
+    if main != PX4Main.AUTO:
+        return name
+    try:
+        return f"AUTO.{PX4AutoSub(sub).name}"
+    except ValueError:
+        return f"AUTO.{sub}"
 
 
 def mode_name(autopilot: int, custom_mode: int) -> str:
@@ -55,7 +81,7 @@ def mode_name(autopilot: int, custom_mode: int) -> str:
 def is_offboard(autopilot: int, custom_mode: int) -> bool:
     """True in PX4 OFFBOARD or ArduCopter GUIDED / GUIDED_NOGPS (companion-computer control)."""
     if autopilot == MAV_AUTOPILOT_PX4:
-        return px4_split(custom_mode)[0] == PX4_MAIN["OFFBOARD"]
+        return px4_split(custom_mode)[0] == PX4Main.OFFBOARD
     if autopilot == MAV_AUTOPILOT_ARDUPILOTMEGA:
         return custom_mode in (ARDUCOPTER["GUIDED"], ARDUCOPTER["GUIDED_NOGPS"])
     return False

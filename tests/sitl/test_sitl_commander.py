@@ -14,10 +14,10 @@ from smc_sitl.autopilot import (
     Result,
     Severity,
     SystemStatus,
-    decode_custom_mode,
-    encode_custom_mode,
 )
 from smc_sitl.config import load_sitl
+
+from smc_offboard.flight_modes import px4_custom_mode, px4_split
 
 
 @pytest.fixture
@@ -40,9 +40,9 @@ def test_protocol_numbers_match_mavlink():
     assert SystemStatus.CRITICAL == mav2.MAV_STATE_CRITICAL
     assert Severity.CRITICAL == mav2.MAV_SEVERITY_CRITICAL
     # PX4 px4_custom_mode.h: AUTO.LAND = main 4, sub 6 -> 0x06040000
-    assert encode_custom_mode(MainMode.AUTO, AutoSub.LAND) == 0x06040000
-    assert encode_custom_mode(MainMode.OFFBOARD, 0) == 0x00060000
-    assert decode_custom_mode(0x03040000) == (4, 3)
+    assert px4_custom_mode(MainMode.AUTO, AutoSub.LAND) == 0x06040000
+    assert px4_custom_mode(MainMode.OFFBOARD, 0) == 0x00060000
+    assert px4_split(0x03040000) == (4, 3)
 
 
 def test_arming_checks_and_force(cfg):
@@ -128,7 +128,7 @@ def test_auto_disarm_after_landing_and_preflight(cfg):
 def test_modes_supported_and_not(cfg):
     c = Commander(cfg)
     assert c.set_mode(0.0, MainMode.AUTO, AutoSub.LOITER) == Result.ACCEPTED
-    assert c.custom_mode == encode_custom_mode(4, 3)
+    assert c.custom_mode == px4_custom_mode(4, 3)
     assert c.set_mode(0.0, MainMode.AUTO, 0) == Result.ACCEPTED  # AUTO alone -> Hold
     assert c.set_mode(0.0, MainMode.MANUAL, 0) == Result.UNSUPPORTED
     assert c.set_mode(0.0, 99, 0) == Result.DENIED

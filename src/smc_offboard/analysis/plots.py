@@ -24,7 +24,6 @@ _CHANNEL_LABELS = {"z": ("z", "m"), "phi": (r"\phi", "rad"), "theta": (r"\theta"
                    "psi": (r"\psi", "rad")}
 _COMMANDS = (("thrust_n", "T", "N"), ("tau_x_nm", r"\tau_x", "N m"),
              ("tau_y_nm", r"\tau_y", "N m"), ("tau_z_nm", r"\tau_z", "N m"))
-FIGURES = ("trajectory_3d", "sliding", "errors", "error_rates", "controls")
 
 
 def _has(h: History, *cols: str) -> bool:

@@ -44,13 +44,13 @@ class FlightSpec:
     def offboard_mode(self) -> int:
         if self.autopilot == flight_modes.MAV_AUTOPILOT_ARDUPILOTMEGA:
             return flight_modes.ARDUCOPTER["GUIDED"]
-        return flight_modes.px4_custom_mode(flight_modes.PX4_MAIN["OFFBOARD"])
+        return flight_modes.px4_custom_mode(flight_modes.PX4Main.OFFBOARD)
 
     @property
     def idle_mode(self) -> int:
         if self.autopilot == flight_modes.MAV_AUTOPILOT_ARDUPILOTMEGA:
             return flight_modes.ARDUCOPTER["STABILIZE"]
-        return flight_modes.px4_custom_mode(flight_modes.PX4_MAIN["POSCTL"])
+        return flight_modes.px4_custom_mode(flight_modes.PX4Main.POSCTL)
 
 
 def _row(h: Mapping[str, np.ndarray], k: int) -> dict[str, float]:

@@ -424,9 +424,9 @@ class OffboardFlight:
             params: tuple[float, ...] = (float(fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED),
                                          float(fm.ARDUCOPTER[number]))
         else:
-            main, sub = {"offboard": (fm.PX4_MAIN["OFFBOARD"], 0),
-                         "land": (fm.PX4_MAIN["AUTO"], fm.PX4_AUTO_SUB["LAND"]),
-                         "hold": (fm.PX4_MAIN["AUTO"], fm.PX4_AUTO_SUB["LOITER"])}[which]
+            main, sub = {"offboard": (fm.PX4Main.OFFBOARD, fm.PX4AutoSub.NONE),
+                         "land": (fm.PX4Main.AUTO, fm.PX4AutoSub.LAND),
+                         "hold": (fm.PX4Main.AUTO, fm.PX4AutoSub.LOITER)}[which]
             params = (float(fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(main), float(sub))
         if wait:
             self.commands.submit(link.MAV_CMD_DO_SET_MODE, params)
