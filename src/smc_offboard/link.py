@@ -1,9 +1,10 @@
 """The offboard side's MAVLink adapter: the only module here that imports pymavlink.
 
-* :func:`connect` and :func:`open_log` go through ``mavutil.mavlink_connection``, which takes
-  ``udpin:``, ``udpout:``, ``tcp:``, serial devices and ``.tlog`` files alike.
+* :func:`connect` goes through ``mavutil.mavlink_connection`` (``udpin:``, ``udpout:``, ``tcp:``,
+  serial devices); :func:`receive` reads what arrives; :class:`LogStream` reads ``.tlog`` files
+  with mavutil's ``mavlogfile``.
 * :class:`TlogWriter` writes a MAVProxy-compatible ``.tlog`` (8-byte big-endian microseconds
-  since the Unix epoch, then the raw frame), flushed after every write.
+  since the Unix epoch, then the raw frame), flushed by its owner once per loop iteration.
 * The codec functions translate messages to and from the paper's frames through
   :mod:`smc_offboard.frames` and are pure (no sockets): they are tested without a link.
 """
@@ -98,12 +99,6 @@ def serial_device(url: str) -> tuple[str, int]:
 def local_port(conn: Any) -> int:
     """The UDP port a ``udpin:`` connection is bound to (after binding port 0)."""
     return int(conn.port.getsockname()[1])
-
-
-def open_log(path: str | Path) -> Any:
-    """A ``.tlog`` reader that skips corrupted bytes (``BAD_DATA``) instead of stopping."""
-    return mavutil.mavlink_connection(str(path), dialect="ardupilotmega", robust_parsing=True,
-                                      notimestamps=False)
 
 
 class LogStream:
