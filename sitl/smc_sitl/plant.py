@@ -45,8 +45,7 @@ class Plant:
         self.scenario_t_s: float | None = None
         self.input = PlantInput(0.0, 0.0, 0.0, 0.0)
         self.specific_force_flu: Vec3 = (0.0, 0.0, vehicle.gravity_m_s2)
-        hover = vehicle.mass_kg * vehicle.gravity_m_s2 / (4.0 * vehicle.thrust_coeff_n_s2)
-        self._act.reset((hover,) * 4 if airborne else (0.0,) * 4)
+        self._act.reset((vehicle.hover_omega_sq,) * 4 if airborne else (0.0,) * 4)
         if airborne:
             self.input = PlantInput(vehicle.mass_kg * vehicle.gravity_m_s2, 0.0, 0.0, 0.0)
 

@@ -63,9 +63,13 @@ class VehicleParams:
     motor_time_constant_s: float = num("s", 0.0, 1.0, doc="first-order motor lag; 0 = ideal")
 
     @property
+    def hover_omega_sq(self) -> float:
+        """Rotor speed squared at hover, Omega^2 = m g / (4 b) (rad^2/s^2)."""
+        return self.mass_kg * self.gravity_m_s2 / (4.0 * self.thrust_coeff_n_s2)
+
+    @property
     def hover_omega_rad_s(self) -> float:
-        """Rotor speed at hover, Omega^2 = m g / (4 b)."""
-        return math.sqrt(self.mass_kg * self.gravity_m_s2 / (4.0 * self.thrust_coeff_n_s2))
+        return math.sqrt(self.hover_omega_sq)
 
     @property
     def max_thrust_n(self) -> float:
@@ -151,8 +155,6 @@ class SOSMCHGAGains:
     reg_angle_rad: float = num("rad", 0.0, 1.0, lo_open=True)
     hga: HGAParams = field(default_factory=lambda: HGAParams(0.1))
 
-
-ControllerGains = SOSMCGains | FOSMCGains | SOSMCHGAGains
 
 #: Controller name (CLI, metrics JSON) -> gains class; the file is ``params/gains/<name>.yaml``.
 GAINS_CLASSES: dict[str, type] = {

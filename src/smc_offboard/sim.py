@@ -88,8 +88,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     consts = PlantConstants.of(plant)
     ctrl = make_controller(controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
     act = make_actuator(actuator, plant)
-    hover_sq = plant.mass_kg * plant.gravity_m_s2 / (4.0 * plant.thrust_coeff_n_s2)
-    act.reset((hover_sq,) * 4)
+    act.reset((plant.hover_omega_sq,) * 4)
     traj = make_trajectory(scenario.trajectory)
     dist = make_disturbance(scenario.disturbances)
     h = scenario.ts_s

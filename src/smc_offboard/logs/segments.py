@@ -44,10 +44,6 @@ class Vehicle:
     def is_multicopter(self) -> bool:
         return self.type in MULTICOPTER_TYPES
 
-    def describe(self) -> str:
-        return (f"sysid {self.sysid} compid {self.compid} autopilot {self.autopilot} "
-                f"({self.autopilot_name}) type {self.type} ({self.type_name})")
-
 
 @dataclass(frozen=True)
 class Span:

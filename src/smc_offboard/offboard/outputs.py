@@ -22,7 +22,6 @@ OUTPUT_MODES = ("actuator", "rates", "attitude")
 
 #: SET_ATTITUDE_TARGET type_mask bits.
 IGNORE_BODY_RATES = 1 | 2 | 4
-IGNORE_THRUST = 64
 IGNORE_ATTITUDE = 128
 
 
