@@ -107,6 +107,18 @@ def test_an_existing_file_is_a_scenario_path_whatever_its_suffix(tmp_path):
         params.load_scenario(str(p))
 
 
+def test_vehicle_by_name_path_or_default(tmp_path):
+    src = (params.PARAMS_DIR / "vehicle.yaml").read_text()
+    (tmp_path / "vehicle.yaml").write_text(src)
+    (tmp_path / "vehicles").mkdir()
+    (tmp_path / "vehicles" / "heavy.yaml").write_text(src.replace("mass_kg: 1.32", "mass_kg: 3.0"))
+    assert params.load_vehicle(tmp_path).mass_kg == pytest.approx(1.32)
+    assert params.load_vehicle(tmp_path, "heavy").mass_kg == pytest.approx(3.0)
+    assert params.load_vehicle(tmp_path, str(tmp_path / "vehicles" / "heavy.yaml")).mass_kg == 3.0
+    with pytest.raises(params.ParamError, match="unknown vehicle 'light'.*known: heavy"):
+        params.load_vehicle(tmp_path, "light")
+
+
 def test_unknown_controller_gains_is_a_param_error():
     with pytest.raises(ParamError, match="pid"):
         params.load_gains("pid")

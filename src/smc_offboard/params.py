@@ -549,8 +549,26 @@ def scenario_path(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Path:
     return path
 
 
-def load_vehicle(params_dir: Path = PARAMS_DIR) -> VehicleParams:
-    return load(params_dir / "vehicle.yaml", VehicleParams)
+def vehicle_path(name_or_path: str | None = None, params_dir: Path = PARAMS_DIR) -> Path:
+    """None -> ``params/vehicle.yaml`` (the paper's Pelican); a name -> ``params/vehicles/
+    NAME.yaml`` (e.g. ``ardupilot-quad``); a .yaml path or an existing file as is; an unknown
+    name lists the known ones."""
+    if name_or_path is None:
+        return params_dir / "vehicle.yaml"
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return p
+    path = params_dir / "vehicles" / f"{name_or_path}.yaml"
+    if not path.is_file():
+        known = ", ".join(sorted(q.stem for q in (params_dir / "vehicles").glob("*.yaml")))
+        raise ParamError(f"unknown vehicle {name_or_path!r} (known: {known or 'none'}; or a "
+                         f".yaml path)")
+    return path
+
+
+def load_vehicle(params_dir: Path = PARAMS_DIR, vehicle: str | None = None) -> VehicleParams:
+    """The vehicle file: ``params/vehicle.yaml`` or the named/given one (:func:`vehicle_path`)."""
+    return load(vehicle_path(vehicle, params_dir), VehicleParams)
 
 
 def load_scenario(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Scenario:
