@@ -43,7 +43,14 @@ from smc_offboard.types import Command, ControlStatus, VehicleState
 
 
 class SimulationDiverged(RuntimeError):
-    """The closed loop produced a non-finite command."""
+    """The closed loop produced a non-finite command or state; ``steps`` plant steps were taken
+    and ``history`` holds the rows recorded until then."""
+
+    def __init__(self, message: str, steps: int = 0,
+                 history: dict[str, np.ndarray] | None = None) -> None:
+        super().__init__(message)
+        self.steps = steps
+        self.history = history if history is not None else {}
 
 
 EULER_RATE_SOURCES = ("measured", "differentiated", "rebuilt")
@@ -178,7 +185,8 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                 setpoints.send(t, cmd)
             applied = setpoints.receive(t) or applied
         if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
-            raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s")
+            raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s", k,
+                                     rec.arrays())
         u = world.begin_step(t, x, act.apply(applied, h)) if world.active else act.apply(
             applied, h)
         extra = world.extra
@@ -193,7 +201,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         x = rk4_step(f, t, x, h)
         if not all(map(math.isfinite, x)):
             raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
-                                     f"t = {t:.3f} s")
+                                     f"t = {t:.3f} s", k + 1, rec.arrays())
         if progress is not None and k % report_every == 0:
             progress(k / n)
     wall = time.perf_counter() - started
