@@ -7,6 +7,7 @@ steps every batchable sample together on numpy arrays of shape (N,) and gives th
 (:func:`batchable` is False) runs through :func:`run_scalar`.
 """
 
+from smc_offboard.batch.engine import batchable, run_batch
 from smc_offboard.batch.setup import BOUND_M, Outcome, SimSetup, run_scalar
 
-__all__ = ["BOUND_M", "Outcome", "SimSetup", "run_scalar"]
+__all__ = ["BOUND_M", "Outcome", "SimSetup", "batchable", "run_batch", "run_scalar"]

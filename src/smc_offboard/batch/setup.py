@@ -79,7 +79,8 @@ def axis_errors(h: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 def first_out_of_bounds(h: Mapping[str, np.ndarray]) -> int | None:
     """The first row whose position error exceeds :data:`BOUND_M` (or is not finite)."""
     ex, ey, ez = h["x"] - h["x_ref"], h["y"] - h["y_ref"], h["z"] - h["z_ref"]
-    bad = np.flatnonzero(~(ex * ex + ey * ey + ez * ez <= BOUND_M * BOUND_M))
+    with np.errstate(all="ignore"):
+        bad = np.flatnonzero(~(ex * ex + ey * ey + ez * ez <= BOUND_M * BOUND_M))
     return int(bad[0]) if len(bad) else None
 
 

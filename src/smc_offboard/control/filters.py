@@ -56,6 +56,12 @@ class CommandFilter:
         self._bd = (e[0][2], e[1][2])
         self._dt = dt
 
+    def coefficients(self, dt: float) -> tuple[_Mat2, tuple[float, float]]:
+        """(A_d, B_d) of the step ``[x, x']_k+1 = A_d [x, x']_k + B_d u_k`` for ``dt``."""
+        if dt != self._dt:
+            self._discretise(dt)
+        return self._ad, self._bd
+
     def update(self, u: float, dt: float) -> tuple[float, float, float]:
         if self._x is None:
             self._x, self._v = u, 0.0
@@ -84,9 +90,13 @@ class LowPass:
     def reset(self, y: float = 0.0) -> None:
         self.y = y
 
+    def pole(self, dt: float) -> float:
+        """a = exp(-dt / T) of the step (0 for T = 0)."""
+        return math.exp(-dt / self.time_constant_s) if self.time_constant_s > 0 else 0.0
+
     def update(self, u: float, dt: float) -> float:
         if dt != self._dt:
-            self._a = math.exp(-dt / self.time_constant_s) if self.time_constant_s > 0 else 0.0
+            self._a = self.pole(dt)
             self._dt = dt
         self.y = self._a * self.y + self.gain * (1.0 - self._a) * u
         return self.y

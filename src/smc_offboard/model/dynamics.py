@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Vec3, VehicleState
@@ -60,14 +60,20 @@ class PlantConstants(NamedTuple):
                    p.rotor_inertia_kg_m2 / ixx, p.rotor_inertia_kg_m2 / iyy)
 
 
-def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
-                d: Sequence[float] | None = None) -> list[float]:
-    """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel."""
+def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
+                d: Sequence[Any] | None = None, sin: Any = math.sin, cos: Any = math.cos) -> (
+        list[Any]):
+    """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel.
+
+    Plain arithmetic: with ``sin=np.sin, cos=np.cos`` every state, input, constant and ``d``
+    may be a numpy array of shape (N,) (the batch engine, :mod:`smc_offboard.batch`), with the
+    same operations in the same order, so each sample's result is the scalar one bit for bit.
+    """
     _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
     inv_mass, g, a1, b1, d1, inv_ixx, inv_iyy, inv_izz, a2, b2 = c
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(th), math.cos(th)
-    sp, cp = math.sin(psi), math.cos(psi)
+    sf, cf = sin(phi), cos(phi)
+    st, ct = sin(th), cos(th)
+    sp, cp = sin(psi), cos(psi)
     wg = u.rotor_speed_sum_rad_s
     qs_rc = Q * sf + R * cf
     out = [
@@ -89,24 +95,27 @@ def derivatives(x: Sequence[float], u: PlantInput, c: PlantConstants,
     return out
 
 
-def rotation(phi: float, theta: float, psi: float) -> tuple[Vec3, Vec3, Vec3]:
-    """R(phi, theta, psi) of eq (6), body (FLU) to world (ENU), as three rows."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    sp, cp = math.sin(psi), math.cos(psi)
+def rotation(phi: Any, theta: Any, psi: Any, sin: Any = math.sin, cos: Any = math.cos) -> (
+        tuple[Vec3, Vec3, Vec3]):
+    """R(phi, theta, psi) of eq (6), body (FLU) to world (ENU), as three rows (on arrays with
+    numpy's sin and cos, as :func:`derivatives`)."""
+    sf, cf = sin(phi), cos(phi)
+    st, ct = sin(theta), cos(theta)
+    sp, cp = sin(psi), cos(psi)
     return ((ct * cp, sf * st * cp - cf * sp, cf * st * cp + sf * sp),
             (ct * sp, sf * st * sp + cf * cp, cf * st * sp - sf * cp),
             (-st, sf * ct, cf * ct))
 
 
-def euler_rates(euler: Vec3, rates_flu: Vec3) -> Vec3:
-    """Psi' = W(phi, theta) omega, eqs (7)-(8) fixed, i.e. (23)-(25)."""
+def euler_rates(euler: Vec3, rates_flu: Vec3, sin: Any = math.sin, cos: Any = math.cos) -> Vec3:
+    """Psi' = W(phi, theta) omega, eqs (7)-(8) fixed, i.e. (23)-(25) (on arrays with numpy's
+    sin and cos, as :func:`derivatives`)."""
     phi, th, _ = euler
     P, Q, R = rates_flu
-    sf, cf = math.sin(phi), math.cos(phi)
+    sf, cf = sin(phi), cos(phi)
     qs_rc = Q * sf + R * cf
-    ct = math.cos(th)
-    return (P + qs_rc * math.sin(th) / ct, Q * cf - R * sf, qs_rc / ct)
+    ct = cos(th)
+    return (P + qs_rc * sin(th) / ct, Q * cf - R * sf, qs_rc / ct)
 
 
 def to_vehicle_state(t: float, x: Sequence[float],

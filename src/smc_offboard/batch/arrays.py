@@ -1,0 +1,143 @@
+"""Array forms, over the sample axis, of the few scalar functions that branch per value.
+
+Everything else the batch engine computes calls the scalar code itself with numpy arrays
+(:func:`smc_offboard.model.dynamics.derivatives`, :func:`~smc_offboard.model.integrator.rk4_step`,
+:mod:`smc_offboard.allocation`, :mod:`smc_offboard.control.attitude_solve`). The functions
+here repeat their scalar originals operation for operation (same order, same rounding), with
+``np.where`` for the branches, so that each sample's value is the scalar one bit for bit
+(``tests/test_batch.py`` checks each against its original). Only sin, cos, sqrt, fmod, the
+four operations, ``np.float_power`` (libm's pow, as Python's ``**``) and the complex log's
+argument (libm's atan2) are used: numpy's SIMD ``power``, ``arctan2`` and ``exp`` round
+differently from libm.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from smc_offboard import allocation
+from smc_offboard.model.mixer import _MAX_FULL_SCALES, YAW_THRUST_SHARE
+from smc_offboard.params import VehicleParams
+
+Arr = np.ndarray
+Arr4 = tuple[Arr, Arr, Arr, Arr]
+
+#: Scalar functions called with arrays (their hints say float).
+inverse: Any = allocation.inverse
+forward: Any = allocation.forward
+
+
+class VehicleArrays:
+    """A :class:`~smc_offboard.params.VehicleParams` per sample: the same attribute names,
+    each an array of shape (N,), so scalar code that reads a vehicle's attributes
+    (:mod:`smc_offboard.allocation`, :mod:`smc_offboard.control.attitude_solve`) runs on it."""
+
+    def __init__(self, vehicles: list[VehicleParams]) -> None:
+        for f in dataclasses.fields(VehicleParams):
+            setattr(self, f.name, np.array([getattr(v, f.name) for v in vehicles], dtype=float))
+        #: Omega_max^2 as the mixer computes it.
+        self.top = self.omega_max_rad_s * self.omega_max_rad_s
+
+    def __getattr__(self, name: str) -> Any:  # for type checkers: attributes set above
+        raise AttributeError(name)
+
+    def subset(self, idx: Arr) -> VehicleArrays:
+        out = object.__new__(VehicleArrays)
+        for k, v in vars(self).items():
+            setattr(out, k, v[idx])
+        return out
+
+
+def atan2(y: Arr, x: Arr) -> Arr:
+    """``math.atan2`` elementwise, bit for bit: the argument of the complex log (libm's carg)."""
+    c = np.empty(np.shape(x), dtype=complex)
+    c.real = x
+    c.imag = y
+    return np.log(c).imag
+
+
+def wrap_pi(a: Arr) -> Arr:
+    """:func:`smc_offboard.frames.wrap_pi` elementwise."""
+    w = np.fmod(a + math.pi, 2.0 * math.pi)
+    w = np.where(w <= 0.0, w + 2.0 * math.pi, w)
+    return w - math.pi
+
+
+def rotor_speed_sum(omega_sq: Arr4) -> Arr:
+    """:func:`smc_offboard.allocation.rotor_speed_sum` elementwise."""
+    r1, r2, r3, r4 = (np.where(s > 0.0, np.sqrt(np.maximum(s, 0.0)), 0.0) for s in omega_sq)
+    return r2 + r4 - r1 - r3
+
+
+def _clamp(v: Arr, lim: Arr) -> Arr:
+    return np.where(v < -lim, -lim, np.where(v > lim, lim, v))
+
+
+def _min4(a: Arr4) -> Arr:
+    return np.minimum(np.minimum(np.minimum(a[0], a[1]), a[2]), a[3])
+
+
+def _max4(a: Arr4) -> Arr:
+    return np.maximum(np.maximum(np.maximum(a[0], a[1]), a[2]), a[3])
+
+
+def mix(thrust_n: Arr, tx: Arr, ty: Arr, tz: Arr, p: VehicleArrays) -> Arr4:
+    """:func:`smc_offboard.model.mixer.mix` elementwise (finite inputs): Omega^2 per rotor."""
+    top = p.top
+    ideal = inverse((thrust_n, tx, ty, tz), p)
+    sat = ~((_min4(ideal) >= 0.0) & (_max4(ideal) <= top))
+    if not sat.any():
+        return ideal
+    idx = np.flatnonzero(sat)
+    q = p.subset(idx)
+    out = _mix_saturated(thrust_n[idx], tx[idx], ty[idx], tz[idx], q)
+    full = tuple(a.copy() for a in ideal)
+    for f, o in zip(full, out, strict=True):
+        f[idx] = o
+    return full
+
+
+def _mix_saturated(thrust_n: Arr, tx: Arr, ty: Arr, tz: Arr, p: VehicleArrays) -> Arr4:
+    top = p.top
+    b = p.thrust_coeff_n_s2
+    zero = np.zeros_like(thrust_n)
+    lim_t = _MAX_FULL_SCALES * 4.0 * b * top
+    lim_rp = _MAX_FULL_SCALES * b * p.arm_length_m * top
+    lim_y = _MAX_FULL_SCALES * 2.0 * p.drag_coeff_nm_s2 * top
+    rp = inverse((zero, _clamp(tx, lim_rp), _clamp(ty, lim_rp), zero),
+                            p)
+    spread = _max4(rp) - _min4(rp)
+    over = spread > top
+    if over.any():
+        k = top / np.where(over, spread, 1.0)
+        rp = tuple(np.where(over, 0.0 + k * r, r) for r in rp)
+    base = np.minimum(np.maximum(_clamp(thrust_n, lim_t) / (4.0 * b), -_min4(rp)),
+                      top - _max4(rp))
+    yaw = inverse((zero, zero, zero, _clamp(tz, lim_y)), p)
+    room = YAW_THRUST_SHARE * top
+
+    def collective_range(k: Any, sel: Any = slice(None)) -> tuple[Arr, Arr]:
+        d = tuple(r[sel] + k * y[sel] for r, y in zip(rp, yaw, strict=True))
+        return (np.maximum(-_min4(d), base[sel] - room[sel]),
+                np.minimum(top[sel] - _max4(d), base[sel] + room[sel]))
+
+    k = np.ones_like(thrust_n)
+    lo, hi = collective_range(1.0)
+    need = np.flatnonzero(lo > hi)
+    if len(need):
+        a, z = np.zeros(len(need)), np.ones(len(need))
+        for _ in range(40):
+            mid = 0.5 * (a + z)
+            lo_m, hi_m = collective_range(mid, need)
+            ok = lo_m <= hi_m
+            a, z = np.where(ok, mid, a), np.where(ok, z, mid)
+        k[need] = a
+        lo_n, hi_n = collective_range(a, need)
+        lo[need], hi[need] = lo_n, hi_n
+    c = np.minimum(np.maximum(base, lo), hi)
+    return tuple(np.minimum(np.maximum(c + (r + k * y), 0.0), top)
+                 for r, y in zip(rp, yaw, strict=True))

@@ -1,0 +1,434 @@
+"""The batch engine: :func:`smc_offboard.sim.simulate` for N samples at once, one numpy
+operation per quantity for all of them (state arrays of shape (N,)).
+
+Samples are grouped by what their loop shares: controller, actuator, decimation (control
+rate), Euler-rate source, trajectory, step, duration and the kinds and channels of their
+disturbances. Within a group every number may differ per sample: vehicle (mass, inertia, arm
+length, b, d, rotor inertia, motor lag, Omega_max) of the controller's model, of the plant
+(scenario ``plant:`` overrides, condition mismatch) and of the mixer, gains, position loop,
+initial state, disturbance amplitudes, frequencies, phases and pulse times.
+
+Each plant step is :func:`smc_offboard.model.integrator.rk4_step` over
+:func:`smc_offboard.model.dynamics.derivatives` called with arrays; the controllers are the
+paper's three (:class:`smc_offboard.control.sliding.SlidingModeController`) written with the
+same operations in the same order (their attitude solve is
+:mod:`smc_offboard.control.attitude_solve` itself). A sample's result is therefore the scalar
+simulator's bit for bit (``tests/test_batch.py``).
+
+Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``; actuator ``ideal`` or
+``motors``; every Euler-rate source; conditions that only change the plant (mass, inertia,
+thrust / drag coefficient errors, motor lag). Anything else (``sosmc_hw``, ``px4_cascade``,
+noise, latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from smc_offboard.batch import arrays
+from smc_offboard.batch.arrays import Arr, VehicleArrays
+from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, run_scalar, unbounded
+from smc_offboard.conditions import Conditions, real_vehicle
+from smc_offboard.conditions.schema import MotorConditions
+from smc_offboard.control import attitude_solve
+from smc_offboard.control.filters import CommandFilter, LowPass
+from smc_offboard.control.sliding import PAPER_CONTROLLERS, make_sliding
+from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
+from smc_offboard.model.dynamics import (
+    FIRST_CHANNEL_EQ,
+    PlantConstants,
+    PlantInput,
+    derivatives,
+    euler_rates,
+    rotation,
+)
+from smc_offboard.model.integrator import rk4_step
+from smc_offboard.params import PulseDisturbance, SOSMCHGAGains, plant_params
+from smc_offboard.sim import EULER_RATE_SOURCES, initial_state
+from smc_offboard.trajectories import make_trajectory
+
+RowHook = Callable[[int, list[Arr]], None]
+
+# The scalar code, called with arrays of shape (N,) (its hints say float).
+_derivatives: Any = derivatives
+_rotation: Any = rotation
+_euler_rates: Any = euler_rates
+_rk4_step: Any = rk4_step
+_body_acceleration: Any = attitude_solve.body_acceleration
+_torques: Any = attitude_solve.torques
+_PlantConstants: Any = PlantConstants
+_PlantInput: Any = PlantInput
+
+
+def _plant_only(c: Conditions) -> bool:
+    """True when ``c`` changes nothing but the plant's parameters (no estimate, link, wind,
+    centre of gravity or battery effects)."""
+    rest = dataclasses.replace(c, name="", description="", seed=0, motors=MotorConditions(),
+                               mismatch=dataclasses.replace(c.mismatch, mass_fraction=0.0,
+                                                            inertia_fraction=(0.0, 0.0, 0.0)))
+    return rest == Conditions("")
+
+
+def batchable(setup: SimSetup) -> bool:
+    """Whether :func:`run_batch` vectorises ``setup`` (else it runs :func:`run_scalar`)."""
+    s = setup
+    if not (s.controller in PAPER_CONTROLLERS and s.actuator in ("ideal", "motors")
+            and s.euler_rates in EULER_RATE_SOURCES and isinstance(s.decimation, int)
+            and s.decimation >= 1 and _plant_only(s.conditions)):
+        return False
+    try:
+        make_sliding(s.controller, s.gains, s.vehicle, s.position_loop)  # type: ignore[arg-type]
+    except ValueError:
+        return False
+    return True
+
+
+def _group_key(s: SimSetup) -> tuple[Any, ...]:
+    sc = s.scenario
+    return (s.controller, s.actuator, s.decimation, s.euler_rates, sc.trajectory, sc.ts_s,
+            sc.duration_s, tuple((type(d).__name__, d.channels) for d in sc.disturbances))
+
+
+def run_batch(setups: Sequence[SimSetup]) -> list[Outcome]:
+    """The :class:`Outcome` of every setup, in order: batchable ones stepped together (group by
+    group, see the module docstring), the others through :func:`run_scalar`."""
+    out: list[Outcome | None] = [None] * len(setups)
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, s in enumerate(setups):
+        if batchable(s):
+            groups.setdefault(_group_key(s), []).append(i)
+        else:
+            out[i] = run_scalar(s)
+    for idx in groups.values():
+        for i, o in zip(idx, Group([setups[i] for i in idx]).run(), strict=True):
+            out[i] = o
+    return [o for o in out if o is not None]
+
+
+def _col(values: Sequence[float]) -> Arr:
+    return np.array(values, dtype=float)
+
+
+class _Disturbance:
+    """One disturbance of the group's scenarios, its numbers per sample."""
+
+    def __init__(self, ds: list[Any]) -> None:
+        d0 = ds[0]
+        self.pulse = isinstance(d0, PulseDisturbance)
+        self.channels = [c - FIRST_CHANNEL_EQ for c in d0.channels]
+        self.amplitude = _col([d.amplitude for d in ds])
+        if self.pulse:
+            self.start, self.stop = _col([d.start_s for d in ds]), _col([d.stop_s for d in ds])
+        else:
+            self.omega = _col([d.omega_rad_s for d in ds])
+            self.phase = _col([d.phase_rad for d in ds])
+
+    def value(self, t: float) -> Arr:
+        """:func:`smc_offboard.disturbances._value` per sample."""
+        if self.pulse:
+            return np.where((self.start <= t) & (t < self.stop), self.amplitude, 0.0)
+        return self.amplitude * np.sin(self.omega * t + self.phase)
+
+
+class _Trig:
+    """sin and cos of given arrays computed once, handed to the scalar functions that take
+    ``sin=`` and ``cos=`` (the same array object gives the same values)."""
+
+    def __init__(self, *angles: Arr) -> None:
+        self._s = {id(a): np.sin(a) for a in angles}
+        self._c = {id(a): np.cos(a) for a in angles}
+
+    def sin(self, a: Arr) -> Arr:
+        v = self._s.get(id(a))
+        return np.sin(a) if v is None else v
+
+    def cos(self, a: Arr) -> Arr:
+        v = self._c.get(id(a))
+        return np.cos(a) if v is None else v
+
+
+class Group:
+    """Samples that share one loop structure (:func:`_group_key`), stepped together."""
+
+    def __init__(self, setups: Sequence[SimSetup]) -> None:
+        s0 = setups[0]
+        sc = s0.scenario
+        self.n_samples = len(setups)
+        self.h = sc.ts_s
+        self.n = s0.steps
+        self.dec = s0.decimation
+        self.period = self.h * self.dec
+        self.euler_rates = s0.euler_rates
+        self.motors = s0.actuator == "motors"
+        self.traj = make_trajectory(sc.trajectory)
+        models = [plant_params(s.vehicle, s.scenario) for s in setups]
+        plants = [real_vehicle(m, s.conditions) for m, s in zip(models, setups, strict=True)]
+        self.vehicle = VehicleArrays([s.vehicle for s in setups])  # the controller's model
+        self.model = VehicleArrays(models)  # the mixer's
+        self.plant = VehicleArrays(plants)
+        self.consts = _PlantConstants(*(_col(c) for c in zip(*(PlantConstants.of(p)
+                                                               for p in plants), strict=True)))
+        self.x0 = [_col(c) for c in zip(*(initial_state(s.scenario) for s in setups),
+                                        strict=True)]
+        self.dist = [_Disturbance(list(ds)) for ds in zip(*(s.scenario.disturbances
+                                                             for s in setups), strict=True)]
+        # actuators
+        self.forward = np.array([m != p for m, p in zip(models, plants, strict=True)])
+        taus = [p.motor_time_constant_s for p in plants]
+        self.lagged = self.motors and any(t > 0.0 for t in taus)
+        self.lag_a = _col([math.exp(-self.h / t) if t > 0.0 else 0.0 for t in taus])
+        self.has_lag = np.array([t > 0.0 for t in taus])
+        self.hover_omega = _col([math.sqrt(max(m.hover_omega_sq, 0.0)) for m in models])
+        # controller: surfaces for the control period, reaching law, HGA, position loop
+        ctrls = [make_sliding(s.controller, s.gains, s.vehicle,  # type: ignore[arg-type]
+                              s.position_loop) for s in setups]
+        surfs: list[list[Any]] = [[surf.for_period(self.period) for surf in c.surfaces]
+                                  for c in ctrls]
+        self.second = isinstance(surfs[0][0], SecondOrderSurface)
+        if self.second:
+            self.c = [_col([s[i].c for s in surfs]) for i in range(4)]
+            self.delta = [_col([s[i].delta for s in surfs])
+                          for i in range(4)]
+        else:
+            assert all(isinstance(s[0], LinearSurface) for s in surfs)
+            self.lam = [_col([s[i].lam for s in surfs]) for i in range(4)]
+        self.neg_beta = [-_col([c.beta[i] for c in ctrls]) for i in range(4)]
+        self.hga = s0.controller == "sosmc_hga"
+        if self.hga:
+            hgas = [s.gains.hga for s in setups if isinstance(s.gains, SOSMCHGAGains)]
+            self.sigma_d = _col([g.sigma_d for g in hgas])
+            lps = [[LowPass(k, tc) for k, tc in zip(g.gain.as_tuple(), g.time_constant_s.as_tuple(),
+                                                    strict=True)] for g in hgas]
+            self.hga_a = [_col([f[i].pole(self.period) for f in lps]) for i in range(4)]
+            self.hga_ka = [_col([f[i].gain * (1.0 - f[i].pole(self.period)) for f in lps])
+                           for i in range(4)]
+        loops = [s.position_loop for s in setups]
+        self.kp = _col([p.kp_xy_1_s2 for p in loops])
+        self.kd = _col([p.kd_xy_1_s for p in loops])
+        self.max_tilt = _col([p.max_tilt_rad for p in loops])
+        self.min_tilt_cos = _col([p.min_tilt_cos for p in loops])
+        coeffs = [CommandFilter(p.filter_omega_rad_s, p.filter_zeta).coefficients(self.period)
+                  for p in loops]
+        self.f_ad = [[_col([c[0][i][j] for c in coeffs]) for j in range(2)] for i in range(2)]
+        self.f_bd = [_col([c[1][i] for c in coeffs]) for i in range(2)]
+        self.f_w2 = _col([p.filter_omega_rad_s * p.filter_omega_rad_s for p in loops])
+        self.f_2zw = _col([2.0 * p.filter_zeta * p.filter_omega_rad_s for p in loops])
+        # the loop's state (set by run)
+        self._fx: list[Any] = [None, None]
+        self._fv: list[Any] = [None, None]
+        self._hga_y: list[Any] = []
+        self._wg: Any = 0.0
+        self._diff_t: float | None = None
+        self._diff_e: tuple[Any, ...] = ()
+        self._omega: list[Any] = []
+        self._target: list[Any] = []
+        self.phi_ref: Any = 0.0
+        self.theta_ref: Any = 0.0
+
+    # ------------------------------------------------------------------------------ control
+    def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
+        """Both command filters of the position loop (CommandFilter.update)."""
+        out = []
+        for i in range(2):
+            if self._fx[i] is None:
+                self._fx[i], self._fv[i] = u[i], np.zeros_like(u[i])
+                out.append((u[i], np.zeros_like(u[i]), np.zeros_like(u[i])))
+                continue
+            (a00, a01), (a10, a11) = self.f_ad
+            x, v = self._fx[i], self._fv[i]
+            nx = a00 * x + a01 * v + self.f_bd[0] * u[i]
+            nv = a10 * x + a11 * v + self.f_bd[1] * u[i]
+            self._fx[i], self._fv[i] = nx, nv
+            out.append((nx, nv, self.f_w2 * (u[i] - nx) - self.f_2zw * nv))
+        return out
+
+    def _control(self, t: float, x: list[Arr], trig: _Trig, d: dict[int, Arr]) -> tuple[
+            Arr, Arr, Arr, Arr]:
+        """SlidingModeController.update on the truth at row time t: (T, tau_x, tau_y, tau_z)."""
+        v = self.vehicle
+        r = self.traj(t)
+        phi, th, psi = x[9], x[10], x[11]
+        P, Q, R = x[6], x[7], x[8]
+        sin, cos = trig.sin, trig.cos
+        rows = _rotation(phi, th, psi, sin, cos)
+        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
+        rates: tuple[Arr, Arr, Arr] | None = None
+        if self.euler_rates == "measured":
+            er = _euler_rates((phi, th, psi), (P, Q, R), sin, cos)
+            rates = tuple(er[i] + d[9 + i] if 9 + i in d else er[i]
+                          for i in range(3))
+        elif self.euler_rates == "differentiated":
+            if self._diff_t is not None and t > self._diff_t:
+                dt = t - self._diff_t
+                pe = self._diff_e
+                rates = ((phi - pe[0]) / dt, (th - pe[1]) / dt, arrays.wrap_pi(psi - pe[2]) / dt)
+            self._diff_t, self._diff_e = t, (phi, th, psi)
+        # position loop and flat mapping (control.flatmap)
+        ax = r.acc_enu_m_s2[0] - self.kd * (vel[0] - r.vel_enu_m_s[0]) - self.kp * (
+            x[0] - r.pos_enu_m[0])
+        ay = r.acc_enu_m_s2[1] - self.kd * (vel[1] - r.vel_enu_m_s[1]) - self.kp * (
+            x[1] - r.pos_enu_m[1])
+        az_g = r.acc_enu_m_s2[2] + v.gravity_m_s2
+        sp, cp = sin(psi), cos(psi)
+        theta_c = arrays.atan2(ax * cp + ay * sp, az_g)
+        phi_c = arrays.atan2((ax * sp - ay * cp) * np.cos(theta_c), az_g)
+        lim = self.max_tilt
+        phi_c = np.minimum(np.maximum(phi_c, -lim), lim)
+        theta_c = np.minimum(np.maximum(theta_c, -lim), lim)
+        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self._filters((phi_c, theta_c))
+        self.phi_ref, self.theta_ref = phr, thr
+        # sliding laws (control.sliding, control.surfaces)
+        sf, cf = sin(phi), cos(phi)
+        st, ct = sin(th), cos(th)
+        qs_rc = Q * sf + R * cf
+        if rates is None:
+            rates = (P + qs_rc * (st / ct), Q * cf - R * sf, qs_rc / ct)
+        phi_d, th_d, psi_d = rates
+        e = (x[2] - r.pos_enu_m[2], phi - phr, th - thr, arrays.wrap_pi(psi - r.yaw_rad))
+        ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d, psi_d - r.yaw_rate_rad_s)
+        ueq, usw = [], []
+        for i in range(4):
+            if self.second:
+                c, dl = self.c[i], self.delta[i]
+                d2 = dl * dl
+                rr = e[i] * e[i] + d2
+                q = np.float_power(rr, -0.25)
+                sg = ed[i] + c * e[i] * q
+                ueq.append(-c * (0.5 * e[i] * e[i] + d2) * (q / rr) * ed[i])
+            else:
+                lam = self.lam[i]
+                sg = ed[i] + lam * e[i]
+                ueq.append(-lam * ed[i])
+            sw = self.neg_beta[i] * np.sign(sg)
+            if self.hga:
+                y = self.hga_a[i] * self._hga_y[i] + self.hga_ka[i] * sw
+                self._hga_y[i] = y
+                sw = np.where(np.abs(sg) <= self.sigma_d, y, sw)
+            usw.append(sw)
+        cc = np.maximum(cf * ct, self.min_tilt_cos)
+        thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq[0] + usw[0]) / cc
+        acc = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
+               r.yaw_acc_rad_s2 + ueq[3] + usw[3])
+        _, omega_dot = _body_acceleration(
+            (sf, cf, st, ct), (P, Q, R), (phi_d, th_d, psi_d), acc)
+        tx, ty, tz = _torques(v, (P, Q, R), omega_dot,
+                                            self._wg)
+        self._wg = arrays.rotor_speed_sum(arrays.inverse(
+            (thrust, tx, ty, tz), v))
+        return thrust, tx, ty, tz
+
+    # ---------------------------------------------------------------------------- actuators
+    def _actuate(self, cmd: tuple[Arr, Arr, Arr, Arr]) -> PlantInput:
+        """IdealActuator / MotorActuator.apply (without lag: the rotors' targets)."""
+        if not self.motors:
+            omega_sq = arrays.inverse(cmd, self.model)
+            wg = arrays.rotor_speed_sum(omega_sq)
+            if self.forward.any():
+                f = arrays.forward(omega_sq, self.plant)
+                return _PlantInput(*(np.where(self.forward, a, b)
+                                     for a, b in zip(f, cmd, strict=True)), wg)
+            return _PlantInput(*cmd, wg)
+        target = [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
+        if self.lagged:
+            self._target = target
+            return self._lag()
+        return self._rotors(target)
+
+    def _lag(self) -> PlantInput:
+        self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
+                       for w, t in zip(self._omega, self._target, strict=True)]
+        return self._rotors(self._omega)
+
+    def _rotors(self, w: list[Arr]) -> PlantInput:
+        w1, w2, w3, w4 = w
+        sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
+        t, ax, ay, az = arrays.forward(sq, self.plant)
+        return _PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
+
+    # --------------------------------------------------------------------------------- loop
+    def run(self, on_row: RowHook | None = None) -> list[Outcome]:
+        """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests)."""
+        with np.errstate(all="ignore"):
+            return self._run(on_row)
+
+    def _run(self, on_row: RowHook | None) -> list[Outcome]:
+        N, h, n = self.n_samples, self.h, self.n
+        x = [a.copy() for a in self.x0]
+        self._fx, self._fv = [None, None], [None, None]
+        self._hga_y = [np.zeros(N) for _ in range(4)]
+        self._wg = 0.0
+        self._diff_t, self._diff_e = None, ()
+        self._omega = [self.hover_omega.copy() for _ in range(4)]
+        dist = self.dist
+        consts = self.consts
+        sin, cos = np.sin, np.cos
+        u: PlantInput | None = None
+
+        def disturbance(t: float) -> dict[int, Arr]:
+            out: dict[int, Arr] = {}
+            for ds in dist:
+                val = ds.value(t)
+                for i in ds.channels:
+                    out[i] = out[i] + val if i in out else val
+            return out
+
+        def f(t: float, xs: list[Arr]) -> list[Arr]:
+            dx = _derivatives(xs, u, consts, None, sin, cos)
+            for i, val in disturbance(t).items():
+                dx[i] = dx[i] + val
+            return dx
+
+        acc = {k: np.zeros(N) for k in AXES}
+        peak = {k: np.zeros(N) for k in AXES}
+        dead = np.full(N, -1)
+        bound2 = BOUND_M * BOUND_M
+        t_prev = 0.0
+        dt_prev = 0.0
+        for k in range(n + 1):
+            t = k * h
+            ref = self.traj(t)
+            if k % self.dec == 0:
+                cmd = self._control(t, x, _Trig(x[9], x[10], x[11]), disturbance(t))
+                bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
+                if bad_cmd.any():
+                    dead[(dead < 0) & bad_cmd] = k
+                u = self._actuate(cmd)
+            elif self.lagged:
+                u = self._lag()
+            # the row: bounds and the tracking errors of setup.axis_errors
+            ex, ey, ez = x[0] - ref.pos_enu_m[0], x[1] - ref.pos_enu_m[1], x[2] - ref.pos_enu_m[2]
+            total = x[0]
+            for a in x[1:]:
+                total = total + a
+            ok = (ex * ex + ey * ey + ez * ez <= bound2) & np.isfinite(total)
+            if not ok.all():
+                dead[(dead < 0) & ~ok] = k
+            if on_row is not None:
+                on_row(k, x)
+            t_next = (k + 1) * h
+            dt_next = t_next - t if k < n else 0.0
+            w = 0.5 * (dt_prev + dt_next)
+            dpsi = x[11] - ref.yaw_rad
+            errs = (ex, ey, ez, x[9] - self.phi_ref, x[10] - self.theta_ref,
+                    np.where(np.abs(dpsi) <= math.pi, dpsi, arrays.wrap_pi(dpsi)))
+            for key, e in zip(AXES, errs, strict=True):
+                acc[key] += w * (e * e)
+                np.maximum(peak[key], np.abs(e), out=peak[key])
+            dt_prev, t_prev = dt_next, t
+            if k == n or bool((dead >= 0).all()):
+                break
+            x = _rk4_step(f, t, x, h)
+        duration = t_prev
+        out = []
+        for j in range(N):
+            if dead[j] >= 0:
+                out.append(unbounded(int(dead[j])))
+                continue
+            out.append(Outcome({a: math.sqrt(float(acc[a][j]) / duration) for a in AXES},
+                               {a: float(peak[a][j]) for a in AXES}, True, n))
+        return out

@@ -1,0 +1,199 @@
+"""The batch engine against the scalar simulator, sample by sample (issue 12 item 2).
+
+The reference is ``run_scalar`` (``sim.simulate`` plus the outcome of its history); the engine
+must give the same RMSE, max error, boundedness and step count to 1e-9 for one sample and for
+a mixed batch, the same plant state at every row, and a diverging sample must not touch the
+others. Scenario durations are cut to fractions of a second so that this file takes seconds.
+"""
+
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+
+import numpy as np
+import pytest
+
+from smc_offboard import allocation, frames, params
+from smc_offboard.analysis.metrics import compute_metrics
+from smc_offboard.batch import BOUND_M, SimSetup, arrays, batchable, run_batch, run_scalar
+from smc_offboard.batch.engine import Group
+from smc_offboard.conditions import IDEAL, load_conditions
+from smc_offboard.model.mixer import mix
+from smc_offboard.params import SineDisturbance
+from smc_offboard.sim import simulate
+
+VEHICLE = params.load_vehicle()
+LOOP = params.load_position_loop()
+TOL = 1e-9
+
+
+def setup(scenario: str = "s3", controller: str = "sosmc", duration: float = 0.3,
+          **kw: object) -> SimSetup:
+    sc = dc.replace(params.load_scenario(scenario), duration_s=duration)
+    return SimSetup(sc, controller, kw.pop("gains", params.load_gains(controller)),
+                    kw.pop("vehicle", VEHICLE), LOOP, **kw)  # type: ignore[arg-type]
+
+
+def assert_same(a: object, b: object) -> None:
+    """Outcomes equal to TOL (relative, or absolute near zero)."""
+    assert a.bounded == b.bounded and a.steps == b.steps  # type: ignore[attr-defined]
+    for field in ("rmse", "max_abs"):
+        x, y = getattr(a, field), getattr(b, field)
+        assert x.keys() == y.keys() == {"x", "y", "z", "phi", "theta", "psi"}
+        for k in x:
+            if math.isinf(y[k]):
+                assert math.isinf(x[k]), (field, k)
+            else:
+                assert x[k] == pytest.approx(y[k], rel=TOL, abs=TOL * 1e-3), (field, k)
+
+
+def mixed() -> list[SimSetup]:
+    """Different vehicles, inertias, disturbances, rates, controllers and actuators."""
+    s3 = params.load_scenario("s3")
+    out = []
+    for i, (ctrl, act, dec, rates) in enumerate([
+            ("sosmc", "motors", 1, "measured"), ("fosmc", "motors", 2, "measured"),
+            ("sosmc_hga", "motors", 1, "measured"), ("sosmc", "ideal", 5, "rebuilt"),
+            ("sosmc_hga", "ideal", 4, "differentiated"), ("fosmc", "ideal", 1, "measured"),
+            ("sosmc", "motors", 1, "measured"), ("sosmc", "motors", 1, "measured")]):
+        f = 0.8 + 0.05 * i
+        vehicle = dc.replace(VEHICLE, mass_kg=VEHICLE.mass_kg * f, ixx_kg_m2=0.0128 * (2 - f),
+                             arm_length_m=0.2 + 0.002 * i,
+                             motor_time_constant_s=0.02 if i % 3 == 0 else 0.0)
+        dist = SineDisturbance("sine", 2.5 * (0.5 + 0.12 * i), 3.0 + 0.3 * i,
+                               (20, 21, 22, 23, 24), 0.1 * i)
+        sc = dc.replace(s3, duration_s=0.3, disturbances=(dist,),
+                        initial=dc.replace(s3.initial, pos_offset_enu_m=(0.01 * i, 0.0, -0.02)))
+        cond = IDEAL if i % 2 else dc.replace(
+            IDEAL, name="mismatch", mismatch=dc.replace(IDEAL.mismatch, mass_fraction=0.1 * f,
+                                                        inertia_fraction=(0.1, -0.1, 0.05)))
+        out.append(SimSetup(sc, ctrl, params.load_gains(ctrl), vehicle, LOOP, act, dec, rates,
+                            cond))
+    out.append(setup("s1", "sosmc", 0.3, actuator="motors"))
+    out.append(setup("s2", "sosmc_hga", 1.2, actuator="motors"))  # the d3 pulse starts at 1 s
+    return out
+
+
+@pytest.mark.parametrize("s", [setup("s1", "sosmc", actuator="motors"),
+                               setup("s2", "fosmc", 1.1, actuator="ideal", decimation=4),
+                               setup("s3", "sosmc_hga", actuator="motors",
+                                     euler_rates="differentiated")],
+                         ids=["s1-sosmc-motors", "s2-fosmc-ideal-250Hz", "s3-hga-diff"])
+def test_one_sample_equals_the_scalar_simulator(s: SimSetup) -> None:
+    assert batchable(s)
+    [b] = run_batch([s])
+    assert_same(b, run_scalar(s))
+    assert b.bounded and b.steps == s.steps
+
+
+def test_mixed_batch_equals_each_sample_alone() -> None:
+    setups = mixed()
+    assert all(batchable(s) for s in setups)
+    batch = run_batch(setups)
+    assert len(batch) == len(setups)
+    rmse_z = {b.rmse["z"] for b in batch}
+    assert len(rmse_z) == len(batch)  # the samples really differ
+    for s, b in zip(setups, batch, strict=True):
+        assert_same(b, run_scalar(s))
+
+
+def test_plant_state_equals_the_history_at_every_row() -> None:
+    setups = mixed()[:3]
+    setups = [dc.replace(s, controller="sosmc", gains=params.load_gains("sosmc"),
+                         decimation=1) for s in setups]
+    rows: list[np.ndarray] = []
+    Group(setups).run(lambda k, x: rows.append(np.array(x)))
+    states = np.stack(rows)  # (rows, 12, N)
+    cols = ("x", "y", "z", None, None, None, "p", "q", "r", "phi", "theta", "psi")
+    for j, s in enumerate(setups):
+        h = simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop, s.actuator,
+                     s.decimation, euler_rates=s.euler_rates, conditions=s.conditions).history
+        assert states.shape[0] == len(h["t_s"])
+        for i, c in enumerate(cols):
+            if c is not None:
+                np.testing.assert_allclose(states[:, i, j], h[c], rtol=1e-12, atol=1e-15)
+
+
+def test_scalar_outcome_is_the_metrics_rmse() -> None:
+    s = setup("s3", "sosmc", 0.5)
+    o = run_scalar(s)
+    h = simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop,
+                 s.actuator).history
+    m = compute_metrics(h, "s3", "sosmc")
+    for k in ("x", "y", "z", "psi"):
+        assert o.rmse[k] == pytest.approx(m["rmse"][k], rel=1e-12)
+    assert o.max_abs["phi"] == pytest.approx(float(np.max(np.abs(h["phi"] - h["phi_ref"]))))
+
+
+def test_a_diverging_sample_is_unbounded_and_leaves_the_others_alone() -> None:
+    g = params.load_gains("fosmc")
+    absurd = dc.replace(g, lam=dc.replace(g.lam, phi=1e4, theta=1e4))
+    good = [setup("s2", "fosmc", 0.5, actuator="ideal"), setup("s2", "fosmc", 0.5,
+                                                                actuator="ideal", decimation=1)]
+    bad = setup("s2", "fosmc", 0.5, actuator="ideal", gains=absurd)
+    out = run_batch([good[0], bad, good[1]])
+    ref_bad = run_scalar(bad)
+    assert not ref_bad.bounded and 0 < ref_bad.steps < bad.steps
+    assert_same(out[1], ref_bad)
+    assert all(math.isinf(v) for v in out[1].rmse.values())
+    for s, o in zip(good, (out[0], out[2]), strict=True):
+        assert o.bounded and all(math.isfinite(v) for v in o.rmse.values())
+        assert_same(o, run_scalar(s))
+
+
+def test_leaving_the_bound_stops_the_sample_there() -> None:
+    far = setup("s1", "sosmc", 0.3, actuator="ideal")
+    sc = dc.replace(far.scenario, initial=dc.replace(far.scenario.initial,
+                                                    pos_offset_enu_m=(0.0, 0.0, -BOUND_M - 1)))
+    s = dc.replace(far, scenario=sc)
+    [o] = run_batch([s])
+    assert not o.bounded and o.steps == 0
+    assert_same(o, run_scalar(s))
+
+
+def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
+    hw = setup("s2", "px4_cascade", 0.2)
+    windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
+    field = setup("s2", "sosmc", 0.2, conditions=load_conditions("field"))
+    assert not batchable(hw) and not batchable(windy)
+    assert not batchable(setup("s2", "sosmc_hw", 0.2))
+    assert batchable(setup("s2", "sosmc", 0.2, conditions=dc.replace(
+        IDEAL, motors=dc.replace(IDEAL.motors, time_constant_s=0.03, thrust_coeff_error=0.1))))
+    assert not batchable(field)
+    ok = setup("s2", "sosmc", 0.2)
+    out = run_batch([hw, ok, windy])
+    assert_same(out[0], run_scalar(hw))
+    assert_same(out[1], run_scalar(ok))
+    assert_same(out[2], run_scalar(windy))
+
+
+# ------------------------------------------------------------ array forms of scalar functions
+def test_array_mixer_is_the_scalar_mixer_bit_for_bit() -> None:
+    rng = np.random.default_rng(12)
+    n = 4000
+    v = dc.replace(VEHICLE, drag_coeff_nm_s2=1.5978e-7)
+    t = rng.uniform(-60.0, 120.0, n)
+    tx, ty = rng.normal(0.0, 3.0, n), rng.normal(0.0, 3.0, n)
+    tz = rng.normal(0.0, 0.5, n)
+    tz[:50] = 0.0
+    tx[50:100] *= 1e6  # clamped demands
+    got = arrays.mix(t, tx, ty, tz, arrays.VehicleArrays([v] * n))
+    kinds = set()
+    for i in range(n):
+        ref = mix(float(t[i]), float(tx[i]), float(ty[i]), float(tz[i]), v)
+        assert tuple(float(g[i]) for g in got) == ref.omega_sq
+        kinds.add(ref.saturated)
+    assert kinds == {True, False}
+
+
+def test_array_helpers_are_their_scalar_originals() -> None:
+    rng = np.random.default_rng(3)
+    a = rng.uniform(-20.0, 20.0, 3000)
+    b = rng.uniform(-20.0, 20.0, 3000)
+    sq = tuple(rng.uniform(-1e5, 1e6, 3000) for _ in range(4))
+    wrapped, angles, wg = arrays.wrap_pi(a), arrays.atan2(a, b), arrays.rotor_speed_sum(sq)
+    for i in range(len(a)):
+        assert wrapped[i] == frames.wrap_pi(float(a[i]))
+        assert angles[i] == math.atan2(float(a[i]), float(b[i]))
+        assert wg[i] == allocation.rotor_speed_sum(tuple(float(s[i]) for s in sq))
