@@ -220,6 +220,60 @@ class PX4CascadeGains:
     position: PositionGains
 
 
+# --------------------------------------------------------------------------------------------
+# ArduCopter's attitude controller (sitl/smc_sitl/ardupilot_atc.py; ArduPilot parameter names)
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class ArduPilotRatePID:
+    """One rate-loop AC_PID (``AC_PID::update_all``): ATC_RAT_<axis>_P/I/D/FF/IMAX/FLTT/FLTE/FLTD.
+
+    Output is normalised motor command per rad/s of rate error (AC_AttitudeControl_Multi)."""
+
+    p: float = px4_param("P", "1/(rad/s)", 0.0, 10.0)
+    i: float = px4_param("I", "1/rad", 0.0, 10.0)
+    d: float = px4_param("D", "s/rad", 0.0, 1.0)
+    ff: float = px4_param("FF", "1/(rad/s)", 0.0, 10.0)
+    imax: float = px4_param("IMAX", "", 0.0, 1.0)
+    fltt_hz: float = px4_param("FLTT", "Hz", 0.0, 1000.0, doc="target low-pass, 0 = off")
+    flte_hz: float = px4_param("FLTE", "Hz", 0.0, 1000.0, doc="error low-pass, 0 = off")
+    fltd_hz: float = px4_param("FLTD", "Hz", 0.0, 1000.0, doc="derivative low-pass, 0 = off")
+
+
+@dataclass(frozen=True)
+class ArduCopterATCGains:
+    """``params/gains/ardupilot_atc.yaml``: AC_AttitudeControl(_Multi), AP_MotorsMatrix /
+    AP_MotorsMulticopter and INS parameters of ArduCopter, in ArduPilot's own units."""
+
+    rat_rll: ArduPilotRatePID = field(metadata={"param_prefix": "ATC_RAT_RLL_"})
+    rat_pit: ArduPilotRatePID = field(metadata={"param_prefix": "ATC_RAT_PIT_"})
+    rat_yaw: ArduPilotRatePID = field(metadata={"param_prefix": "ATC_RAT_YAW_"})
+    ang_rll_p: float = px4_param("ATC_ANG_RLL_P", "1/s", 0.0, 50.0)
+    ang_pit_p: float = px4_param("ATC_ANG_PIT_P", "1/s", 0.0, 50.0)
+    ang_yaw_p: float = px4_param("ATC_ANG_YAW_P", "1/s", 0.0, 50.0)
+    accel_r_max_cdss: float = px4_param("ATC_ACCEL_R_MAX", "cdeg/s^2", 0.0, 180000.0,
+                                        doc="0 = no acceleration limit / shaping")
+    accel_p_max_cdss: float = px4_param("ATC_ACCEL_P_MAX", "cdeg/s^2", 0.0, 180000.0)
+    accel_y_max_cdss: float = px4_param("ATC_ACCEL_Y_MAX", "cdeg/s^2", 0.0, 72000.0)
+    rate_r_max_degs: float = px4_param("ATC_RATE_R_MAX", "deg/s", 0.0, 1080.0, doc="0 = off")
+    rate_p_max_degs: float = px4_param("ATC_RATE_P_MAX", "deg/s", 0.0, 1080.0)
+    rate_y_max_degs: float = px4_param("ATC_RATE_Y_MAX", "deg/s", 0.0, 1080.0)
+    input_tc_s: float = px4_param("ATC_INPUT_TC", "s", 0.0, 1.0)
+    rate_ff_enab: int = px4_param("ATC_RATE_FF_ENAB", "", 0, 1)
+    angle_boost: int = px4_param("ATC_ANGLE_BOOST", "", 0, 1)
+    thr_mix_max: float = px4_param("ATC_THR_MIX_MAX", "", 0.5, 0.9)
+    acro_rp_rate_tc_s: float = px4_param("ACRO_RP_RATE_TC", "s", 0.0, 1.0,
+                                         doc="roll/pitch rate-input time constant (all modes)")
+    pilot_y_rate_tc_s: float = px4_param("PILOT_Y_RATE_TC", "s", 0.0, 1.0)
+    mot_thst_expo: float = px4_param("MOT_THST_EXPO", "", -1.0, 1.0)
+    mot_thst_hover: float = px4_param("MOT_THST_HOVER", "", 0.125, 0.6875)
+    mot_spin_min: float = px4_param("MOT_SPIN_MIN", "", 0.0, 0.3)
+    mot_spin_max: float = px4_param("MOT_SPIN_MAX", "", 0.9, 1.0)
+    mot_yaw_headroom: float = px4_param("MOT_YAW_HEADROOM", "PWM", 0.0, 500.0)
+    ins_gyro_filter_hz: float = px4_param("INS_GYRO_FILTER", "Hz", 0.0, 256.0, doc="0 = off")
+    frame_prop_expo: float = num("", -1.0, 1.0, doc="the rotors' own thrust curve (SIM_Frame "
+                                 "Model.propExpo); not a parameter of the autopilot")
+
+
 @dataclass(frozen=True)
 class SOSMCHWGains:
     """``sosmc_hw``: the paper's surfaces (27), (40) with a super-twisting reaching law, motor
@@ -577,6 +631,12 @@ def load_scenario(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Scenario:
 
 def load_position_loop(params_dir: Path = PARAMS_DIR) -> PositionLoopParams:
     return load(params_dir / "position_loop.yaml", PositionLoopParams)
+
+
+def load_ardupilot_atc(params_dir: Path = PARAMS_DIR) -> ArduCopterATCGains:
+    """``params/gains/ardupilot_atc.yaml``: ArduCopter's attitude controller (not a
+    :data:`GAINS_CLASSES` controller: it runs inside the SITL's ArduPilot personality)."""
+    return load(params_dir / "gains" / "ardupilot_atc.yaml", ArduCopterATCGains)
 
 
 def load_gains(controller: str, params_dir: Path = PARAMS_DIR) -> Any:
