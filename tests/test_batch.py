@@ -178,13 +178,17 @@ def test_array_mixer_is_the_scalar_mixer_bit_for_bit() -> None:
     tz = rng.normal(0.0, 0.5, n)
     tz[:50] = 0.0
     tx[50:100] *= 1e6  # clamped demands
-    got = arrays.mix(t, tx, ty, tz, arrays.VehicleArrays([v] * n))
-    kinds = set()
-    for i in range(n):
-        ref = mix(float(t[i]), float(tx[i]), float(ty[i]), float(tz[i]), v)
-        assert tuple(float(g[i]) for g in got) == ref.omega_sq
-        kinds.add(ref.saturated)
-    assert kinds == {True, False}
+    mild = np.arange(n) % 4 == 0  # the rest near hover: a mostly unsaturated batch too
+    t2, tx2, ty2, tz2 = (np.where(mild, a, b) for a, b in ((t, 13.0), (tx, 0.01), (ty, 0.0),
+                                                              (tz, 0.001)))
+    for inputs in ((t, tx, ty, tz), (t2, tx2, ty2, tz2)):
+        got = arrays.mix(*inputs, arrays.VehicleArrays([v] * n))
+        kinds = []
+        for i in range(n):
+            ref = mix(*(float(a[i]) for a in inputs), v)
+            assert tuple(float(g[i]) for g in got) == ref.omega_sq
+            kinds.append(ref.saturated)
+        assert 0 < sum(kinds) < n
 
 
 def test_array_helpers_are_their_scalar_originals() -> None:

@@ -146,6 +146,22 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     held_ref = traj(0.0)
     last_sample_t: float | None = None
     report_every = max(1, n // 50)
+    # a memoryless actuator gives the same input for the same command: applied once per command
+    memoryless = actuator == "ideal" or world.plant.motor_time_constant_s == 0.0
+    acted: tuple[Command, PlantInput] | None = None
+    checked: Command | None = None
+    if scenario.disturbances:
+        # d(t) at the row and the four RK4 stages: three distinct times, each evaluated once
+        memo: dict[float, tuple[float, ...] | None] = {}
+        evaluate = dist
+
+        def dist(t: float) -> tuple[float, ...] | None:
+            v = memo.get(t, memo)
+            if v is memo:
+                if len(memo) > 8:
+                    memo.clear()
+                v = memo[t] = evaluate(t)
+            return v  # type: ignore[return-value]
 
     def f(t: float, xs: State) -> State:
         d = dist(t)
@@ -155,6 +171,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
 
     for k in range(n + 1):
         t = k * h
+        ref = traj(t)
         true_rates = None
         if measured:
             true_rates = euler_rates_of((x[9], x[10], x[11]), (x[6], x[7], x[8]))
@@ -167,7 +184,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         control_step = k % decimation == 0
         if ctrl.onboard:
             if control_step:
-                setpoints.send(t, traj(t))  # the offboard side streams the reference
+                setpoints.send(t, ref)  # the offboard side streams the reference
                 held_ref = setpoints.receive(t) or held_ref
                 cmd, status = ctrl.update(t, est.estimate(t), held_ref, period)
                 applied = cmd
@@ -181,16 +198,19 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                 last_sample_t = s.t_s
                 if differentiator is not None:
                     s = replace(s, euler_rates_rad_s=differentiator.update(s.t_s, s.euler_rad))
-                cmd, status = ctrl.update(s.t_s, s, traj(s.t_s), period * steps)
+                cmd, status = ctrl.update(s.t_s, s, ref if s.t_s == t else traj(s.t_s),
+                                          period * steps)
                 setpoints.send(t, cmd)
             applied = setpoints.receive(t) or applied
-        if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
-            raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s", k,
-                                     rec.arrays())
-        u = world.begin_step(t, x, act.apply(applied, h)) if world.active else act.apply(
-            applied, h)
+        if cmd is not checked:
+            if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
+                raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s",
+                                         k, rec.arrays())
+            checked = cmd
+        if acted is None or acted[0] is not applied or not memoryless:
+            acted = (applied, act.apply(applied, h))
+        u = world.begin_step(t, x, acted[1]) if world.active else acted[1]
         extra = world.extra
-        ref = traj(t)
         rec.append((t, *truth.pos_enu_m, *truth.vel_enu_m_s, *truth.euler_rad,
                     *truth.rates_flu_rad_s, *ref.pos_enu_m, ref.yaw_rad,
                     status.attitude_ref_rad[0], status.attitude_ref_rad[1], cmd.thrust_n,

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -36,7 +37,7 @@ class VehicleArrays:
     each an array of shape (N,), so scalar code that reads a vehicle's attributes
     (:mod:`smc_offboard.allocation`, :mod:`smc_offboard.control.attitude_solve`) runs on it."""
 
-    def __init__(self, vehicles: list[VehicleParams]) -> None:
+    def __init__(self, vehicles: Sequence[VehicleParams]) -> None:
         for f in dataclasses.fields(VehicleParams):
             setattr(self, f.name, np.array([getattr(v, f.name) for v in vehicles], dtype=float))
         #: Omega_max^2 as the mixer computes it.
@@ -90,15 +91,18 @@ def mix(thrust_n: Arr, tx: Arr, ty: Arr, tz: Arr, p: VehicleArrays) -> Arr4:
     top = p.top
     ideal = inverse((thrust_n, tx, ty, tz), p)
     sat = ~((_min4(ideal) >= 0.0) & (_max4(ideal) <= top))
-    if not sat.any():
+    count = int(np.count_nonzero(sat))
+    if count == 0:
         return ideal
+    if 2 * count > len(sat):  # mostly saturated: all of them, then keep the unsaturated
+        out = _mix_saturated(thrust_n, tx, ty, tz, p)
+        return tuple(np.where(sat, o, a) for o, a in zip(out, ideal, strict=True))  # type: ignore[return-value]
     idx = np.flatnonzero(sat)
-    q = p.subset(idx)
-    out = _mix_saturated(thrust_n[idx], tx[idx], ty[idx], tz[idx], q)
+    out = _mix_saturated(thrust_n[idx], tx[idx], ty[idx], tz[idx], p.subset(idx))
     full = tuple(a.copy() for a in ideal)
     for f, o in zip(full, out, strict=True):
         f[idx] = o
-    return full
+    return full  # type: ignore[return-value]
 
 
 def _mix_saturated(thrust_n: Arr, tx: Arr, ty: Arr, tz: Arr, p: VehicleArrays) -> Arr4:

@@ -1,12 +1,16 @@
 """The batch engine: :func:`smc_offboard.sim.simulate` for N samples at once, one numpy
 operation per quantity for all of them (state arrays of shape (N,)).
 
-Samples are grouped by what their loop shares: controller, actuator, decimation (control
-rate), Euler-rate source, trajectory, step, duration and the kinds and channels of their
-disturbances. Within a group every number may differ per sample: vehicle (mass, inertia, arm
-length, b, d, rotor inertia, motor lag, Omega_max) of the controller's model, of the plant
-(scenario ``plant:`` overrides, condition mismatch) and of the mixer, gains, position loop,
-initial state, disturbance amplitudes, frequencies, phases and pulse times.
+Samples are grouped (:class:`Group`) by what their plant loop shares: trajectory, step,
+duration and the kinds and channels of their disturbances; one plant state of shape (N,) per
+group, one RK4 step for all. Inside a group, the samples that share a controller, an actuator
+kind, a control rate (decimation) and an Euler-rate source form a control class
+(:class:`_Loop`), which runs on its index subset of the state at its own rate and scatters its
+plant input back, so that mixed control rates still share one plant step. Every number may
+differ per sample: vehicle (mass, inertia, arm length, b, d, rotor inertia, motor lag,
+Omega_max) of the controller's model, of the plant (scenario ``plant:`` overrides, condition
+mismatch) and of the mixer, gains, position loop, initial state, disturbance amplitudes,
+frequencies, phases and pulse times.
 
 Each plant step is :func:`smc_offboard.model.integrator.rk4_step` over
 :func:`smc_offboard.model.dynamics.derivatives` called with arrays; the controllers are the
@@ -24,6 +28,7 @@ noise, latency, loss, wind, centre of gravity, battery) runs through :func:`run_
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -48,11 +53,13 @@ from smc_offboard.model.dynamics import (
     rotation,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import PulseDisturbance, SOSMCHGAGains, plant_params
+from smc_offboard.params import PulseDisturbance, SOSMCHGAGains, VehicleParams, plant_params
 from smc_offboard.sim import EULER_RATE_SOURCES, initial_state
 from smc_offboard.trajectories import make_trajectory
 
 RowHook = Callable[[int, list[Arr]], None]
+#: Samples stepped together at most: numpy's arrays stay in cache (fastest near 2-4 thousand).
+CHUNK = 4096
 
 # The scalar code, called with arrays of shape (N,) (its hints say float).
 _derivatives: Any = derivatives
@@ -65,6 +72,7 @@ _PlantConstants: Any = PlantConstants
 _PlantInput: Any = PlantInput
 
 
+@functools.lru_cache(maxsize=256)
 def _plant_only(c: Conditions) -> bool:
     """True when ``c`` changes nothing but the plant's parameters (no estimate, link, wind,
     centre of gravity or battery effects)."""
@@ -81,17 +89,54 @@ def batchable(setup: SimSetup) -> bool:
             and s.euler_rates in EULER_RATE_SOURCES and isinstance(s.decimation, int)
             and s.decimation >= 1 and _plant_only(s.conditions)):
         return False
+    return _sliding_law(s) is not None
+
+
+_LAWS: dict[tuple[str, Any], tuple[tuple[Any, ...], tuple[float, ...]] | None] = {}
+
+
+def _sliding_law(s: SimSetup) -> tuple[tuple[Any, ...], tuple[float, ...]] | None:
+    """(surfaces, beta) of ``s``'s controller (they depend on the name and the gains only), or
+    None if the gains do not fit it; remembered per (name, gains)."""
+    key = (s.controller, s.gains)
     try:
-        make_sliding(s.controller, s.gains, s.vehicle, s.position_loop)  # type: ignore[arg-type]
+        return _LAWS[key]
+    except KeyError:
+        pass
+    except TypeError:  # unhashable gains: not remembered
+        key = None  # type: ignore[assignment]
+    try:
+        c = make_sliding(s.controller, s.gains, s.vehicle, s.position_loop)  # type: ignore[arg-type]
+        law: tuple[tuple[Any, ...], tuple[float, ...]] | None = (c.surfaces, c.beta)
     except ValueError:
-        return False
-    return True
+        law = None
+    if key is not None:
+        if len(_LAWS) > 256:
+            _LAWS.clear()
+        _LAWS[key] = law
+    return law
+
+
+@functools.lru_cache(maxsize=256)
+def _filter_coefficients(omega: float, zeta: float, dt: float) -> tuple[Any, Any]:
+    return CommandFilter(omega, zeta).coefficients(dt)
+
+
+@functools.lru_cache(maxsize=1024)
+def _pole(gain: float, time_constant_s: float, dt: float) -> tuple[float, float]:
+    """(a, K (1 - a)) of LowPass(K, T) stepped over dt."""
+    a = LowPass(gain, time_constant_s).pole(dt)
+    return a, gain * (1.0 - a)
 
 
 def _group_key(s: SimSetup) -> tuple[Any, ...]:
     sc = s.scenario
-    return (s.controller, s.actuator, s.decimation, s.euler_rates, sc.trajectory, sc.ts_s,
-            sc.duration_s, tuple((type(d).__name__, d.channels) for d in sc.disturbances))
+    return (sc.trajectory, sc.ts_s, sc.duration_s,
+            tuple((type(d).__name__, d.channels) for d in sc.disturbances))
+
+
+def _loop_key(s: SimSetup) -> tuple[Any, ...]:
+    return (s.controller, s.actuator, s.decimation, s.euler_rates)
 
 
 def run_batch(setups: Sequence[SimSetup]) -> list[Outcome]:
@@ -105,8 +150,10 @@ def run_batch(setups: Sequence[SimSetup]) -> list[Outcome]:
         else:
             out[i] = run_scalar(s)
     for idx in groups.values():
-        for i, o in zip(idx, Group([setups[i] for i in idx]).run(), strict=True):
-            out[i] = o
+        for lo in range(0, len(idx), CHUNK):
+            part = idx[lo:lo + CHUNK]
+            for i, o in zip(part, Group([setups[i] for i in part]).run(), strict=True):
+                out[i] = o
     return [o for o in out if o is not None]
 
 
@@ -152,31 +199,26 @@ class _Trig:
         return np.cos(a) if v is None else v
 
 
-class Group:
-    """Samples that share one loop structure (:func:`_group_key`), stepped together."""
+class _Loop:
+    """The samples of a group that share a controller, an actuator kind, a control rate and
+    an Euler-rate source (:func:`_loop_key`): their controllers and actuators, on arrays."""
 
-    def __init__(self, setups: Sequence[SimSetup]) -> None:
+    def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
+                 models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         s0 = setups[0]
         sc = s0.scenario
+        self.idx = idx  # the samples' places in the group (None: all of them)
         self.n_samples = len(setups)
         self.h = sc.ts_s
-        self.n = s0.steps
         self.dec = s0.decimation
         self.period = self.h * self.dec
         self.euler_rates = s0.euler_rates
         self.motors = s0.actuator == "motors"
         self.traj = make_trajectory(sc.trajectory)
-        models = [plant_params(s.vehicle, s.scenario) for s in setups]
-        plants = [real_vehicle(m, s.conditions) for m, s in zip(models, setups, strict=True)]
+        self.ref: Any = None
         self.vehicle = VehicleArrays([s.vehicle for s in setups])  # the controller's model
         self.model = VehicleArrays(models)  # the mixer's
         self.plant = VehicleArrays(plants)
-        self.consts = _PlantConstants(*(_col(c) for c in zip(*(PlantConstants.of(p)
-                                                               for p in plants), strict=True)))
-        self.x0 = [_col(c) for c in zip(*(initial_state(s.scenario) for s in setups),
-                                        strict=True)]
-        self.dist = [_Disturbance(list(ds)) for ds in zip(*(s.scenario.disturbances
-                                                             for s in setups), strict=True)]
         # actuators
         self.forward = np.array([m != p for m, p in zip(models, plants, strict=True)])
         taus = [p.motor_time_constant_s for p in plants]
@@ -185,10 +227,9 @@ class Group:
         self.has_lag = np.array([t > 0.0 for t in taus])
         self.hover_omega = _col([math.sqrt(max(m.hover_omega_sq, 0.0)) for m in models])
         # controller: surfaces for the control period, reaching law, HGA, position loop
-        ctrls = [make_sliding(s.controller, s.gains, s.vehicle,  # type: ignore[arg-type]
-                              s.position_loop) for s in setups]
-        surfs: list[list[Any]] = [[surf.for_period(self.period) for surf in c.surfaces]
-                                  for c in ctrls]
+        laws = [_sliding_law(s) for s in setups]
+        surfs: list[list[Any]] = [[surf.for_period(self.period) for surf in law[0]]
+                                  for law in laws if law is not None]
         self.second = isinstance(surfs[0][0], SecondOrderSurface)
         if self.second:
             self.c = [_col([s[i].c for s in surfs]) for i in range(4)]
@@ -197,22 +238,22 @@ class Group:
         else:
             assert all(isinstance(s[0], LinearSurface) for s in surfs)
             self.lam = [_col([s[i].lam for s in surfs]) for i in range(4)]
-        self.neg_beta = [-_col([c.beta[i] for c in ctrls]) for i in range(4)]
+        self.neg_beta = [-_col([law[1][i] for law in laws if law is not None])
+                         for i in range(4)]
         self.hga = s0.controller == "sosmc_hga"
         if self.hga:
             hgas = [s.gains.hga for s in setups if isinstance(s.gains, SOSMCHGAGains)]
             self.sigma_d = _col([g.sigma_d for g in hgas])
-            lps = [[LowPass(k, tc) for k, tc in zip(g.gain.as_tuple(), g.time_constant_s.as_tuple(),
-                                                    strict=True)] for g in hgas]
-            self.hga_a = [_col([f[i].pole(self.period) for f in lps]) for i in range(4)]
-            self.hga_ka = [_col([f[i].gain * (1.0 - f[i].pole(self.period)) for f in lps])
-                           for i in range(4)]
+            poles = [[_pole(k, tc, self.period) for k, tc in zip(
+                g.gain.as_tuple(), g.time_constant_s.as_tuple(), strict=True)] for g in hgas]
+            self.hga_a = [_col([f[i][0] for f in poles]) for i in range(4)]
+            self.hga_ka = [_col([f[i][1] for f in poles]) for i in range(4)]
         loops = [s.position_loop for s in setups]
         self.kp = _col([p.kp_xy_1_s2 for p in loops])
         self.kd = _col([p.kd_xy_1_s for p in loops])
         self.max_tilt = _col([p.max_tilt_rad for p in loops])
         self.min_tilt_cos = _col([p.min_tilt_cos for p in loops])
-        coeffs = [CommandFilter(p.filter_omega_rad_s, p.filter_zeta).coefficients(self.period)
+        coeffs = [_filter_coefficients(p.filter_omega_rad_s, p.filter_zeta, self.period)
                   for p in loops]
         self.f_ad = [[_col([c[0][i][j] for c in coeffs]) for j in range(2)] for i in range(2)]
         self.f_bd = [_col([c[1][i] for c in coeffs]) for i in range(2)]
@@ -229,6 +270,15 @@ class Group:
         self._target: list[Any] = []
         self.phi_ref: Any = 0.0
         self.theta_ref: Any = 0.0
+        self.reset()
+
+    def reset(self) -> None:
+        N = self.n_samples
+        self._fx, self._fv = [None, None], [None, None]
+        self._hga_y = [np.zeros(N) for _ in range(4)]
+        self._wg = 0.0
+        self._diff_t, self._diff_e = None, ()
+        self._omega = [self.hover_omega.copy() for _ in range(4)]
 
     # ------------------------------------------------------------------------------ control
     def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
@@ -251,7 +301,7 @@ class Group:
             Arr, Arr, Arr, Arr]:
         """SlidingModeController.update on the truth at row time t: (T, tau_x, tau_y, tau_z)."""
         v = self.vehicle
-        r = self.traj(t)
+        r = self.ref if self.ref is not None else self.traj(t)
         phi, th, psi = x[9], x[10], x[11]
         P, Q, R = x[6], x[7], x[8]
         sin, cos = trig.sin, trig.cos
@@ -350,7 +400,34 @@ class Group:
         t, ax, ay, az = arrays.forward(sq, self.plant)
         return _PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
 
-    # --------------------------------------------------------------------------------- loop
+class Group:
+    """Samples that share a trajectory, a step, a duration and the structure of their
+    disturbances (:func:`_group_key`): one plant state for all of them, stepped together, and
+    one :class:`_Loop` per control class among them (each at its own rate)."""
+
+    def __init__(self, setups: Sequence[SimSetup]) -> None:
+        s0 = setups[0]
+        sc = s0.scenario
+        self.n_samples = len(setups)
+        self.h = sc.ts_s
+        self.n = s0.steps
+        self.traj = make_trajectory(sc.trajectory)
+        models = [plant_params(s.vehicle, s.scenario) for s in setups]
+        plants = [real_vehicle(m, s.conditions) for m, s in zip(models, setups, strict=True)]
+        self.consts = _PlantConstants(*(_col(c) for c in zip(*(PlantConstants.of(p)
+                                                               for p in plants), strict=True)))
+        self.x0 = [_col(c) for c in zip(*(initial_state(s.scenario) for s in setups),
+                                        strict=True)]
+        self.dist = [_Disturbance(list(ds)) for ds in zip(*(s.scenario.disturbances
+                                                             for s in setups), strict=True)]
+        classes: dict[tuple[Any, ...], list[int]] = {}
+        for i, s in enumerate(setups):
+            classes.setdefault(_loop_key(s), []).append(i)
+        self.loops = [_Loop([setups[i] for i in idx],
+                            None if len(classes) == 1 else np.array(idx),
+                            [models[i] for i in idx], [plants[i] for i in idx])
+                      for idx in classes.values()]
+
     def run(self, on_row: RowHook | None = None) -> list[Outcome]:
         """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests)."""
         with np.errstate(all="ignore"):
@@ -359,22 +436,29 @@ class Group:
     def _run(self, on_row: RowHook | None) -> list[Outcome]:
         N, h, n = self.n_samples, self.h, self.n
         x = [a.copy() for a in self.x0]
-        self._fx, self._fv = [None, None], [None, None]
-        self._hga_y = [np.zeros(N) for _ in range(4)]
-        self._wg = 0.0
-        self._diff_t, self._diff_e = None, ()
-        self._omega = [self.hover_omega.copy() for _ in range(4)]
+        for lp in self.loops:
+            lp.reset()
+        single = len(self.loops) == 1
+        inputs = [np.zeros(N) for _ in range(5)]  # T, tau, W_G of every sample (scattered)
+        phi_ref, theta_ref = np.zeros(N), np.zeros(N)
         dist = self.dist
         consts = self.consts
         sin, cos = np.sin, np.cos
         u: PlantInput | None = None
 
+        memo: dict[float, dict[int, Arr]] = {}
+
         def disturbance(t: float) -> dict[int, Arr]:
-            out: dict[int, Arr] = {}
-            for ds in dist:
-                val = ds.value(t)
-                for i in ds.channels:
-                    out[i] = out[i] + val if i in out else val
+            """The disturbed channels at t (the row and RK4 stage times repeat: memoised)."""
+            out = memo.get(t)
+            if out is None:
+                if len(memo) > 8:
+                    memo.clear()
+                out = memo[t] = {}
+                for ds in dist:
+                    val = ds.value(t)
+                    for i in ds.channels:
+                        out[i] = out[i] + val if i in out else val
             return out
 
         def f(t: float, xs: list[Arr]) -> list[Arr]:
@@ -392,14 +476,33 @@ class Group:
         for k in range(n + 1):
             t = k * h
             ref = self.traj(t)
-            if k % self.dec == 0:
-                cmd = self._control(t, x, _Trig(x[9], x[10], x[11]), disturbance(t))
-                bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
-                if bad_cmd.any():
-                    dead[(dead < 0) & bad_cmd] = k
-                u = self._actuate(cmd)
-            elif self.lagged:
-                u = self._lag()
+            for lp in self.loops:
+                if k % lp.dec == 0:
+                    lp.ref = ref
+                    sel = lp.idx
+                    xs = x if sel is None else [a[sel] for a in x]
+                    d = disturbance(t)
+                    cmd = lp._control(t, xs, _Trig(xs[9], xs[10], xs[11]),
+                                      d if sel is None else {i: v[sel] for i, v in d.items()})
+                    bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
+                    if bad_cmd.any():
+                        where = np.flatnonzero(bad_cmd) if sel is None else sel[bad_cmd]
+                        dead[where[dead[where] < 0]] = k
+                    ui = lp._actuate(cmd)
+                    if sel is None:
+                        phi_ref, theta_ref = lp.phi_ref, lp.theta_ref
+                    else:
+                        phi_ref[sel], theta_ref[sel] = lp.phi_ref, lp.theta_ref
+                elif lp.lagged:
+                    ui = lp._lag()
+                else:
+                    continue
+                if single:
+                    u = ui
+                else:
+                    for full, part in zip(inputs, ui, strict=True):
+                        full[lp.idx] = part
+                    u = _PlantInput(*inputs)
             # the row: bounds and the tracking errors of setup.axis_errors
             ex, ey, ez = x[0] - ref.pos_enu_m[0], x[1] - ref.pos_enu_m[1], x[2] - ref.pos_enu_m[2]
             total = x[0]
@@ -414,8 +517,9 @@ class Group:
             dt_next = t_next - t if k < n else 0.0
             w = 0.5 * (dt_prev + dt_next)
             dpsi = x[11] - ref.yaw_rad
-            errs = (ex, ey, ez, x[9] - self.phi_ref, x[10] - self.theta_ref,
-                    np.where(np.abs(dpsi) <= math.pi, dpsi, arrays.wrap_pi(dpsi)))
+            if not np.abs(dpsi).max() <= math.pi:
+                dpsi = np.where(np.abs(dpsi) <= math.pi, dpsi, arrays.wrap_pi(dpsi))
+            errs = (ex, ey, ez, x[9] - phi_ref, x[10] - theta_ref, dpsi)
             for key, e in zip(AXES, errs, strict=True):
                 acc[key] += w * (e * e)
                 np.maximum(peak[key], np.abs(e), out=peak[key])

@@ -113,8 +113,9 @@ class SlidingModeController:
         if dt != self._dt:
             self._active = tuple(surf.for_period(dt) for surf in self.surfaces)
             self._dt = dt
+        rate = [0.0] * 4
         for i in range(4):
-            sg, ueq[i] = self._active[i].evaluate(e[i], ed[i])
+            sg, ueq[i], rate[i] = self._active[i].evaluate_with_rate(e[i], ed[i])
             sw = -self.beta[i] * sgn(sg)
             if hga is not None:
                 filtered = hga.filters[i].update(sw, dt)
@@ -137,9 +138,9 @@ class SlidingModeController:
         tx, ty, tz = attitude_solve.torques(v, (P, Q, R), omega_dot, self._wg)
         cmd = Command(thrust, (tx, ty, tz))
         # the rate command that puts the Euler channels on their manifolds
-        rp = phr_d + self._active[1].manifold_rate(e[1])
-        rt = thr_d + self._active[2].manifold_rate(e[2])
-        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3])
+        rp = phr_d + rate[1]
+        rt = thr_d + rate[2]
+        ry = r.yaw_rate_rad_s + rate[3]
         rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
         self._wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
         status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]

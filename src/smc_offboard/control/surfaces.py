@@ -49,6 +49,15 @@ class SecondOrderSurface:
         """e' on the manifold sigma = 0: ``-c sig(e)``."""
         return -self.c * sig_half(e, self.delta)
 
+    def evaluate_with_rate(self, e: float, e_dot: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` and :meth:`manifold_rate` together, the power computed once
+        (the same operations, so the same values)."""
+        d2 = self.delta * self.delta
+        r = e * e + d2
+        q = r**-0.25
+        return (e_dot + self.c * e * q, -self.c * (0.5 * e * e + d2) * (q / r) * e_dot,
+                -self.c * (e * q))
+
     def for_period(self, dt: float) -> SecondOrderSurface:
         """The surface for a control held over ``dt``: ``delta >= (c dt)^2``.
 
@@ -74,6 +83,10 @@ class LinearSurface:
 
     def manifold_rate(self, e: float) -> float:
         return -self.lam * e
+
+    def evaluate_with_rate(self, e: float, e_dot: float) -> tuple[float, float, float]:
+        """:meth:`evaluate` and :meth:`manifold_rate` together."""
+        return e_dot + self.lam * e, -self.lam * e_dot, -self.lam * e
 
     def for_period(self, dt: float) -> LinearSurface:
         return self

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any, NamedTuple
 
 from smc_offboard.params import VehicleParams
@@ -27,9 +26,9 @@ STATE_NAMES = ("x", "y", "z", "u", "v", "w", "P", "Q", "R", "phi", "theta", "psi
 FIRST_CHANNEL_EQ = 14
 
 
-@dataclass(frozen=True, slots=True)
-class PlantInput:
-    """What the actuators apply over one step: thrust (N), FLU torques (N m), W_G (rad/s)."""
+class PlantInput(NamedTuple):
+    """What the actuators apply over one step: thrust (N), FLU torques (N m), W_G (rad/s)
+    (a tuple: built on every plant step)."""
 
     thrust_n: float
     torque_x_nm: float
@@ -90,9 +89,11 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
     ]
-    if d is not None:
-        out = [a + b for a, b in zip(out, d)]
-    return out
+    if d is None:
+        return out
+    return [out[0] + d[0], out[1] + d[1], out[2] + d[2], out[3] + d[3], out[4] + d[4],
+            out[5] + d[5], out[6] + d[6], out[7] + d[7], out[8] + d[8], out[9] + d[9],
+            out[10] + d[10], out[11] + d[11]]
 
 
 def rotation(phi: Any, theta: Any, psi: Any, sin: Any = math.sin, cos: Any = math.cos) -> (

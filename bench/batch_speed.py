@@ -1,0 +1,91 @@
+"""Vehicle-steps per second of the batch engine against the scalar simulator, in one run.
+
+    .venv/bin/python bench/batch_speed.py [--samples 4000] [--seconds 1] [--scenario s3]
+                                          [--controller sosmc] [--actuator motors]
+
+Samples as in ``params/campaigns/paper.yaml``: mass and inertia +-20 %, disturbance amplitude
++-50 % (and the rest of the vehicle as shipped). Two batches: every sample at 1 kHz, and control
+rates drawn from the divisors of the plant rate in 50-1000 Hz. The scalar figures are
+:func:`smc_offboard.batch.run_scalar` on a few of the same samples (``sim.simulate`` with its
+history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it. Wall time and this process's CPU
+time are both printed, with the load average: the machine is shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses as dc
+import os
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from smc_offboard import params
+from smc_offboard.batch import SimSetup, run_batch, run_scalar
+from smc_offboard.sim import simulate
+
+GOAL = 2_000_000
+
+
+def samples(n: int, rates: Sequence[int], a: argparse.Namespace, seed: int) -> list[SimSetup]:
+    rng = np.random.default_rng(seed)
+    v, loop = params.load_vehicle(), params.load_position_loop()
+    sc = dc.replace(params.load_scenario(a.scenario), duration_s=a.seconds)
+    gains = params.load_gains(a.controller)
+    out = []
+    for _ in range(n):
+        m, i = rng.uniform(0.8, 1.2, 2)
+        vehicle = dc.replace(v, mass_kg=v.mass_kg * m, ixx_kg_m2=v.ixx_kg_m2 * i,
+                             iyy_kg_m2=v.iyy_kg_m2 * i, izz_kg_m2=v.izz_kg_m2 * i)
+        dist = tuple(dc.replace(d, amplitude=d.amplitude * rng.uniform(0.5, 1.5))
+                     for d in sc.disturbances)
+        dec = int(round(1.0 / (sc.ts_s * rates[int(rng.integers(len(rates)))])))
+        out.append(SimSetup(dc.replace(sc, disturbances=dist), a.controller, gains, vehicle,
+                            loop, a.actuator, dec))
+    return out
+
+
+def timed(fn: Callable[[], object]) -> tuple[float, float]:
+    w, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - w, time.process_time() - c
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=4000)
+    ap.add_argument("--seconds", type=float, default=1.0, help="simulated seconds per sample")
+    ap.add_argument("--scenario", default="s3")
+    ap.add_argument("--controller", default="sosmc")
+    ap.add_argument("--actuator", default="motors")
+    ap.add_argument("--scalar-samples", type=int, default=3)
+    a = ap.parse_args()
+    plant_hz = round(1.0 / params.load_scenario(a.scenario).ts_s)
+    mixed = [r for r in range(50, 1001) if plant_hz % r == 0]
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {a.samples} samples "
+          f"of {a.scenario} {a.controller} {a.actuator}, {a.seconds:g} s each")
+    for label, rates in (("1 kHz", [1000]), (f"rates {mixed}", mixed)):
+        setups = samples(a.samples, rates, a, 1)
+        steps = sum(s.steps for s in setups)
+        wall, cpu = timed(lambda setups=setups: run_batch(setups))
+        few = setups[:a.scalar_samples]
+        s_wall, s_cpu = timed(lambda few=few: [run_scalar(s) for s in few])
+        s_steps = sum(s.steps for s in few)
+        gain = (steps / wall) / (s_steps / s_wall)
+        print(f"{label}: batch {steps / wall:,.0f} vehicle-steps/s wall ({steps / cpu:,.0f} per "
+              f"CPU second; goal {GOAL:,}); scalar run_scalar {s_steps / s_wall:,.0f} steps/s "
+              f"wall ({s_steps / s_cpu:,.0f} per CPU second): x{gain:.0f}")
+    v, loop = params.load_vehicle(), params.load_position_loop()
+    sc = dc.replace(params.load_scenario("s3"), duration_s=10.0)
+    gains = params.load_gains("sosmc")
+    best = 0.0
+    for _ in range(3):
+        r = simulate(sc, "sosmc", gains, v, loop, "ideal")
+        best = max(best, round(sc.duration_s / sc.ts_s) / r.wall_s)
+    print(f"sim.simulate (s3, sosmc, ideal, recording, as bench/sim_speed.py): {best:,.0f} "
+          f"steps/s (goal 50,000)")
+
+
+if __name__ == "__main__":
+    main()
