@@ -396,6 +396,7 @@ MESSAGE_IDS = {"ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
                "EXTENDED_SYS_STATE": mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE,
                "HIL_STATE_QUATERNION": mavlink.MAVLINK_MSG_ID_HIL_STATE_QUATERNION,
                "HOME_POSITION": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+               "GPS_GLOBAL_ORIGIN": mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
                "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION}
 
 
@@ -452,3 +453,41 @@ def position_target_local_ned(time_boot_ms: int, target: tuple[int, int], type_m
 
 def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> Message:
     return mavlink.MAVLink_statustext_message(severity, text.encode()[:50])
+
+
+# ------------------------------------------------------------------------------- parameters
+MAV_PARAM_TYPE_INT32 = mavlink.MAV_PARAM_TYPE_INT32
+MAV_PARAM_TYPE_REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+_INT_TYPES = (mavlink.MAV_PARAM_TYPE_UINT8, mavlink.MAV_PARAM_TYPE_INT8,
+              mavlink.MAV_PARAM_TYPE_UINT16, mavlink.MAV_PARAM_TYPE_INT16,
+              mavlink.MAV_PARAM_TYPE_UINT32, mavlink.MAV_PARAM_TYPE_INT32)
+
+
+def _name(raw: str | bytes) -> str:
+    if isinstance(raw, bytes):
+        raw = raw.decode("ascii", "replace")
+    return raw.rstrip("\x00")
+
+
+def param_request_read(target: tuple[int, int], name: str) -> Message:
+    """PARAM_REQUEST_READ by name (param_index -1)."""
+    return mavlink.MAVLink_param_request_read_message(target[0], target[1], name.encode(), -1)
+
+
+def param_set(target: tuple[int, int], name: str, value: float, param_type: int,
+              bytewise: bool) -> Message:
+    """PARAM_SET; an integer type is sent as its bytes in the float (PX4's
+    MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE) or cast to float (ArduPilot, C cast)."""
+    v = float(value)
+    if bytewise and param_type in _INT_TYPES:
+        v = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return mavlink.MAVLink_param_set_message(target[0], target[1], name.encode(), v, param_type)
+
+
+def param_value(msg: Message, bytewise: bool) -> tuple[str, float, int]:
+    """PARAM_VALUE -> (name, value, MAV_PARAM_TYPE); integer types decoded bytewise (PX4) or
+    from the float (ArduPilot)."""
+    v = float(msg.param_value)
+    if bytewise and msg.param_type in _INT_TYPES:
+        v = float(struct.unpack("<i", struct.pack("<f", v))[0])
+    return _name(msg.param_id), v, int(msg.param_type)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import struct
 from pathlib import Path
 
 import yaml
@@ -16,3 +17,38 @@ def short_scenario(tmp_path: Path, name: str, duration_s: float) -> Path:
     p = tmp_path / f"{name}_{duration_s:g}s.yaml"
     p.write_text(yaml.safe_dump(d))
     return p
+
+
+#: MAV_PARAM_TYPE
+REAL32, INT32 = 9, 6
+
+
+def param_value_args(name: str, value: float, ptype: int, bytewise: bool) -> tuple:
+    """PARAM_VALUE's fields as an autopilot sends them: PX4 puts an integer's bytes into the
+    float (bytewise), ArduPilot casts it."""
+    v = float(value)
+    if bytewise and ptype == INT32:
+        v = struct.unpack("<f", struct.pack("<i", int(value)))[0]
+    return name.encode(), v, ptype, 1, 0
+
+
+def serve_params(mav, msg, table: dict[str, tuple[float, int]], bytewise: bool,
+                 sets: list | None = None) -> bool:
+    """Answer PARAM_REQUEST_READ (by name; unknown names are not answered, as PX4 and
+    ArduPilot do) and PARAM_SET (store, echo PARAM_VALUE); True if ``msg`` was one of them."""
+    kind = msg.get_type()
+    if kind not in ("PARAM_REQUEST_READ", "PARAM_SET"):
+        return False
+    name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else (
+        msg.param_id.decode().rstrip("\x00"))
+    if kind == "PARAM_SET" and name in table:
+        ptype = table[name][1]
+        v = msg.param_value
+        if bytewise and ptype == INT32:
+            v = struct.unpack("<i", struct.pack("<f", v))[0]
+        table[name] = (float(v), ptype)
+        if sets is not None:
+            sets.append((name, float(v)))
+    if name in table:
+        mav.param_value_send(*param_value_args(name, *table[name], bytewise))
+    return True

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import short_scenario  # noqa: E402
+from offboard_helpers import INT32, serve_params, short_scenario  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard import params  # noqa: E402
@@ -125,8 +125,9 @@ def test_no_autopilot_is_a_clear_error_within_the_timeout(capsys, tmp_path):
 
 
 class FakeArduCopter(threading.Thread):
-    """HEARTBEAT autopilot=3 (ArduPilotMega), ATTITUDE and LOCAL_POSITION_NED at 50 Hz, every
-    COMMAND_LONG ACKed; records what it receives."""
+    """HEARTBEAT autopilot=3 (ArduPilotMega), ATTITUDE, LOCAL_POSITION_NED and
+    GPS_GLOBAL_ORIGIN at 50 Hz, every COMMAND_LONG ACKed, GUID_OPTIONS = 8 (thrust as thrust)
+    served; records what it receives."""
 
     def __init__(self, port: int) -> None:
         super().__init__(daemon=True)
@@ -134,6 +135,7 @@ class FakeArduCopter(threading.Thread):
                                                source_component=1)
         self.commands: list = []
         self.setpoint_types: set[str] = set()
+        self.params = {"GUID_OPTIONS": (8.0, INT32)}
         self.stop = False
 
     def run(self) -> None:
@@ -154,8 +156,11 @@ class FakeArduCopter(threading.Thread):
             ms = int(now * 1000)
             mav.attitude_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             mav.local_position_ned_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            mav.gps_global_origin_send(-353632610, 1491652300, 584000)
             end = time.monotonic() + 0.02
             while (m := self._recv(end)) is not None:
+                if serve_params(mav, m, self.params, bytewise=False):
+                    continue
                 if m.get_type() == "COMMAND_LONG":
                     self.commands.append(m)
                     mav.command_ack_send(m.command, 0)

@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
+from offboard_helpers import INT32, REAL32, serve_params  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard.cli.offboard import main  # noqa: E402
@@ -28,8 +29,10 @@ class FakeAutopilot(threading.Thread):
     """HEARTBEAT (PX4 or ArduPilot) at 10 Hz, ATTITUDE and LOCAL_POSITION_NED at 50 Hz; ACKs
     every COMMAND_LONG; answers a request for AUTOPILOT_VERSION with ``version`` (None: a PX4
     that refuses MAV_CMD_REQUEST_MESSAGE and accepts REQUEST_AUTOPILOT_CAPABILITIES but never
-    sends the message). Goes silent 0.3 s after the mode switch (the flight then ends on lost
-    telemetry); records the commands and the setpoints it received."""
+    sends the message). Serves the parameters the offboard reads (PX4's MPC_THR_HOVER and rate
+    limits; ArduPilot's GUID_OPTIONS = 8) and, as ArduPilot, GPS_GLOBAL_ORIGIN. Goes silent
+    0.3 s after the mode switch (the flight then ends on lost telemetry); records the commands
+    and the setpoints it received."""
 
     def __init__(self, port: int, autopilot: int, version: FirmwareVersion | None) -> None:
         super().__init__(daemon=True)
@@ -41,6 +44,11 @@ class FakeAutopilot(threading.Thread):
         self.setpoints: list[tuple[float, str]] = []
         self.stop = False
         self.t0 = time.monotonic()
+        self.params = ({"GUID_OPTIONS": (8.0, INT32)} if autopilot == ARDUPILOT else
+                       {"MPC_THR_HOVER": (0.263, REAL32), "MC_ROLLRATE_MAX": (220.0, REAL32),
+                        "MC_PITCHRATE_MAX": (220.0, REAL32), "MC_YAWRATE_MAX": (200.0, REAL32),
+                        "MPC_TILTMAX_AIR": (45.0, REAL32), "MPC_THR_MIN": (0.12, REAL32),
+                        "MPC_THR_MAX": (1.0, REAL32), "MC_AIRMODE": (0.0, INT32)})
 
     def run(self) -> None:
         mav = self.conn.mav
@@ -60,9 +68,13 @@ class FakeAutopilot(threading.Thread):
             ms = int(now * 1000)
             mav.attitude_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
             mav.local_position_ned_send(ms, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+            if self.autopilot == ARDUPILOT:
+                mav.gps_global_origin_send(-353632610, 1491652300, 584000)
             end = time.monotonic() + 0.02
             while (m := self.conn.recv_match(blocking=True,
                                              timeout=max(0.0, end - time.monotonic()))):
+                if serve_params(mav, m, self.params, bytewise=self.autopilot == PX4):
+                    continue
                 if m.get_type() == "COMMAND_LONG":
                     self._command(m, now)
                 elif m.get_type().startswith("SET_"):

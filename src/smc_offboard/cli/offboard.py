@@ -11,6 +11,7 @@ import json
 import os
 import re
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -40,6 +41,9 @@ from smc_offboard.offboard.flight import (
 )
 from smc_offboard.offboard.outputs import OUTPUT_MODES
 from smc_offboard.sim import EULER_RATE_SOURCES
+
+AUTOPILOTS = ("px4", "ardupilot")
+PX4_VERSIONS = ("1.13", "1.14", "1.15")
 
 
 class Terminated(Exception):
@@ -150,6 +154,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--params", type=Path, default=params.PARAMS_DIR, metavar="DIR",
                    help="parameter directory: vehicle.yaml, gains/, scenarios/, sitl.yaml "
                         "(default: %(default)s)")
+    p.add_argument("--vehicle", metavar="NAME|FILE",
+                   help="the vehicle flown: params/vehicles/NAME.yaml (e.g. ardupilot-quad, "
+                        "px4-sihsim-quadx) or a YAML file; with --sitl also the SITL's "
+                        "(default: the parameter directory's vehicle.yaml)")
+    p.add_argument("--autopilot", choices=AUTOPILOTS,
+                   help="with --sitl: the autopilot the SITL plays (ardupilot: ArduCopter, "
+                        "reached over TCP) (default: px4)")
+    p.add_argument("--px4-version", choices=PX4_VERSIONS, metavar="1.13|1.14|1.15",
+                   help="with --sitl: the PX4 release the SITL plays (default: its sitl.yaml's, "
+                        "1.13)")
+    p.add_argument("--ekf-timeout", type=float, default=90.0, metavar="S",
+                   help="wait up to S seconds for the autopilot's position estimate (ArduPilot: "
+                        "EKF origin and home; arming is refused before) and retry a refused "
+                        "arming within it (default: %(default)g)")
+    p.add_argument("--set-guid-options", action="store_true",
+                   help="ArduPilot without GUID_OPTIONS bit 3 (SET_ATTITUDE_TARGET thrust as "
+                        "thrust): set it for the flight and restore it afterwards, also after "
+                        "an abort (default: refuse to fly, naming the parameter)")
     p.add_argument("--quiet", action="store_true", help="no live status line on stderr")
     return p
 
@@ -163,11 +185,19 @@ def _sitl_plant_hz(params_dir: Path) -> float:
 
 def _start_sitl(args: argparse.Namespace, port: int,
                 plant_hz: float | None = None) -> subprocess.Popen[bytes]:
+    """The SITL child: PX4 speaks first to our UDP ``port``; ArduPilot serves TCP ``port``."""
     if plant_hz is None:
         plant_hz = _sitl_plant_hz(args.params)
     cmd = [sys.executable, "-m", "smc_sitl.cli", "--params", str(args.params),
-           "--scenario", args.scenario, "--spawn", args.spawn, "--gcs-port", "0",
-           "--api-port", "0", "--api-remote", f"127.0.0.1:{port}", "--quiet"]
+           "--scenario", args.scenario, "--spawn", args.spawn, "--quiet"]
+    if args.autopilot == "ardupilot":
+        cmd += ["--autopilot", "ardupilot", "--tcp", str(port)]
+    else:
+        cmd += ["--gcs-port", "0", "--api-port", "0", "--api-remote", f"127.0.0.1:{port}"]
+    if args.px4_version is not None:
+        cmd += ["--px4-version", args.px4_version]
+    if args.vehicle is not None:
+        cmd += ["--vehicle", args.vehicle]
     if not args.realtime:
         cmd += ["--lockstep", "--lockstep-steps", str(max(1, round(plant_hz / args.rate)))]
     if args.conditions is not None:
@@ -175,6 +205,27 @@ def _start_sitl(args: argparse.Namespace, port: int,
     if args.seed is not None:
         cmd += ["--seed", str(args.seed)]
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+
+
+def _free_tcp_port() -> int:
+    """A TCP port on 127.0.0.1 nobody listens on now (for the ArduPilot SITL child)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _wait_listening(port: int, child: subprocess.Popen[bytes], timeout_s: float = 30.0) -> None:
+    """Until the SITL child's TCP server on 127.0.0.1:``port`` accepts a connection (probed
+    with a plain socket: pymavlink's own retries print to stdout)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            with socket.create_connection(("127.0.0.1", port), timeout=0.5):
+                return
+        except OSError:
+            if child.poll() is not None or time.monotonic() > deadline:
+                raise
+            time.sleep(0.1)
 
 
 def _die_with_parent() -> None:
@@ -256,6 +307,11 @@ def _write_outputs(args: argparse.Namespace, result: FlightResult, scenario: par
                     "link": result.link_stats, "truth": result.truth})
     if result.truth_check is not None:
         metrics["truth_check"] = result.truth_check
+    if result.calibration is not None:
+        metrics["calibration"] = result.calibration
+    metrics["takeoff_point_enu_m"] = (None if result.anchor_enu_m is None
+                                      else list(result.anchor_enu_m))
+    metrics["vehicle"] = args.vehicle or "vehicle.yaml"
     if result.truth == TRUTH_HIL and result.telemetry_history is not None:
         seen = compute_metrics(result.telemetry_history, scenario.name, args.controller)
         metrics["telemetry_rmse"] = seen["rmse"]  # what the estimate made it look like
@@ -288,7 +344,7 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
     (otherwise None: the autopilot's answer decides)."""
     if not 1.0 <= args.rate <= 1000.0:
         return "--rate must be within 1..1000 Hz"
-    for name in ("heartbeat_timeout", "telemetry_timeout"):
+    for name in ("heartbeat_timeout", "telemetry_timeout", "ekf_timeout"):
         if not getattr(args, name) > 0.0:
             return f"--{name.replace('_', '-')} must be > 0 s"
     if args.controller == "px4_cascade":
@@ -301,6 +357,11 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
                 f"{args.controller} would not run; use --controller px4_cascade")
     if (args.conditions is not None or args.seed is not None) and not args.sitl:
         return "--conditions and --seed are the built-in SITL's: they need --sitl"
+    if (args.autopilot is not None or args.px4_version is not None) and not args.sitl:
+        return ("--autopilot and --px4-version choose what the built-in SITL plays: they need "
+                "--sitl (a real autopilot says what it is)")
+    if args.autopilot == "ardupilot" and args.px4_version is not None:
+        return "--px4-version is for --autopilot px4"
     if args.out.exists() and not args.out.is_dir():
         return f"--out {args.out} is a file, not a directory"
     if args.connect is not None:
@@ -334,22 +395,31 @@ def main(argv: list[str] | None = None) -> int:
         conditions = (load_conditions(args.conditions or "ideal", args.params) if args.sitl
                       else None)
         scenario = params.load_scenario(args.scenario, args.params)
-        vehicle = params.load_vehicle(args.params)
+        vehicle = params.load_vehicle(args.params, args.vehicle)
         loop = params.load_position_loop(args.params)
         gains = params.load_gains(args.controller, args.params)
         plant_hz = _sitl_plant_hz(args.params) if args.sitl else None
     except params.ParamError as exc:
         print(f"smc-offboard: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    if args.sitl:
+    sitl_tcp = args.sitl and args.autopilot == "ardupilot"
+    if sitl_tcp:
+        tcp_port = _free_tcp_port()  # ArduPilot's SITL serves TCP (5760 may be taken)
+        url = f"tcp:127.0.0.1:{tcp_port}"
+    elif args.sitl:
         url = "udpin:127.0.0.1:0"  # an ephemeral port, given to the SITL as its API peer
     elif args.connect:
         url = args.connect
     else:
         url = f"udpin:0.0.0.0:{args.udp if args.udp is not None else 14540}"
+    child = None
     try:  # nothing is written before the link is open
+        if sitl_tcp:
+            child = _start_sitl(args, tcp_port, plant_hz)
+            _wait_listening(tcp_port, child)
         conn = link.connect(url)
     except (OSError, ValueError, OverflowError) as exc:
+        _stop_child(child)
         print(f"smc-offboard: cannot open {url}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except ImportError as exc:  # pymavlink's serial link imports pyserial when it opens one
@@ -362,6 +432,7 @@ def main(argv: list[str] | None = None) -> int:
         tlog = link.TlogWriter(args.out / "flight.tlog")
     except OSError as exc:
         conn.close()
+        _stop_child(child)
         print(f"smc-offboard: cannot write into --out {args.out}: {exc}", file=sys.stderr)
         return EXIT_USAGE
     status = _StatusLine(args.quiet)
@@ -370,14 +441,14 @@ def main(argv: list[str] | None = None) -> int:
                        land=not args.no_land, lockstep=args.lockstep or (args.sitl and
                                                                          not args.realtime),
                        euler_rates=args.euler_rates, heartbeat_timeout_s=args.heartbeat_timeout,
-                       telemetry_timeout_s=args.telemetry_timeout)
-    child = None
+                       telemetry_timeout_s=args.telemetry_timeout,
+                       ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options)
     flight = None
     code, reason = EXIT_OK, ""
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         try:
-            if args.sitl:
+            if args.sitl and not sitl_tcp:
                 bound = link.local_port(conn)
                 url = f"udpin:127.0.0.1:{bound}"
                 child = _start_sitl(args, bound, plant_hz)
@@ -398,6 +469,7 @@ def main(argv: list[str] | None = None) -> int:
             done = (flight.abort_to_safe_mode(reason) if flight is not None
                     else "nothing was flying")
             print(f"smc-offboard: {reason}; {done}", file=sys.stderr)
+        _restore(flight)
         tlog.close()
         _stop_child(child)
         child = None
@@ -415,6 +487,15 @@ def main(argv: list[str] | None = None) -> int:
         tlog.close()
         conn.close()
         _stop_child(child)
+
+
+def _restore(flight: OffboardFlight | None) -> None:
+    """Put back what the flight set on the autopilot (GUID_OPTIONS), one line."""
+    if flight is None:
+        return
+    done = flight.restore_parameters()
+    if done is not None:
+        print(f"smc-offboard: {done}", file=sys.stderr)
 
 
 def _results(args: argparse.Namespace, flight: OffboardFlight | None,

@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 from smc_offboard import flight_modes as fm
-from smc_offboard import link
+from smc_offboard import frames, link
 from smc_offboard.actuator_normalisation import FullScale
 from smc_offboard.control import Controller, make_controller
 from smc_offboard.estimation import EulerRateDifferentiator
@@ -46,9 +46,20 @@ from smc_offboard.log_schema import (
     START_PREFIX,
 )
 from smc_offboard.offboard.autopilot import (
+    PX4_LAST_ACTUATOR,
     FirmwareVersion,
     actuator_refusal,
     choose_output,
+)
+from smc_offboard.offboard.calibration import (
+    GUID_THRUST_AS_THRUST,
+    Limits,
+    RateLimiter,
+    ThrustScale,
+    calibration_record,
+    limits_from_params,
+    params_for,
+    thrust_scale,
 )
 from smc_offboard.offboard.commands import CommandQueue
 from smc_offboard.offboard.outputs import (
@@ -61,6 +72,9 @@ from smc_offboard.offboard.outputs import (
     make_setpoint,
     position_setpoint,
 )
+from smc_offboard.offboard.parameters import RETRIES as PARAM_RETRIES
+from smc_offboard.offboard.parameters import TIMEOUT_S as PARAM_TIMEOUT_S
+from smc_offboard.offboard.parameters import ParamClient
 from smc_offboard.offboard.telemetry import TelemetryTracker, TruthTracker
 from smc_offboard.params import PositionLoopParams, Scenario, VehicleParams
 from smc_offboard.sim import initial_state
@@ -76,6 +90,9 @@ LOCKSTEP_TELEMETRY_TIMEOUT_S = 10.0
 #: fraction of a millisecond, and a wake-up from sleep costs about as much on a small VM.
 LOCKSTEP_SPIN_S = 0.002
 
+#: Say that the position estimate is awaited once it has not come for this long.
+ESTIMATE_NOTE_S = 2.0
+
 #: Exit codes of a flight (also the CLI's).
 EXIT_OK, EXIT_ABORTED, EXIT_USAGE, EXIT_LINK, EXIT_CONTROLLER = 0, 1, 2, 3, 4
 
@@ -89,6 +106,17 @@ _NAN = math.nan
 NO_COMMAND = Command(_NAN, (_NAN, _NAN, _NAN))
 NO_STATUS = ControlStatus((_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4,
                           (_NAN, _NAN, _NAN), (_NAN, _NAN, _NAN))
+
+
+def _minus(a: tuple[float, float, float], b: tuple[float, float, float]) -> tuple[
+        float, float, float]:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _shifted(r: Reference, by: tuple[float, float, float]) -> Reference:
+    """``r`` moved by ``by`` (scenario frame -> the autopilot's local frame)."""
+    p = r.pos_enu_m
+    return replace(r, pos_enu_m=(p[0] + by[0], p[1] + by[1], p[2] + by[2]))
 
 
 def _measured_dt(dt: float, period: float) -> float:
@@ -124,6 +152,15 @@ class FlightConfig:
     takeoff_speed_m_s: float = 0.5
     settle_s: float = 2.0
     land_timeout_s: float = 60.0
+    #: wait this long for the autopilot's position estimate (ArduPilot: EKF origin and home;
+    #: arming is refused before) and retry a refused arming within it
+    ekf_timeout_s: float = 90.0
+    #: ArduPilot without GUID_OPTIONS bit 3: set it (PARAM_SET) and restore it afterwards
+    set_guid_options: bool = False
+    #: the take-off reference waits while the vehicle lags it by more than this (m, rad)
+    takeoff_lag_m: float = 0.5
+    takeoff_lag_rad: float = 0.5
+    takeoff_yaw_rate_rad_s: float = 0.5
 
 
 @dataclass
@@ -144,6 +181,8 @@ class FlightResult:
     output: str = ""
     output_reason: str = ""
     autopilot_version: str | None = None
+    calibration: dict[str, Any] | None = None
+    anchor_enu_m: tuple[float, float, float] | None = None
 
 
 def matches_truth(s: VehicleState, truth: VehicleState) -> bool:
@@ -208,6 +247,30 @@ class OffboardFlight:
         self.port = port
         self.vehicle = vehicle
         self.fs = FullScale.of(vehicle)
+        self._gains, self._position_loop = gains, position_loop
+        #: SET_ATTITUDE_TARGET's scale and limits, from the autopilot's parameters (rates and
+        #: attitude outputs); None until read
+        self.limits = Limits()
+        self.scale: ThrustScale | None = None
+        self.params: ParamClient | None = None
+        self.params_read: dict[str, float] = {}
+        self.rate_limiter = RateLimiter(self.limits)
+        self.warnings: list[str] = []
+        self._restore: tuple[str, float] | None = None  # a parameter set by us, old value
+        #: where the scenario's origin is in the autopilot's local frame (ENU): the take-off
+        #: point, not the local origin (PX4 1.14+ SIH: 1-2 m off the ground)
+        self.anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.anchored = False
+        self._armed_at_start = False
+        self.origin_seen = False
+        self._estimate_noted = False
+        self._estimate_since: float | None = None
+        self._next_origin_request = -math.inf
+        self._arm_retry_at: float | None = None
+        self._last_statustext = ""
+        self._takeoff_frozen_s = 0.0
+        self._step_s = 0.0
+        self._arm_noted = False
         #: The law, or None when the autopilot's own cascade flies the reference (position).
         self.ctrl: Controller | None = None if cfg.output == "position" else make_controller(
             cfg.controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
@@ -257,7 +320,9 @@ class OffboardFlight:
     def run(self) -> FlightResult:
         self.started = self.clock()
         self._wait_heartbeat()
+        self._armed_at_start = self.armed  # already flying: the take-off point is home
         self._choose_output()
+        self._calibrate()
         self._request_streams()
         # a neutral setpoint until the first control step: it also starts a lockstep SITL,
         # which streams nothing before a setpoint arrives (ignored outside OFFBOARD)
@@ -296,7 +361,19 @@ class OffboardFlight:
                                self._stats(), TRUTH_HIL, None, tel)
         version = None if self.autopilot_version is None else str(self.autopilot_version)
         return replace(res, output=self.output or "", output_reason=self.output_reason,
-                       autopilot_version=version)
+                       autopilot_version=version, calibration=self.calibration(),
+                       anchor_enu_m=self.anchor if self.anchored else None)
+
+    def calibration(self) -> dict[str, Any] | None:
+        """metrics.json ``calibration`` (rates and attitude outputs): the hover throttle and
+        limits used, the parameters read, the warnings, the share of rate-limited steps."""
+        if self.scale is None:
+            return None
+        lim = self.rate_limiter
+        return calibration_record(self.limits, self.scale, self.params_read,
+                                  rate_limited_fraction=(lim.limited_steps / lim.steps
+                                                         if lim.steps else 0.0),
+                                  warnings=list(self.warnings))
 
     def abort_to_safe_mode(self, reason: str = "") -> str:
         """Best effort after a fault: stop commanding, ask for land (or hold with --no-land);
@@ -375,6 +452,101 @@ class OffboardFlight:
         self.commands.cancel(request)
         self.commands.cancel(link.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
 
+    # ------------------------------------------------------------------ parameters
+    def _warn(self, text: str) -> None:
+        """One clear line on stderr (also with --quiet) and in the log."""
+        self.warnings.append(text)
+        if self.notify is not None:
+            self.notify(f"warning: {text}")
+        self._log_text(f"SMC warning: {text}")
+
+    def _say(self, text: str) -> None:
+        if self.notify is not None:
+            self.notify(text)
+        self._log_text(f"SMC: {text}")
+
+    def _param_exchange(self, until: Callable[[], bool], budget_s: float) -> None:
+        """Serve the link (heartbeat, messages, parameter retries) until ``until()`` or
+        ``budget_s`` has passed."""
+        assert self.params is not None
+        deadline = self.clock() + budget_s
+        while not until() and self.clock() < deadline:
+            self._heartbeat_out()
+            for msg in self.port.receive(0.01):
+                self._on_message(msg)
+            self.params.poll()
+            self.commands.poll()
+
+    def _calibrate(self) -> None:
+        """Rates and attitude outputs: read the autopilot's hover throttle and limits, scale
+        SET_ATTITUDE_TARGET's thrust to its hover throttle, keep tilt within its limit; on
+        ArduPilot check GUID_OPTIONS bit 3 (thrust as thrust)."""
+        if self.output not in ("rates", "attitude") or self.target is None:
+            return
+        names = params_for(self.autopilot)
+        self.params = ParamClient(self.port.send, self.clock, self.target,
+                                  bytewise=self.autopilot == fm.MAV_AUTOPILOT_PX4)
+        self.params.read(names)
+        self._param_exchange(lambda: not self.params.busy(),  # type: ignore[union-attr]
+                             (PARAM_RETRIES + 1) * PARAM_TIMEOUT_S + 0.5)
+        self.params_read = {n: self.params.values[n] for n in names if n in self.params.values}
+        self.limits = limits_from_params(self.autopilot, self.params_read)
+        if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            self._check_guid_options()
+        self.scale = thrust_scale(self.vehicle, self.limits)
+        self.rate_limiter = RateLimiter(self.limits)
+        if self.scale.warning is not None:
+            self._warn(self.scale.warning)
+        tilt = self.limits.tilt_max_rad
+        if tilt < self._position_loop.max_tilt_rad and self.ctrl is not None:
+            # the flat map's tilt clamp at the autopilot's (ANGLE_MAX, MPC_TILTMAX_AIR)
+            loop = replace(self._position_loop, max_tilt_rad=tilt)
+            self.ctrl = make_controller(self.cfg.controller, self._gains, self.vehicle,
+                                        loop)  # type: ignore[arg-type]
+
+    def _check_guid_options(self) -> None:
+        assert self.params is not None
+        g = self.limits.guid_options
+        if g is not None and g & GUID_THRUST_AS_THRUST:
+            return
+        what = ("GUID_OPTIONS could not be read" if g is None else
+                f"GUID_OPTIONS = {g} has no bit 3 ({GUID_THRUST_AS_THRUST})")
+        if not self.cfg.set_guid_options or g is None:
+            raise FlightAborted(
+                f"{what}: ArduCopter would take SET_ATTITUDE_TARGET's thrust as a climb rate; "
+                f"set GUID_OPTIONS to {(g or 0) | GUID_THRUST_AS_THRUST} or pass "
+                f"--set-guid-options (set for the flight, restored afterwards)", EXIT_USAGE)
+        new = g | GUID_THRUST_AS_THRUST
+        self.params.set("GUID_OPTIONS", float(new))
+        self._param_exchange(lambda: not self.params.busy(),  # type: ignore[union-attr]
+                             (PARAM_RETRIES + 1) * PARAM_TIMEOUT_S + 0.5)
+        if self.params.values.get("GUID_OPTIONS") != float(new):
+            raise FlightAborted(f"{what} and setting it to {new} was not confirmed "
+                                "(no PARAM_VALUE with the new value)")
+        self._restore = ("GUID_OPTIONS", float(g))
+        self.limits = replace(self.limits, guid_options=new)
+        self.params_read["GUID_OPTIONS"] = float(new)
+        self._say(f"GUID_OPTIONS set to {new} (was {g}; restored at the end)")
+
+    def restore_parameters(self) -> str | None:
+        """Put back a parameter this flight set (also after an abort); what was done, or
+        None when there was nothing to restore."""
+        if self._restore is None or self.params is None:
+            return None
+        name, old = self._restore
+        self._restore = None
+        self.params.set(name, old)
+        try:
+            self._param_exchange(lambda: not self.params.setting(name),  # type: ignore[union-attr]
+                                 (PARAM_RETRIES + 1) * PARAM_TIMEOUT_S + 0.5)
+        except (OSError, FlightAborted) as exc:
+            return f"could not restore {name} to {old:g}: {exc}"
+        if self.params.values.get(name) == old:
+            text = f"{name} restored to {old:g}"
+            self._log_text(f"SMC: {text}")
+            return text
+        return f"could not restore {name} to {old:g} (not confirmed): set it by hand"
+
     def _request_streams(self) -> None:
         interval_us = 1e6 / self.cfg.rate_hz
         # ATTITUDE_QUATERNION: used if sent; HIL_STATE_QUATERNION: a simulator's ground truth,
@@ -403,7 +575,7 @@ class OffboardFlight:
         self.commands.poll()
         if self.cfg.lockstep and self.commands.busy():
             pass  # in lockstep a command takes effect between two control steps
-        elif self.tracker.ready() or self._realtime_step_due(now):
+        elif self._estimate_ready() and (self.tracker.ready() or self._realtime_step_due(now)):
             self._control_step(now)
             self.commands.poll()  # commands queued by this step leave after its setpoint
         elif self.cfg.lockstep and self.tracker.not_newer:
@@ -418,11 +590,49 @@ class OffboardFlight:
             reason = self.tracker.stale(now)
             if reason is not None:
                 raise FlightAborted(f"telemetry lost: {reason}", EXIT_LINK)
-        elif now - self.commands.created > self.cfg.heartbeat_timeout_s + 5.0:
-            raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
+        if not self._estimate_ready():
+            self._wait_for_estimate(now)
         self._status(now)
         if self.port.tlog is not None:
             self.port.tlog.flush()
+
+    def _estimate_ready(self) -> bool:
+        """The autopilot has a position estimate: LOCAL_POSITION_NED (which PX4 and ArduPilot
+        send only once their estimator has an origin), on ArduPilot also its EKF origin or
+        home (GPS_GLOBAL_ORIGIN / HOME_POSITION; arming is refused before)."""
+        if not self.tracker.has_state():
+            return False
+        if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            return self.origin_seen or self.home is not None
+        return True
+
+    def _wait_for_estimate(self, now: float) -> None:
+        """Before the estimate: say so once, ask again for the origin and home every 2 s, give
+        up after ``ekf_timeout_s`` (after ``heartbeat_timeout_s + 5`` when not even ATTITUDE
+        comes, i.e. no telemetry at all)."""
+        waited = now - self.commands.created
+        if not self.tracker.has_attitude() and self.autopilot != fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            if waited > self.cfg.heartbeat_timeout_s + 5.0:
+                raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
+            return
+        if self._estimate_since is None:
+            self._estimate_since = now
+        quick = self.autopilot != fm.MAV_AUTOPILOT_ARDUPILOTMEGA  # ArduPilot's takes 20-40 s
+        if not self._estimate_noted and (not quick or now - self._estimate_since
+                                         > ESTIMATE_NOTE_S):
+            self._estimate_noted = True
+            self._say(f"waiting for the autopilot's position estimate (EKF origin and home, "
+                      f"LOCAL_POSITION_NED) up to {self.cfg.ekf_timeout_s:g} s")
+        if waited > self.cfg.ekf_timeout_s:
+            missing = ("LOCAL_POSITION_NED" if not self.tracker.has_state()
+                       else "its EKF origin or home (GPS_GLOBAL_ORIGIN / HOME_POSITION)")
+            raise FlightAborted(f"no position estimate within {self.cfg.ekf_timeout_s:g} s: "
+                                f"the autopilot sent no {missing} (--ekf-timeout)", EXIT_LINK)
+        if now >= self._next_origin_request and not self.commands.busy():
+            self._next_origin_request = now + 2.0
+            for name in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
+                self.commands.submit(link.MAV_CMD_REQUEST_MESSAGE, (link.MESSAGE_IDS[name],),
+                                     optional=True)
 
     def _realtime_step_due(self, now: float) -> bool:
         return (not self.cfg.lockstep and self.tracker.has_state()
@@ -462,6 +672,13 @@ class OffboardFlight:
                                       or self.autopilot_version)
         elif mtype == "HOME_POSITION":
             self.home = link.home_position(msg) or self.home
+        elif mtype == "GPS_GLOBAL_ORIGIN":
+            self.origin_seen = True
+        elif mtype == "PARAM_VALUE":
+            if self.params is not None:
+                self.params.on_param_value(msg)
+        elif mtype == "STATUSTEXT":
+            self._last_statustext = link.statustext_str(msg)
         elif mtype == "HEARTBEAT":
             self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
             self.custom_mode = msg.custom_mode
@@ -481,20 +698,22 @@ class OffboardFlight:
 
     # ------------------------------------------------------------------ control
     def _control_step(self, now: float) -> None:
-        s = self.tracker.take()
+        s = self._in_scenario_frame(self.tracker.take())
         if self.last_step_t is not None and s.t_s <= self.last_step_t:
             return
         dt = self.period if self.last_step_t is None else _measured_dt(
             s.t_s - self.last_step_t, self.period)
+        self._step_s = 0.0 if self.last_step_t is None else s.t_s - self.last_step_t
         self.last_step_t = s.t_s
         if self.first_step_t is None:
             self.first_step_t = s.t_s
         self.last_step_wall = now
-        self._advance_phase(s)
+        s = self._advance_phase(s)
         sp: Setpoint
         if self.ctrl is None:  # the autopilot's cascade flies the reference
             t_ref, ref = self._reference(s)
-            cmd, status, sp = NO_COMMAND, NO_STATUS, position_setpoint(ref)
+            cmd, status = NO_COMMAND, NO_STATUS
+            sp = position_setpoint(_shifted(ref, self.anchor))
         else:
             if self.cfg.euler_rates == "differentiated":
                 s = replace(s, euler_rates_rad_s=self.differentiator.update(s.t_s,
@@ -505,7 +724,7 @@ class OffboardFlight:
                 raise FlightAborted(f"controller fault: non-finite command at t = {s.t_s:.3f} "
                                     "s", EXIT_CONTROLLER)
             assert self.output is not None
-            sp = make_setpoint(self.output, cmd, status, self.fs)
+            sp = self._make_setpoint(cmd, status, dt)
         msg = self._setpoint_message(sp, s.t_s)
         self.port.send(msg)
         self.last_setpoint = msg
@@ -514,6 +733,26 @@ class OffboardFlight:
             self.scenario_done = True
             self._log_text(END_TEXT)
             self._enter("landing", s)
+
+    def _make_setpoint(self, cmd: Command, status: ControlStatus, dt: float) -> Setpoint:
+        """The output's setpoint; SET_ATTITUDE_TARGET scaled to the autopilot's hover throttle,
+        its tilt and body rates kept within the autopilot's limits."""
+        assert self.output is not None
+        if self.scale is None:
+            return make_setpoint(self.output, cmd, status, self.fs)
+        fs = replace(self.fs, thrust_n=self.scale.full_scale_n)
+        sp = make_setpoint(self.output, cmd, status, fs, self.limits.tilt_max_rad,
+                           self.limits.thrust_range)
+        if isinstance(sp, AttitudeSetpoint) and self.output == "rates":
+            sp = replace(sp, body_rates_frd_rad_s=self.rate_limiter(sp.body_rates_frd_rad_s,
+                                                                     dt))
+        return sp
+
+    def _in_scenario_frame(self, s: VehicleState) -> VehicleState:
+        """Telemetry relative to the take-off point (the scenario's origin)."""
+        if not self.anchored:
+            return s
+        return replace(s, pos_enu_m=_minus(s.pos_enu_m, self.anchor))
 
     def _setpoint_message(self, sp: Setpoint, t_s: float) -> Any:
         assert self.target is not None
@@ -531,11 +770,31 @@ class OffboardFlight:
             t = s.t_s - self.phase_t0
             return t, self.traj(t)
         if self.phase == "takeoff" and self.takeoff_traj is not None:
-            return s.t_s - self.phase_t0, self.takeoff_traj(s.t_s - self.phase_t0)
+            return self._takeoff_reference(s)
         if self.hold_ref is None:
             self.hold_ref = Reference(s.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
                                       s.euler_rad[2])
         return 0.0, self.hold_ref
+
+    def _takeoff_reference(self, s: VehicleState) -> tuple[float, Reference]:
+        """The take-off path's reference; its clock waits (the reference holds still) while
+        the vehicle lags it by more than ``takeoff_lag_m`` / ``takeoff_lag_rad``, e.g. on the
+        ground while the motors spool up, so that it never lifts off into a reference that
+        ran away (ArduCopter took 2.6 s to leave the ground in the shared flight)."""
+        assert self.takeoff_traj is not None
+        t = s.t_s - self.phase_t0 - self._takeoff_frozen_s
+        ref = self.takeoff_traj(t)
+        if t > 0.0 and t < self.takeoff_end and self._lags(s, ref):
+            self._takeoff_frozen_s += self._step_s
+            t = s.t_s - self.phase_t0 - self._takeoff_frozen_s
+            r = self.takeoff_traj(t)
+            ref = Reference(r.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), r.yaw_rad)
+        return t, ref
+
+    def _lags(self, s: VehicleState, ref: Reference) -> bool:
+        return (math.dist(s.pos_enu_m, ref.pos_enu_m) > self.cfg.takeoff_lag_m
+                or abs(math.remainder(ref.yaw_rad - s.euler_rad[2], math.tau))
+                > self.cfg.takeoff_lag_rad)
 
     def _log_internals(self, s: VehicleState, t_ref: float, ref: Reference, cmd: Command,
                        status: ControlStatus, sp: Setpoint) -> None:
@@ -553,6 +812,7 @@ class OffboardFlight:
             self._last_error = e
             truth = self.truth.at(s.t_s, 1.5 * self.period)
             if truth is not None:
+                truth = self._in_scenario_frame(truth)
                 self.truth_recorder.append((t_ref, *truth.pos_enu_m, *truth.vel_enu_m_s,
                                             *truth.euler_rad, *truth.rates_flu_rad_s, *row[13:]))
                 if self._telemetry_is_truth and not matches_truth(s, truth):
@@ -562,50 +822,124 @@ class OffboardFlight:
     def _in_companion_mode(self) -> bool:
         return fm.is_offboard(self.autopilot, self.custom_mode)
 
-    def _advance_phase(self, s: VehicleState) -> None:
-        """Phase transitions, evaluated at each control step on the autopilot's clock."""
+    def _mode_first(self) -> bool:
+        """Switch to OFFBOARD / GUIDED before arming, and arm in it: PX4 1.14+ arms in OFFBOARD
+        once setpoints stream (and never without RC in POSCTL), ArduCopter arms in GUIDED.
+        PX4 <= 1.13 (and the built-in SITL, which reports 1.13) arms first, as before."""
+        if self.autopilot != fm.MAV_AUTOPILOT_PX4:
+            return True
+        v = self.autopilot_version
+        return v is None or (v.major, v.minor) > PX4_LAST_ACTUATOR
+
+    def _sequence(self, s: VehicleState) -> None:
+        """The next of arm / mode switch, or the flight once armed in the companion mode."""
+        armed, mode = self.armed, self._in_companion_mode()
+        if armed and mode:
+            self._enter("takeoff" if self.cfg.takeoff else "scenario", s)
+        elif self._mode_first():
+            self._enter("mode" if not mode else "arm", s)
+        else:
+            self._enter("arm" if not armed else "mode", s)
+
+    def _advance_phase(self, s: VehicleState) -> VehicleState:
+        """Phase transitions, evaluated at each control step on the autopilot's clock; the
+        state in the scenario's frame (it changes when the take-off point is taken)."""
         if self.phase == "prestream":
             if self.hold_ref is None:
                 self.phase_t0 = s.t_s
             if s.t_s - self.phase_t0 >= self.cfg.prestream_s and not self.commands.busy():
-                if self.armed:
-                    self._enter("mode", s)
-                else:
-                    self._enter("arm", s)
+                self._sequence(s)
         elif self.phase == "arm":
             if self.armed:
-                self._enter("mode", s)
+                self._sequence(s)
+            elif not self.commands.busy():
+                self._arm_refused(s)
         elif self.phase == "mode":
             if self._in_companion_mode():
-                self._enter("takeoff" if self.cfg.takeoff else "scenario", s)
+                self._sequence(s)
         elif self.phase in ("takeoff", "scenario"):
             if not self._in_companion_mode():
                 raise FlightAborted(f"the autopilot left "
                                     f"{'OFFBOARD' if self.autopilot == 12 else 'GUIDED'} "
                                     f"(now {fm.mode_name(self.autopilot, self.custom_mode)})")
-            if self.phase == "takeoff" and s.t_s - self.phase_t0 >= self.takeoff_end:
+            if self.phase == "takeoff" and (s.t_s - self.phase_t0 - self._takeoff_frozen_s
+                                            >= self.takeoff_end):
                 self._enter("scenario", s)
         elif self.phase == "landing":
             if not self.armed or not self.cfg.land:
                 self.phase = "done"
             elif s.t_s - self.phase_t0 > self.cfg.land_timeout_s:
-                self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (0.0, 21196.0))
+                # a normal disarm: PX4 refuses it until its land detector says landed (and then
+                # disarms by itself, COM_DISARM_LAND); never forced in the air
+                self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (0.0,), optional=True)
+                self._warn(f"still armed {self.cfg.land_timeout_s:g} s after LAND: asked for "
+                           "a normal disarm (refused while not landed)")
                 self.phase = "done"
+        if self.phase == "takeoff" and not self.anchored:
+            return self._anchor_at(s)
+        return s
+
+    def _arm_refused(self, s: VehicleState) -> None:
+        """The arm command was refused or not answered: ask again every second while the
+        estimate may still be settling (ArduPilot's pre-arm checks after the EKF origin),
+        until ``ekf_timeout_s`` from the start; then give up with the refusal."""
+        now = self.clock()
+        if self._arm_retry_at is None:
+            self._arm_retry_at = now + 1.0
+            return
+        if now < self._arm_retry_at:
+            return
+        result = self.commands.result_of(link.MAV_CMD_COMPONENT_ARM_DISARM)
+        why = ("no COMMAND_ACK" if result is None else link.mav_result_name(result))
+        if self._last_statustext:
+            why += f" ({self._last_statustext})"
+        if now - self.commands.created > max(self.cfg.ekf_timeout_s,
+                                             self.cfg.prestream_s + 10.0):
+            raise FlightAborted(f"arming refused: {why}")
+        if not self._arm_noted:
+            self._arm_noted = True
+            self._say(f"arming refused ({why}); asking again every second up to "
+                      f"{self.cfg.ekf_timeout_s:g} s after the start")
+        self._arm_retry_at = None
+        self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), optional=True)
+
+    def _anchor_at(self, s: VehicleState) -> VehicleState:
+        """Take the vehicle's position on the ground, armed, as the scenario's origin (the
+        take-off point; PX4's and ArduPilot's local origin is where the estimator started,
+        in SIH 1-2 m off the ground); the take-off path starts from it."""
+        if not self._armed_at_start:
+            self.anchor = s.pos_enu_m
+        elif self.home is not None:  # in the air already: home is where it took off
+            self.anchor = frames.ned_to_enu(self.home[1])
+        self.anchored = True
+        s = self._in_scenario_frame(s)
+        if self.ctrl is not None:  # what it did on the ground, disarmed or spooling, is gone
+            self.ctrl.reset()
+        self.rate_limiter.reset()
+        self._make_takeoff(s)
+        x, y, z = self.anchor
+        self._log_text(f"SMC: take-off point (local ENU) {x:.3f} {y:.3f} {z:.3f} m")
+        return s
+
+    def _make_takeoff(self, s: VehicleState) -> None:
+        dist = math.dist(s.pos_enu_m, self.initial_pos)
+        yaw1 = self.cfg.scenario.trajectory.yaw_rad
+        turn = abs(math.remainder(yaw1 - s.euler_rad[2], math.tau))
+        duration = max(3.0, dist / self.cfg.takeoff_speed_m_s,
+                       turn / self.cfg.takeoff_yaw_rate_rad_s)
+        self.takeoff_traj = transition(s.pos_enu_m, s.euler_rad[2], self.initial_pos, yaw1,
+                                       duration)
+        self.takeoff_end = duration + self.cfg.settle_s
+        self._takeoff_frozen_s = 0.0
 
     def _enter(self, phase: str, s: VehicleState) -> None:
         self.phase = phase
         self.phase_t0 = s.t_s
         if phase == "arm":
-            self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,))
+            self._arm_retry_at = None
+            self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), optional=True)
         elif phase == "mode":
             self._set_mode("offboard")
-        elif phase == "takeoff":
-            dist = math.dist(s.pos_enu_m, self.initial_pos)
-            duration = max(3.0, dist / self.cfg.takeoff_speed_m_s)
-            yaw1 = self.cfg.scenario.trajectory.yaw_rad
-            self.takeoff_traj = transition(s.pos_enu_m, s.euler_rad[2], self.initial_pos, yaw1,
-                                           duration)
-            self.takeoff_end = duration + self.cfg.settle_s
         elif phase == "scenario":
             if not self.cfg.takeoff and self.ctrl is not None:  # spawned at the initial
                 self.ctrl.reset()  # state: start as smc-sim does

@@ -8,7 +8,8 @@
   ``W^-1 (Psi'_ref + e'_manifold)`` from the SOSMC attitude channels (PX4 >= 1.14, ArduPilot).
 * ``attitude``: SET_ATTITUDE_TARGET with the NED->FRD quaternion of (phi_ref, theta_ref,
   psi_ref) and normalised thrust (PX4, ArduPilot).
-Thrust in both SET_ATTITUDE_TARGET modes is T divided by the full-scale thrust 4 b Omega_max^2.
+Thrust in both SET_ATTITUDE_TARGET modes is T divided by the full-scale thrust: 4 b Omega_max^2,
+or ``m g / hover`` with the autopilot's hover throttle (:mod:`smc_offboard.offboard.calibration`).
 * ``position``: no law runs here: SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with the
   reference's position, velocity, acceleration feed-forward and yaw (only the yaw rate
   ignored), flown by the autopilot's own PX4-style cascade (the ``px4_cascade`` baseline
@@ -17,10 +18,12 @@ Thrust in both SET_ATTITUDE_TARGET modes is T divided by the full-scale thrust 4
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from smc_offboard import frames
 from smc_offboard.actuator_normalisation import FullScale, normalise
+from smc_offboard.offboard.calibration import limit_tilt
 from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4
 
 OUTPUT_MODES = ("actuator", "rates", "attitude", "position")
@@ -78,13 +81,17 @@ NEUTRAL_POSITION = PositionSetpoint(IGNORE_POSITION | IGNORE_ACCELERATION | IGNO
                                     (0.0, 0.0, 0.0), 0.0)
 
 
-def _thrust01(cmd: Command, fs: FullScale) -> tuple[float, bool]:
+def _thrust01(cmd: Command, fs: FullScale, lo: float, hi: float) -> tuple[float, bool]:
     t = cmd.thrust_n / fs.thrust_n
-    return min(max(t, 0.0), 1.0), not 0.0 <= t <= 1.0
+    return min(max(t, lo), hi), not lo <= t <= hi
 
 
-def make_setpoint(mode: str, cmd: Command, status: ControlStatus, fs: FullScale) -> Setpoint:
-    """The setpoint of ``mode`` for one control step."""
+def make_setpoint(mode: str, cmd: Command, status: ControlStatus, fs: FullScale,
+                  tilt_max_rad: float = math.inf,
+                  thrust_range: tuple[float, float] = (0.0, 1.0)) -> Setpoint:
+    """The setpoint of ``mode`` for one control step; ``attitude`` with its roll and pitch
+    scaled together into ``tilt_max_rad`` (the autopilot's ANGLE_MAX / MPC_TILTMAX_AIR), the
+    thrust of both SET_ATTITUDE_TARGET modes clipped to ``thrust_range``."""
     if mode == "actuator":
         controls = normalise(cmd, fs)
         tx, ty, tz = frames.flu_to_frd(cmd.torque_flu_nm)
@@ -92,12 +99,15 @@ def make_setpoint(mode: str, cmd: Command, status: ControlStatus, fs: FullScale)
                cmd.thrust_n / fs.thrust_n)
         clipped = any(abs(a - b) > 1e-12 for a, b in zip(raw, controls, strict=True))
         return ActuatorSetpoint(controls, clipped)
-    thrust, clipped = _thrust01(cmd, fs)
+    thrust, clipped = _thrust01(cmd, fs, *thrust_range)
     if mode == "rates":
         rates = frames.flu_to_frd(status.body_rate_des_flu_rad_s)
         return AttitudeSetpoint(IGNORE_ATTITUDE, (1.0, 0.0, 0.0, 0.0), rates, thrust, clipped)
     if mode == "attitude":
-        q = frames.quat_enu_to_ned(frames.quat_from_euler(status.attitude_ref_rad))
+        phi, theta, psi = status.attitude_ref_rad
+        if math.isfinite(tilt_max_rad):
+            phi, theta = limit_tilt(phi, theta, tilt_max_rad)
+        q = frames.quat_enu_to_ned(frames.quat_from_euler((phi, theta, psi)))
         return AttitudeSetpoint(IGNORE_BODY_RATES, q, (0.0, 0.0, 0.0), thrust, clipped)
     if mode == "position":
         raise ValueError("the position output sends the reference (position_setpoint), not a "

@@ -99,6 +99,9 @@ class TelemetryTracker:
     def has_state(self) -> bool:
         return self._att.seen and self._pos.seen
 
+    def has_attitude(self) -> bool:
+        return self._att.seen
+
     def take(self, euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
         """The current state (time = the attitude's autopilot time) and clear the new flags."""
         if not self.has_state():
