@@ -12,6 +12,15 @@ offboard-loss failsafe (``COM_OBL_ACT`` <= 1.13, ``COM_OBL_RC_ACT`` 1.14+); Miss
 mission; arming is refused in flight, tilted or with a sensor problem unless forced (param2 =
 21196); disarming in flight likewise; auto-disarm ``COM_DISARM_LAND`` after landing and
 ``COM_DISARM_PRFLT`` after arming without taking off.
+
+PX4 1.14+ (``personality.health_checks``; ``UserModeIntention.cpp``, ``HealthAndArmingChecks``,
+``ModeUtil/mode_requirements.cpp``, ``Commander::arm`` / ``disarm``): a disarmed vehicle takes any
+mode it knows, the mode's requirements are checked at arming (no offboard signal, no mission, no
+manual control for Manual / Altitude / Position / Stabilized / Acro, Land and Return prevent
+arming: "Arming denied: Resolve system health failures first"); armed, a mode that cannot run is
+refused; disarming is allowed once the land detector (:mod:`smc_sitl.land_detector`) says landed
+or maybe landed, and the auto-disarm follows its ``landed``; on disarm the mode returns to the
+last one chosen that neither prevents arming nor is Takeoff (``UserModeIntention::onDisarm``).
 """
 
 from __future__ import annotations
@@ -22,6 +31,7 @@ from enum import IntEnum
 
 from smc_offboard import flight_modes as fm
 from smc_sitl.config import SitlConfig
+from smc_sitl.land_detector import LandDetector
 from smc_sitl.personalities import px4
 from smc_sitl.setpoints import Setpoint
 
@@ -99,6 +109,11 @@ class Commander:
         self._armed_at = 0.0
         self._flown = armed
         self._landed_since: float | None = None
+        #: PX4 1.14+: the land detector that decides disarming (None: the plant's contact).
+        self.land_detector: LandDetector | None = (
+            LandDetector() if self.personality.health_checks else None)
+        #: PX4 1.14+: the mode to return to on disarm (``_nav_state_after_disarming``).
+        self._after_disarm: tuple[MainMode, AutoSub] = self.mode
 
     # ---------------------------------------------------------------------------- identity
     @property
@@ -143,6 +158,12 @@ class Commander:
         if arm:
             if not force:
                 reason = self.arm_check(t, landed, tilt_rad)
+                if reason and self.personality.health_checks:
+                    # the reason is an event in PX4 (events protocol); here a STATUSTEXT too
+                    self._say(Severity.INFO, f"Preflight Fail: {reason}")
+                    self._say(Severity.CRITICAL,
+                              "Arming denied: Resolve system health failures first")
+                    return Result.TEMPORARILY_REJECTED
                 if reason:
                     self._say(Severity.CRITICAL, f"Arming denied: {reason}")
                     return Result.TEMPORARILY_REJECTED
@@ -150,6 +171,9 @@ class Commander:
             self._landed_since = t if landed else None
             self._say(Severity.INFO, "Armed by external command")
             return Result.ACCEPTED
+        ld = self.land_detector
+        if ld is not None:
+            landed = ld.landed or ld.maybe_landed
         if not landed and not force:
             self._say(Severity.CRITICAL, "Disarming denied: not landed")
             return Result.TEMPORARILY_REJECTED
@@ -164,16 +188,32 @@ class Commander:
             return "vehicle tilted"
         if self.sensor_problem:
             return self.sensor_problem
+        if self.personality.health_checks:
+            if self.mode in px4.PREVENT_ARMING:
+                return "Mode not suitable for arming"
+            return self._cannot_run(t, self.mode)
         if self.main == MainMode.OFFBOARD and not self.offboard_signal(t):
             return "no offboard setpoint stream"
         if self.mode == px4.MISSION_MODE and not self.mission_available:
             return "no valid mission"
         return ""
 
+    def _cannot_run(self, t: float, mode: tuple[MainMode, AutoSub]) -> str:
+        """PX4 1.14+ mode requirements (``modeCheck.cpp``'s event texts); empty if it can run."""
+        if mode[0] in px4.MANUAL_MAINS:
+            return "No manual control input"
+        if mode[0] == MainMode.OFFBOARD and not self.offboard_signal(t):
+            return "No offboard signal"
+        if mode == px4.MISSION_MODE and not self.mission_available:
+            return "No valid mission available"
+        return ""
+
     def _disarm(self, text: str) -> None:
         self.armed = False
         self.failsafe = False
         self._say(Severity.INFO, text)
+        if self.personality.health_checks:  # UserModeIntention::onDisarm
+            self._enter(*self._after_disarm)
 
     # ------------------------------------------------------------------------------- modes
     def set_mode(self, t: float, main: int, sub: int) -> Result:
@@ -182,6 +222,8 @@ class Commander:
         if mode is None:
             return Result.DENIED
         mm, sm = mode
+        if p.health_checks:
+            return self._set_mode_checked(t, mode)
         if not p.supported(mode):
             self._say(Severity.CRITICAL, f"Switching to mode {p.mode_name(mode)} is not "
                       "supported")
@@ -194,6 +236,25 @@ class Commander:
                       "no mission")
             return Result.TEMPORARILY_REJECTED
         self._enter(mm, sm)
+        return Result.ACCEPTED
+
+    def _set_mode_checked(self, t: float, mode: tuple[MainMode, AutoSub]) -> Result:
+        """PX4 1.14+ ``UserModeIntention::change``: always while disarmed, armed only if the
+        mode can run."""
+        p = self.personality
+        if not (p.supported(mode) or mode[0] in px4.MANUAL_MAINS):
+            self._say(Severity.CRITICAL, f"Switching to mode {p.mode_name(mode)} is not "
+                      "supported")
+            return Result.UNSUPPORTED
+        if self.armed:
+            reason = self._cannot_run(t, mode)
+            if reason:
+                self._say(Severity.CRITICAL, f"Switching to {p.mode_name(mode)} is currently "
+                          f"not available: {reason}")
+                return Result.TEMPORARILY_REJECTED
+        self._enter(*mode)
+        if mode not in px4.PREVENT_ARMING and mode != px4.TAKEOFF:
+            self._after_disarm = mode
         return Result.ACCEPTED
 
     def _enter(self, main: MainMode, sub: AutoSub) -> None:
@@ -210,11 +271,16 @@ class Commander:
     def takeoff_complete(self) -> None:
         if self.mode == (MainMode.AUTO, AutoSub.TAKEOFF):
             self._enter(MainMode.AUTO, AutoSub.LOITER)
+            if self.personality.health_checks:  # a user-intention change to Hold in PX4
+                self._after_disarm = px4.HOLD
 
     # ----------------------------------------------------------------------------- periodic
     def update(self, t: float, landed: bool) -> None:
-        """Failsafes (armed) and auto-disarm, once per control step."""
+        """Failsafes (armed) and auto-disarm, once per control step; ``landed`` is the plant's
+        ground contact (the land detector's ``landed`` on 1.14+)."""
         cm = self.cfg.commander
+        if self.land_detector is not None:
+            landed = self.land_detector.landed
         if self.armed and self.main == MainMode.OFFBOARD and self._last_sp is not None and (
                 t - self._last_sp > self.cfg.offboard.loss_timeout_s):
             action = self.cfg.offboard.loss_action if self.loss_action is None else (

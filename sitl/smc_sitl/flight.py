@@ -73,6 +73,10 @@ class FlightControl:
     def __init__(self, cfg: SitlConfig, vehicle: VehicleParams) -> None:
         self.vehicle = vehicle
         self.fs = FullScale.of(vehicle)
+        #: PX4 1.14+ personality: MC_YAW_WEIGHT (the yaw-rate feed-forward then goes in before
+        #: the rate limits and an ignored body rate holds the measured one, as PX4's
+        #: AttitudeControl / mc_rate_control); None: the 1.13 loops as they were.
+        self.yaw_weight: float | None = None
         self.configure(cfg)
         self._prev: tuple[MainMode, AutoSub, bool] | None = None
         self._hold_pos: Vec3 = (0.0, 0.0, 0.0)
@@ -90,7 +94,8 @@ class FlightControl:
         """(Re)build the loops from ``cfg`` (after a PARAM_SET); ``hover_throttle``
         (MPC_THR_HOVER) scales the position loop's thrust, None: the model's weight."""
         self.cfg = cfg
-        self.att = AttitudeControl(cfg.attitude)
+        self.att = AttitudeControl(cfg.attitude, 1.0 if self.yaw_weight is None
+                                   else self.yaw_weight)
         self.rate = RateControl(cfg.attitude, self.vehicle)
         v = self.vehicle
         if hover_throttle is not None:
@@ -170,9 +175,7 @@ class FlightControl:
             yaw = self._hold_yaw
         self.pos_target = PositionTarget(pos, vel, acc, yaw, yaw_rate)
         out = self.pos.update(s.pos_enu_m, s.vel_enu_m_s, q, pos, vel, acc, yaw, dt, landed)
-        rates_sp = self.att.update(q, out.q_sp)
-        if math.isfinite(yaw_rate):
-            rates_sp = _add_vertical_rate(q, rates_sp, yaw_rate)
+        rates_sp = self._att(q, out.q_sp, yaw_rate)
         self.target = AttitudeTarget(out.q_sp, rates_sp, out.thrust_n / self.fs.thrust_n)
         return Command(out.thrust_n, self.rate.update(s.rates_flu_rad_s, rates_sp, dt, landed))
 
@@ -182,16 +185,26 @@ class FlightControl:
         self.pos_target = None
         if sp.q_enu_flu is not None:
             q_sp = sp.q_enu_flu
-            rates_sp = self.att.update(q, q_sp)
-            if math.isfinite(sp.rates_flu_rad_s[2]):  # yaw-rate feed-forward (PX4)
-                rates_sp = _add_vertical_rate(q, rates_sp, sp.rates_flu_rad_s[2])
+            rates_sp = self._att(q, q_sp, sp.rates_flu_rad_s[2])  # yaw-rate feed-forward (PX4)
         else:
             q_sp = q
-            rates_sp = tuple(r if math.isfinite(r) else 0.0  # type: ignore[assignment]
-                             for r in sp.rates_flu_rad_s)
+            hold = s.rates_flu_rad_s if self.yaw_weight is not None else (0.0, 0.0, 0.0)
+            rates_sp = tuple(r if math.isfinite(r) else h  # type: ignore[assignment]
+                             for r, h in zip(sp.rates_flu_rad_s, hold, strict=True))
         self.target = AttitudeTarget(q_sp, rates_sp, self._thrust)
         return Command(self._thrust * self.fs.thrust_n,
                        self.rate.update(s.rates_flu_rad_s, rates_sp, dt, landed))
+
+
+    def _att(self, q: Quat, q_sp: Quat, yaw_rate: float) -> Vec3:
+        """Attitude P with the yaw-rate feed-forward: PX4 1.14+ adds it before the rate limits
+        (``AttitudeControl::update``); the 1.13 personality after them, as it always has."""
+        if self.yaw_weight is not None:
+            return self.att.update(q, q_sp, yaw_rate)
+        rates_sp = self.att.update(q, q_sp)
+        if math.isfinite(yaw_rate):
+            rates_sp = _add_vertical_rate(q, rates_sp, yaw_rate)
+        return rates_sp
 
 
 def _add_vertical_rate(q: Quat, rates_flu: Vec3, rate_z: float) -> Vec3:

@@ -244,6 +244,23 @@ class TimesyncIn:
 
 
 @dataclass(frozen=True, slots=True)
+class GuidedStopIn:
+    """A guided-mode target ArduCopter refuses and answers by stopping (``mode_guided.init``:
+    hold where it is); ``why`` says which rule."""
+
+    why: str
+
+
+@dataclass(frozen=True, slots=True)
+class DataStreamIn:
+    """REQUEST_DATA_STREAM (ArduPilot's stream groups): group id, rate (Hz), start/stop."""
+
+    stream_id: int
+    rate_hz: int
+    start: bool
+
+
+@dataclass(frozen=True, slots=True)
 class PingIn:
     time_usec: int
     seq: int
@@ -252,7 +269,7 @@ class PingIn:
 
 
 Inbound = (CommandIn | SetpointIn | ParamListIn | ParamReadIn | ParamSetIn | TimesyncIn | PingIn
-           | SetModeIn | MissionIn | FtpIn)
+           | SetModeIn | MissionIn | FtpIn | DataStreamIn | GuidedStopIn)
 
 
 # ------------------------------------------------------------------------------------ decode
@@ -395,9 +412,63 @@ def decode(m: Message) -> Inbound | None:
         return ParamSetIn(_param_name(m.param_id), param_from_wire(m.param_value, m.param_type))
     if mid == mav2.MAVLINK_MSG_ID_TIMESYNC:
         return TimesyncIn(m.tc1, m.ts1)
+    if mid == mav2.MAVLINK_MSG_ID_REQUEST_DATA_STREAM:
+        return DataStreamIn(m.req_stream_id, m.req_message_rate, m.start_stop != 0)
     if mid == mav2.MAVLINK_MSG_ID_PING:
         return PingIn(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent())
     return None
+
+
+def _decode_attitude_ardupilot(m: Message) -> SetpointIn | GuidedStopIn:
+    """SET_ATTITUDE_TARGET as ArduCopter's ``handle_message_set_attitude_target`` takes it:
+    thrust ignored (64), a quaternion off unit length by more than 1e-3, or some but not all
+    three body rates ignored: stop (hold). All rates ignored = zero rates; a quaternion ignored
+    (128) = a body-rate target. The thrust stays raw (0..1 climb-rate stick or -1..1 thrust
+    per GUID_OPTIONS, the flight mode's business); NaN is the middle of its range, as
+    ``constrain_float``."""
+    mask = m.type_mask
+    if mask & 64:
+        return GuidedStopIn("thrust ignored")
+    q_enu = None
+    if not mask & 128:
+        q = tuple(float(c) for c in m.q)
+        n = math.sqrt(sum(c * c for c in q)) if all(math.isfinite(c) for c in q) else NAN
+        if not abs(n - 1.0) <= 1e-3:
+            return GuidedStopIn("attitude quaternion not unit length")
+        q_enu = frames.quat_ned_to_enu(frames.quat_normalise(q))  # type: ignore[arg-type]
+    ignored = mask & 7
+    if ignored == 7:
+        rates = (0.0, 0.0, 0.0)
+    elif ignored == 0:
+        rates = (m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate)
+        if not all(math.isfinite(r) for r in rates):
+            return GuidedStopIn("body rate not finite")
+    else:
+        return GuidedStopIn("body rates ill-defined")
+    thrust = m.thrust if math.isfinite(m.thrust) else NAN
+    return SetpointIn(AttitudeSetpoint(q_enu, frames.frd_to_flu(rates), thrust))
+
+
+def decode_ardupilot(m: Message) -> Inbound | None:
+    """:func:`decode` with ArduCopter's rules for the guided targets: SET_ATTITUDE_TARGET as
+    :func:`_decode_attitude_ardupilot`, a position target it cannot use (bad frame, force,
+    nothing to follow, not finite) is a stop (``mode_guided.init(true)``), actuator controls
+    are not an ArduCopter input (ignored), PARAM_SET's value is the number itself (a C cast
+    for integer types, not PX4's bytewise encoding)."""
+    mid = m.get_msgId()
+    if mid == mav2.MAVLINK_MSG_ID_SET_ATTITUDE_TARGET:
+        return _decode_attitude_ardupilot(m)
+    if mid == mav2.MAVLINK_MSG_ID_SET_ACTUATOR_CONTROL_TARGET:
+        return None
+    if mid == mav2.MAVLINK_MSG_ID_PARAM_SET:  # the value is a float, cast (GCS_Param.cpp)
+        return ParamSetIn(_param_name(m.param_id), m.param_value)
+    if mid in (mav2.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED,
+               mav2.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT):
+        try:
+            return decode(m)
+        except BadInputError as exc:
+            return GuidedStopIn(str(exc))
+    return decode(m)
 
 
 def _param_name(raw: str | bytes) -> str:
@@ -430,6 +501,7 @@ def param_from_wire(value: float, param_type: int) -> float:
 # ------------------------------------------------------------------------------------ encode
 def encode_heartbeat(base_mode: int, custom_mode: int, system_status: int,
                      autopilot: int = MAV_AUTOPILOT_PX4) -> Message:
+    """HEARTBEAT of a quadrotor (MAVLink 2: mavlink_version 3)."""
     return mav2.MAVLink_heartbeat_message(MAV_TYPE_QUADROTOR, autopilot, base_mode,
                                           custom_mode, system_status, 3)
 
@@ -450,15 +522,34 @@ def encode_param_value(name: str, value: float | int, is_int: bool, count: int,
     return mav2.MAVLink_param_value_message(name.encode("ascii"), wire, ptype, count, index)
 
 
+def encode_param_value_cast(name: str, value: float, param_type: int, count: int,
+                            index: int) -> Message:
+    """PARAM_VALUE as ArduPilot sends it: the value as a float (C cast, not bytewise) with the
+    declared MAV_PARAM_TYPE (``GCS_Param.cpp``)."""
+    return mav2.MAVLink_param_value_message(name.encode("ascii"), float(value), param_type,
+                                            count, index)
+
+
+def encode_gps_global_origin(lat_deg: float, lon_deg: float, alt_m: float,
+                             time_usec: int) -> Message:
+    """GPS_GLOBAL_ORIGIN: the EKF origin (degE7, mm AMSL)."""
+    return mav2.MAVLink_gps_global_origin_message(int(round(lat_deg * 1e7)),
+                                                  int(round(lon_deg * 1e7)),
+                                                  int(round(alt_m * 1000)), time_usec)
+
+
 def encode_message_interval(message_id: int, interval_us: int) -> Message:
     return mav2.MAVLink_message_interval_message(message_id, interval_us)
 
 
-def encode_autopilot_version(uid: int, capabilities: int, flight_sw_version: int) -> Message:
-    """AUTOPILOT_VERSION: the personality's capabilities and version (PX4: major << 24 |
-    minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE)."""
+def encode_autopilot_version(uid: int, capabilities: int, flight_sw_version: int,
+                             custom_version: bytes = b"") -> Message:
+    """AUTOPILOT_VERSION: the personality's capabilities and version (PX4 and ArduPilot: major
+    << 24 | minor << 16 | patch << 8 | FIRMWARE_VERSION_TYPE); ``custom_version`` the first 8
+    characters of the git hash (ArduPilot's flight_custom_version)."""
+    custom = list(custom_version[:8].ljust(8, b"\0"))
     return mav2.MAVLink_autopilot_version_message(
-        capabilities, flight_sw_version, flight_sw_version, 0, 0, [0] * 8, [0] * 8, [0] * 8,
+        capabilities, flight_sw_version, flight_sw_version, 0, 0, custom, [0] * 8, [0] * 8,
         0, 0, uid)
 
 
@@ -603,14 +694,15 @@ def _global_position_int(t: Telemetry) -> Message:
     vn, ve, vd = t.vel_ned_m_s
     return mav2.MAVLink_global_position_int_message(
         _ms(t), int(round(t.lat_deg * 1e7)), int(round(t.lon_deg * 1e7)),
-        int(round(t.alt_amsl_m * 1000)), int(round(-t.pos_ned_m[2] * 1000)),
+        int(round(t.alt_amsl_m * 1000)), int(round(t.relative_alt_m * 1000)),
         int(round(vn * 100)), int(round(ve * 100)), int(round(vd * 100)), hdg)
 
 
 def _home_position(t: Telemetry) -> Message:
+    lat, lon, alt, x, y, z = t.home_position
     return mav2.MAVLink_home_position_message(
-        int(round(t.home_lat_deg * 1e7)), int(round(t.home_lon_deg * 1e7)),
-        int(round(t.home_alt_m * 1000)), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
+        int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), x, y, z,
+        [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
         t.time_boot_us)
 
 
@@ -649,9 +741,9 @@ def _estimator_status(t: Telemetry) -> Message:
 
 
 def _altitude(t: Telemetry) -> Message:
-    rel = -t.pos_ned_m[2]
-    return mav2.MAVLink_altitude_message(t.time_boot_us, t.alt_amsl_m, t.alt_amsl_m, rel, rel,
-                                         rel, NAN)
+    rel, local = t.relative_alt_m, -t.pos_ned_m[2]
+    return mav2.MAVLink_altitude_message(t.time_boot_us, t.alt_amsl_m, t.alt_amsl_m, local,
+                                         rel, rel, NAN)
 
 
 def _position_target_local_ned(t: Telemetry) -> Message:
@@ -897,4 +989,137 @@ class Link:
         mav.buf_index = 0
         mav.expected_length = mav2.HEADER_LEN_V1 + 2
         mav.have_prefix_error = False
+        return good
+
+
+class TcpLink(Link):
+    """A MAVLink TCP server, as ArduPilot SITL's SERIAL0 (``tcp:5760``): it listens, takes one
+    client at a time (a new one once the last has gone), reads the byte stream with one
+    parser and writes without blocking (what the client does not take is dropped beyond
+    :attr:`MAX_BACKLOG`, as a full UART buffer drops). ``peer_gone`` is set when the client
+    closes its end; :attr:`port` is the listening port (``--tcp 0`` = any free one)."""
+
+    MAX_BACKLOG = 1 << 20
+
+    def __init__(self, name: str, bind: tuple[str, int], system_id: int, component_id: int,
+                 signing_key: bytes | None = None, link_id: int = 0) -> None:
+        self.name = name
+        self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.server.bind(bind)
+        self.server.listen(1)
+        self.server.setblocking(False)
+        self.client: socket.socket | None = None
+        self.sock = self.server
+        self.peer: tuple[str, int] = ("", 0)
+        self.partner_set = False
+        self.peer_gone = False
+        self.last_rx_s = -math.inf
+        self.mav = mav2.MAVLink(None, system_id, component_id)
+        self.mav.robust_parsing = True
+        self.stats = RxStats()
+        self._out = bytearray()
+        self._backlog = bytearray()
+        if signing_key is not None:
+            s = self.mav.signing
+            s.secret_key = signing_key
+            s.sign_outgoing = True
+            s.link_id = link_id
+            s.timestamp = _signing_timestamp()
+            s.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in SIGNED_ONLY
+
+    @property
+    def port(self) -> int:
+        return int(self.server.getsockname()[1])
+
+    def fileno(self) -> int:
+        return (self.client or self.server).fileno()
+
+    def close(self) -> None:
+        self._drop_client()
+        self.server.close()
+
+    def _drop_client(self) -> None:
+        if self.client is not None:
+            try:
+                self.client.close()
+            except OSError:
+                pass
+            self.client = None
+            self.peer_gone = self.partner_set
+            self._backlog = bytearray()
+            self.mav.buf = bytearray()
+            self.mav.buf_index = 0
+
+    def _accept(self) -> bool:
+        try:
+            conn, addr = self.server.accept()
+        except (BlockingIOError, InterruptedError, OSError):
+            return False
+        conn.setblocking(False)
+        conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        self.client, self.peer = conn, addr
+        self.partner_set, self.peer_gone = True, False
+        return True
+
+    def flush(self) -> None:
+        if self.client is None:
+            if not self._accept():
+                self._out = bytearray()
+                return
+        self._backlog += self._out
+        self._out = bytearray()
+        if len(self._backlog) > self.MAX_BACKLOG:
+            self._backlog = self._backlog[-self.MAX_BACKLOG:]
+        try:
+            n = self.client.send(self._backlog) if self.client is not None else 0
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            self._drop_client()
+            return
+        del self._backlog[:n]
+
+    def poll(self, until: float | None = None) -> list[Message]:
+        out: list[Message] = []
+        if self.client is None and not self._accept():
+            return out
+        for i in range(self.MAX_DATAGRAMS_PER_POLL):
+            if until is not None and i and i % 8 == 0 and time.perf_counter() > until:
+                break
+            try:
+                data = self.client.recv(65536) if self.client is not None else b""
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                data = b""
+            if not data:
+                self._drop_client()
+                break
+            if self._parse_stream(data, out):
+                self.last_rx_s = time.monotonic()
+        return out
+
+    def _parse_stream(self, data: bytes, out: list[Message]) -> bool:
+        """Parse a chunk of the byte stream (frames may span chunks: the parser keeps the
+        rest); bad frames are counted and skipped."""
+        good = False
+        try:
+            msgs = self.mav.parse_buffer(data) or []
+        except Exception:  # noqa: BLE001 - pymavlink may raise anything on hostile bytes
+            msgs = []
+            self.stats.not_mavlink += 1
+        for m in msgs:
+            if isinstance(m, mav2.MAVLink_bad_data):
+                if "signature" in str(getattr(m, "reason", "")):
+                    self.stats.bad_signature += 1
+                else:
+                    self.stats.not_mavlink += 1
+            elif isinstance(m, mav2.MAVLink_unknown):
+                self.stats.unknown_id += 1
+            else:
+                if m._msgbuf[0] != mav2.PROTOCOL_MARKER_V2:
+                    self.stats.mavlink1 += 1
+                out.append(m)
+                good = True
         return good

@@ -14,6 +14,7 @@ the navigator (:mod:`smc_sitl.navigator`) and FTP (:mod:`smc_sitl.ftp`) know no 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import select
 import struct
@@ -44,6 +45,7 @@ from smc_sitl.clock import Pacer, SimClock
 from smc_sitl.conditions import SitlConditions
 from smc_sitl.config import ParamTable, SitlConfig
 from smc_sitl.flight import FlightControl
+from smc_sitl.land_detector import LandDetectorParams, LandInputs
 from smc_sitl.mission import MissionProtocol, Reply
 from smc_sitl.navigator import Navigator
 from smc_sitl.personalities import px4
@@ -144,6 +146,10 @@ def _hz_to_us(hz: float) -> int:
 class Sitl:
     """The whole flight controller; :meth:`run_realtime` or :meth:`run_lockstep`."""
 
+    #: Parsed message -> inbound value (a personality's SITL may read its setpoints by its
+    #: own rules, :func:`smc_sitl.mavlink_link.decode_ardupilot`).
+    decode = staticmethod(ml.decode)
+
     def __init__(self, cfg: SitlConfig, vehicle: VehicleParams, plant_vehicle: VehicleParams,
                  disturbance: DisturbanceFn, links: list[LinkSpec], x0: State, *,
                  airborne: bool = False, signing_key: bytes | None = None,
@@ -204,6 +210,11 @@ class Sitl:
         self._last_reject = ""
         self._after_ack: list[ml.Message] = []
         self.setpoints_received = 0
+        #: PX4 1.14+: seconds disarmed on the ground (the EKF's z origin drifts meanwhile),
+        #: and HOME_POSITION (lat, lon, alt AMSL, local x y z), set at boot and on arming.
+        self._drift_s = 0.0
+        self._armed_before = self.commander.armed
+        self.home_position = self._here() if self.personality.health_checks else None
 
     def _defaults(self, profile: str) -> dict[int, int]:
         rates = getattr(self.cfg.streams, profile).as_dict()
@@ -335,6 +346,8 @@ class Sitl:
         dec = self.cfg.rates.inner_loop_decimation
         control = self.clock.steps % dec == 0
         if control:
+            if c.land_detector is not None:
+                self._detect_land(t, c.main)
             c.update(t, landed)
             if c.main == MainMode.OFFBOARD and (self.plant.pinned
                                                 or self.plant.scenario_t_s is None):
@@ -349,14 +362,19 @@ class Sitl:
                                               self.cfg.rates.dt_s * dec, landed)
             if self.flight.takeoff_done:
                 c.takeoff_complete()
+        cmd = self.command
+        if self.personality.health_checks:  # PX4 1.14+ SIH's allocator (MC_AIRMODE 0)
+            cmd = px4.allocate_airmode_off(cmd, self.vehicle)
         try:
-            self.plant.step(self.command)
+            self.plant.step(cmd)
         except FloatingPointError as exc:  # keep serving; report once
             if self.plant_error is None:
                 self.plant_error = str(exc)
                 c.events.append(Event(Severity.EMERGENCY, "Simulation diverged; plant frozen"))
             self.plant.pinned = True
         self.clock.advance()
+        if self.personality.health_checks:
+            self._ekf_origin(self.plant.dt_s)
         now_us = self.clock.t_us
         self.cond.sense(now_us, self.plant.x)
         u = self.plant.input
@@ -370,6 +388,8 @@ class Sitl:
         lossy = self.cond.lossy
         for link, st in zip(self.links, self.streams, strict=True):
             for mid in st.due(now_us):
+                if not self.stream_ready(mid):
+                    continue
                 truth = ml.TRUTH_ENCODERS.get(mid)
                 if truth is not None:
                     link.send(truth(self.truth()))
@@ -379,6 +399,11 @@ class Sitl:
                     link.send(ml.ENCODERS[mid](self.telemetry()))
         self._flush_events()
         self.flush()
+
+    def stream_ready(self, mid: int) -> bool:
+        """Whether stream ``mid`` has something to say now (always; an autopilot whose
+        estimator warms up withholds its position until then)."""
+        return True
 
     def flush(self) -> None:
         """Send what every link has queued."""
@@ -505,6 +530,8 @@ class Sitl:
         action of 1.14+ is COM_OBL_RC_ACT."""
         g = self.params.get
         hover = g("MPC_THR_HOVER")
+        yaw_w = g("MC_YAW_WEIGHT")
+        self.flight.yaw_weight = None if yaw_w is None else float(yaw_w)
         self.flight.configure(self.cfg, None if hover is None or hover == self.hover_default
                               else float(hover))
         problems, unhealthy = [], 0
@@ -530,6 +557,13 @@ class Sitl:
                 return frames.quat_from_euler((math.radians(r), -math.radians(p),
                                                -math.radians(y)))
             self._board_q = frames.quat_mul(q_frd(*offs), q_frd(*rot))
+        ld = self.commander.land_detector
+        if ld is not None:
+            ld.configure(LandDetectorParams(
+                float(g("LNDMC_TRIG_TIME")), float(g("LNDMC_Z_VEL_MAX")),  # type: ignore[arg-type]
+                float(g("LNDMC_XY_VEL_MAX")), float(g("LNDMC_ROT_MAX")),  # type: ignore[arg-type]
+                float(g("MPC_THR_MIN")), float(g("MPC_MANTHR_MIN")),  # type: ignore[arg-type]
+                float(hover if hover is not None else self.hover_default)))
         rc_act = g("COM_OBL_RC_ACT")
         self.commander.loss_action = None if rc_act is None else int(rc_act)
 
@@ -537,6 +571,59 @@ class Sitl:
         """Angle between body z and world z (rad)."""
         x = self.plant.x
         return math.acos(max(-1.0, min(1.0, math.cos(x[9]) * math.cos(x[10]))))
+
+    # ------------------------------------------------------------- PX4 1.14+: EKF, land
+    @property
+    def lpos_z_offset(self) -> float:
+        """PX4 1.14+ SIH: the local z (NED) of the true ground, the EKF's origin being off it:
+        ``SIM_LPOS_Z0`` plus ``SIM_LPOS_ZDRIFT`` per second disarmed on the ground (at most
+        1 m either way); 0 on <= 1.13."""
+        if not self.personality.health_checks:
+            return 0.0
+        g = self.params.get
+        drift = float(g("SIM_LPOS_ZDRIFT") or 0.0) * self._drift_s  # type: ignore[arg-type]
+        return float(g("SIM_LPOS_Z0") or 0.0) + max(-1.0, min(1.0, drift))  # type: ignore
+
+    def _ekf_origin(self, dt: float) -> None:
+        if not self.commander.armed and self.plant.on_ground:
+            self._drift_s += dt
+        self._home_on_arming()
+
+    def _here(self) -> tuple[float, float, float, float, float, float]:
+        """The estimate's position as HOME_POSITION gives it (lat, lon, alt AMSL, local NED)."""
+        s = self.cond.estimate(self.clock.t_s, self.plant.x)
+        n, e, d = frames.enu_to_ned(s.pos_enu_m)
+        d += self.lpos_z_offset
+        h = self.home
+        lat, lon, alt = frames.ned_to_geodetic((n, e, d), h.lat_deg, h.lon_deg, h.alt_m)
+        return lat, lon, alt, n, e, d
+
+    def _home_on_arming(self) -> None:
+        """PX4 1.14+ ``Commander::arm``: home is set where the vehicle arms (COM_HOME_EN)."""
+        armed = self.commander.armed
+        if armed and not self._armed_before and self.personality.health_checks:
+            self.home_position = self._here()
+            self._telemetry = self._truth = None  # this step's snapshot had the old home
+        self._armed_before = armed
+
+    def _detect_land(self, t: float, main: MainMode) -> None:
+        """Feed the land detector (PX4 1.14+) what PX4's reads: the collective thrust
+        setpoint, the estimate's speeds and roll-pitch rate, the accelerometer, whether the
+        climb rate is controlled (Position, Auto, Offboard position / velocity) and the
+        trajectory's vertical speed."""
+        c = self.commander
+        s = self.cond.estimate(t, self.plant.x)
+        vx, vy, vz = s.vel_enu_m_s
+        p, q, _ = s.rates_flu_rad_s
+        fx, fy, fz = self.plant.specific_force_flu
+        climb = main in (MainMode.POSCTL, MainMode.AUTO) or (
+            main == MainMode.OFFBOARD and isinstance(self.setpoint, PositionSetpoint))
+        pt = self.flight.pos_target
+        vz_sp = -pt.vel_enu_m_s[2] if pt is not None and climb else math.nan
+        assert c.land_detector is not None
+        c.land_detector.update(t, LandInputs(
+            c.armed, self.command.thrust_n / self.flight.fs.thrust_n, -vz, math.hypot(vx, vy),
+            math.hypot(p, q), math.sqrt(fx * fx + fy * fy + fz * fz), climb, vz_sp))
 
     def telemetry(self) -> Telemetry:
         """What this step's telemetry reports: the estimate sampled ``L`` ago (the truth of
@@ -561,13 +648,14 @@ class Sitl:
     def truth(self) -> Telemetry:
         """The true state of now (HIL_STATE_QUATERNION)."""
         if self._truth is None:
-            self._truth = (self.telemetry() if self.cond.ideal_edges
-                           else self._snapshot(self.clock.t_us, self.plant.x))
+            self._truth = (self.telemetry() if self.cond.ideal_edges and not self.lpos_z_offset
+                           else self._snapshot(self.clock.t_us, self.plant.x, truth=True))
         return self._truth
 
-    def _snapshot(self, t_us: int, x: State) -> Telemetry:
+    def _snapshot(self, t_us: int, x: State, truth: bool = False) -> Telemetry:
         c, p = self.commander, self.plant
-        if p.on_ground:
+        ld = c.land_detector
+        if (p.on_ground if ld is None else ld.landed):
             landed = LANDED_ON_GROUND
         elif c.mode == (MainMode.AUTO, AutoSub.TAKEOFF):
             landed = LANDED_TAKEOFF
@@ -588,7 +676,9 @@ class Sitl:
             c.armed or not c.arm_check(self.clock.t_s, p.on_ground, self._tilt()),
             self.clock.t_us, frames.enu_to_ned(self.cond.world.wind.enu_m_s),
             pos_target=self.flight.pos_target if c.armed else None,
-            sensors_unhealthy=self._sensors_unhealthy, battery_charge_state=self._battery_state)
+            sensors_unhealthy=self._sensors_unhealthy, battery_charge_state=self._battery_state,
+            lpos_z_offset_m=0.0 if truth else self.lpos_z_offset,
+            home_position=self.home_position)
 
     # ----------------------------------------------------------------------------- events
     def _flush_events(self) -> None:
@@ -630,7 +720,7 @@ class Sitl:
                 self.counters["SIM_RX_OTHERSYS"] += 1
                 continue
             try:
-                inbound = ml.decode(m)
+                inbound = self.decode(m)
             except ml.BadInputError as exc:
                 self.counters["SIM_RX_REJECTED"] += 1
                 self._last_reject = str(exc)[:34]
@@ -649,6 +739,10 @@ class Sitl:
 
     def _take_setpoint(self, sp: Setpoint, frame: int) -> Setpoint:
         """A position setpoint in another frame made local, now (``setpoints.resolve_*``)."""
+        if isinstance(sp, PositionSetpoint) and frame == sps.FRAME_LOCAL_NED and (
+                self.lpos_z_offset):  # z in the EKF's local frame (PX4 1.14+: not the ground)
+            x, y, z = sp.pos_enu_m
+            return dataclasses.replace(sp, pos_enu_m=(x, y, z + self.lpos_z_offset))
         if not isinstance(sp, PositionSetpoint) or frame == sps.FRAME_LOCAL_NED:
             return sp
         if frame in sps.GLOBAL_FRAMES:
@@ -682,6 +776,7 @@ class Sitl:
                 return
             self._after_ack = []
             result = self._command(link, m)
+            self._home_on_arming()
             link.send(ml.encode_command_ack(m.command, int(result), src_sys, src_comp))
             for reply in self._after_ack:
                 link.send(reply)
@@ -882,6 +977,9 @@ class Sitl:
                 self.lockstep_steps = self.cfg.rates.lockstep_steps
             if m.name.startswith("SR_"):
                 self._apply_stream_defaults()
+            if m.name.startswith("SIM_LPOS") and not self.commander.armed:
+                self.home_position = self._here()  # as after a reboot with that origin
+                self._telemetry = self._truth = None
         else:
             self.commander.events.append(Event(Severity.WARNING, why[-50:]))
         msg = self._param_value(m.name, len(names), names.index(m.name))

@@ -50,7 +50,9 @@ class Telemetry:
                  now_us: int | None = None,
                  wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0), *,
                  pos_target: PositionTarget | None = None, sensors_unhealthy: int = 0,
-                 battery_charge_state: int = 1) -> None:
+                 battery_charge_state: int = 1, lpos_z_offset_m: float = 0.0,
+                 home_position: tuple[float, float, float, float, float, float] | None = None
+                 ) -> None:
         self.time_boot_us = time_boot_us
         self.now_us = time_boot_us if now_us is None else now_us
         self.wind_ned_m_s = wind_ned_m_s
@@ -72,6 +74,11 @@ class Telemetry:
         self.sensors_unhealthy = sensors_unhealthy
         #: MAV_BATTERY_CHARGE_STATE (1 OK, 2 low, 3 critical, 4 emergency).
         self.battery_charge_state = battery_charge_state
+        #: Where the estimator's local z origin is (PX4 1.14+ SIH: not the ground): the local
+        #: position (and the AMSL altitude derived from it) is the state's, z shifted by this.
+        self.lpos_z_offset_m = lpos_z_offset_m
+        #: HOME_POSITION: lat, lon (deg), alt AMSL (m), local x, y, z NED (m); None: the origin.
+        self.home_position = home_position or (*home, 0.0, 0.0, 0.0)
 
     @_lazy
     def euler_ned_rad(self) -> Vec3:
@@ -83,7 +90,13 @@ class Telemetry:
 
     @_lazy
     def pos_ned_m(self) -> Vec3:
-        return frames.enu_to_ned((self._x[0], self._x[1], self._x[2]))
+        n, e, d = frames.enu_to_ned((self._x[0], self._x[1], self._x[2]))
+        return (n, e, d + self.lpos_z_offset_m) if self.lpos_z_offset_m else (n, e, d)
+
+    @property
+    def relative_alt_m(self) -> float:
+        """Height above home (GLOBAL_POSITION_INT.relative_alt): home's local z minus ours."""
+        return self.home_position[5] - self.pos_ned_m[2]
 
     @_lazy
     def vel_ned_m_s(self) -> Vec3:

@@ -177,12 +177,14 @@ def test_px4_1_14_plus_identity_and_no_actuator_controls(start_sitl, version):
     assert (av.flight_sw_version >> 24, (av.flight_sw_version >> 16) & 0xFF) == (1, minor)
     assert av.flight_sw_version & 0xFF == 255  # FIRMWARE_VERSION_TYPE_OFFICIAL
     assert not av.capabilities & CAP_ACTUATOR
-    # SET_ACTUATOR_CONTROL_TARGET is ignored: it does not make OFFBOARD available
+    # SET_ACTUATOR_CONTROL_TARGET is ignored: it gives no offboard signal (1.14+ takes the
+    # mode while disarmed and refuses to arm in it)
     a.stream(actuator_sp(throttle=0.3), 0.3, 0.02)
-    assert a.set_mode(6) == mav.MAV_RESULT_TEMPORARILY_REJECTED
+    assert a.set_mode(6) == mav.MAV_RESULT_ACCEPTED
+    assert a.arm() == mav.MAV_RESULT_TEMPORARILY_REJECTED
     # attitude setpoints are taken
     a.send(attitude_sp())
-    assert a.set_mode(6) == mav.MAV_RESULT_ACCEPTED
+    assert a.arm() == mav.MAV_RESULT_ACCEPTED
     # the offboard-loss action is COM_OBL_RC_ACT there; COM_OBL_ACT is gone
     assert _param(a, "COM_OBL_RC_ACT") is not None
     assert _param(a, "COM_OBL_ACT") is None

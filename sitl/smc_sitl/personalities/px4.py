@@ -17,7 +17,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from smc_offboard import allocation
 from smc_offboard import flight_modes as fm
+from smc_offboard.params import VehicleParams
+from smc_offboard.types import Command, Vec4
 from smc_sitl.mission import (
     ACCEPTED,
     FENCE,
@@ -72,6 +75,12 @@ RTL: Mode = (MainMode.AUTO, AutoSub.RTL)
 MISSION_MODE: Mode = (MainMode.AUTO, AutoSub.MISSION)
 #: Modes whose flight the navigator makes (legs).
 NAV_MODES = frozenset({HOLD, RTL, MISSION_MODE})
+#: Main modes that need manual control (RC or joystick), which this vehicle never has
+#: (``mode_requirements.cpp``: mode_req_manual_control).
+MANUAL_MAINS = frozenset({MainMode.MANUAL, MainMode.ALTCTL, MainMode.POSCTL, MainMode.ACRO,
+                          MainMode.STABILIZED})
+#: Modes PX4 1.14+ will not arm in (mode_req_prevent_arming among the modes flown here).
+PREVENT_ARMING = frozenset({LAND, RTL})
 
 # MAV_CMD of mission items understood
 NAV_WAYPOINT, NAV_LOITER_UNLIM, NAV_LOITER_TIME, NAV_RETURN_TO_LAUNCH = 16, 17, 19, 20
@@ -133,6 +142,10 @@ class PX4:
         #: The offboard-loss action parameter: COM_OBL_ACT <= 1.13, COM_OBL_RC_ACT from 1.14.
         self.loss_action_param = "COM_OBL_ACT" if self.takes_actuator_controls else (
             "COM_OBL_RC_ACT")
+        #: PX4 1.14+ health and arming checks: any mode while disarmed, the mode's requirements
+        #: at arming, the land detector for disarming, an EKF whose local z origin is not the
+        #: ground, home set on arming (see :mod:`smc_sitl.autopilot`).
+        self.health_checks = self.release[:2] >= (1, 14)
 
     # ---------------------------------------------------------------------------- identity
     @property
@@ -272,6 +285,10 @@ class PX4:
             p.append(ExtraParam("COM_OBL_RC_ACT", 0, True, 0, 5,
                                 doc="offboard loss: 0-2 (need RC) land, 3 return, 4 land, "
                                     "5 hold"))
+        if self.health_checks:
+            p += LAND_DETECTOR_PARAMS + EKF_Z_PARAMS + [
+                ExtraParam("MC_YAW_WEIGHT", 0.4, False, 0.0, 1.0,
+                           doc="attitude control: yaw weight (AttitudeControl.cpp)")]
         return p
 
     # ----------------------------------------------------------------------------- mission
@@ -364,6 +381,28 @@ class PX4:
         return legs
 
 
+#: PX4 1.15's land-detector parameters (land_detector_params_mc.yaml, mc_pos_control's
+#: MPC_THR_MIN / MPC_MANTHR_MIN), 1.14+ only.
+LAND_DETECTOR_PARAMS = [
+    ExtraParam("LNDMC_TRIG_TIME", 1.0, False, 0.1, 10.0, doc="land detector trigger time (s)"),
+    ExtraParam("LNDMC_Z_VEL_MAX", 0.25, False, 0.0, 10.0, doc="landed: vertical speed (m/s)"),
+    ExtraParam("LNDMC_XY_VEL_MAX", 1.5, False, 0.0, 10.0, doc="landed: horizontal speed"),
+    ExtraParam("LNDMC_ROT_MAX", 20.0, False, 0.0, 360.0, doc="landed: roll-pitch rate (deg/s)"),
+    ExtraParam("MPC_THR_MIN", 0.12, False, 0.05, 1.0, doc="minimum collective thrust"),
+    ExtraParam("MPC_MANTHR_MIN", 0.08, False, 0.0, 1.0, doc="minimum manual thrust"),
+]
+#: The local-position z origin of PX4 1.14+ SIH (EKF2 on baro and GPS): LOCAL_POSITION_NED z
+#: starts SIM_LPOS_Z0 below the vehicle's true height (NED +) and drifts at SIM_LPOS_ZDRIFT
+#: while disarmed; 0 / 0: the origin is the ground (the shared 1.15 SIH logs: +1.85 m at arming,
+#: +0.97 ... +3.30 m before).
+EKF_Z_PARAMS = [
+    ExtraParam("SIM_LPOS_Z0", 1.85, False, -100.0, 100.0,
+               doc="local z of the ground at boot, NED (m); 0: origin on the ground"),
+    ExtraParam("SIM_LPOS_ZDRIFT", 0.02, False, -1.0, 1.0,
+               doc="drift of the local z origin while disarmed (m/s, at most 1 m)"),
+]
+
+
 @dataclass(frozen=True, slots=True)
 class NavSpeeds:
     """The speeds and heights the navigator flies with (from parameters)."""
@@ -377,6 +416,48 @@ class NavSpeeds:
     rtl_return_alt: float
     rtl_descend_alt: float
     rtl_land_delay: float
+
+
+# ----------------------------------------------------------------------------- allocator
+def _desaturate(base: Vec4, dirn: Vec4, top: float, reduce_only: bool = False) -> float:
+    """Gain k (<= 1 on ``dirn``'s own share, as PX4's ``desaturateActuators``, simplified):
+    the largest share of ``dirn`` in [0, 1] (or the smallest shift along it when
+    ``reduce_only``) that keeps ``base + k dirn`` within [0, top]."""
+    k = 1.0
+    for b, d in zip(base, dirn, strict=True):
+        if d > 0.0 and b + d > top:
+            k = min(k, max(0.0, (top - b) / d))
+        elif d < 0.0 and b + d < 0.0:
+            k = min(k, max(0.0, b / -d))
+    return k
+
+
+def _axpy(a: Vec4, k: float, b: Vec4) -> Vec4:
+    return (a[0] + k * b[0], a[1] + k * b[1], a[2] + k * b[2], a[3] + k * b[3])
+
+
+def allocate_airmode_off(cmd: Command, vehicle: VehicleParams) -> Command:
+    """PX4's control allocator with MC_AIRMODE 0 (``ControlAllocationSequentialDesaturation::
+    mixAirmodeDisabled``): thrust is never raised to make room for torque. The collective is
+    first lowered (only) until no rotor is above full speed, then roll, then pitch are cut
+    until no rotor is below zero or above full, then yaw likewise: at zero thrust every rotor
+    stops and there is no torque at all (the shared 1.15 SIH logs: all four motors 0 whenever
+    the thrust setpoint was 0). Returns the (T, tau) the rotors then give."""
+    top = vehicle.omega_max_rad_s ** 2
+    t = min(max(cmd.thrust_n, 0.0), vehicle.max_thrust_n)
+    tx, ty, tz = cmd.torque_flu_nm
+    base = allocation.inverse((t, 0.0, 0.0, 0.0), vehicle)
+    roll = allocation.inverse((0.0, tx, 0.0, 0.0), vehicle)
+    pitch = allocation.inverse((0.0, 0.0, ty, 0.0), vehicle)
+    yaw = allocation.inverse((0.0, 0.0, 0.0, tz), vehicle)
+    over = max(_axpy(_axpy(base, 1.0, roll), 1.0, pitch)) - top
+    if over > 0.0:  # lower the collective only
+        base = _axpy(base, -min(over, base[0]) / base[0], base) if base[0] > 0.0 else base
+    base = _axpy(base, _desaturate(_axpy(base, 1.0, pitch), roll, top), roll)
+    base = _axpy(base, _desaturate(base, pitch, top), pitch)
+    out = _axpy(base, _desaturate(base, yaw, top), yaw)
+    ft, fx, fy, fz = allocation.forward(out, vehicle)
+    return Command(ft, (fx, fy, fz))
 
 
 # ------------------------------------------------------------------------------- commands

@@ -5,7 +5,8 @@ One implementation for two users: the in-process controller :class:`PX4Cascade` 
 with the gains of ``params/gains/px4_cascade.yaml`` (:class:`~smc_offboard.params.PX4CascadeGains`).
 
 * :class:`AttitudeControl`: quaternion attitude error -> body-rate setpoint (P, as PX4's
-  ``AttitudeControl``, without its reduced-attitude yaw de-prioritisation).
+  ``AttitudeControl``; its reduced-attitude yaw de-prioritisation ``MC_YAW_WEIGHT`` when asked
+  for, off (weight 1) in ``smc-sim``'s px4_cascade, 0.4 in the SITL's PX4 1.14+ personality).
 * :class:`RateControl`: rate PID (derivative on measurement) -> angular acceleration, then
   ``tau = J a + omega x J omega`` (PX4 ``RateControl`` outputs normalised torque; here the gains are
   vehicle independent and the inertia maps them).
@@ -29,6 +30,7 @@ from smc_offboard.frames import (
     quat_from_euler,
     quat_from_matrix,
     quat_mul,
+    quat_normalise,
     quat_rotate,
     wrap_pi,
 )
@@ -41,19 +43,62 @@ def _clip(v: float, lim: float) -> float:
 
 
 class AttitudeControl:
-    """q, q_sp (FLU w.r.t. ENU) -> body-rate setpoint (FLU), per-axis P and rate limits."""
+    """q, q_sp (FLU w.r.t. ENU) -> body-rate setpoint (FLU), per-axis P and rate limits.
 
-    def __init__(self, g: AttitudeGains) -> None:
-        self.k = (g.roll_p, g.pitch_p, g.yaw_p)
+    ``yaw_weight`` < 1 is PX4's ``MC_YAW_WEIGHT`` (``AttitudeControl.cpp``): the setpoint is
+    split into the tilt that brings body z onto the desired one and a yaw about it; only
+    ``yaw_weight`` of that yaw is asked for, with the yaw gain divided by it (so a pure yaw
+    error keeps its small-angle gain), which lets roll and pitch go first. 1 (the default) is
+    the full quaternion error. A finite ``yawspeed`` (``yaw_sp_move_rate``) is fed forward
+    about the world vertical before the rate limits, as PX4 does."""
+
+    def __init__(self, g: AttitudeGains, yaw_weight: float = 1.0) -> None:
+        self.yaw_w = min(max(yaw_weight, 0.0), 1.0)
+        kz = g.yaw_p / self.yaw_w if 1e-4 < self.yaw_w < 1.0 else g.yaw_p
+        self.k = (g.roll_p, g.pitch_p, kz)
         self.rate_max = (math.radians(g.rollrate_max_deg_s), math.radians(g.pitchrate_max_deg_s),
                          math.radians(g.yawrate_max_deg_s))
 
-    def update(self, q: Quat, q_sp: Quat) -> Vec3:
+    def update(self, q: Quat, q_sp: Quat, yawspeed: float = math.nan) -> Vec3:
+        if self.yaw_w < 1.0:
+            q_sp = _yaw_weighted(q, q_sp, self.yaw_w)
         e = quat_mul(quat_conj(q), q_sp)
         s = 2.0 if e[0] >= 0.0 else -2.0
-        return (_clip(s * self.k[0] * e[1], self.rate_max[0]),
-                _clip(s * self.k[1] * e[2], self.rate_max[1]),
-                _clip(s * self.k[2] * e[3], self.rate_max[2]))
+        r = (s * self.k[0] * e[1], s * self.k[1] * e[2], s * self.k[2] * e[3])
+        if math.isfinite(yawspeed):
+            ez = quat_rotate(quat_conj(q), (0.0, 0.0, yawspeed))
+            r = (r[0] + ez[0], r[1] + ez[1], r[2] + ez[2])
+        return (_clip(r[0], self.rate_max[0]), _clip(r[1], self.rate_max[1]),
+                _clip(r[2], self.rate_max[2]))
+
+
+def _quat_between(a: Vec3, b: Vec3) -> Quat:
+    """Shortest rotation taking unit ``a`` onto unit ``b`` (PX4 ``Quaternion(src, dst)``)."""
+    cx, cy, cz = a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]
+    d = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    if cx * cx + cy * cy + cz * cz < 1e-12 and d < 0.0:  # opposite: any perpendicular axis
+        ax = (abs(a[0]), abs(a[1]), abs(a[2]))
+        o = (1.0, 0.0, 0.0) if ax[0] < ax[1] and ax[0] < ax[2] else (
+            (0.0, 1.0, 0.0) if ax[1] < ax[2] else (0.0, 0.0, 1.0))
+        return quat_normalise((0.0, a[1] * o[2] - a[2] * o[1], a[2] * o[0] - a[0] * o[2],
+                               a[0] * o[1] - a[1] * o[0]))
+    return quat_normalise((d + 1.0, cx, cy, cz))
+
+
+def _yaw_weighted(q: Quat, q_sp: Quat, w: float) -> Quat:
+    """PX4's reduced attitude: the tilt from body z to the desired z, then ``w`` of the
+    remaining yaw about it (``qd = qd_red * (cos(w acos q_mix0), 0, 0, sin(w asin q_mix3))``)."""
+    z = quat_rotate(q, (0.0, 0.0, 1.0))
+    z_sp = quat_rotate(q_sp, (0.0, 0.0, 1.0))
+    red = _quat_between(z, z_sp)
+    if abs(red[1]) > 1.0 - 1e-5 or abs(red[2]) > 1.0 - 1e-5:
+        return q_sp  # thrust exactly opposite: the full attitude (PX4's corner case)
+    red = quat_mul(red, q)
+    mix = quat_mul(quat_conj(red), q_sp)
+    if mix[0] < 0.0:
+        mix = (-mix[0], -mix[1], -mix[2], -mix[3])
+    c, sz = min(max(mix[0], -1.0), 1.0), min(max(mix[3], -1.0), 1.0)
+    return quat_mul(red, (math.cos(w * math.acos(c)), 0.0, 0.0, math.sin(w * math.asin(sz))))
 
 
 class RateControl:
