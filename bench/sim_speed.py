@@ -3,13 +3,16 @@
     .venv/bin/python bench/sim_speed.py [--scenario s3] [--controller sosmc] [--seconds 10]
 
 Prints the figure for the closed loop as `smc-sim` runs it (trajectory, controller, ideal
-actuator, RK4 plant, history recording) and for the bare plant + controller step.
+actuator, RK4 plant, history recording; goal >= 50,000) and for the bare plant + controller
+step, each per wall second and per CPU second of this process (the machine may be shared).
+``bench/batch_speed.py`` compares the batch engine with this loop.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
 import time
 
 from smc_offboard import params
@@ -32,20 +35,24 @@ def main() -> None:
     sc = dataclasses.replace(params.load_scenario(a.scenario), duration_s=a.seconds)
     steps = round(sc.duration_s / sc.ts_s)
 
-    best = 0.0
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    best = best_cpu = 0.0
     for _ in range(a.repeat):
+        c0 = time.process_time()
         r = simulate(sc, a.controller, gains, vehicle, loop, "ideal")
         best = max(best, steps / r.wall_s)
+        best_cpu = max(best_cpu, steps / (time.process_time() - c0))
     print(f"smc-sim closed loop ({sc.name}, {a.controller}, ideal, recording): "
-          f"{best:,.0f} steps/s")
+          f"{best:,.0f} steps/s ({best_cpu:,.0f} per CPU second; goal >= 50,000)")
 
     consts = PlantConstants.of(vehicle)
     ctrl = make_controller(a.controller, gains, vehicle, loop)
     traj = make_trajectory(sc.trajectory)
-    best = 0.0
+    best = best_cpu = 0.0
     for _ in range(a.repeat):
         ctrl.reset()
         x = initial_state(sc)
+        c0 = time.process_time()
         t0 = time.perf_counter()
         for k in range(steps):
             t = k * sc.ts_s
@@ -53,7 +60,9 @@ def main() -> None:
             u = PlantInput(cmd.thrust_n, *cmd.torque_flu_nm)
             x = rk4_step(lambda tt, xs, u=u: derivatives(xs, u, consts), t, x, sc.ts_s)
         best = max(best, steps / (time.perf_counter() - t0))
-    print(f"bare plant (RK4) + {a.controller} step: {best:,.0f} steps/s (target >= 50,000)")
+        best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+    print(f"bare plant (RK4) + {a.controller} step: {best:,.0f} steps/s ({best_cpu:,.0f} per "
+          f"CPU second)")
 
 
 if __name__ == "__main__":

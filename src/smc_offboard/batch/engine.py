@@ -526,6 +526,12 @@ class Group:
             dt_prev, t_prev = dt_next, t
             if k == n or bool((dead >= 0).all()):
                 break
+            if dead_count := int(np.count_nonzero(dead >= 0)):
+                # a finished sample flies on from its start, so that its numbers stay small
+                # (sin and cos of huge angles are slow); it is not read any more
+                gone = np.flatnonzero(dead >= 0) if dead_count < N else slice(None)
+                for a, a0 in zip(x, self.x0, strict=True):
+                    a[gone] = a0[gone]
             x = _rk4_step(f, t, x, h)
         duration = t_prev
         out = []
