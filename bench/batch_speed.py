@@ -5,7 +5,8 @@
 
 Samples as in ``params/campaigns/paper.yaml``: mass and inertia +-20 %, disturbance amplitude
 +-50 % (and the rest of the vehicle as shipped). Two batches: every sample at 1 kHz, and control
-rates drawn from the divisors of the plant rate in 50-1000 Hz. The scalar figures are
+rates drawn from the divisors of the plant rate in 50-1000 Hz; then the first again on two
+threads (one process: numpy releases the GIL in its loops). The scalar figures are
 :func:`smc_offboard.batch.run_scalar` on a few of the same samples (``sim.simulate`` with its
 history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it. Wall time and this process's CPU
 time are both printed, with the load average: the machine is shared.
@@ -65,10 +66,11 @@ def main() -> None:
     mixed = [r for r in range(50, 1001) if plant_hz % r == 0]
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {a.samples} samples "
           f"of {a.scenario} {a.controller} {a.actuator}, {a.seconds:g} s each")
-    for label, rates in (("1 kHz", [1000]), (f"rates {mixed}", mixed)):
+    for label, rates, threads in (("1 kHz", [1000], 1), (f"rates {mixed}", mixed, 1),
+                                  ("1 kHz, 2 threads", [1000], 2)):
         setups = samples(a.samples, rates, a, 1)
         steps = sum(s.steps for s in setups)
-        wall, cpu = timed(lambda setups=setups: run_batch(setups))
+        wall, cpu = timed(lambda setups=setups, threads=threads: run_batch(setups, threads))
         few = setups[:a.scalar_samples]
         s_wall, s_cpu = timed(lambda few=few: [run_scalar(s) for s in few])
         s_steps = sum(s.steps for s in few)

@@ -96,6 +96,7 @@ def test_mixed_batch_equals_each_sample_alone() -> None:
     assert len(rmse_z) == len(batch)  # the samples really differ
     for s, b in zip(setups, batch, strict=True):
         assert_same(b, run_scalar(s))
+    assert run_batch(setups, threads=2) == batch  # chunks on threads: the same numbers
 
 
 def test_plant_state_equals_the_history_at_every_row() -> None:

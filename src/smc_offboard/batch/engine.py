@@ -31,6 +31,7 @@ import dataclasses
 import functools
 import math
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -139,9 +140,11 @@ def _loop_key(s: SimSetup) -> tuple[Any, ...]:
     return (s.controller, s.actuator, s.decimation, s.euler_rates)
 
 
-def run_batch(setups: Sequence[SimSetup]) -> list[Outcome]:
+def run_batch(setups: Sequence[SimSetup], threads: int = 1) -> list[Outcome]:
     """The :class:`Outcome` of every setup, in order: batchable ones stepped together (group by
-    group, see the module docstring), the others through :func:`run_scalar`."""
+    group, see the module docstring, in chunks of at most :data:`CHUNK`), the others through
+    :func:`run_scalar`. ``threads`` > 1 runs the chunks on that many threads (numpy releases
+    the GIL inside its loops); the outcomes do not depend on it."""
     out: list[Outcome | None] = [None] * len(setups)
     groups: dict[tuple[Any, ...], list[int]] = {}
     for i, s in enumerate(setups):
@@ -149,11 +152,19 @@ def run_batch(setups: Sequence[SimSetup]) -> list[Outcome]:
             groups.setdefault(_group_key(s), []).append(i)
         else:
             out[i] = run_scalar(s)
+    chunks = []
     for idx in groups.values():
-        for lo in range(0, len(idx), CHUNK):
-            part = idx[lo:lo + CHUNK]
-            for i, o in zip(part, Group([setups[i] for i in part]).run(), strict=True):
-                out[i] = o
+        size = min(CHUNK, -(-len(idx) // max(1, threads)))
+        chunks += [idx[lo:lo + size] for lo in range(0, len(idx), size)]
+    jobs = [Group([setups[i] for i in part]) for part in chunks]
+    if threads > 1 and len(jobs) > 1:
+        with ThreadPoolExecutor(threads) as pool:
+            results = list(pool.map(Group.run, jobs))
+    else:
+        results = [g.run() for g in jobs]
+    for part, res in zip(chunks, results, strict=True):
+        for i, o in zip(part, res, strict=True):
+            out[i] = o
     return [o for o in out if o is not None]
 
 
