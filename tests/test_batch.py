@@ -56,7 +56,7 @@ def mixed() -> list[SimSetup]:
             ("sosmc", "motors", 1, "measured"), ("fosmc", "motors", 2, "measured"),
             ("sosmc_hga", "motors", 1, "measured"), ("sosmc", "ideal", 5, "rebuilt"),
             ("sosmc_hga", "ideal", 4, "differentiated"), ("fosmc", "ideal", 1, "measured"),
-            ("sosmc", "motors", 1, "measured"), ("sosmc", "motors", 1, "measured")]):
+            ("px4_cascade", "motors", 2, "measured"), ("px4_cascade", "ideal", 1, "measured")]):
         f = 0.8 + 0.05 * i
         vehicle = dc.replace(VEHICLE, mass_kg=VEHICLE.mass_kg * f, ixx_kg_m2=0.0128 * (2 - f),
                              arm_length_m=0.2 + 0.002 * i,
@@ -78,8 +78,10 @@ def mixed() -> list[SimSetup]:
 @pytest.mark.parametrize("s", [setup("s1", "sosmc", actuator="motors"),
                                setup("s2", "fosmc", 1.1, actuator="ideal", decimation=4),
                                setup("s3", "sosmc_hga", actuator="motors",
-                                     euler_rates="differentiated")],
-                         ids=["s1-sosmc-motors", "s2-fosmc-ideal-250Hz", "s3-hga-diff"])
+                                     euler_rates="differentiated"),
+                               setup("s1", "px4_cascade", actuator="motors", decimation=2)],
+                         ids=["s1-sosmc-motors", "s2-fosmc-ideal-250Hz", "s3-hga-diff",
+                              "s1-px4-500Hz"])
 def test_one_sample_equals_the_scalar_simulator(s: SimSetup) -> None:
     assert batchable(s)
     [b] = run_batch([s])
@@ -154,11 +156,11 @@ def test_leaving_the_bound_stops_the_sample_there() -> None:
 
 
 def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
-    hw = setup("s2", "px4_cascade", 0.2)
+    hw = setup("s2", "sosmc_hw", 0.2)
     windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
-    field = setup("s2", "sosmc", 0.2, conditions=load_conditions("field"))
+    field = setup("s2", "px4_cascade", 0.2, conditions=load_conditions("field"))
     assert not batchable(hw) and not batchable(windy)
-    assert not batchable(setup("s2", "sosmc_hw", 0.2))
+    assert not batchable(setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc")))
     assert batchable(setup("s2", "sosmc", 0.2, conditions=dc.replace(
         IDEAL, motors=dc.replace(IDEAL.motors, time_constant_s=0.03, thrust_coeff_error=0.1))))
     assert not batchable(field)

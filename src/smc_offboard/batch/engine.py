@@ -38,6 +38,7 @@ import numpy as np
 
 from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr, VehicleArrays
+from smc_offboard.batch.cascade import Cascade
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, run_scalar, unbounded
 from smc_offboard.conditions import Conditions, real_vehicle
 from smc_offboard.conditions.schema import MotorConditions
@@ -54,7 +55,13 @@ from smc_offboard.model.dynamics import (
     rotation,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import PulseDisturbance, SOSMCHGAGains, VehicleParams, plant_params
+from smc_offboard.params import (
+    PulseDisturbance,
+    PX4CascadeGains,
+    SOSMCHGAGains,
+    VehicleParams,
+    plant_params,
+)
 from smc_offboard.sim import EULER_RATE_SOURCES, initial_state
 from smc_offboard.trajectories import make_trajectory
 
@@ -86,10 +93,15 @@ def _plant_only(c: Conditions) -> bool:
 def batchable(setup: SimSetup) -> bool:
     """Whether :func:`run_batch` vectorises ``setup`` (else it runs :func:`run_scalar`)."""
     s = setup
-    if not (s.controller in PAPER_CONTROLLERS and s.actuator in ("ideal", "motors")
-            and s.euler_rates in EULER_RATE_SOURCES and isinstance(s.decimation, int)
-            and s.decimation >= 1 and _plant_only(s.conditions)):
+    if not (s.controller in (*PAPER_CONTROLLERS, "px4_cascade")
+            and s.actuator in ("ideal", "motors") and s.euler_rates in EULER_RATE_SOURCES
+            and isinstance(s.decimation, int) and s.decimation >= 1
+            and _plant_only(s.conditions)):
         return False
+    if s.controller == "px4_cascade":
+        return isinstance(s.gains, PX4CascadeGains)
+    if s.controller == "sosmc_hga" and not isinstance(s.gains, SOSMCHGAGains):
+        return False  # make_sliding builds plain SOSMC from such gains: rare, left to the scalar
     return _sliding_law(s) is not None
 
 
@@ -210,9 +222,11 @@ class _Trig:
         return np.cos(a) if v is None else v
 
 
-class _Loop:
-    """The samples of a group that share a controller, an actuator kind, a control rate and
-    an Euler-rate source (:func:`_loop_key`): their controllers and actuators, on arrays."""
+class _Actuated:
+    """A control class of a group (:func:`_loop_key`: controller, actuator kind, control rate,
+    Euler-rate source): its vehicles and actuators on arrays; subclasses add the control law
+    (``_control(t, x, trig, d)`` -> (T, tau_x, tau_y, tau_z) on the truth at row time t, with
+    ``phi_ref``, ``theta_ref`` the attitude reference it generated)."""
 
     def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
@@ -226,17 +240,65 @@ class _Loop:
         self.euler_rates = s0.euler_rates
         self.motors = s0.actuator == "motors"
         self.traj = make_trajectory(sc.trajectory)
-        self.ref: Any = None
+        self.ref: Any = None  # the reference at the row (set by the group)
         self.vehicle = VehicleArrays([s.vehicle for s in setups])  # the controller's model
         self.model = VehicleArrays(models)  # the mixer's
         self.plant = VehicleArrays(plants)
-        # actuators
         self.forward = np.array([m != p for m, p in zip(models, plants, strict=True)])
         taus = [p.motor_time_constant_s for p in plants]
         self.lagged = self.motors and any(t > 0.0 for t in taus)
         self.lag_a = _col([math.exp(-self.h / t) if t > 0.0 else 0.0 for t in taus])
         self.has_lag = np.array([t > 0.0 for t in taus])
         self.hover_omega = _col([math.sqrt(max(m.hover_omega_sq, 0.0)) for m in models])
+        self._omega: list[Any] = []
+        self._target: list[Any] = []
+        self.phi_ref: Any = 0.0
+        self.theta_ref: Any = 0.0
+
+    def reset(self) -> None:
+        self._omega = [self.hover_omega.copy() for _ in range(4)]
+
+    def _control(self, t: float, x: list[Arr], trig: _Trig, d: dict[int, Arr]) -> tuple[
+            Arr, Arr, Arr, Arr]:
+        raise NotImplementedError
+
+    # ---------------------------------------------------------------------------- actuators
+    def _actuate(self, cmd: tuple[Arr, Arr, Arr, Arr]) -> PlantInput:
+        """IdealActuator / MotorActuator.apply (without lag: the rotors' targets)."""
+        if not self.motors:
+            omega_sq = arrays.inverse(cmd, self.model)
+            wg = arrays.rotor_speed_sum(omega_sq)
+            if self.forward.any():
+                f = arrays.forward(omega_sq, self.plant)
+                return _PlantInput(*(np.where(self.forward, a, b)
+                                     for a, b in zip(f, cmd, strict=True)), wg)
+            return _PlantInput(*cmd, wg)
+        target = [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
+        if self.lagged:
+            self._target = target
+            return self._lag()
+        return self._rotors(target)
+
+    def _lag(self) -> PlantInput:
+        self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
+                       for w, t in zip(self._omega, self._target, strict=True)]
+        return self._rotors(self._omega)
+
+    def _rotors(self, w: list[Arr]) -> PlantInput:
+        w1, w2, w3, w4 = w
+        sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
+        t, ax, ay, az = arrays.forward(sq, self.plant)
+        return _PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
+
+
+class _Loop(_Actuated):
+    """The paper's sliding-mode laws (:class:`~smc_offboard.control.sliding.
+    SlidingModeController`) for a control class."""
+
+    def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
+                 models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
+        super().__init__(setups, idx, models, plants)
+        s0 = setups[0]
         # controller: surfaces for the control period, reaching law, HGA, position loop
         laws = [_sliding_law(s) for s in setups]
         surfs: list[list[Any]] = [[surf.for_period(self.period) for surf in law[0]]
@@ -277,19 +339,15 @@ class _Loop:
         self._wg: Any = 0.0
         self._diff_t: float | None = None
         self._diff_e: tuple[Any, ...] = ()
-        self._omega: list[Any] = []
-        self._target: list[Any] = []
-        self.phi_ref: Any = 0.0
-        self.theta_ref: Any = 0.0
         self.reset()
 
     def reset(self) -> None:
+        super().reset()
         N = self.n_samples
         self._fx, self._fv = [None, None], [None, None]
         self._hga_y = [np.zeros(N) for _ in range(4)]
         self._wg = 0.0
         self._diff_t, self._diff_e = None, ()
-        self._omega = [self.hover_omega.copy() for _ in range(4)]
 
     # ------------------------------------------------------------------------------ control
     def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
@@ -383,33 +441,29 @@ class _Loop:
             (thrust, tx, ty, tz), v))
         return thrust, tx, ty, tz
 
-    # ---------------------------------------------------------------------------- actuators
-    def _actuate(self, cmd: tuple[Arr, Arr, Arr, Arr]) -> PlantInput:
-        """IdealActuator / MotorActuator.apply (without lag: the rotors' targets)."""
-        if not self.motors:
-            omega_sq = arrays.inverse(cmd, self.model)
-            wg = arrays.rotor_speed_sum(omega_sq)
-            if self.forward.any():
-                f = arrays.forward(omega_sq, self.plant)
-                return _PlantInput(*(np.where(self.forward, a, b)
-                                     for a, b in zip(f, cmd, strict=True)), wg)
-            return _PlantInput(*cmd, wg)
-        target = [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
-        if self.lagged:
-            self._target = target
-            return self._lag()
-        return self._rotors(target)
 
-    def _lag(self) -> PlantInput:
-        self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
-                       for w, t in zip(self._omega, self._target, strict=True)]
-        return self._rotors(self._omega)
+class _CascadeLoop(_Actuated):
+    """``px4_cascade`` for a control class (:mod:`smc_offboard.batch.cascade`): onboard, on the
+    truth at the control rate, the reference as received (instant)."""
 
-    def _rotors(self, w: list[Arr]) -> PlantInput:
-        w1, w2, w3, w4 = w
-        sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
-        t, ax, ay, az = arrays.forward(sq, self.plant)
-        return _PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
+    def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
+                 models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
+        super().__init__(setups, idx, models, plants)
+        self.law = Cascade(setups, [s.vehicle for s in setups], self.period)
+
+    def reset(self) -> None:
+        super().reset()
+        self.law.reset(self.n_samples)
+
+    def _control(self, t: float, x: list[Arr], trig: _Trig, d: dict[int, Arr]) -> tuple[
+            Arr, Arr, Arr, Arr]:
+        r = self.ref if self.ref is not None else self.traj(t)
+        rows = _rotation(x[9], x[10], x[11], trig.sin, trig.cos)
+        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
+        cmd, self.phi_ref, self.theta_ref = self.law.update(x, vel, r, self.period, trig.sin,
+                                                            trig.cos)
+        return cmd
+
 
 class Group:
     """Samples that share a trajectory, a step, a duration and the structure of their
@@ -434,10 +488,12 @@ class Group:
         classes: dict[tuple[Any, ...], list[int]] = {}
         for i, s in enumerate(setups):
             classes.setdefault(_loop_key(s), []).append(i)
-        self.loops = [_Loop([setups[i] for i in idx],
-                            None if len(classes) == 1 else np.array(idx),
-                            [models[i] for i in idx], [plants[i] for i in idx])
-                      for idx in classes.values()]
+        self.loops: list[_Actuated] = []
+        for idx in classes.values():
+            kind = _CascadeLoop if setups[idx[0]].controller == "px4_cascade" else _Loop
+            self.loops.append(kind([setups[i] for i in idx],
+                                   None if len(classes) == 1 else np.array(idx),
+                                   [models[i] for i in idx], [plants[i] for i in idx]))
 
     def run(self, on_row: RowHook | None = None) -> list[Outcome]:
         """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests)."""
