@@ -260,6 +260,7 @@ class OffboardFlight:
         #: where the scenario's origin is in the autopilot's local frame (ENU): the take-off
         #: point, not the local origin (PX4 1.14+ SIH: 1-2 m off the ground)
         self.anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.truth_anchor: tuple[float, float, float] = (0.0, 0.0, 0.0)
         self.anchored = False
         self._armed_at_start = False
         self.origin_seen = False
@@ -812,7 +813,7 @@ class OffboardFlight:
             self._last_error = e
             truth = self.truth.at(s.t_s, 1.5 * self.period)
             if truth is not None:
-                truth = self._in_scenario_frame(truth)
+                truth = replace(truth, pos_enu_m=_minus(truth.pos_enu_m, self.truth_anchor))
                 self.truth_recorder.append((t_ref, *truth.pos_enu_m, *truth.vel_enu_m_s,
                                             *truth.euler_rad, *truth.rates_flu_rad_s, *row[13:]))
                 if self._telemetry_is_truth and not matches_truth(s, truth):
@@ -911,6 +912,11 @@ class OffboardFlight:
             self.anchor = s.pos_enu_m
         elif self.home is not None:  # in the air already: home is where it took off
             self.anchor = frames.ned_to_enu(self.home[1])
+        # the truth relative to the same physical point: a constant offset between the
+        # simulator's truth and the estimate's frame (home's altitude, the z origin) cancels
+        truth = self.truth.at(s.t_s, 1.5 * self.period)
+        self.truth_anchor = (truth.pos_enu_m if truth is not None and not self._armed_at_start
+                             else self.anchor)
         self.anchored = True
         s = self._in_scenario_frame(s)
         if self.ctrl is not None:  # what it did on the ground, disarmed or spooling, is gone
