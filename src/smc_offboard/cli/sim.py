@@ -4,6 +4,7 @@
     smc-sim compare --scenario s3 --out DIR        # several controllers, overlaid
     smc-sim table --out DIR                        # s1-s3 x the paper's controllers, Markdown
     smc-sim bench --out DIR                        # scenarios x controllers x conditions x seeds
+    smc-sim campaign SPEC.yaml --out DIR           # Monte Carlo robustness campaign on Dask
 
 Exit codes: 0 done, 1 a run diverged, 2 usage or a bad parameter file, 130 interrupted.
 """
@@ -33,7 +34,7 @@ from smc_offboard.sim import (
     simulate,
 )
 
-SUBCOMMANDS = ("run", "compare", "table", "bench")
+SUBCOMMANDS = ("run", "compare", "table", "bench", "campaign")
 EPILOG = "exit codes: 0 done, 1 a run diverged, 2 usage or bad parameter file, 130 interrupted"
 
 
@@ -135,6 +136,24 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print bench.json's cells last on stdout")
     _flight_path(b, "motors", "differentiated", 250.0)
     _common(b)
+    camp = sub.add_parser("campaign", help="Monte Carlo robustness campaign (Dask)",
+                          description="Fly a campaign spec (params/campaigns/*.yaml: scenarios, "
+                                      "controllers, conditions, samples, seed, tolerance, "
+                                      "parameter distributions) on Dask; Parquet chunks as they "
+                                      "finish (an interrupted campaign resumes with the same "
+                                      "command), summary.json, report.md and figures.",
+                          epilog=EPILOG + "; needs the campaign extra: pip install -e "
+                                          "\".[campaign]\"")
+    camp.add_argument("spec", metavar="SPEC.yaml",
+                      help="campaign spec file (or a name under params/campaigns/)")
+    camp.add_argument("--workers", type=int, default=None,
+                      help="worker processes of the embedded Dask LocalCluster (default: one "
+                           "per core)")
+    camp.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786",
+                      help="an existing Dask scheduler to send the work to instead")
+    camp.add_argument("--json", action="store_true",
+                      help="print summary.json's object last on stdout")
+    _common(camp)
     return parser
 
 
@@ -279,6 +298,25 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_campaign(args: argparse.Namespace) -> int:
+    from smc_offboard.campaign import run_campaign
+
+    if args.workers is not None and args.workers < 1:
+        raise params.ParamError("--workers must be >= 1")
+    if args.workers is not None and args.scheduler is not None:
+        raise params.ParamError("--workers and --scheduler: give one (the cluster has its own)")
+    obj = run_campaign(args.spec, args.out, args.workers, args.scheduler, args.params,
+                       not args.no_figures, args.quiet)
+    worst = min(obj["cells"], key=lambda c: c["success_rate"] or 0.0)
+    print(f"campaign: {obj['samples']} samples, {obj['vehicle_steps']:,} vehicle-steps in "
+          f"{obj['wall_s']:.0f} s on {obj['workers']} workers; lowest success "
+          f"{100 * (worst['success_rate'] or 0.0):.1f} % ({worst['scenario']} "
+          f"{worst['controller']} {worst['condition']}); wrote {args.out}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(obj))
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help",
@@ -287,7 +325,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return {"run": _cmd_run, "compare": _cmd_compare, "table": _cmd_table,
-                "bench": _cmd_bench}[args.command](args)
+                "bench": _cmd_bench, "campaign": _cmd_campaign}[args.command](args)
     except params.ParamError as exc:
         print(f"smc-sim: {exc}", file=sys.stderr)
         return 2

@@ -1,0 +1,39 @@
+"""Robustness campaigns (issue 12): Monte Carlo over a vehicle's and its world's uncertainty,
+run on Dask (an embedded LocalCluster or an existing cluster), written as Parquet chunks, and
+reported per (scenario, controller, condition): success rate, error quantiles, worst samples
+and the sensitivity of failure to each parameter.
+
+Modules: :mod:`.spec` (the spec and the (seed, index) samples), :mod:`.runner` (Dask, chunks,
+resume), :mod:`.report` (summary.json, report.md), :mod:`.figures`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from smc_offboard import params
+from smc_offboard.campaign.spec import Plan, load_plan
+
+
+def run_campaign(spec_path: str | Path, out: Path, workers: int | None = None,
+                 scheduler: str | None = None, params_dir: Path = params.PARAMS_DIR,
+                 figures: bool = True, quiet: bool = False) -> dict[str, Any]:
+    """Load, fly (what is not done yet), report; the summary object."""
+    from smc_offboard.campaign import report, runner
+
+    plan = load_plan(spec_path, params_dir)
+    info = runner.run(plan, out, workers, scheduler, quiet)
+    rows = runner.read_rows(plan, out)
+    obj = report.clean(report.summary(plan, rows, info.wall_s, info.workers))
+    names: list[str] = []
+    if figures:
+        from smc_offboard.campaign.figures import campaign_figures
+        names = campaign_figures(obj["cells"], rows, out)
+    runner.write_text(out / "summary.json", json.dumps(obj, indent=1) + "\n")
+    runner.write_text(out / "report.md", report.markdown(plan, obj, names))
+    return obj
+
+
+__all__ = ["Plan", "load_plan", "run_campaign"]

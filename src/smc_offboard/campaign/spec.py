@@ -1,0 +1,489 @@
+"""The campaign spec (``params/campaigns/*.yaml``): what to fly, over which uncertainty.
+
+A spec names scenarios, controllers, a condition set, ``samples``, a ``seed``, the success
+``tolerance`` and ``parameters``: a distribution per target. A target is a path into one of
+the objects a flight is built from:
+
+* ``plant.FIELD``: the real vehicle only (the scenario's ``plant:`` overrides; the controller
+  keeps the nominal model): mass, inertia, arm length, b, d, motor lag, ...
+* ``vehicle.FIELD``: the vehicle file itself (the controller's model and the plant);
+* ``scenario.PATH``: e.g. ``scenario.initial.pos_offset_enu_m[2]``,
+  ``scenario.disturbances[*].amplitude`` (``[*]``: every element, none if empty);
+* ``conditions.PATH``: e.g. ``conditions.wind.mean_enu_m_s[0]``, ``conditions.link.loss_fraction``;
+* ``gains.CONTROLLER.PATH``, ``position_loop.FIELD``;
+* ``control_rate_hz``: snapped to the nearest divisor of the plant rate, 1 / (Ts round(r Ts)).
+
+Distributions (one key each): ``uniform: [low, high]``, ``normal: [mean, sigma]`` (redrawn
+until the value is within the target's bounds), ``log_uniform: [low, high]`` (0 < low),
+``choice: [v, ...]``. ``uniform: "±20 %"`` and ``normal: "±20 %"`` are relative: the drawn
+number is a factor of each target's nominal value (U(0.8, 1.2), N(1, 0.2)).
+
+A sample is fully determined by (seed, index): parameter ``p`` is drawn from numpy's Philox
+keyed by ``SeedSequence([seed, index, crc32(p)])``, the conditions' noise seed from
+``SeedSequence([seed, index])``. Sample ``i`` flies scenario ``scenarios[i % len]``, with every
+controller under every condition on the same draw (paired, so controllers meet the same
+vehicles and the same noise).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import zlib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, get_args, get_type_hints
+
+import numpy as np
+
+from smc_offboard import params
+from smc_offboard.conditions import Conditions, load_conditions
+from smc_offboard.control import CONTROLLERS
+from smc_offboard.params import ParamError, _build, _convert, _read_yaml, _Where, num
+from smc_offboard.sim import EULER_RATE_SOURCES, decimation_for
+
+DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")
+ROOTS = ("plant", "vehicle", "scenario", "conditions", "gains", "position_loop",
+         "control_rate_hz")
+CAMPAIGNS_DIR = params.PARAMS_DIR / "campaigns"
+_PERCENT = re.compile(r"^\s*(?:±|\+-|\+/-)\s*(\d+(?:\.\d*)?|\.\d+)\s*%\s*$")
+
+
+def _tol(unit: str) -> Any:
+    return num(unit, 0.0, 1e6, lo_open=True, default=math.inf)
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """Success: the flight stays bounded and each given RMSE is at most its limit."""
+
+    x: float = _tol("m")
+    y: float = _tol("m")
+    z: float = _tol("m")
+    phi: float = _tol("rad")
+    theta: float = _tol("rad")
+    psi: float = _tol("rad")
+
+    def limits(self) -> dict[str, float]:
+        return {k: v for k, v in dataclasses.asdict(self).items() if math.isfinite(v)}
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    """``params/campaigns/NAME.yaml`` as written (before the parameters are parsed)."""
+
+    name: str
+    scenarios: tuple[str, ...]
+    controllers: tuple[str, ...]
+    samples: int = num("", 1, 10_000_000)
+    seed: int = num("", 0, 2**32 - 1)
+    description: str = ""
+    conditions: tuple[str, ...] = ("ideal",)
+    tolerance: Tolerance = field(default_factory=Tolerance)
+    actuator: Literal["ideal", "motors"] = "ideal"
+    euler_rates: Literal["measured", "differentiated", "rebuilt"] = "measured"
+    control_rate_hz: float = num("Hz", 0.0, 1e6, default=0.0, doc="0: the plant rate 1/Ts")
+    duration_s: float = num("s", 0.0, 1e5, default=0.0, doc="fly only this long; 0: all")
+    vehicle: str = ""  # a params/vehicles name or a file; "": params/vehicle.yaml
+    chunk_size: int = num("", 1, 100_000, default=50, doc="samples per task and Parquet file")
+    parameters: dict[str, Any] = field(default_factory=dict)
+
+
+_Token = str | int | None  # field name, index, or None for [*]
+
+
+@dataclass(frozen=True)
+class Param:
+    """One sampled parameter: its spec key, where it goes and how it is drawn."""
+
+    name: str
+    root: str
+    controller: str
+    tokens: tuple[_Token, ...]
+    dist: str
+    args: tuple[float, ...]
+    relative: bool = False
+
+    def draw(self, rng: np.random.Generator) -> float:
+        a = self.args
+        if self.dist == "uniform":
+            return float(rng.uniform(a[0], a[1]))
+        if self.dist == "normal":
+            return float(rng.normal(a[0], a[1]))
+        if self.dist == "log_uniform":
+            return float(math.exp(rng.uniform(math.log(a[0]), math.log(a[1]))))
+        return float(a[int(rng.integers(len(a)))])
+
+    def extremes(self) -> tuple[float, ...]:
+        """Values that bound the support (checked against the targets at load)."""
+        if self.dist == "choice":
+            return self.args
+        if self.dist == "normal":
+            return (self.args[0],)
+        return self.args[:2]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A loaded, checked campaign: the nominal objects and the parsed parameters. Everything a
+    worker needs (no file access there)."""
+
+    spec: CampaignSpec
+    source: str
+    scenarios: tuple[params.Scenario, ...]
+    vehicle: params.VehicleParams
+    position_loop: params.PositionLoopParams
+    gains: tuple[tuple[str, Any], ...]
+    conditions: tuple[Conditions, ...]
+    parameters: tuple[Param, ...]
+
+    @property
+    def n_chunks(self) -> int:
+        return -(-self.spec.samples // self.spec.chunk_size)
+
+    def chunk(self, c: int) -> range:
+        size = self.spec.chunk_size
+        return range(c * size, min(self.spec.samples, (c + 1) * size))
+
+
+# --------------------------------------------------------------------------------------------
+# Paths into frozen parameter objects
+# --------------------------------------------------------------------------------------------
+def _tokens(path: str, where: _Where) -> tuple[_Token, ...]:
+    out: list[_Token] = []
+    for part in path.split("."):
+        m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[(?:\d+|\*)\])*)", part)
+        if not m:
+            raise where.error(f"not a parameter path ({part!r})")
+        out.append(m.group(1))
+        for idx in re.findall(r"\[(\d+|\*)\]", m.group(2)):
+            out.append(None if idx == "*" else int(idx))
+    return tuple(out)
+
+
+def _show(tokens: tuple[_Token, ...]) -> str:
+    s = ""
+    for t in tokens:
+        s += f".{t}" if isinstance(t, str) else ("[*]" if t is None else f"[{t}]")
+    return s.lstrip(".")
+
+
+Leaf = Callable[[float, Any, Mapping[str, Any], _Where], float]
+
+
+def _update(obj: Any, tokens: tuple[_Token, ...], leaf: Leaf, tp: Any,
+            meta: Mapping[str, Any], where: _Where, done: tuple[_Token, ...] = (),
+            loose: bool = False) -> Any:
+    """``obj`` with the leaves at ``tokens`` replaced by ``leaf(old, type, meta, where)``;
+    ``loose`` (below a ``[*]``): an element without the field is left alone (a pulse has no
+    ``omega_rad_s``)."""
+    if not tokens:
+        if isinstance(obj, bool) or not isinstance(obj, int | float):
+            raise where.error(f"{_show(done)} is not a number")
+        return leaf(obj, tp, meta, where)
+    tok, rest = tokens[0], tokens[1:]
+    if isinstance(tok, str):
+        if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+            raise where.error(f"{_show(done) or 'it'} has no field {tok!r}")
+        fields = {f.name: f for f in dataclasses.fields(obj)}
+        if tok not in fields and loose:
+            return obj
+        if tok not in fields:
+            kind = getattr(obj, "kind", type(obj).__name__)
+            raise where.error(f"{_show((*done, tok))} does not exist ({kind}: "
+                              f"{', '.join(fields)})")
+        f = fields[tok]
+        new = _update(getattr(obj, tok), rest, leaf, get_type_hints(type(obj))[tok],
+                      f.metadata, where, (*done, tok), loose)
+        return dataclasses.replace(obj, **{tok: new})
+    if not isinstance(obj, tuple):
+        raise where.error(f"{_show(done)} is not a list")
+    args = get_args(tp)
+    items = list(obj)
+    if tok is not None and not 0 <= tok < len(items):
+        raise where.error(f"{_show((*done, tok))} does not exist ({_show(done)} has "
+                          f"{len(items)} items)")
+    for i in range(len(items)) if tok is None else (tok,):
+        etp = args[0] if len(args) == 2 and args[1] is Ellipsis else args[i]
+        items[i] = _update(items[i], rest, leaf, etp, meta, where, (*done, i),
+                           loose or tok is None)
+    return tuple(items)
+
+
+def _setter(p: Param, value: float, count: list[int]) -> Leaf:
+    def leaf(old: float, tp: Any, meta: Mapping[str, Any], where: _Where) -> float:
+        count[0] += 1
+        new = old * value if p.relative else value
+        if tp is int and float(new).is_integer():
+            new = int(new)
+        try:
+            return float(_convert(tp, new, meta, _Where("")))
+        except ParamError as exc:
+            raise where.error(f"{new:g} for {p.name}: {str(exc).split(': ', 1)[-1]}") from None
+    return leaf
+
+
+def _apply(obj: Any, p: Param, value: float, where: _Where) -> tuple[Any, int]:
+    """``obj`` with ``p`` set to ``value`` and the number of leaves it set (0: a ``[*]`` over
+    an empty list)."""
+    count = [0]
+    return _update(obj, p.tokens, _setter(p, value, count), float, {}, where), count[0]
+
+
+def _apply_plant(sc: params.Scenario, vehicle: params.VehicleParams, p: Param, value: float,
+                 where: _Where) -> params.Scenario:
+    """``plant.FIELD``: the scenario's ``plant:`` override, relative to its nominal value."""
+    name = str(p.tokens[0])
+    nominal = dataclasses.replace(vehicle, **{k: v for k, v in sc.plant.items()})
+    new, _ = _apply(nominal, p, value, where)
+    return dataclasses.replace(sc, plant={**sc.plant, name: getattr(new, name)})
+
+
+# --------------------------------------------------------------------------------------------
+# Parsing
+# --------------------------------------------------------------------------------------------
+def _numbers(raw: Any, where: _Where) -> tuple[float, ...]:
+    if not isinstance(raw, list) or not raw or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in raw):
+        raise where.error(f"expected a list of numbers, got {raw!r}")
+    return tuple(float(v) for v in raw)
+
+
+def _distribution(raw: Any, where: _Where) -> tuple[str, tuple[float, ...], bool]:
+    if not isinstance(raw, dict) or len(raw) != 1 or next(iter(raw)) not in DISTRIBUTIONS:
+        raise where.error(f"expected one of {', '.join(DISTRIBUTIONS)} (e.g. {{uniform: [0.8, "
+                          f"1.2]}} or {{uniform: '±20 %'}}), got {raw!r}")
+    dist, arg = next(iter(raw.items()))
+    w = where.key(dist)
+    if isinstance(arg, str):
+        m = _PERCENT.match(arg)
+        if dist not in ("uniform", "normal") or not m:
+            raise w.error(f"a relative form is '±P %' for uniform or normal, got {arg!r}")
+        p = float(m.group(1)) / 100.0
+        if not 0.0 < p < 1.0 and dist == "uniform":
+            raise w.error(f"±{100 * p:g} %: must be in (0, 100) %")
+        return dist, ((1.0 - p, 1.0 + p) if dist == "uniform" else (1.0, p)), True
+    args = _numbers(arg, w)
+    if dist == "choice":
+        return dist, args, False
+    if len(args) != 2:
+        raise w.error(f"expected [{'mean, sigma' if dist == 'normal' else 'low, high'}], "
+                      f"got {arg!r}")
+    if dist == "normal":
+        if args[1] < 0:
+            raise w.error(f"sigma must be >= 0, got {args[1]:g}")
+    elif args[0] > args[1]:
+        raise w.error(f"low {args[0]:g} > high {args[1]:g}")
+    elif dist == "log_uniform" and args[0] <= 0:
+        raise w.error(f"low must be > 0 for a log-uniform, got {args[0]:g}")
+    return dist, args, False
+
+
+def _param(name: str, raw: Any, spec: CampaignSpec, where: _Where) -> Param:
+    dist, args, relative = _distribution(raw, where)
+    tokens = _tokens(name, where)
+    root, rest = str(tokens[0]), tokens[1:]
+    if root not in ROOTS:
+        raise where.error(f"unknown target {root!r} (one of {', '.join(ROOTS)})")
+    controller = ""
+    if root == "gains":
+        if not rest or not isinstance(rest[0], str) or rest[0] not in spec.controllers:
+            raise where.error("gains.CONTROLLER.PATH with a controller of the spec ("
+                              f"{', '.join(spec.controllers)})")
+        controller, rest = rest[0], rest[1:]
+    if root == "control_rate_hz":
+        if rest or relative:
+            raise where.error("control_rate_hz takes an absolute distribution, no path")
+    elif not rest:
+        raise where.error(f"{root}: which field? ({root}.FIELD)")
+    if root == "plant" and len(rest) != 1:
+        raise where.error("plant.FIELD with a vehicle field (no index)")
+    return Param(name, root, controller, rest, dist, args, relative)
+
+
+def _plant_hz(sc: params.Scenario) -> float:
+    return 1.0 / sc.ts_s
+
+
+def snapped_decimation(sc: params.Scenario, rate_hz: float) -> int:
+    """The decimation whose control rate is nearest ``rate_hz`` (``control_rate_hz`` draws)."""
+    return max(1, round(_plant_hz(sc) / rate_hz))
+
+
+def _check_param(plan: Plan, p: Param, value: float, where: _Where) -> None:
+    """Apply ``value`` to every nominal target of ``p``: the path exists, the value is valid."""
+    if p.root == "control_rate_hz":
+        for sc in plan.scenarios:
+            if not 0.0 < value <= _plant_hz(sc):
+                raise where.error(f"{value:g} Hz: must be in (0, {_plant_hz(sc):g}] (the plant "
+                                  f"rate of {sc.name})")
+        return
+    if p.root == "plant":
+        for sc in plan.scenarios:
+            _apply_plant(sc, plan.vehicle, p, value, where)
+        return
+    by_root: dict[str, list[Any]] = {
+        "vehicle": [plan.vehicle], "scenario": list(plan.scenarios),
+        "conditions": list(plan.conditions), "position_loop": [plan.position_loop],
+        "gains": [g for c, g in plan.gains if c == p.controller]}
+    targets = by_root[p.root]
+    set_ = 0
+    for t in targets:
+        label = getattr(t, "name", "") if p.root in ("scenario", "conditions") else ""
+        w = _Where(where.file, where.path + (f" ({p.root} {label})" if label else ""))
+        set_ += _apply(t, p, value, w)[1]
+    if not set_:
+        raise where.error(f"sets nothing: {_show(p.tokens)} is empty in every {p.root}")
+
+
+def load_plan(path: str | Path, params_dir: Path = params.PARAMS_DIR) -> Plan:
+    """Read, validate and resolve a campaign spec; every error is one :class:`ParamError`
+    naming the file and the key."""
+    p = Path(path)
+    if not p.suffix and not p.exists() and (CAMPAIGNS_DIR / f"{p}.yaml").is_file():
+        p = CAMPAIGNS_DIR / f"{p}.yaml"
+    raw = _read_yaml(p)
+    if raw is None:
+        raise ParamError(f"{p}: file is empty")
+    where = _Where(str(p))
+    spec = _build(CampaignSpec, raw, where)
+    for key, values in (("scenarios", spec.scenarios), ("controllers", spec.controllers),
+                        ("conditions", spec.conditions)):
+        if not values:
+            raise where.key(key).error("must not be empty")
+        if len(set(values)) != len(values):
+            raise where.key(key).error(f"listed twice: {values!r}")
+    for i, c in enumerate(spec.controllers):
+        if c not in CONTROLLERS:
+            raise where.key("controllers").item(i).error(
+                f"unknown controller {c!r} (one of {', '.join(CONTROLLERS)})")
+    if spec.euler_rates not in EULER_RATE_SOURCES:  # pragma: no cover - the Literal checks
+        raise where.key("euler_rates").error("unknown source")
+
+    def loaded(key: str, fn: Callable[..., Any], *args: Any) -> Any:
+        try:
+            return fn(*args)
+        except ParamError as exc:
+            raise where.key(key).error(str(exc)) from None
+
+    scenarios = tuple(loaded("scenarios", params.load_scenario, s, params_dir)
+                      for s in spec.scenarios)
+    vehicle = loaded("vehicle", params.load_vehicle, params_dir, spec.vehicle or None)
+    for sc in scenarios:
+        loaded("scenarios", params.plant_params, vehicle, sc)
+    if spec.duration_s:
+        scenarios = tuple(dataclasses.replace(sc, duration_s=min(sc.duration_s, spec.duration_s))
+                          for sc in scenarios)
+    plan = Plan(spec, str(p), scenarios, vehicle, params.load_position_loop(params_dir),
+                tuple((c, params.load_gains(c, params_dir)) for c in spec.controllers),
+                tuple(loaded("conditions", load_conditions, c, params_dir)
+                      for c in spec.conditions), ())
+    if spec.control_rate_hz:
+        for sc in scenarios:
+            loaded("control_rate_hz", decimation_for, sc, spec.control_rate_hz)
+    parsed = []
+    for name, dist in spec.parameters.items():
+        w = where.key("parameters").key(str(name))
+        prm = _param(str(name), dist, spec, w)
+        for v in prm.extremes():
+            _check_param(plan, prm, v, w)
+        parsed.append(prm)
+    plan = dataclasses.replace(plan, parameters=tuple(parsed))
+    setups(plan, 0)  # cross-field checks (scenario, plant, mismatch) on a real sample
+    return plan
+
+
+# --------------------------------------------------------------------------------------------
+# Samples
+# --------------------------------------------------------------------------------------------
+def _rng(*key: int) -> np.random.Generator:
+    return np.random.Generator(np.random.Philox(np.random.SeedSequence(list(key))))
+
+
+def conditions_seed(plan: Plan, index: int) -> int:
+    """The noise seed of sample ``index`` (shared by its controllers and conditions)."""
+    return int(np.random.SeedSequence([plan.spec.seed, index]).generate_state(1)[0])
+
+
+def draw(plan: Plan, index: int) -> dict[str, float]:
+    """The parameter values of sample ``index`` (factors for relative forms; the effective
+    rate for ``control_rate_hz``)."""
+    out: dict[str, float] = {}
+    sc = scenario_of(plan, index)
+    for p in plan.parameters:
+        rng = _rng(plan.spec.seed, index, zlib.crc32(p.name.encode()))
+        for _ in range(1000):
+            v = p.draw(rng)
+            try:
+                _check_param(plan, p, v, _Where(plan.source, p.name))
+                break
+            except ParamError:
+                if p.dist != "normal":
+                    raise
+        else:
+            raise ParamError(f"{plan.source}: parameters.{p.name}: 1000 draws outside the "
+                             "target's bounds")
+        if p.root == "control_rate_hz":
+            v = _plant_hz(sc) / snapped_decimation(sc, v)
+        out[p.name] = v
+    return out
+
+
+def scenario_of(plan: Plan, index: int) -> params.Scenario:
+    return plan.scenarios[index % len(plan.scenarios)]
+
+
+@dataclass(frozen=True)
+class Flight:
+    """One row of a campaign: a sample flown by one controller under one condition."""
+
+    sample: int
+    scenario: str
+    controller: str
+    condition: str
+    values: dict[str, float]
+    setup: Any  # smc_offboard.batch.SimSetup
+
+
+def setups(plan: Plan, index: int) -> list[Flight]:
+    """Every flight of sample ``index``: its scenario x each controller x each condition."""
+    from smc_offboard.batch import SimSetup
+
+    values = draw(plan, index)
+    sc = scenario_of(plan, index)
+    vehicle, loop = plan.vehicle, plan.position_loop
+    w = _Where(plan.source, "parameters")
+    dec = (decimation_for(sc, plan.spec.control_rate_hz) if plan.spec.control_rate_hz else 1)
+    by_root: dict[str, list[tuple[Param, float]]] = {}
+    for p in plan.parameters:
+        by_root.setdefault(p.root, []).append((p, values[p.name]))
+    for p, v in by_root.get("scenario", []):
+        sc, n = _apply(sc, p, v, w.key(p.name))
+        if not n:  # e.g. disturbances[*] of a scenario without any: not a parameter here
+            values = {**values, p.name: math.nan}
+    for p, v in by_root.get("plant", []):
+        sc = _apply_plant(sc, plan.vehicle, p, v, w.key(p.name))
+    for p, v in by_root.get("vehicle", []):
+        vehicle = _apply(vehicle, p, v, w.key(p.name))[0]
+    for p, v in by_root.get("position_loop", []):
+        loop = _apply(loop, p, v, w.key(p.name))[0]
+    for _p, v in by_root.get("control_rate_hz", []):
+        dec = snapped_decimation(sc, v)
+    params._check_scenario(sc, _Where(plan.source, f"sample {index}"))
+    params.plant_params(vehicle, sc, f"{plan.source}: sample {index}")
+    seed = conditions_seed(plan, index)
+    out = []
+    for controller, gains in plan.gains:
+        for p, v in by_root.get("gains", []):
+            if p.controller == controller:
+                gains = _apply(gains, p, v, w.key(p.name))[0]
+        for cond in plan.conditions:
+            for p, v in by_root.get("conditions", []):
+                cond = _apply(cond, p, v, w.key(p.name))[0]
+            setup = SimSetup(sc, controller, gains, vehicle, loop, plan.spec.actuator, dec,
+                             plan.spec.euler_rates, cond, seed)
+            out.append(Flight(index, sc.name, controller, cond.name, values, setup))
+    return out
