@@ -53,6 +53,11 @@ class VehicleArrays:
         return out
 
 
+def col(values: Sequence[float]) -> Arr:
+    """One number per sample as a float array."""
+    return np.array(values, dtype=float)
+
+
 def atan2(y: Arr, x: Arr) -> Arr:
     """``math.atan2`` elementwise, bit for bit: the argument of the complex log (libm's carg)."""
     c = np.empty(np.shape(x), dtype=complex)

@@ -19,16 +19,13 @@ import numpy as np
 
 from smc_offboard import frames
 from smc_offboard.batch.arrays import Arr, atan2
+from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.params import PX4CascadeGains, VehicleParams
 
 _quat_mul: Any = frames.quat_mul
 _quat_conj: Any = frames.quat_conj
 _quat_rotate: Any = frames.quat_rotate
-
-
-def _col(values: Sequence[float]) -> Arr:
-    return np.array(values, dtype=float)
 
 
 def _clip(v: Arr, lim: Any) -> Arr:

@@ -38,6 +38,7 @@ import numpy as np
 
 from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr, VehicleArrays
+from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.cascade import Cascade
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, run_scalar, unbounded
 from smc_offboard.conditions import Conditions, real_vehicle
@@ -178,10 +179,6 @@ def run_batch(setups: Sequence[SimSetup], threads: int = 1) -> list[Outcome]:
         for i, o in zip(part, res, strict=True):
             out[i] = o
     return [o for o in out if o is not None]
-
-
-def _col(values: Sequence[float]) -> Arr:
-    return np.array(values, dtype=float)
 
 
 class _Disturbance:
