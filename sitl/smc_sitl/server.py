@@ -584,6 +584,16 @@ class Sitl:
         drift = float(g("SIM_LPOS_ZDRIFT") or 0.0) * self._drift_s  # type: ignore[arg-type]
         return float(g("SIM_LPOS_Z0") or 0.0) + max(-1.0, min(1.0, drift))  # type: ignore
 
+    @property
+    def ekf_origin_alt_m(self) -> float:
+        """PX4 1.14+ SIH: the EKF's origin altitude (``ref_alt``) is ``SIM_LPOS_Z0`` above the
+        ground too (fixed at its first z reset: the 1.15 ULogs have ref_alt 1.48 / 1.88 m
+        above SIH's ground), so the AMSL estimate, origin minus local z, is off only by the
+        drift (ULog: -0.66 .. -0.37 m before arming); 0 on <= 1.13."""
+        if not self.personality.health_checks:
+            return 0.0
+        return float(self.params.get("SIM_LPOS_Z0") or 0.0)  # type: ignore[arg-type]
+
     def _ekf_origin(self, dt: float) -> None:
         if not self.commander.armed and self.plant.on_ground:
             self._drift_s += dt
@@ -595,7 +605,8 @@ class Sitl:
         n, e, d = frames.enu_to_ned(s.pos_enu_m)
         d += self.lpos_z_offset
         h = self.home
-        lat, lon, alt = frames.ned_to_geodetic((n, e, d), h.lat_deg, h.lon_deg, h.alt_m)
+        lat, lon, alt = frames.ned_to_geodetic((n, e, d), h.lat_deg, h.lon_deg,
+                                               h.alt_m + self.ekf_origin_alt_m)
         return lat, lon, alt, n, e, d
 
     def _home_on_arming(self) -> None:
@@ -672,7 +683,8 @@ class Sitl:
             t_us, x, p.specific_force_flu, outs,  # type: ignore[arg-type]
             self.flight.target, c.base_mode, c.custom_mode, int(c.system_status), landed,
             battery_state(b.voltage_v, b.capacity_mah, self.consumed_mah, current),
-            (h.lat_deg, h.lon_deg, h.alt_m), self.counters["SIM_RX_DROPPED"],
+            (h.lat_deg, h.lon_deg, h.alt_m + (0.0 if truth else self.ekf_origin_alt_m)),
+            self.counters["SIM_RX_DROPPED"],
             c.armed or not c.arm_check(self.clock.t_s, p.on_ground, self._tilt()),
             self.clock.t_us, frames.enu_to_ned(self.cond.world.wind.enu_m_s),
             pos_target=self.flight.pos_target if c.armed else None,

@@ -19,6 +19,7 @@ from sitl_client import HOVER_THROTTLE, SYSID, Client, attitude_sp, mav, positio
 from smc_sitl.land_detector import LandDetector, LandInputs
 from smc_sitl.personalities.px4 import allocate_airmode_off
 
+from smc_offboard.frames import geodetic_to_ned
 from smc_offboard.params import PARAMS_DIR, load_gains, load_vehicle
 from smc_offboard.types import Command
 
@@ -80,6 +81,17 @@ def test_disarmed_takes_any_mode_and_arming_checks_its_requirements(start_sitl):
     assert g.set_mode(OFFBOARD) == mav.MAV_RESULT_TEMPORARILY_REJECTED
     # on the ground at idle the land detector says landed: a normal disarm is taken
     assert g.arm(False) == mav.MAV_RESULT_ACCEPTED
+
+
+def test_body_rates_without_roll_and_pitch_are_no_offboard_signal(start_sitl):
+    g = start_sitl("--px4-version", "1.15").gcs
+    yaw_only = mav.MAVLink_set_attitude_target_message(0, SYSID, 1, 128 | 1 | 2, [1, 0, 0, 0],
+                                                       0.0, 0.0, 0.3, 0.5)
+    g.stream(yaw_only, 0.3, 0.02)
+    assert g.set_mode(OFFBOARD) == mav.MAV_RESULT_ACCEPTED
+    assert g.arm() == mav.MAV_RESULT_TEMPORARILY_REJECTED  # PX4 published nothing
+    g.send(attitude_sp(rates=(0.0, 0.0, 0.3)))
+    assert g.arm() == mav.MAV_RESULT_ACCEPTED
 
 
 def test_px4_1_13_keeps_refusing_the_mode_change_and_arms_in_position(start_sitl):
@@ -213,8 +225,10 @@ def test_local_z_origin_is_off_the_ground_and_home_is_where_it_armed(start_sitl)
     assert z_boot == pytest.approx(1.85, abs=0.01)
     assert z_armed - z_boot == pytest.approx(0.04, abs=0.005)
     assert st.height == pytest.approx(0.0, abs=0.01)
+    # the EKF's origin altitude is off by SIM_LPOS_Z0 as well, so its AMSL altitude is off by
+    # the drift only
     g = st.last["GLOBAL_POSITION_INT"]
-    assert g.alt / 1000.0 == pytest.approx(st.ground - z_armed, abs=0.01)  # AMSL from the EKF
+    assert g.alt / 1000.0 == pytest.approx(st.ground - (z_armed - z_boot), abs=0.002)
     # armed: home is here (HOME_POSITION z = local z now), relative_alt 0
     target = z_armed - 1.5  # 1.5 m above where it arms, in the EKF's local frame
     sp = position_sp(0.0, 0.0, target)
@@ -224,7 +238,7 @@ def test_local_z_origin_is_off_the_ground_and_home_is_where_it_armed(start_sitl)
     assert a.command(mav.MAV_CMD_REQUEST_MESSAGE, mav.MAVLINK_MSG_ID_HOME_POSITION) == 0
     home = a.recv("HOME_POSITION", 3.0)
     assert home.z == pytest.approx(z_armed, abs=0.01)
-    assert home.altitude / 1000.0 == pytest.approx(st.ground - z_armed, abs=0.01)
+    assert home.altitude / 1000.0 == pytest.approx(st.ground - (z_armed - z_boot), abs=0.01)
     st.fly(8.0, sp)
     lp, g = st.last["LOCAL_POSITION_NED"], st.last["GLOBAL_POSITION_INT"]
     # the local setpoint was flown in the local frame: 1.5 m above the ground
@@ -232,9 +246,13 @@ def test_local_z_origin_is_off_the_ground_and_home_is_where_it_armed(start_sitl)
     assert lp.z == pytest.approx(target, abs=0.1)
     assert g.relative_alt / 1000.0 == pytest.approx(st.height, abs=0.02)
     assert home.z - lp.z == pytest.approx(g.relative_alt / 1000.0, abs=0.01)
-    # HIL_STATE_QUATERNION is the truth, untouched by the origin
-    assert st.last["HIL_STATE_QUATERNION"].alt / 1000.0 - st.ground == pytest.approx(
-        st.height, abs=1e-9)
+    # HIL_STATE_QUATERNION is the truth, untouched by the origin; taken about home (as a
+    # client maps it into the local frame) it lands within the drift of the local z
+    hil = st.last["HIL_STATE_QUATERNION"]
+    assert hil.alt / 1000.0 - st.ground == pytest.approx(st.height, abs=1e-9)
+    _, _, d = geodetic_to_ned(hil.lat * 1e-7, hil.lon * 1e-7, hil.alt * 1e-3,
+                              home.latitude * 1e-7, home.longitude * 1e-7, home.altitude * 1e-3)
+    assert d + home.z == pytest.approx(lp.z, abs=(z_armed - z_boot) + 0.02)
 
 
 def test_z_origin_zero_is_the_old_ground_origin(start_sitl):
@@ -275,6 +293,23 @@ def test_zero_thrust_stops_every_rotor_and_ignored_rate_holds_the_measured_one(s
     servo = st.last["SERVO_OUTPUT_RAW"]
     pwm = (servo.servo1_raw, servo.servo2_raw, servo.servo3_raw, servo.servo4_raw)
     assert max(pwm) <= 1010, pwm  # rotor speed within 1 % of zero (motor lag)
+
+
+def test_sih_vehicle_takes_off_and_holds_above_home(start_sitl):
+    s, st = _lockstep(start_sitl, "--vehicle", "px4-sihsim-quadx")
+    a = s.api
+    for name, want in (("SIM_MASS", 1.0), ("MPC_THR_HOVER", 0.4903)):
+        a.conn.mav.param_request_read_send(SYSID, 1, name.encode(), -1)
+        got = a.recv("PARAM_VALUE", 5.0, lambda m, n=name: m.param_id == n).param_value
+        assert got == pytest.approx(want, abs=1e-4)
+    z0 = st.last["LOCAL_POSITION_NED"].z
+    sp = position_sp(0.0, 0.0, z0 - 1.0)
+    st.fly(0.1, sp)
+    assert a.set_mode(OFFBOARD) == mav.MAV_RESULT_ACCEPTED
+    assert a.arm() == mav.MAV_RESULT_ACCEPTED
+    st.fly(6.0, sp)
+    assert st.height == pytest.approx(1.0, abs=0.05)
+    assert st.last["GLOBAL_POSITION_INT"].relative_alt / 1000.0 == pytest.approx(1.0, abs=0.05)
 
 
 # ------------------------------------------------------------------------------- pure parts

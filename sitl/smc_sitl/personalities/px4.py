@@ -215,8 +215,14 @@ class PX4:
         return last_setpoint_t is not None and t < last_setpoint_t + loss_t
 
     def accepts(self, sp: Setpoint) -> bool:
-        """Whether this release acts on the setpoint (1.14+ has no actuator-control input)."""
-        return self.takes_actuator_controls or not isinstance(sp, ActuatorSetpoint)
+        """Whether this release acts on the setpoint: 1.14+ has no actuator-control input, and
+        its ``handle_message_set_attitude_target`` takes body rates only with both the roll and
+        the pitch rate (else it publishes nothing, not even the offboard signal)."""
+        if isinstance(sp, ActuatorSetpoint):
+            return self.takes_actuator_controls
+        if self.health_checks and isinstance(sp, AttitudeSetpoint) and sp.q_enu_flu is None:
+            return all(math.isfinite(r) for r in sp.rates_flu_rad_s[:2])
+        return True
 
     def loss_mode(self, value: int) -> tuple[Mode, str]:
         """The failsafe mode of the offboard-loss action parameter, and how it is said.
