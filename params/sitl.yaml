@@ -100,3 +100,5 @@ autopilot:
   px4_version: 113               # SIM_PX4_VER: the PX4 release played, 113 / 114 / 115 (1.13 ...
                                  #   1.15; --px4-version): identity and accepted setpoints; 1.13
                                  #   is the one that takes SET_ACTUATOR_CONTROL_TARGET
+  name: px4                      # the autopilot played: px4, or ardupilot (--autopilot; ArduCopter's
+                                 #   parameters in params/ardupilot.yaml, TCP server 5760 first)

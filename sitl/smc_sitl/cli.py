@@ -4,6 +4,8 @@
     smc-sitl --scenario s3 --spawn scenario --lockstep
     smc-sitl --out udp:127.0.0.1:14551 --speed 5
     smc-sitl --lockstep --conditions windy --seed 7   # estimate, link, wind, mismatch
+    smc-sitl --autopilot ardupilot --vehicle ardupilot-quad   # ArduCopter: tcp:127.0.0.1:5760
+    smc-sitl --autopilot ardupilot --tcp 0 --out udp:127.0.0.1:14550   # any free TCP port
 """
 
 from __future__ import annotations
@@ -68,6 +70,15 @@ def build_parser() -> argparse.ArgumentParser:
         "speaks to 127.0.0.1:14540; each then replies to its last peer."))
     p.add_argument("--params", type=Path, default=PARAMS_DIR, metavar="DIR",
                    help="parameter directory (vehicle.yaml, sitl.yaml, scenarios/)")
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"),
+                   help="the autopilot played (default: sitl.yaml's autopilot.name, px4): px4 "
+                        "speaks UDP like PX4 SITL; ardupilot is ArduCopter (ardupilot.yaml): a "
+                        "TCP server (--tcp) first, UDP outputs with --out, EKF warm-up")
+    p.add_argument("--vehicle", metavar="NAME|FILE",
+                   help="vehicle: params/vehicles/NAME.yaml or a file (default vehicle.yaml)")
+    p.add_argument("--tcp", type=_port, default=5760, metavar="PORT",
+                   help="ardupilot: the TCP server's port (default 5760, as ArduPilot SITL's "
+                        "SERIAL0; 0 = any free port, printed on stdout as tcp:HOST:PORT)")
     p.add_argument("--scenario", help="scenario name or YAML: disturbances, plant overrides")
     p.add_argument("--conditions", default="ideal", metavar="NAME|FILE.yaml",
                    help="realistic conditions, params/conditions/NAME.yaml or a file: estimate "
@@ -86,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--api-remote", type=_host_port, metavar="HOST:PORT",
                    help="where the API link speaks first (default 127.0.0.1:14540)")
     p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
-                   help="extra output link (GCS stream rates); repeatable")
+                   help="extra output link (GCS stream rates; ardupilot: MAV2_, MAV3_ "
+                        "stream groups, at most two); repeatable")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--realtime", action="store_true", help="real time (default)")
     mode.add_argument("--lockstep", action="store_true",
@@ -116,11 +128,12 @@ def build_parser() -> argparse.ArgumentParser:
 def make_sitl(args: argparse.Namespace) -> Sitl:
     """Build the SITL from parsed arguments (raises ParamError on bad parameter files)."""
     cfg = load_sitl(args.params)
+    autopilot = getattr(args, "autopilot", None) or cfg.autopilot.name
     if getattr(args, "px4_version", None):
         major, minor = args.px4_version.split(".")
         cfg = dataclasses.replace(cfg, autopilot=dataclasses.replace(
             cfg.autopilot, px4_version=int(major) * 100 + int(minor)))
-    vehicle = load_vehicle(args.params)
+    vehicle = load_vehicle(args.params, getattr(args, "vehicle", None))
     conditions = load_conditions(args.conditions, args.params)
     if args.seed is not None:
         conditions = dataclasses.replace(conditions, seed=args.seed)
@@ -136,6 +149,18 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
             x0 = initial_state(sc)
     elif airborne:
         raise ParamError("--spawn scenario needs --scenario")
+    key = hashlib.sha256(args.signing_key.encode()).digest() if args.signing_key else None
+    common = dict(airborne=airborne, lockstep=args.lockstep, lockstep_steps=args.lockstep_steps,
+                  conditions=conditions,
+                  conditions_source=str(condition_path(args.conditions, args.params)))
+    if autopilot == "ardupilot":
+        from smc_sitl.personalities.ardupilot import ArduPilotSitl, load_ardupilot
+
+        if len(args.out) > 2:
+            raise ParamError("--autopilot ardupilot: at most two --out links (MAV2_, MAV3_)")
+        return ArduPilotSitl(cfg, vehicle, plant_vehicle, dist, (args.bind, args.tcp),
+                             args.out, x0, ap=load_ardupilot(args.params),
+                             params_dir=args.params, signing_key=key, **common)
     lk = cfg.link
     local = "127.0.0.1"
     links = [
@@ -146,11 +171,8 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
     ]
     links += [LinkSpec(f"out{i}", (args.bind, 0), out, "gcs")
               for i, out in enumerate(args.out)]
-    key = hashlib.sha256(args.signing_key.encode()).digest() if args.signing_key else None
-    return Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, airborne=airborne,
-                signing_key=key, lockstep=args.lockstep, lockstep_steps=args.lockstep_steps,
-                conditions=conditions,
-                conditions_source=str(condition_path(args.conditions, args.params)))
+    return Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, signing_key=key,
+                **common)  # type: ignore[arg-type]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -173,9 +195,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
+    tcp = getattr(sitl, "tcp", None)
+    if tcp is not None:  # where a client connects (tests and scripts read this line)
+        print(f"tcp:{args.bind}:{tcp.port}", flush=True)
     if not args.quiet:
-        where = ", ".join(f"{lk.name} {args.bind}:{lk.port} -> {lk.peer[0]}:{lk.peer[1]}"
-                          for lk in sitl.links)
+        where = ", ".join(
+            f"{lk.name} tcp:{args.bind}:{lk.port} (waiting for a connection)" if lk is tcp else
+            f"{lk.name} {args.bind}:{lk.port} -> {lk.peer[0]}:{lk.peer[1]}" for lk in sitl.links)
         clock = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
         c = sitl.cond.conditions
         print(f"smc-sitl: {sitl.personality.identity.name}; {where}; {clock}; "

@@ -18,7 +18,7 @@ import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, get_type_hints
+from typing import Any, Literal, get_type_hints
 
 from smc_offboard.params import (
     PARAMS_DIR,
@@ -107,10 +107,13 @@ class LinkConfig:
 
 @dataclass(frozen=True)
 class AutopilotConfig:
-    """Which autopilot the SITL is (``--px4-version`` overrides)."""
+    """Which autopilot the SITL is (``--autopilot``, ``--px4-version`` override)."""
 
     px4_version: int = px4_param("SIM_PX4_VER", "", 113, 115, writable=False,
                                  doc="PX4 release played: 113, 114 or 115 (1.13 ... 1.15)")
+    #: The autopilot played (``--autopilot``): px4 or ardupilot (ArduCopter's parameters are
+    #: in ``params/ardupilot.yaml``, :mod:`smc_sitl.personalities.ardupilot`).
+    name: Literal["px4", "ardupilot"] = field(default="px4", metadata=spec(""))
 
     @property
     def px4_release(self) -> str:
