@@ -93,8 +93,8 @@ class Commander:
         self.cfg = cfg
         self.personality = personality or px4.PX4()
         self.armed = armed
-        self.main: MainMode = MainMode.POSCTL
-        self.sub: AutoSub = AutoSub.NONE
+        # PX4 1.14+ SIH without RC boots in Hold (the 1.15 ULogs: nav_state 4 from 0.08 s)
+        self.main, self.sub = px4.HOLD if self.personality.health_checks else px4.POSCTL
         self.failsafe = False
         self.events: list[Event] = []
         self._last_sp: float | None = None

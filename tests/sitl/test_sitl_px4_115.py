@@ -56,6 +56,11 @@ def _custom_main(hb) -> int:
 def test_disarmed_takes_any_mode_and_arming_checks_its_requirements(start_sitl):
     s = start_sitl("--px4-version", "1.15")
     g = s.gcs
+    # boots in Hold (AUTO.LOITER), as PX4 1.15 SIH without RC, and says it can arm
+    hb = g.recv("HEARTBEAT", 3.0)
+    assert (_custom_main(hb), hb.custom_mode >> 24) == (AUTO, LOITER)
+    st = g.recv("SYS_STATUS", 5.0)
+    assert st.onboard_control_sensors_health & mav.MAV_SYS_STATUS_PREARM_CHECK
     # OFFBOARD with no setpoint at all: taken while disarmed ...
     assert g.set_mode(OFFBOARD) == mav.MAV_RESULT_ACCEPTED
     assert _custom_main(g.recv("HEARTBEAT", 3.0, lambda m: _custom_main(m) == OFFBOARD)) == 6
@@ -96,6 +101,7 @@ def test_body_rates_without_roll_and_pitch_are_no_offboard_signal(start_sitl):
 
 def test_px4_1_13_keeps_refusing_the_mode_change_and_arms_in_position(start_sitl):
     g = start_sitl().gcs
+    assert _custom_main(g.recv("HEARTBEAT", 3.0)) == POSCTL
     assert g.set_mode(OFFBOARD) == mav.MAV_RESULT_TEMPORARILY_REJECTED
     assert g.set_mode(1) == mav.MAV_RESULT_UNSUPPORTED
     assert g.arm() == mav.MAV_RESULT_ACCEPTED  # Position, no RC: 1.13 here arms (kept)
