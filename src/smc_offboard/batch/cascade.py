@@ -126,7 +126,7 @@ class Cascade:
         self._vel_prev: tuple[Arr, ...] | None = None
         self._vel_dot = [np.zeros(n) for _ in range(3)]
 
-    def update(self, x: list[Arr], vel: list[Arr], r: Any, dt: float, sin: Any, cos: Any) -> (
+    def update(self, x: list[Arr], vel: list[Arr], r: Any, dt: float) -> (
             tuple[tuple[Arr, Arr, Arr, Arr], Arr, Arr]):
         """PX4Cascade.update: ((T, tau), phi_sp, theta_sp)."""
         phi, th, psi = x[9], x[10], x[11]

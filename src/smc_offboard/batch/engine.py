@@ -457,15 +457,15 @@ class _CascadeLoop(_Actuated):
         r = self.ref if self.ref is not None else self.traj(t)
         rows = _rotation(x[9], x[10], x[11], trig.sin, trig.cos)
         vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
-        cmd, self.phi_ref, self.theta_ref = self.law.update(x, vel, r, self.period, trig.sin,
-                                                            trig.cos)
+        cmd, self.phi_ref, self.theta_ref = self.law.update(x, vel, r, self.period)
         return cmd
 
 
 class Group:
     """Samples that share a trajectory, a step, a duration and the structure of their
     disturbances (:func:`_group_key`): one plant state for all of them, stepped together, and
-    one :class:`_Loop` per control class among them (each at its own rate)."""
+    one control class (:class:`_Loop`, :class:`_CascadeLoop`) per controller, actuator kind,
+    control rate and Euler-rate source among them, each at its own rate."""
 
     def __init__(self, setups: Sequence[SimSetup]) -> None:
         s0 = setups[0]
