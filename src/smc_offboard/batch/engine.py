@@ -17,12 +17,13 @@ Each plant step is :func:`smc_offboard.model.integrator.rk4_step` over
 paper's three (:class:`smc_offboard.control.sliding.SlidingModeController`) written with the
 same operations in the same order (their attitude solve is
 :mod:`smc_offboard.control.attitude_solve` itself). A sample's result is therefore the scalar
-simulator's bit for bit (``tests/test_batch.py``).
+simulator's bit for bit (``tests/test_batch.py``); ``px4_cascade``
+(:mod:`smc_offboard.batch.cascade`) to within rounding.
 
-Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``; actuator ``ideal`` or
-``motors``; every Euler-rate source; conditions that only change the plant (mass, inertia,
-thrust / drag coefficient errors, motor lag). Anything else (``sosmc_hw``, ``px4_cascade``,
-noise, latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
+Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``px4_cascade``; actuator
+``ideal`` or ``motors``; every Euler-rate source; conditions that only change the plant (mass,
+inertia, thrust / drag coefficient errors, motor lag). Anything else (``sosmc_hw``, noise,
+latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
 """
 
 from __future__ import annotations
