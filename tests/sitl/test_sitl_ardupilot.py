@@ -414,3 +414,64 @@ def test_cli_bad_input_is_one_line(fast_params: Path) -> None:
                            timeout=30)
         assert r.returncode == 2, r.stderr
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+
+
+def test_guided_nogps_arms_before_position_and_thrust_as_thrust(ap: Ap) -> None:
+    """GUIDED_NoGPS does not need a position estimate (requires_GPS false): it arms before
+    "EKF3 IMU0 is using GPS"; it ignores position targets. With GUID_OPTIONS 8 the thrust is
+    throttle: 0 stays on the ground, 0.6 (above MOT_THST_HOVER 0.39) climbs."""
+    assert ap.recv("HEARTBEAT", 5.0, lambda m: m.system_status == mav.MAV_STATE_STANDBY)
+    pv = ap.param_set("GUID_OPTIONS", 8.0, mav.MAV_PARAM_TYPE_INT32)
+    assert pv is not None and pv.param_value == 8.0
+    assert ap.mode(20) == 0
+    assert ap.arm() == mav.MAV_RESULT_ACCEPTED
+    assert "EKF3 IMU0 is using GPS" not in ap.texts
+    assert ap.wait_text("EKF3 IMU0 is using GPS", 10.0)
+    assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 50_000) == 0
+    level = [1.0, 0.0, 0.0, 0.0]
+    up = mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0b110111111000, 0, 0,
+                                                          -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    last = None
+    for msg, seconds in ((up, 1.5), (_att(7, level, thrust=0.0), 1.5)):
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            ap.conn.mav.send(msg)
+            m = ap.recv("LOCAL_POSITION_NED", 0.05)
+            last = m or last
+        assert last is not None and last.z > -0.05  # neither took off
+    end = time.monotonic() + 2.0
+    while time.monotonic() < end:
+        ap.conn.mav.send(_att(7, level, thrust=0.6))
+        m = ap.recv("LOCAL_POSITION_NED", 0.05)
+        last = m or last
+    assert last is not None and last.z < -0.5 and last.vz < -0.3
+
+
+def test_guided_takeoff_position_target_rtl(ap: Ap) -> None:
+    """NAV_TAKEOFF in GUIDED (armed, landed): climbs at WPNAV_SPEED_UP to param7 above home and
+    holds, still GUIDED (custom_mode 4) with GUIDED_ENABLED; a LOCAL_NED position target moves
+    it; RTL (custom_mode 6) climbs to RTL_ALT, comes home, lands at LAND_SPEED and disarms."""
+    for name, v, t in (("RTL_ALT", 400.0, mav.MAV_PARAM_TYPE_INT32),
+                       ("RTL_LOIT_TIME", 0.0, mav.MAV_PARAM_TYPE_INT32),
+                       ("LAND_SPEED", 150.0, mav.MAV_PARAM_TYPE_INT16)):
+        pv = ap.param_set(name, v, t)
+        assert pv is not None and pv.param_value == v, name
+    assert ap.wait_text("EKF3 IMU0 is using GPS", 10.0)
+    assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 100_000) == 0
+    assert ap.mode(GUIDED) == 0 and ap.arm() == 0
+    assert ap.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 3.0) == 0
+    m = ap.recv("LOCAL_POSITION_NED", 15.0, lambda m: m.z < -2.9)
+    assert m is not None
+    hb = ap.recv("HEARTBEAT", 3.0)
+    assert hb is not None and hb.custom_mode == GUIDED and hb.base_mode == 217
+    target = mav.MAVLink_set_position_target_local_ned_message(
+        0, 1, 1, mav.MAV_FRAME_LOCAL_NED, 0b110111111000, 3.0, 0.0, -3.0, 0, 0, 0, 0, 0, 0, 0, 0)
+    ap.conn.mav.send(target)
+    m = ap.recv("LOCAL_POSITION_NED", 15.0, lambda m: abs(m.x - 3.0) < 0.2 and abs(m.vx) < 0.2)
+    assert m is not None and m.z == pytest.approx(-3.0, abs=0.3)
+    assert ap.command(mav.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+    m = ap.recv("LOCAL_POSITION_NED", 15.0, lambda m: m.z < -3.8)
+    assert m is not None and m.x > 1.0  # climbs to RTL_ALT before it goes home
+    m = ap.recv("LOCAL_POSITION_NED", 20.0, lambda m: abs(m.x) < 0.3 and m.vz > 1.0)
+    assert m is not None and m.vz == pytest.approx(1.5, abs=0.3)  # LAND_SPEED
+    assert ap.wait_text("Disarming motors", 20.0)

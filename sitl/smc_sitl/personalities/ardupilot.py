@@ -240,6 +240,10 @@ MSG_ID_GPS_GLOBAL_ORIGIN = ml.mav2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
 NEED_ORIGIN = frozenset({ml.STREAM_IDS["home_position"], MSG_ID_GPS_GLOBAL_ORIGIN})
 
 
+#: The attitude controller's switches ArduPilot declares AP_Int8.
+ATC_INT8 = frozenset({"ATC_RATE_FF_ENAB", "ATC_ANGLE_BOOST"})
+
+
 class ArduParamTable:
     """ArduCopter's parameter table: ``params/ardupilot.yaml`` (:class:`ArduCopterParams`),
     the attitude controller's ATC_* / MOT_* (when its gains carry parameter names), the
@@ -271,7 +275,7 @@ class ArduParamTable:
             return self._types[name]
         e = self._atc.get(name)
         if e is not None:
-            return INT32 if e.is_int else REAL32
+            return INT8 if name in ATC_INT8 else INT32 if e.is_int else REAL32
         return INT32 if name in self.counters else REAL32
 
     def get(self, name: str) -> float | int | None:
