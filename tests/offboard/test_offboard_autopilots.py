@@ -37,6 +37,7 @@ from smc_offboard.offboard.calibration import (  # noqa: E402
     RateLimiter,
     limit_tilt,
     limits_from_params,
+    rate_surface_delta,
     thrust_scale,
 )
 from smc_offboard.offboard.parameters import RETRIES, ParamClient  # noqa: E402
@@ -105,6 +106,19 @@ def test_thrust_scale_puts_the_weight_at_the_autopilots_hover_throttle_and_warns
                                   sources={"hover": "MPC_THR_HOVER"}))
     assert same.full_scale_n == v.max_thrust_n  # the parameter's rounding: the file's own
     assert thrust_scale(v, Limits()).full_scale_n == v.max_thrust_n
+
+
+def test_rate_surface_delta_keeps_the_slope_at_the_autopilots_attitude_gain():
+    """slope of -c sig(e) at 0 = c / sqrt(delta): the paper's c = 5, delta 0.01 gives 50 /s;
+    against MC_ROLL_P 6.5 delta becomes (5 / 6.5)^2 and the slope 6.5 /s."""
+    from smc_offboard.control.surfaces import SecondOrderSurface
+
+    d = rate_surface_delta(5.0, 0.01, 6.5)
+    assert d == pytest.approx((5.0 / 6.5) ** 2)
+    s = SecondOrderSurface(5.0, d)
+    assert -s.manifold_rate(1e-6) / 1e-6 == pytest.approx(6.5, rel=1e-6)
+    assert rate_surface_delta(5.0, 1.0, 6.5) == 1.0  # already gentler: unchanged
+    assert rate_surface_delta(5.0, 0.01, math.inf) == 0.01  # gain not read: unchanged
 
 
 # ------------------------------------------------------------------------------ commands
@@ -300,6 +314,42 @@ def test_px4_1_15_switches_to_offboard_first_and_anchors_at_the_take_off_point(t
         for w, w_max in zip((m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), lim,
                             strict=True):
             assert abs(w) <= w_max * (1 + 1e-6)
+    assert "rates: the manifold's slope kept at the autopilot's attitude gain" in err
     # facing north with the scenario's yaw east: the yaw command bit its limit
     assert max(abs(m.body_yaw_rate) for m in sent) == pytest.approx(20 * DEG, rel=1e-6)
     assert min(m.thrust for m in sent) >= 0.12 - 1e-7
+
+
+# ------------------------------------------------------------------------------ CLI
+@pytest.mark.parametrize("argv, says", [
+    (["--autopilot", "ardupilot"], "need --sitl"),
+    (["--px4-version", "1.15"], "need --sitl"),
+    (["--sitl", "--autopilot", "ardupilot", "--px4-version", "1.15"], "for --autopilot px4"),
+    (["--ekf-timeout", "0"], "--ekf-timeout must be > 0 s"),
+    (["--vehicle", "no-such-vehicle"], "no-such-vehicle"),
+])
+def test_bad_autopilot_options_exit_2_with_one_line(capsys, tmp_path, argv, says):
+    assert main([*argv, "--quiet", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and says in err[0], err
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_sitl_child_plays_the_autopilot_and_vehicle_asked_for(monkeypatch):
+    """--autopilot ardupilot: the SITL serves TCP on the port given (ArduPilot's SERIAL0);
+    --vehicle and --px4-version are passed on; without them the command line is as before."""
+    from smc_offboard.cli import offboard as cli
+
+    started: list[list[str]] = []
+    monkeypatch.setattr(cli.subprocess, "Popen", lambda cmd, **kw: started.append(cmd))
+    p = cli.build_parser()
+    cli._start_sitl(p.parse_args(["--sitl", "--autopilot", "ardupilot", "--vehicle",
+                                  "ardupilot-quad"]), 5999, 1000.0)
+    cli._start_sitl(p.parse_args(["--sitl", "--px4-version", "1.15"]), 14999, 1000.0)
+    cli._start_sitl(p.parse_args(["--sitl"]), 14999, 1000.0)
+    ap, px4, plain = started
+    assert ap[ap.index("--autopilot") + 1] == "ardupilot" and ap[ap.index("--tcp") + 1] == "5999"
+    assert ap[ap.index("--vehicle") + 1] == "ardupilot-quad" and "--api-remote" not in ap
+    assert px4[px4.index("--px4-version") + 1] == "1.15"
+    assert px4[px4.index("--api-remote") + 1] == "127.0.0.1:14999"
+    assert not {"--autopilot", "--vehicle", "--px4-version", "--tcp"} & set(plain)

@@ -48,7 +48,9 @@ class FakeAutopilot(threading.Thread):
                        {"MPC_THR_HOVER": (0.263, REAL32), "MC_ROLLRATE_MAX": (220.0, REAL32),
                         "MC_PITCHRATE_MAX": (220.0, REAL32), "MC_YAWRATE_MAX": (200.0, REAL32),
                         "MPC_TILTMAX_AIR": (45.0, REAL32), "MPC_THR_MIN": (0.12, REAL32),
-                        "MPC_THR_MAX": (1.0, REAL32), "MC_AIRMODE": (0.0, INT32)})
+                        "MPC_THR_MAX": (1.0, REAL32), "MC_AIRMODE": (0.0, INT32),
+                        "MC_ROLL_P": (6.5, REAL32), "MC_PITCH_P": (6.5, REAL32),
+                        "MC_YAW_P": (2.8, REAL32)})
 
     def run(self) -> None:
         mav = self.conn.mav

@@ -204,7 +204,9 @@ def _start_sitl(args: argparse.Namespace, port: int,
         cmd += ["--conditions", args.conditions]
     if args.seed is not None:
         cmd += ["--seed", str(args.seed)]
-    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, preexec_fn=_die_with_parent)
+    # its stdout (the ports it serves) is not ours: --json prints the metrics there
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                            preexec_fn=_die_with_parent)
 
 
 def _free_tcp_port() -> int:

@@ -10,12 +10,21 @@ Parameters read (names, units and "0 = none" as in the autopilots' sources):
   airmode (0, the default) the control allocator only lowers thrust to fit torque, so at zero
   collective there is no attitude authority (ControlAllocationSequentialDesaturation); PX4's
   own position controller never commands below MPC_THR_MIN, and neither does the offboard then.
+  ``MC_ROLL_P`` / ``MC_PITCH_P`` / ``MC_YAW_P`` (1/s): the attitude gain its rate loop is
+  designed to follow.
 * ArduCopter: ``MOT_THST_HOVER`` (throttle at hover in AP_Motors' linearised-thrust units:
   AC_PosControl's ``throttle = a / g * MOT_THST_HOVER``), ``ATC_RATE_R/P/Y_MAX`` (deg/s, 0 = no
   limit), ``ATC_ACCEL_R/P/Y_MAX`` (cdeg/s^2, 0 = no limit; ``ATC_ACC_R/P/Y_MAX`` in deg/s^2
   from 4.7), ``ANGLE_MAX`` (cdeg; ``ATC_ANGLE_MAX`` in deg from 4.7), all in
   AC_AttitudeControl.cpp / Copter's Parameters.cpp; ``GUID_OPTIONS`` bit 3 (8): the thrust of
-  SET_ATTITUDE_TARGET is thrust, not a climb rate (ModeGuided).
+  SET_ATTITUDE_TARGET is thrust, not a climb rate (ModeGuided); ``ATC_ANG_RLL/PIT/YAW_P`` (1/s),
+  the angle loop's gain.
+
+The ``rates`` output's attitude feedback is the SOSM manifold rate ``-c sig(e)``, whose slope at
+e = 0 is ``c / sqrt(delta)`` (50 /s for the paper's roll gains, 100 /s yaw): several times what
+the autopilots' rate loops follow (PX4 SIH's rate loop lags ~0.1 s; its own attitude gain is
+6.5 /s). :func:`rate_surface_delta` widens delta so that the slope stays at the autopilot's own
+attitude gain.
 
 The thrust scale puts the vehicle's hover, ``m g``, at the autopilot's hover throttle:
 ``thrust01 = T * hover / (m g)``, i.e. a full scale of ``m g / hover``.
@@ -33,11 +42,12 @@ from smc_offboard.params import VehicleParams
 from smc_offboard.types import Vec3
 
 PX4_PARAMS = ("MPC_THR_HOVER", "MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX",
-              "MPC_TILTMAX_AIR", "MPC_THR_MIN", "MPC_THR_MAX", "MC_AIRMODE")
+              "MPC_TILTMAX_AIR", "MPC_THR_MIN", "MPC_THR_MAX", "MC_AIRMODE", "MC_ROLL_P",
+              "MC_PITCH_P", "MC_YAW_P")
 ARDUPILOT_PARAMS = ("MOT_THST_HOVER", "ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX",
                     "ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX", "ATC_ACC_R_MAX",
                     "ATC_ACC_P_MAX", "ATC_ACC_Y_MAX", "ANGLE_MAX", "ATC_ANGLE_MAX",
-                    "GUID_OPTIONS")
+                    "GUID_OPTIONS", "ATC_ANG_RLL_P", "ATC_ANG_PIT_P", "ATC_ANG_YAW_P")
 
 #: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET's thrust is thrust (else a climb-rate stick).
 GUID_THRUST_AS_THRUST = 8
@@ -70,6 +80,7 @@ class Limits:
     accel_max_rad_s2: Vec3 = (_INF, _INF, _INF)
     tilt_max_rad: float = _INF
     thrust_range: tuple[float, float] = (0.0, 1.0)
+    attitude_gain: Vec3 = (_INF, _INF, _INF)  # the autopilot's attitude P (1/s), roll/pitch/yaw
     hover_throttle: float | None = None
     guid_options: int | None = None
     sources: dict[str, str] = field(default_factory=dict)
@@ -104,12 +115,14 @@ def limits_from_params(autopilot: int, p: Mapping[str, float]) -> Limits:
                     (("ATC_ACC_Y_MAX", deg), ("ATC_ACCEL_Y_MAX", cdeg))]
         tilt_opts: tuple[tuple[str, float], ...] = (("ATC_ANGLE_MAX", deg), ("ANGLE_MAX", cdeg))
         hover_name = "MOT_THST_HOVER"
+        gain_names = ("ATC_ANG_RLL_P", "ATC_ANG_PIT_P", "ATC_ANG_YAW_P")
     elif autopilot == fm.MAV_AUTOPILOT_PX4:
         rate_opts = [(("MC_ROLLRATE_MAX", deg),), (("MC_PITCHRATE_MAX", deg),),
                      (("MC_YAWRATE_MAX", deg),)]
         acc_opts = [(), (), ()]
         tilt_opts = (("MPC_TILTMAX_AIR", deg),)
         hover_name = "MPC_THR_HOVER"
+        gain_names = ("MC_ROLL_P", "MC_PITCH_P", "MC_YAW_P")
     else:
         return Limits()
     rates, accels = [], []
@@ -122,6 +135,10 @@ def limits_from_params(autopilot: int, p: Mapping[str, float]) -> Limits:
             sources[f"rate_{axis}"] = rn
         if an:
             sources[f"accel_{axis}"] = an
+    gains = tuple(_first(p, ((n, 1.0),)) for n in gain_names)
+    for axis, (_, gn) in zip("rpy", gains, strict=True):
+        if gn:
+            sources[f"attitude_gain_{axis}"] = gn
     tilt, tn = _first(p, tilt_opts)
     if tn:
         sources["tilt"] = tn
@@ -140,7 +157,8 @@ def limits_from_params(autopilot: int, p: Mapping[str, float]) -> Limits:
         if hi < 1.0:
             sources["thrust_max"] = "MPC_THR_MAX"
     return Limits((rates[0], rates[1], rates[2]), (accels[0], accels[1], accels[2]), tilt,
-                  (lo, hi), hover, None if guid is None else int(guid), sources)
+                  (lo, hi), (gains[0][0], gains[1][0], gains[2][0]), hover,
+                  None if guid is None else int(guid), sources)
 
 
 @dataclass(frozen=True)
@@ -177,6 +195,15 @@ def thrust_scale(vehicle: VehicleParams, limits: Limits) -> ThrustScale:
     return ThrustScale(weight / hover, hover, name, own, warning)
 
 
+def rate_surface_delta(c: float, delta: float, gain_max: float) -> float:
+    """The regularisation delta of ``sig(e) = e (e^2 + delta^2)^(-1/4)`` that keeps the
+    manifold rate's slope at e = 0, ``c / sqrt(delta)``, within ``gain_max`` (1/s); beyond
+    ``|e| ~ delta`` the rate is ``c |e|^1/2`` as before."""
+    if not math.isfinite(gain_max) or gain_max <= 0.0:
+        return delta
+    return max(delta, (c / gain_max) ** 2)
+
+
 def _deg(v: float) -> float | None:
     return None if not math.isfinite(v) else math.degrees(v)
 
@@ -193,6 +220,7 @@ def calibration_record(limits: Limits, scale: ThrustScale, read: Mapping[str, fl
         "accel_max_deg_s2": [_deg(v) for v in limits.accel_max_rad_s2],
         "tilt_max_deg": _deg(limits.tilt_max_rad),
         "thrust_range": list(limits.thrust_range),
+        "attitude_gain_1_s": [None if not math.isfinite(v) else v for v in limits.attitude_gain],
         "limit_sources": dict(limits.sources), "params": dict(read),
         "warnings": [] if scale.warning is None else [scale.warning]}
     rec.update(extra)
@@ -248,4 +276,4 @@ def limit_tilt(phi: float, theta: float, tilt_max: float) -> tuple[float, float]
 
 __all__ = ["ARDUPILOT_PARAMS", "GUID_THRUST_AS_THRUST", "Limits", "PX4_PARAMS", "RateLimiter",
            "ThrustScale", "calibration_record", "limit_tilt", "limits_from_params",
-           "params_for", "thrust_scale"]
+           "params_for", "rate_surface_delta", "thrust_scale"]

@@ -35,7 +35,8 @@ from typing import Any
 from smc_offboard import flight_modes as fm
 from smc_offboard import frames, link
 from smc_offboard.actuator_normalisation import FullScale
-from smc_offboard.control import Controller, make_controller
+from smc_offboard.control import Controller, SlidingModeController, make_controller
+from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import Recorder
 from smc_offboard.log_schema import (
@@ -59,6 +60,7 @@ from smc_offboard.offboard.calibration import (
     calibration_record,
     limits_from_params,
     params_for,
+    rate_surface_delta,
     thrust_scale,
 )
 from smc_offboard.offboard.commands import CommandQueue
@@ -161,6 +163,7 @@ class FlightConfig:
     takeoff_lag_m: float = 0.5
     takeoff_lag_rad: float = 0.5
     takeoff_yaw_rate_rad_s: float = 0.5
+    takeoff_stall_s: float = 30.0  # ... and gives up after waiting this long at a stretch
 
 
 @dataclass
@@ -256,6 +259,7 @@ class OffboardFlight:
         self.params_read: dict[str, float] = {}
         self.rate_limiter = RateLimiter(self.limits)
         self.warnings: list[str] = []
+        self.rate_surfaces: list[str] = []  # what _match_rate_loop changed
         self._restore: tuple[str, float] | None = None  # a parameter set by us, old value
         #: where the scenario's origin is in the autopilot's local frame (ENU): the take-off
         #: point, not the local origin (PX4 1.14+ SIH: 1-2 m off the ground)
@@ -266,10 +270,12 @@ class OffboardFlight:
         self.origin_seen = False
         self._estimate_noted = False
         self._estimate_since: float | None = None
+        self._first_attitude_t: float | None = None
         self._next_origin_request = -math.inf
         self._arm_retry_at: float | None = None
         self._last_statustext = ""
-        self._takeoff_frozen_s = 0.0
+        self._takeoff_frozen_s = self._takeoff_stall_s = 0.0
+        self.takeoff_path_s = 0.0
         self._step_s = 0.0
         self._arm_noted = False
         #: The law, or None when the autopilot's own cascade flies the reference (position).
@@ -374,6 +380,7 @@ class OffboardFlight:
         return calibration_record(self.limits, self.scale, self.params_read,
                                   rate_limited_fraction=(lim.limited_steps / lim.steps
                                                          if lim.steps else 0.0),
+                                  rate_surfaces=list(self.rate_surfaces),
                                   warnings=list(self.warnings))
 
     def abort_to_safe_mode(self, reason: str = "") -> str:
@@ -504,6 +511,34 @@ class OffboardFlight:
             loop = replace(self._position_loop, max_tilt_rad=tilt)
             self.ctrl = make_controller(self.cfg.controller, self._gains, self.vehicle,
                                         loop)  # type: ignore[arg-type]
+        self._match_rate_loop()
+
+    def _match_rate_loop(self) -> None:
+        """``rates`` on PX4 1.14+ and ArduPilot: the manifold rates' slope at zero error kept
+        at the autopilot's attitude gain (MC_*_P / ATC_ANG_*_P), the loop its rate controller
+        is tuned to follow (:func:`rate_surface_delta`). PX4 <= 1.13 (the built-in SITL, whose
+        rate loop follows the law's own slope) keeps the law as it is."""
+        ctrl = self.ctrl
+        if (self.output != "rates" or not self._mode_first()
+                or not isinstance(ctrl, SlidingModeController)):
+            return
+        surfaces = list(ctrl.surfaces)
+        changed = []
+        for i, k in zip((1, 2, 3), self.limits.attitude_gain, strict=True):
+            sf = surfaces[i]
+            if isinstance(sf, SecondOrderSurface):
+                delta = rate_surface_delta(sf.c, sf.delta, k)
+                if delta != sf.delta:
+                    surfaces[i] = SecondOrderSurface(sf.c, delta)
+                    changed.append(f"{'phi theta psi'.split()[i - 1]} {delta:.3g} rad")
+            elif isinstance(sf, LinearSurface) and sf.lam > k:
+                surfaces[i] = LinearSurface(k)  # FOSMC: sigma = e' + lambda e
+                changed.append(f"{'phi theta psi'.split()[i - 1]} lambda {k:g} /s")
+        if changed:
+            ctrl.surfaces = tuple(surfaces)
+            self.rate_surfaces = changed
+            self._say("rates: the manifold's slope kept at the autopilot's attitude gain "
+                      f"({', '.join(changed)})")
 
     def _check_guid_options(self) -> None:
         assert self.params is not None
@@ -579,6 +614,12 @@ class OffboardFlight:
         elif self._estimate_ready() and (self.tracker.ready() or self._realtime_step_due(now)):
             self._control_step(now)
             self.commands.poll()  # commands queued by this step leave after its setpoint
+        elif (self.cfg.lockstep and not self._estimate_ready()
+              and self.tracker.take_attitude_tick()):
+            # waiting for the estimate (ArduPilot's EKF: 40 s of simulated time): a setpoint
+            # per tick keeps the simulator's clock at the control rate
+            self.port.send(self.last_setpoint)
+            self.last_step_wall = now
         elif self.cfg.lockstep and self.tracker.not_newer:
             # the tick brought no new sample (a jittery link's repeat): hold the setpoint one
             # more period at once, as a real-time loop would, instead of after the stall wait
@@ -612,6 +653,10 @@ class OffboardFlight:
         up after ``ekf_timeout_s`` (after ``heartbeat_timeout_s + 5`` when not even ATTITUDE
         comes, i.e. no telemetry at all)."""
         waited = now - self.commands.created
+        if self.cfg.lockstep and self.tracker.has_attitude():  # the simulator's time counts
+            if self._first_attitude_t is None:
+                self._first_attitude_t = self.tracker.attitude_time()
+            waited = self.tracker.attitude_time() - self._first_attitude_t
         if not self.tracker.has_attitude() and self.autopilot != fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
             if waited > self.cfg.heartbeat_timeout_s + 5.0:
                 raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
@@ -781,15 +826,25 @@ class OffboardFlight:
         """The take-off path's reference; its clock waits (the reference holds still) while
         the vehicle lags it by more than ``takeoff_lag_m`` / ``takeoff_lag_rad``, e.g. on the
         ground while the motors spool up, so that it never lifts off into a reference that
-        ran away (ArduCopter took 2.6 s to leave the ground in the shared flight)."""
+        ran away (ArduCopter took 2.6 s to leave the ground in the shared flight); a wait of
+        ``takeoff_stall_s`` at a stretch ends the flight."""
         assert self.takeoff_traj is not None
         t = s.t_s - self.phase_t0 - self._takeoff_frozen_s
         ref = self.takeoff_traj(t)
-        if t > 0.0 and t < self.takeoff_end and self._lags(s, ref):
+        if 0.0 < t < self.takeoff_path_s and self._lags(s, ref):
             self._takeoff_frozen_s += self._step_s
+            self._takeoff_stall_s += self._step_s
+            if self._takeoff_stall_s > self.cfg.takeoff_stall_s:
+                raise FlightAborted(
+                    f"the vehicle did not follow the take-off path: more than "
+                    f"{self.cfg.takeoff_lag_m:g} m or {self.cfg.takeoff_lag_rad:g} rad behind "
+                    f"it for {self.cfg.takeoff_stall_s:g} s (|e_pos| "
+                    f"{math.dist(s.pos_enu_m, ref.pos_enu_m):.2f} m)")
             t = s.t_s - self.phase_t0 - self._takeoff_frozen_s
             r = self.takeoff_traj(t)
             ref = Reference(r.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), r.yaw_rad)
+        else:
+            self._takeoff_stall_s = 0.0
         return t, ref
 
     def _lags(self, s: VehicleState, ref: Reference) -> bool:
@@ -935,8 +990,9 @@ class OffboardFlight:
                        turn / self.cfg.takeoff_yaw_rate_rad_s)
         self.takeoff_traj = transition(s.pos_enu_m, s.euler_rad[2], self.initial_pos, yaw1,
                                        duration)
+        self.takeoff_path_s = duration
         self.takeoff_end = duration + self.cfg.settle_s
-        self._takeoff_frozen_s = 0.0
+        self._takeoff_frozen_s = self._takeoff_stall_s = 0.0
 
     def _enter(self, phase: str, s: VehicleState) -> None:
         self.phase = phase

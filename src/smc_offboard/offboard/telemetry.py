@@ -102,6 +102,17 @@ class TelemetryTracker:
     def has_attitude(self) -> bool:
         return self._att.seen
 
+    def attitude_time(self) -> float:
+        """The autopilot's time of the newest attitude (-inf before any)."""
+        return self._att.boot_s
+
+    def take_attitude_tick(self) -> bool:
+        """A new attitude arrived (and is now taken) while no control step can run: one tick
+        of a lockstep simulator waiting for the next setpoint."""
+        new = self._att.new
+        self._att.new = False
+        return new
+
     def take(self, euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
         """The current state (time = the attitude's autopilot time) and clear the new flags."""
         if not self.has_state():
