@@ -102,9 +102,10 @@ def test_mixed_batch_equals_each_sample_alone() -> None:
 
 
 def test_plant_state_equals_the_history_at_every_row() -> None:
-    setups = mixed()[:3]
-    setups = [dc.replace(s, controller="sosmc", gains=params.load_gains("sosmc"),
-                         decimation=1) for s in setups]
+    kinds = [("sosmc_hga", "motors", 1, "measured"), ("fosmc", "ideal", 2, "rebuilt"),
+             ("sosmc", "motors", 5, "differentiated"), ("px4_cascade", "motors", 1, "measured")]
+    setups = [dc.replace(s, controller=c, gains=params.load_gains(c), actuator=a, decimation=d,
+                         euler_rates=r) for s, (c, a, d, r) in zip(mixed(), kinds, strict=False)]
     rows: list[np.ndarray] = []
     Group(setups).run(lambda k, x: rows.append(np.array(x)))
     states = np.stack(rows)  # (rows, 12, N)

@@ -303,22 +303,23 @@ class _Loop(_Actuated):
                                   for law in laws if law is not None]
         self.second = isinstance(surfs[0][0], SecondOrderSurface)
         if self.second:
-            self.c = [_col([s[i].c for s in surfs]) for i in range(4)]
-            self.delta = [_col([s[i].delta for s in surfs])
-                          for i in range(4)]
+            # per channel (z, phi, theta, psi) x sample: the four channels in one operation
+            self.c = np.array([[s[i].c for s in surfs] for i in range(4)], dtype=float)
+            self.delta = np.array([[s[i].delta for s in surfs] for i in range(4)], dtype=float)
+            self.d2 = self.delta * self.delta
         else:
             assert all(isinstance(s[0], LinearSurface) for s in surfs)
-            self.lam = [_col([s[i].lam for s in surfs]) for i in range(4)]
-        self.neg_beta = [-_col([law[1][i] for law in laws if law is not None])
-                         for i in range(4)]
+            self.lam = np.array([[s[i].lam for s in surfs] for i in range(4)], dtype=float)
+        self.neg_beta = -np.array([[law[1][i] for law in laws if law is not None]
+                                   for i in range(4)], dtype=float)
         self.hga = s0.controller == "sosmc_hga"
         if self.hga:
             hgas = [s.gains.hga for s in setups if isinstance(s.gains, SOSMCHGAGains)]
             self.sigma_d = _col([g.sigma_d for g in hgas])
             poles = [[_pole(k, tc, self.period) for k, tc in zip(
                 g.gain.as_tuple(), g.time_constant_s.as_tuple(), strict=True)] for g in hgas]
-            self.hga_a = [_col([f[i][0] for f in poles]) for i in range(4)]
-            self.hga_ka = [_col([f[i][1] for f in poles]) for i in range(4)]
+            self.hga_a = np.array([[f[i][0] for f in poles] for i in range(4)], dtype=float)
+            self.hga_ka = np.array([[f[i][1] for f in poles] for i in range(4)], dtype=float)
         loops = [s.position_loop for s in setups]
         self.kp = _col([p.kp_xy_1_s2 for p in loops])
         self.kd = _col([p.kd_xy_1_s for p in loops])
@@ -333,7 +334,7 @@ class _Loop(_Actuated):
         # the loop's state (set by run)
         self._fx: list[Any] = [None, None]
         self._fv: list[Any] = [None, None]
-        self._hga_y: list[Any] = []
+        self._hga_y: Any = None
         self._wg: Any = 0.0
         self._diff_t: float | None = None
         self._diff_e: tuple[Any, ...] = ()
@@ -343,7 +344,7 @@ class _Loop(_Actuated):
         super().reset()
         N = self.n_samples
         self._fx, self._fv = [None, None], [None, None]
-        self._hga_y = [np.zeros(N) for _ in range(4)]
+        self._hga_y = np.zeros((4, N))
         self._wg = 0.0
         self._diff_t, self._diff_e = None, ()
 
@@ -408,25 +409,21 @@ class _Loop(_Actuated):
         phi_d, th_d, psi_d = rates
         e = (x[2] - r.pos_enu_m[2], phi - phr, th - thr, arrays.wrap_pi(psi - r.yaw_rad))
         ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d, psi_d - r.yaw_rate_rad_s)
-        ueq, usw = [], []
-        for i in range(4):
-            if self.second:
-                c, dl = self.c[i], self.delta[i]
-                d2 = dl * dl
-                rr = e[i] * e[i] + d2
-                q = np.float_power(rr, -0.25)
-                sg = ed[i] + c * e[i] * q
-                ueq.append(-c * (0.5 * e[i] * e[i] + d2) * (q / rr) * ed[i])
-            else:
-                lam = self.lam[i]
-                sg = ed[i] + lam * e[i]
-                ueq.append(-lam * ed[i])
-            sw = self.neg_beta[i] * np.sign(sg)
-            if self.hga:
-                y = self.hga_a[i] * self._hga_y[i] + self.hga_ka[i] * sw
-                self._hga_y[i] = y
-                sw = np.where(np.abs(sg) <= self.sigma_d, y, sw)
-            usw.append(sw)
+        E, ED = np.stack(e), np.stack(ed)  # (channel, sample)
+        if self.second:  # SecondOrderSurface.evaluate
+            c, d2 = self.c, self.d2
+            rr = E * E + d2
+            q = np.float_power(rr, -0.25)
+            sg = ED + c * E * q
+            ueq = -c * (0.5 * E * E + d2) * (q / rr) * ED
+        else:  # LinearSurface.evaluate
+            sg = ED + self.lam * E
+            ueq = -self.lam * ED
+        usw = self.neg_beta * np.sign(sg)
+        if self.hga:  # LowPass.update on every step, used inside the band
+            y = self.hga_a * self._hga_y + self.hga_ka * usw
+            self._hga_y = y
+            usw = np.where(np.abs(sg) <= self.sigma_d, y, usw)
         cc = np.maximum(cf * ct, self.min_tilt_cos)
         thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq[0] + usw[0]) / cc
         acc = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
