@@ -51,8 +51,8 @@ def success_curves(cells: Sequence[Mapping[str, Any]], out: Path) -> list[str]:
                 bins = [b for b in sens["bins"] if b["n"]]
                 x = [0.5 * (b["lo"] + b["hi"]) for b in bins]
                 y = [b["success_rate"] for b in bins]
-                lo = [b["success_rate"] - b["ci95"][0] for b in bins]
-                hi = [b["ci95"][1] - b["success_rate"] for b in bins]
+                lo = [max(0.0, b["success_rate"] - b["ci95"][0]) for b in bins]  # rounding
+                hi = [max(0.0, b["ci95"][1] - b["success_rate"]) for b in bins]
                 ax.errorbar(x, y, yerr=[lo, hi], marker="o", ms=3, capsize=2,
                             label=c["controller"])
             ax.set_xlabel(name, fontsize=8)
