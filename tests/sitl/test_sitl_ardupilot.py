@@ -475,3 +475,21 @@ def test_guided_takeoff_position_target_rtl(ap: Ap) -> None:
     m = ap.recv("LOCAL_POSITION_NED", 20.0, lambda m: abs(m.x) < 0.3 and m.vz > 1.0)
     assert m is not None and m.vz == pytest.approx(1.5, abs=0.3)  # LAND_SPEED
     assert ap.wait_text("Disarming motors", 20.0)
+
+
+def test_alt_hold_with_the_simulated_rc_throttle_low_descends_and_disarms(ap: Ap) -> None:
+    """ArduPilot SITL's RC has the throttle at its minimum (SITL_State::init): ALT_HOLD
+    descends at PILOT_SPEED_DN (0: PILOT_SPEED_UP, 2.5 m/s), lands, and DISARM_DELAY later
+    disarms; a disarm in flight without force is FAILED (AP_Arming_Copter::disarm)."""
+    pv = ap.param_set("DISARM_DELAY", 1.0, mav.MAV_PARAM_TYPE_INT8)
+    assert pv is not None and pv.param_value == 1.0
+    assert ap.wait_text("EKF3 IMU0 is using GPS", 10.0)
+    assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 100_000) == 0
+    assert ap.mode(GUIDED) == 0 and ap.arm() == 0
+    assert ap.command(mav.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 8.0) == 0
+    assert ap.recv("LOCAL_POSITION_NED", 15.0, lambda m: m.z < -7.5) is not None
+    assert ap.arm(False) == mav.MAV_RESULT_FAILED
+    assert ap.mode(2) == 0
+    m = ap.recv("LOCAL_POSITION_NED", 10.0, lambda m: m.vz > 2.3 and m.z < -1.5)
+    assert m is not None and m.vz == pytest.approx(2.5, abs=0.2)
+    assert ap.wait_text("Disarming motors", 15.0)

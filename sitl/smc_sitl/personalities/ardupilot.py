@@ -15,7 +15,8 @@ SET_MESSAGE_INTERVAL, AUTOPILOT_VERSION ``major << 24 | minor << 16 | patch << 8
 ``GCS_Param.cpp`` (PARAM_VALUE: the value as a float of the declared type, no hash). Defaults
 and the EKF timeline are the shared log's (its PARM records, STATUSTEXTs and first messages).
 
-The simulated RC is ArduPilot SITL's: sticks centred, throttle at its minimum. So STABILIZE gives
+The simulated RC is ArduPilot SITL's (``SITL_State::init``: channels 1, 2, 4 at 1500, throttle
+at 1000): sticks centred, throttle at its minimum. So STABILIZE gives
 no thrust, ALT_HOLD and LOITER descend at PILOT_SPEED_DN and land (as in ArduPilot SITL without
 ``rc 3 1500``). The commander's internal modes are PX4 main / sub tuples; ArduCopter's map onto
 them (:data:`MODES`) so that the shared commander, navigator and flight control keep working.
@@ -33,6 +34,7 @@ from pathlib import Path
 from typing import Any
 
 from smc_offboard import flight_modes as fm
+from smc_offboard.control.px4_cascade import PositionControl
 from smc_offboard.frames import Quat, quat_from_euler
 from smc_offboard.params import PARAMS_DIR, ParamError, VehicleParams, load, px4_param
 from smc_offboard.types import Command, Vec3, VehicleState
@@ -491,8 +493,8 @@ class ArduCopterCommander(Commander):
             self._say(Severity.INFO, "Arming motors")
             self.sitl.on_armed()
             return Result.ACCEPTED
-        if not landed and not force and self.mode not in (MODES[N["STABILIZE"]],):
-            return Result.FAILED
+        if not landed and not force:  # "do not allow disarm via mavlink if we think we are
+            return Result.FAILED       # flying" (AP_Arming_Copter::disarm)
         self._disarm("Disarming motors")
         return Result.ACCEPTED
 
@@ -564,6 +566,17 @@ class ArduCopterFlight(FlightControl):
         self._z_t = 0.0
         self._timed_out_at: Vec3 | None = None
 
+    def configure(self, cfg: SitlConfig, hover_throttle: float | None = None) -> None:
+        """The shared loops, and a vertical loop limited to PILOT_SPEED_UP / DN for the pilot
+        modes (ALT_HOLD, LOITER: ``get_pilot_speed_dn``)."""
+        super().configure(cfg, hover_throttle)
+        ap = self.sitl.ap
+        up = ap.pilot.speed_up_cm_s / 100.0
+        dn = (ap.pilot.speed_dn_cm_s or ap.pilot.speed_up_cm_s) / 100.0
+        self.pos_pilot = PositionControl(dataclasses.replace(
+            cfg.position, z_vel_max_up_m_s=up, z_vel_max_dn_m_s=dn), self.vehicle)
+        self._pos_auto = self.pos
+
     @property
     def hover(self) -> float:
         """MOT_THST_HOVER (the attitude controller's), else the model's own hover throttle."""
@@ -575,6 +588,7 @@ class ArduCopterFlight(FlightControl):
 
     def _reset(self) -> None:
         super()._reset()
+        self.pos_pilot.reset()
         if self.atc is not None:
             self.atc.reset()
 
@@ -598,12 +612,16 @@ class ArduCopterFlight(FlightControl):
             return self._idle(s, q) if landed else self._angle(s, q, level, None, 0.0, dt)
         if landed and mode != GUIDED and mode != GUIDED_NOGPS:
             return self._idle(s, q)
-        if main == MainMode.ALTCTL:
-            return self._climb(s, q, level, None, -pilot_dn, dt, landed)
-        if main == MainMode.POSCTL:
-            hx, hy, _ = self._hold_pos
-            return self._position(s, q, (hx, hy, NAN), (NAN, NAN, -pilot_dn), (NAN, NAN, NAN),
-                                  self._hold_yaw, dt, landed)
+        if main in (MainMode.ALTCTL, MainMode.POSCTL):
+            self.pos = self.pos_pilot
+            try:
+                if main == MainMode.ALTCTL:
+                    return self._climb(s, q, level, None, -pilot_dn, dt, landed)
+                hx, hy, _ = self._hold_pos
+                return self._position(s, q, (hx, hy, NAN), (NAN, NAN, -pilot_dn),
+                                      (NAN, NAN, NAN), self._hold_yaw, dt, landed)
+            finally:
+                self.pos = self._pos_auto
         if mode == LAND:
             hx, hy, _ = self._hold_pos
             high = (ap.land.speed_high_cm_s or ap.wpnav.speed_dn_cm_s) / 100.0
@@ -785,6 +803,8 @@ class ArduPilotSitl(Sitl):
         self.position_ok = False
         self.origin_set = False
         self._booted = False
+        #: --spawn scenario: the vehicle is flying already, its EKF long warm
+        self._warm = bool(kw.get("airborne"))
         self.atc_module = atc is not None
 
     # ----------------------------------------------------------------------- EKF timeline
@@ -802,13 +822,13 @@ class ArduPilotSitl(Sitl):
             for text in ("ArduPilot Ready", "EKF3 IMU0 initialised", "AHRS: EKF3 active",
                          "EKF3 IMU0 tilt alignment complete"):
                 ev.append(Event(Severity.INFO, text))
-        if not self.origin_set and t >= e.origin_s and self._booted:
+        if not self.origin_set and (t >= e.origin_s or self._warm) and self._booted:
             self.origin_set = True
             ev.append(Event(Severity.INFO, "EKF3 IMU0 origin set"))
             ev.append(Event(Severity.INFO,
                             f"Field Elevation Set: {round(self.home.alt_m):.0f}m"))
             self._send_home()
-        if not self.position_ok and t >= e.warmup_s and self.origin_set:
+        if not self.position_ok and (t >= e.warmup_s or self._warm) and self.origin_set:
             self.position_ok = True
             ev.append(Event(Severity.INFO, "EKF3 IMU0 is using GPS"))
 
