@@ -17,6 +17,14 @@ import numpy as np  # noqa: E402
 from smc_offboard.campaign.report import position_rmse  # noqa: E402
 
 
+def _scale(set_scale: Any, values: Any) -> None:
+    """A log axis for a parameter spanning a decade or more (a control rate, a noise level)."""
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v)]
+    if len(v) and v.min() > 0 and v.max() >= 10 * v.min():
+        set_scale("log")
+
+
 def _save(fig: Any, path: Path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
@@ -55,6 +63,7 @@ def success_curves(cells: Sequence[Mapping[str, Any]], out: Path) -> list[str]:
                 hi = [max(0.0, b["ci95"][1] - b["success_rate"]) for b in bins]
                 ax.errorbar(x, y, yerr=[lo, hi], marker="o", ms=3, capsize=2,
                             label=c["controller"])
+                _scale(ax.set_xscale, x)
             ax.set_xlabel(name, fontsize=8)
             ax.set_ylim(-0.05, 1.05)
             ax.set_ylabel("success")
@@ -125,6 +134,8 @@ def top_scatter(cells: Sequence[Mapping[str, Any]], rows: Mapping[str, np.ndarra
             x, y = rows[a][sel], rows[b][sel]
             ax.scatter(x[ok], y[ok], s=4, c="tab:green", alpha=0.5, lw=0)
             ax.scatter(x[~ok], y[~ok], s=6, c="tab:red", alpha=0.8, lw=0)
+            _scale(ax.set_xscale, x)
+            _scale(ax.set_yscale, y)
             ax.set_xlabel(a, fontsize=8)
             ax.set_ylabel(b, fontsize=8)
             ax.set_title(f"{c['scenario']} {c['controller']}: "
