@@ -58,6 +58,9 @@ def test_the_ranking_finds_the_parameter_that_causes_failure(tmp_path):
         rows[f"max_abs_{a}"] = np.where(ok, 0.02, 1.0)
     (cell,) = cells(plan, rows)
     ranked = cell["sensitivity"]
+    worst = cell["worst"][0]
+    assert not worst["success"] and worst["parameters"]["plant.mass_kg"] > 1.1
+    assert math.isclose(worst["rmse_xyz"], 0.5 * math.sqrt(3))
     assert ranked[0]["parameter"] == "plant.mass_kg"
     assert ranked[0]["mutual_information_bits"] > 0.5
     assert all(s["mutual_information_bits"] < 0.02 for s in ranked[1:])
@@ -69,9 +72,12 @@ def test_the_ranking_finds_the_parameter_that_causes_failure(tmp_path):
     assert cell["success_rate"] == pytest.approx(ok.mean())
     assert cell["ci95"] == pytest.approx(list(wilson(int(ok.sum()), n)))
     assert cell["rmse_p50"]["x"] == 0.01 and cell["rmse_p95"]["x"] == 0.5
-    worst = cell["worst"][0]
-    assert not worst["success"] and worst["parameters"]["plant.mass_kg"] > 1.1
-    assert math.isclose(worst["rmse_xyz"], 0.5 * math.sqrt(3))
+    # three flights that left the bound come first, the earliest to leave it first
+    rows["bounded"][[5, 6, 7]] = False
+    rows["steps"][[5, 6, 7]] = [50, 10, 30]
+    (cell,) = cells(plan, rows)
+    assert [w["sample"] for w in cell["worst"][:3]] == [6, 7, 5]
+    assert cell["rmse_p95"]["x"] == 0.5 and cell["bounded_rate"] == pytest.approx(1 - 3 / n)
 
 
 def test_a_choice_parameter_gets_a_bin_per_value():

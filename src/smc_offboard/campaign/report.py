@@ -125,9 +125,13 @@ def cells(plan: Plan, rows: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
                                                         math.inf))) if n else None
                                for a in AXES}
         pos = position_rmse(r)
-        order = np.lexsort((r["sample"], -pos))[:WORST]
+        bounded = r["bounded"].astype(bool)
+        # unbounded first, the earliest to leave the bound first; then the largest RMSE
+        order = np.lexsort((r["sample"], np.where(bounded, -np.nan_to_num(pos), r["steps"]),
+                            bounded))[:WORST]
         cell["worst"] = [{"sample": int(r["sample"][i]), "bounded": bool(r["bounded"][i]),
                           "success": bool(ok[i]), "rmse_xyz": float(pos[i]),
+                          "steps": int(r["steps"][i]),
                           "parameters": {p: float(r[p][i]) for p in names}} for i in order]
         cell["sensitivity"] = sensitivity({p: r[p] for p in names}, ok) if n else []
         out.append(cell)
@@ -212,14 +216,16 @@ def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str]) -> str:
             f"`{s['parameter']}` {s['mutual_information_bits']:.3f} bit, spread "
             f"{100 * s['spread']:.0f} %" for s in ranked))
     lines += ["", "## Worst samples", "",
-              "Per cell, the largest position RMSE (unbounded first), with the parameters.", ""]
+              "Per cell: the flights that left the bound, earliest first, then the largest "
+              "position RMSE; with the parameters.", ""]
     for c in obj["cells"]:
         lines.append(f"### {c['scenario']} {c['controller']} {c['condition']}")
         lines.append("")
         for w in c["worst"][:3]:
             ps = ", ".join(f"{k} = {v:.4g}" for k, v in w["parameters"].items()
                            if v is not None)
-            state = "unbounded" if not w["bounded"] else f"RMSE {_m(w['rmse_xyz'])}"
+            state = (f"unbounded after {w['steps']} steps" if not w["bounded"]
+                     else f"RMSE {_m(w['rmse_xyz'])}")
             lines.append(f"- sample {w['sample']}: {state}" + (f" ({ps})" if ps else ""))
         lines.append("")
     if figures:
