@@ -204,20 +204,32 @@ class _Disturbance:
 
 
 class _Trig:
-    """sin and cos of given arrays computed once, handed to the scalar functions that take
-    ``sin=`` and ``cos=`` (the same array object gives the same values)."""
+    """sin and cos of given arrays (the row's phi, theta, psi) computed once, handed to the
+    scalar functions that take ``sin=`` and ``cos=``: the same array object gives the stored
+    values (the row's state is read by the controllers and by RK4's first stage), any other
+    array numpy's. A control class on an index subset gets the subset of the values."""
 
-    def __init__(self, *angles: Arr) -> None:
-        self._s = {id(a): np.sin(a) for a in angles}
-        self._c = {id(a): np.cos(a) for a in angles}
+    def __init__(self, angles: Sequence[Arr], sins: list[Arr] | None = None,
+                 coss: list[Arr] | None = None) -> None:
+        self._a = tuple(angles)
+        self._s = [np.sin(a) for a in angles] if sins is None else sins
+        self._c = [np.cos(a) for a in angles] if coss is None else coss
 
     def sin(self, a: Arr) -> Arr:
-        v = self._s.get(id(a))
-        return np.sin(a) if v is None else v
+        for b, v in zip(self._a, self._s):
+            if a is b:
+                return v
+        return np.sin(a)
 
     def cos(self, a: Arr) -> Arr:
-        v = self._c.get(id(a))
-        return np.cos(a) if v is None else v
+        for b, v in zip(self._a, self._c):
+            if a is b:
+                return v
+        return np.cos(a)
+
+    def subset(self, sel: Arr, angles: Sequence[Arr]) -> _Trig:
+        """The values at ``sel`` for ``angles`` (this trig's angles at ``sel``)."""
+        return _Trig(angles, [v[sel] for v in self._s], [v[sel] for v in self._c])
 
 
 class _Actuated:
@@ -505,7 +517,6 @@ class Group:
         phi_ref, theta_ref = np.zeros(N), np.zeros(N)
         dist = self.dist
         consts = self.consts
-        sin, cos = np.sin, np.cos
         u: PlantInput | None = None
 
         memo: dict[float, dict[int, Arr]] = {}
@@ -524,13 +535,14 @@ class Group:
             return out
 
         def f(t: float, xs: list[Arr]) -> list[Arr]:
-            dx = _derivatives(xs, u, consts, None, sin, cos)
+            dx = _derivatives(xs, u, consts, None, trig.sin, trig.cos)
             for i, val in disturbance(t).items():
                 dx[i] = dx[i] + val
             return dx
 
-        acc = {k: np.zeros(N) for k in AXES}
-        peak = {k: np.zeros(N) for k in AXES}
+        acc = np.zeros((len(AXES), N))  # integral of e^2 dt, per axis of AXES and sample
+        peak = np.zeros((len(AXES), N))
+        errs = np.empty((len(AXES), N))
         dead = np.full(N, -1)
         bound2 = BOUND_M * BOUND_M
         t_prev = 0.0
@@ -538,13 +550,14 @@ class Group:
         for k in range(n + 1):
             t = k * h
             ref = self.traj(t)
+            trig = _Trig(x[9:12])
             for lp in self.loops:
                 if k % lp.dec == 0:
                     lp.ref = ref
                     sel = lp.idx
                     xs = x if sel is None else [a[sel] for a in x]
                     d = disturbance(t)
-                    cmd = lp._control(t, xs, _Trig(xs[9], xs[10], xs[11]),
+                    cmd = lp._control(t, xs, trig if sel is None else trig.subset(sel, xs[9:12]),
                                       d if sel is None else {i: v[sel] for i, v in d.items()})
                     bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
                     if bad_cmd.any():
@@ -581,10 +594,11 @@ class Group:
             dpsi = x[11] - ref.yaw_rad
             if not np.abs(dpsi).max() <= math.pi:
                 dpsi = np.where(np.abs(dpsi) <= math.pi, dpsi, arrays.wrap_pi(dpsi))
-            errs = (ex, ey, ez, x[9] - phi_ref, x[10] - theta_ref, dpsi)
-            for key, e in zip(AXES, errs, strict=True):
-                acc[key] += w * (e * e)
-                np.maximum(peak[key], np.abs(e), out=peak[key])
+            errs[0], errs[1], errs[2], errs[5] = ex, ey, ez, dpsi
+            np.subtract(x[9], phi_ref, out=errs[3])
+            np.subtract(x[10], theta_ref, out=errs[4])
+            acc += w * (errs * errs)
+            np.maximum(peak, np.abs(errs), out=peak)
             dt_prev, t_prev = dt_next, t
             if k == n or bool((dead >= 0).all()):
                 break
@@ -594,6 +608,7 @@ class Group:
                 gone = np.flatnonzero(dead >= 0) if dead_count < N else slice(None)
                 for a, a0 in zip(x, self.x0, strict=True):
                     a[gone] = a0[gone]
+                trig = _Trig(x[9:12])
             x = _rk4_step(f, t, x, h)
         duration = t_prev
         out = []
@@ -601,6 +616,7 @@ class Group:
             if dead[j] >= 0:
                 out.append(unbounded(int(dead[j])))
                 continue
-            out.append(Outcome({a: math.sqrt(float(acc[a][j]) / duration) for a in AXES},
-                               {a: float(peak[a][j]) for a in AXES}, True, n))
+            out.append(Outcome({a: math.sqrt(float(acc[i, j]) / duration)
+                                for i, a in enumerate(AXES)},
+                               {a: float(peak[i, j]) for i, a in enumerate(AXES)}, True, n))
         return out
