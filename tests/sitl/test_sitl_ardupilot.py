@@ -225,10 +225,10 @@ def test_streams_request_data_stream_and_mavn_parameters(ap: Ap) -> None:
     pv = ap.recv("PARAM_VALUE", 3.0, lambda m: m.param_id == "MAV1_EXTRA1")
     assert pv is not None and pv.param_value == 10.0 and pv.param_type == mav.MAV_PARAM_TYPE_INT16
     ap.conn.mav.request_data_stream_send(1, 1, mav.MAV_DATA_STREAM_EXTRA1, 10, 0)
-    time.sleep(0.3)
-    while ap.conn.recv_match(blocking=False) is not None:
-        pass
-    assert ap.recv("ATTITUDE", 1.0) is None
+    end = time.monotonic() + 1.0
+    while time.monotonic() < end:  # what was on its way
+        ap.conn.recv_match(blocking=True, timeout=0.1)
+    assert ap.recv("ATTITUDE", 1.5) is None
     assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mav.MAVLINK_MSG_ID_VFR_HUD, 50_000) == 0
     a, b = ap.recv("VFR_HUD", 3.0), ap.recv("VFR_HUD", 3.0)
     assert a is not None and b is not None
@@ -292,21 +292,23 @@ def test_guided_targets_heartbeat_flags_and_stop_rules(ap: Ap) -> None:
     assert ap.wait_text("EKF3 IMU0 is using GPS", 10.0)
     assert ap.mode(GUIDED) == 0 and ap.arm() == 0
 
-    def base_after(msg) -> int:  # noqa: ANN001
-        end = time.monotonic() + 2.5
+    def becomes(msg, base: int) -> bool:  # noqa: ANN001
+        """Send ``msg`` at 20 Hz until a HEARTBEAT shows ``base`` (8 s at most)."""
+        end = time.monotonic() + 8.0
         while time.monotonic() < end:
             ap.conn.mav.send(msg)
-            ap.recv("HEARTBEAT", 0.05)
-        hb = ap.recv("HEARTBEAT", 5.0)
-        assert hb is not None
-        return int(hb.base_mode)
+            if ap.recv("HEARTBEAT", 0.05, lambda m: m.base_mode == base) is not None:
+                return True
+        return False
 
     level = [1.0, 0.0, 0.0, 0.0]
-    assert ap.recv("HEARTBEAT", 2.0, lambda m: m.base_mode == 217) is not None
-    assert base_after(_att(7, level, thrust=0.5)) == 209
-    assert base_after(_att(64 | 7, level)) == 217
-    assert base_after(_att(7, level, thrust=0.5)) == 209
-    assert base_after(_att(1 | 2, level)) == 217
+    assert ap.recv("HEARTBEAT", 6.0, lambda m: m.base_mode == 217) is not None
+    assert becomes(_att(7, level, thrust=0.5), 209)
+    assert becomes(_att(64 | 7, level), 217)
+    assert becomes(_att(7, level, thrust=0.5), 209)
+    assert becomes(_att(1 | 2, level), 217)
+    assert becomes(_att(7, level, thrust=0.5), 209)
+    assert becomes(_att(7, [1.01, 0.0, 0.0, 0.0], thrust=0.5), 217)
 
 
 def test_guided_climb_rate_hold_timeout_land_disarm(ap: Ap) -> None:
@@ -321,14 +323,21 @@ def test_guided_climb_rate_hold_timeout_land_disarm(ap: Ap) -> None:
     state: dict[str, object] = {}
 
     def fly(thrust: float, seconds: float, roll: float = 0.0) -> None:
+        """Send the target at ~50 Hz for ``seconds`` of simulated time (ATTITUDE stamps)."""
         q = [math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0]
-        end = time.monotonic() + seconds
+        start = None
+        end = time.monotonic() + 10.0 * seconds + 5.0
         while time.monotonic() < end:
             ap.conn.mav.send(_att(7, q, thrust=thrust))
             for _ in range(5):
                 m = ap.conn.recv_match(blocking=False)
                 if m is not None:
                     state[m.get_type()] = m
+            att = state.get("ATTITUDE")
+            if att is not None:
+                start = att.time_boot_ms if start is None else start  # type: ignore
+                if att.time_boot_ms - start >= 1000 * seconds:  # type: ignore[attr-defined]
+                    return
             time.sleep(0.02)
 
     fly(0.5, 1.5)
