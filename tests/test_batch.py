@@ -119,6 +119,35 @@ def test_plant_state_equals_the_history_at_every_row() -> None:
                 np.testing.assert_allclose(states[:, i, j], h[c], rtol=1e-12, atol=1e-15)
 
 
+def test_control_rates_mixed_inside_one_control_class() -> None:
+    """Samples of one controller, actuator and Euler-rate source at different rates share a
+    control class (each controlled at its own rate, the motors' lag on every step): every
+    row's state is each one's history, and the outcomes are run_scalar's."""
+    base = mixed()[:6]
+    kinds = [("sosmc_hga", "motors", d, "measured") for d in (1, 2, 5, 8)] + [
+        ("sosmc", "ideal", d, "differentiated") for d in (1, 4, 10)] + [
+        ("fosmc", "motors", d, "rebuilt") for d in (3, 2)]
+    setups = [dc.replace(base[i % len(base)], controller=c, gains=params.load_gains(c),
+                         actuator=a, decimation=d, euler_rates=r)
+              for i, (c, a, d, r) in enumerate(kinds)]
+    assert any(s.vehicle.motor_time_constant_s > 0.0 for s in setups if s.actuator == "motors")
+    group = Group(setups)
+    assert len(group.loops) == 3
+    rows: list[np.ndarray] = []
+    outcomes = group.run(lambda k, x: rows.append(np.array(x)))
+    states = np.stack(rows)
+    for j, s in enumerate(setups):
+        h = simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop, s.actuator,
+                     s.decimation, euler_rates=s.euler_rates, conditions=s.conditions).history
+        for i, c in enumerate(("x", "y", "z", None, None, None, "p", "q", "r", "phi", "theta",
+                               "psi")):
+            if c is not None:
+                np.testing.assert_array_equal(states[:, i, j], h[c])
+        assert_same(outcomes[j], run_scalar(s))
+    # alone, or among other samples: the same numbers
+    assert run_batch(setups[::-1]) == outcomes[::-1]
+
+
 def test_scalar_outcome_is_the_metrics_rmse() -> None:
     s = setup("s3", "sosmc", 0.5)
     o = run_scalar(s)

@@ -4,9 +4,11 @@ operation per quantity for all of them (state arrays of shape (N,)).
 Samples are grouped (:class:`Group`) by what their plant loop shares: trajectory, step,
 duration and the kinds and channels of their disturbances; one plant state of shape (N,) per
 group, one RK4 step for all. Inside a group, the samples that share a controller, an actuator
-kind, a control rate (decimation) and an Euler-rate source form a control class
-(:class:`_Loop`), which runs on its index subset of the state at its own rate and scatters its
-plant input back, so that mixed control rates still share one plant step. Every number may
+kind and an Euler-rate source form a control class (:class:`_Loop`; ``px4_cascade``'s also
+share the control rate), which runs on its index subset of the state and scatters its plant
+input back; each sample is controlled at its own rate (on a row, the class steps the samples
+whose control step it is), so that mixed control rates share one plant step and one control
+evaluation per row. Every number may
 differ per sample: vehicle (mass, inertia, arm length, b, d, rotor inertia, motor lag,
 Omega_max) of the controller's model, of the plant (scenario ``plant:`` overrides, condition
 mismatch) and of the mixer, gains, position loop, initial state, disturbance amplitudes,
@@ -151,7 +153,10 @@ def _group_key(s: SimSetup) -> tuple[Any, ...]:
 
 
 def _loop_key(s: SimSetup) -> tuple[Any, ...]:
-    return (s.controller, s.actuator, s.decimation, s.euler_rates)
+    """The sliding laws' control classes hold every control rate (each sample at its own);
+    ``px4_cascade``'s one rate each."""
+    dec = s.decimation if s.controller == "px4_cascade" else 0
+    return (s.controller, s.actuator, dec, s.euler_rates)
 
 
 def run_batch(setups: Sequence[SimSetup], threads: int = 1) -> list[Outcome]:
@@ -233,10 +238,15 @@ class _Trig:
 
 
 class _Actuated:
-    """A control class of a group (:func:`_loop_key`: controller, actuator kind, control rate,
-    Euler-rate source): its vehicles and actuators on arrays; subclasses add the control law
-    (``_control(t, x, trig, d)`` -> (T, tau_x, tau_y, tau_z) on the truth at row time t, with
-    ``phi_ref``, ``theta_ref`` the attitude reference it generated)."""
+    """A control class of a group (:func:`_loop_key`: controller, actuator kind, Euler-rate
+    source; the cascade's control rate): its vehicles and actuators on arrays; subclasses add
+    the control law (``_control(t, x, trig, d)`` -> (T, tau_x, tau_y, tau_z) on the truth at
+    row time t, with ``phi_ref``, ``theta_ref`` the attitude reference it generated).
+
+    Each sample is controlled at its own rate: :meth:`due` gives, per row, the samples whose
+    control step it is and the class of just those (:meth:`subset`, built once per pattern of
+    rates), whose state is loaded from this one and stored back (:meth:`_load`, :meth:`_store`).
+    The motors' lag runs on every sample every plant step (:meth:`_lag`)."""
 
     def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
@@ -245,8 +255,11 @@ class _Actuated:
         self.idx = idx  # the samples' places in the group (None: all of them)
         self.n_samples = len(setups)
         self.h = sc.ts_s
-        self.dec = s0.decimation
-        self.period = self.h * self.dec
+        self.setups, self.models, self.plants = list(setups), list(models), list(plants)
+        self.decs = np.array([s.decimation for s in setups])
+        self._rates = sorted(set(self.decs.tolist()))
+        self._subsets: dict[tuple[int, ...], tuple[Arr, _Actuated]] = {}
+        self.period = self.h * s0.decimation  # the cascade's (one rate per class)
         self.euler_rates = s0.euler_rates
         self.motors = s0.actuator == "motors"
         self.traj = make_trajectory(sc.trajectory)
@@ -268,6 +281,31 @@ class _Actuated:
     def reset(self) -> None:
         self._omega = [self.hover_omega.copy() for _ in range(4)]
 
+    def due(self, k: int) -> tuple[Arr | None, _Actuated] | None:
+        """(positions in the class, or None for all; the class that controls them) of the
+        samples whose control step is row k, or None if there are none."""
+        rates = tuple(d for d in self._rates if k % d == 0)
+        if not rates:
+            return None
+        if len(rates) == len(self._rates):
+            return None, self
+        hit = self._subsets.get(rates)
+        if hit is None:
+            pos = np.flatnonzero(np.isin(self.decs, rates))
+            hit = self._subsets[rates] = (pos, self.subset(pos))
+        return hit
+
+    def subset(self, pos: Arr) -> _Actuated:
+        """The same class for the samples at ``pos`` (their state: :meth:`_load`)."""
+        return type(self)([self.setups[i] for i in pos], None, [self.models[i] for i in pos],
+                          [self.plants[i] for i in pos])
+
+    def _load(self, whole: _Actuated, pos: Arr) -> None:
+        """Take the control state of the samples at ``pos`` from ``whole``."""
+
+    def _store(self, whole: _Actuated, pos: Arr) -> None:
+        """Put the control state back into ``whole`` at ``pos``."""
+
     def _control(self, t: float, x: list[Arr], trig: _Trig, d: dict[int, Arr]) -> tuple[
             Arr, Arr, Arr, Arr]:
         raise NotImplementedError
@@ -283,11 +321,15 @@ class _Actuated:
                 return _PlantInput(*(np.where(self.forward, a, b)
                                      for a, b in zip(f, cmd, strict=True)), wg)
             return _PlantInput(*cmd, wg)
-        target = [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
+        target = self.targets(cmd)
         if self.lagged:
             self._target = target
             return self._lag()
         return self._rotors(target)
+
+    def targets(self, cmd: tuple[Arr, Arr, Arr, Arr]) -> list[Arr]:
+        """The rotor speeds the mixer asks for (MotorActuator.apply before the lag)."""
+        return [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
 
     def _lag(self) -> PlantInput:
         self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
@@ -309,10 +351,13 @@ class _Loop(_Actuated):
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         s0 = setups[0]
-        # controller: surfaces for the control period, reaching law, HGA, position loop
+        # controller: surfaces for each sample's control period, reaching law, HGA, position
+        # loop (the period h * decimation as sim.simulate computes it)
+        periods = [self.h * s.decimation for s in setups]
         laws = [_sliding_law(s) for s in setups]
-        surfs: list[list[Any]] = [[surf.for_period(self.period) for surf in law[0]]
-                                  for law in laws if law is not None]
+        surfs: list[list[Any]] = [[surf.for_period(dt) for surf in law[0]]
+                                  for law, dt in zip(laws, periods, strict=True)
+                                  if law is not None]
         self.second = isinstance(surfs[0][0], SecondOrderSurface)
         if self.second:
             # per channel (z, phi, theta, psi) x sample: the four channels in one operation
@@ -328,8 +373,9 @@ class _Loop(_Actuated):
         if self.hga:
             hgas = [s.gains.hga for s in setups if isinstance(s.gains, SOSMCHGAGains)]
             self.sigma_d = _col([g.sigma_d for g in hgas])
-            poles = [[_pole(k, tc, self.period) for k, tc in zip(
-                g.gain.as_tuple(), g.time_constant_s.as_tuple(), strict=True)] for g in hgas]
+            poles = [[_pole(k, tc, dt) for k, tc in zip(
+                g.gain.as_tuple(), g.time_constant_s.as_tuple(), strict=True)]
+                for g, dt in zip(hgas, periods, strict=True)]
             self.hga_a = np.array([[f[i][0] for f in poles] for i in range(4)], dtype=float)
             self.hga_ka = np.array([[f[i][1] for f in poles] for i in range(4)], dtype=float)
         loops = [s.position_loop for s in setups]
@@ -337,8 +383,8 @@ class _Loop(_Actuated):
         self.kd = _col([p.kd_xy_1_s for p in loops])
         self.max_tilt = _col([p.max_tilt_rad for p in loops])
         self.min_tilt_cos = _col([p.min_tilt_cos for p in loops])
-        coeffs = [_filter_coefficients(p.filter_omega_rad_s, p.filter_zeta, self.period)
-                  for p in loops]
+        coeffs = [_filter_coefficients(p.filter_omega_rad_s, p.filter_zeta, dt)
+                  for p, dt in zip(loops, periods, strict=True)]
         self.f_ad = [[_col([c[0][i][j] for c in coeffs]) for j in range(2)] for i in range(2)]
         self.f_bd = [_col([c[1][i] for c in coeffs]) for i in range(2)]
         self.f_w2 = _col([p.filter_omega_rad_s * p.filter_omega_rad_s for p in loops])
@@ -348,7 +394,7 @@ class _Loop(_Actuated):
         self._fv: list[Any] = [None, None]
         self._hga_y: Any = None
         self._wg: Any = 0.0
-        self._diff_t: float | None = None
+        self._diff_t: Any = None  # the last control time per sample (differentiated)
         self._diff_e: tuple[Any, ...] = ()
         self.reset()
 
@@ -359,6 +405,28 @@ class _Loop(_Actuated):
         self._hga_y = np.zeros((4, N))
         self._wg = 0.0
         self._diff_t, self._diff_e = None, ()
+
+    def _load(self, whole: _Actuated, pos: Arr) -> None:
+        assert isinstance(whole, _Loop)  # every sample was controlled at row 0: arrays
+        self._fx = [a[pos] for a in whole._fx]
+        self._fv = [a[pos] for a in whole._fv]
+        self._hga_y = whole._hga_y[:, pos]
+        self._wg = whole._wg[pos]
+        if whole._diff_t is not None:
+            self._diff_t = whole._diff_t[pos]
+            self._diff_e = tuple(a[pos] for a in whole._diff_e)
+
+    def _store(self, whole: _Actuated, pos: Arr) -> None:
+        assert isinstance(whole, _Loop)
+        for mine, theirs in ((self._fx, whole._fx), (self._fv, whole._fv)):
+            for a, b in zip(mine, theirs, strict=True):
+                b[pos] = a
+        whole._hga_y[:, pos] = self._hga_y
+        whole._wg[pos] = self._wg
+        if self._diff_t is not None:
+            whole._diff_t[pos] = self._diff_t
+            for a, b in zip(self._diff_e, whole._diff_e, strict=True):
+                b[pos] = a
 
     # ------------------------------------------------------------------------------ control
     def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
@@ -393,11 +461,11 @@ class _Loop(_Actuated):
             rates = tuple(er[i] + d[9 + i] if 9 + i in d else er[i]
                           for i in range(3))
         elif self.euler_rates == "differentiated":
-            if self._diff_t is not None and t > self._diff_t:
+            if self._diff_t is not None:  # each sample's control times increase
                 dt = t - self._diff_t
                 pe = self._diff_e
                 rates = ((phi - pe[0]) / dt, (th - pe[1]) / dt, arrays.wrap_pi(psi - pe[2]) / dt)
-            self._diff_t, self._diff_e = t, (phi, th, psi)
+            self._diff_t, self._diff_e = np.full(len(phi), t), (phi, th, psi)
         # position loop and flat mapping (control.flatmap)
         ax = r.acc_enu_m_s2[0] - self.kd * (vel[0] - r.vel_enu_m_s[0]) - self.kp * (
             x[0] - r.pos_enu_m[0])
@@ -474,8 +542,9 @@ class _CascadeLoop(_Actuated):
 class Group:
     """Samples that share a trajectory, a step, a duration and the structure of their
     disturbances (:func:`_group_key`): one plant state for all of them, stepped together, and
-    one control class (:class:`_Loop`, :class:`_CascadeLoop`) per controller, actuator kind,
-    control rate and Euler-rate source among them, each at its own rate."""
+    one control class (:class:`_Loop`, :class:`_CascadeLoop`) per controller, actuator kind
+    and Euler-rate source among them (and control rate for the cascade), each sample at its
+    own rate."""
 
     def __init__(self, setups: Sequence[SimSetup]) -> None:
         s0 = setups[0]
@@ -514,6 +583,7 @@ class Group:
             lp.reset()
         single = len(self.loops) == 1
         inputs = [np.zeros(N) for _ in range(5)]  # T, tau, W_G of every sample (scattered)
+        inputs_of: PlantInput | None = None  # u when it is made of ``inputs``
         phi_ref, theta_ref = np.zeros(N), np.zeros(N)
         dist = self.dist
         consts = self.consts
@@ -552,32 +622,53 @@ class Group:
             ref = self.traj(t)
             trig = _Trig(x[9:12])
             for lp in self.loops:
-                if k % lp.dec == 0:
-                    lp.ref = ref
-                    sel = lp.idx
+                due = lp.due(k)
+                if due is not None:
+                    pos, ctl = due
+                    if pos is None:
+                        sel = lp.idx
+                    else:
+                        sel = pos if lp.idx is None else lp.idx[pos]
+                        ctl._load(lp, pos)
+                    ctl.ref = ref
                     xs = x if sel is None else [a[sel] for a in x]
                     d = disturbance(t)
-                    cmd = lp._control(t, xs, trig if sel is None else trig.subset(sel, xs[9:12]),
-                                      d if sel is None else {i: v[sel] for i, v in d.items()})
+                    cmd = ctl._control(t, xs, trig if sel is None else trig.subset(sel, xs[9:12]),
+                                       d if sel is None else {i: v[sel] for i, v in d.items()})
                     bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
                     if bad_cmd.any():
                         where = np.flatnonzero(bad_cmd) if sel is None else sel[bad_cmd]
                         dead[where[dead[where] < 0]] = k
-                    ui = lp._actuate(cmd)
-                    if sel is None:
-                        phi_ref, theta_ref = lp.phi_ref, lp.theta_ref
+                    if sel is None:  # copies: the filter's state must not be written
+                        np.copyto(phi_ref, ctl.phi_ref)
+                        np.copyto(theta_ref, ctl.theta_ref)
                     else:
-                        phi_ref[sel], theta_ref[sel] = lp.phi_ref, lp.theta_ref
+                        phi_ref[sel], theta_ref[sel] = ctl.phi_ref, ctl.theta_ref
+                    if pos is not None:
+                        ctl._store(lp, pos)
+                    if lp.lagged:  # new targets for these samples, every rotor lags
+                        target = ctl.targets(cmd)
+                        if pos is None:
+                            lp._target = target
+                        else:
+                            for full, part in zip(lp._target, target, strict=True):
+                                full[pos] = part
+                        ui, sel = lp._lag(), lp.idx
+                    else:
+                        ui = ctl._actuate(cmd)
                 elif lp.lagged:
-                    ui = lp._lag()
+                    ui, sel = lp._lag(), lp.idx
                 else:
                     continue
-                if single:
+                if single and sel is None:
                     u = ui
                 else:
-                    for full, part in zip(inputs, ui, strict=True):
-                        full[lp.idx] = part
-                    u = _PlantInput(*inputs)
+                    if single and u is not None and u is not inputs_of:
+                        for dst, last in zip(inputs, u, strict=True):
+                            np.copyto(dst, last)  # the last full input, then this part
+                    for dst, new in zip(inputs, ui, strict=True):
+                        dst[slice(None) if sel is None else sel] = new
+                    u = inputs_of = _PlantInput(*inputs)
             # the row: bounds and the tracking errors of setup.axis_errors
             ex, ey, ez = x[0] - ref.pos_enu_m[0], x[1] - ref.pos_enu_m[1], x[2] - ref.pos_enu_m[2]
             total = x[0]
