@@ -16,6 +16,12 @@ With ``output = position`` no law runs here: each step sends the reference as
 SET_POSITION_TARGET_LOCAL_NED and the autopilot's own cascade flies it (``px4_cascade`` over
 MAVLink); the logged rows carry NaN where the offboard computes no command.
 
+Real autopilots (issues 10, 14): before streaming, the rates and attitude outputs read the
+autopilot's hover throttle and limits (:mod:`smc_offboard.offboard.calibration`) and, on
+ArduPilot, check GUID_OPTIONS; the flight waits for the position estimate (``ekf_timeout_s``);
+PX4 1.14+ and ArduPilot switch to OFFBOARD / GUIDED before arming; the scenario's origin is
+the take-off point; the take-off reference waits for a vehicle that lags it.
+
 Ground truth: a simulator that answers the request for HIL_STATE_QUATERNION (PX4 SITL does, a
 real vehicle does not) gives the true state; the scored rows are then the truth at each
 control step's telemetry time (the law still sees only telemetry). When the telemetry equals
@@ -172,7 +178,9 @@ class FlightResult:
     ``telemetry_history``: the same steps as the controller saw them; ``truth_check``: what
     the telemetry was checked against when it is scored as the truth; ``output`` and
     ``output_reason``: the output path flown and why; ``autopilot_version``: what
-    AUTOPILOT_VERSION said (None: not asked or no answer)."""
+    AUTOPILOT_VERSION said (None: not asked or no answer); ``calibration``: what was read from
+    the autopilot and applied (rates / attitude outputs, else None); ``anchor_enu_m``: the
+    take-off point in the autopilot's local frame (None without a take-off)."""
 
     history: dict[str, Any]
     scenario_completed: bool
