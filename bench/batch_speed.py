@@ -76,8 +76,9 @@ def main() -> None:
         s_steps = sum(s.steps for s in few)
         gain = (steps / wall) / (s_steps / s_wall)
         print(f"{label}: batch {steps / wall:,.0f} vehicle-steps/s wall ({steps / cpu:,.0f} per "
-              f"CPU second; goal {GOAL:,}); scalar run_scalar {s_steps / s_wall:,.0f} steps/s "
-              f"wall ({s_steps / s_cpu:,.0f} per CPU second): x{gain:.0f}")
+              f"CPU second; goal {GOAL:,} on 2 cores, i.e. {GOAL // 2:,} per CPU second with "
+              f"a worker per core); scalar run_scalar {s_steps / s_wall:,.0f} steps/s wall "
+              f"({s_steps / s_cpu:,.0f} per CPU second): x{gain:.0f}")
     v, loop = params.load_vehicle(), params.load_position_loop()
     sc = dc.replace(params.load_scenario("s3"), duration_s=10.0)
     gains = params.load_gains("sosmc")

@@ -148,6 +148,11 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     report_every = max(1, n // 50)
     # a memoryless actuator gives the same input for the same command: applied once per command
     memoryless = actuator == "ideal" or world.plant.motor_time_constant_s == 0.0
+    # no estimate error and instant links: the controller gets the truth and the mixer its
+    # command on the same step (what EstimateModel and DelayLine would give), counted as sent
+    transparent = (est.lag_s == 0.0 and not est.noisy and telemetry.instant
+                   and setpoints.instant)
+    world_active = world.active
     acted: tuple[Command, PlantInput] | None = None
     checked: Command | None = None
     if scenario.disturbances:
@@ -169,6 +174,14 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
             d = extra if d is None else tuple(a + b for a, b in zip(d, extra, strict=True))
         return derivatives(xs, u, consts, d)  # type: ignore[arg-type]
 
+    if not world_active:  # no extra terms ever
+
+        def f(t: float, xs: State) -> State:
+            return derivatives(xs, u, consts, dist(t))  # type: ignore[arg-type]
+
+    record = rec.rows.append
+    s: VehicleState | None = None
+
     for k in range(n + 1):
         t = k * h
         ref = traj(t)
@@ -180,18 +193,35 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                 true_rates = (true_rates[0] + d[9], true_rates[1] + d[10],
                               true_rates[2] + d[11])
         truth = to_vehicle_state(t, x, true_rates)
-        est.push(truth)
         control_step = k % decimation == 0
-        if ctrl.onboard:
+        if transparent:
+            if control_step:
+                if ctrl.onboard:
+                    setpoints.sent += 1  # the offboard side streams the reference
+                    cmd, status = ctrl.update(t, truth, ref, period)
+                else:
+                    telemetry.sent += 1
+                    s = truth
+                    steps = 1 if last_sample_t is None else max(1, round((t - last_sample_t)
+                                                                         / period))
+                    last_sample_t = t
+                    if differentiator is not None:
+                        s = replace(s, euler_rates_rad_s=differentiator.update(t, s.euler_rad))
+                    cmd, status = ctrl.update(t, s, ref, period * steps)
+                    setpoints.sent += 1
+                applied = cmd
+        elif ctrl.onboard:
+            est.push(truth)
             if control_step:
                 setpoints.send(t, ref)  # the offboard side streams the reference
                 held_ref = setpoints.receive(t) or held_ref
                 cmd, status = ctrl.update(t, est.estimate(t), held_ref, period)
                 applied = cmd
         else:
+            est.push(truth)
             if control_step:
                 telemetry.send(t, est.estimate(t))
-            s: VehicleState | None = telemetry.receive(t)
+            s = telemetry.receive(t)
             if s is not None:
                 steps = 1 if last_sample_t is None else max(1, round((s.t_s - last_sample_t)
                                                                      / period))
@@ -209,13 +239,13 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
             checked = cmd
         if acted is None or acted[0] is not applied or not memoryless:
             acted = (applied, act.apply(applied, h))
-        u = world.begin_step(t, x, acted[1]) if world.active else acted[1]
+        u = world.begin_step(t, x, acted[1]) if world_active else acted[1]
         extra = world.extra
-        rec.append((t, *truth.pos_enu_m, *truth.vel_enu_m_s, *truth.euler_rad,
-                    *truth.rates_flu_rad_s, *ref.pos_enu_m, ref.yaw_rad,
-                    status.attitude_ref_rad[0], status.attitude_ref_rad[1], cmd.thrust_n,
-                    *cmd.torque_flu_nm, 1.0 if act.saturated else 0.0, *status.sigma,
-                    *status.error, *status.error_rate, *status.u_eq, *status.u_sw, u.thrust_n))
+        record((t, *truth.pos_enu_m, *truth.vel_enu_m_s, *truth.euler_rad,
+                *truth.rates_flu_rad_s, *ref.pos_enu_m, ref.yaw_rad,
+                status.attitude_ref_rad[0], status.attitude_ref_rad[1], cmd.thrust_n,
+                *cmd.torque_flu_nm, 1.0 if act.saturated else 0.0, *status.sigma,
+                *status.error, *status.error_rate, *status.u_eq, *status.u_sw, u.thrust_n))
         if k == n:
             break
         x = rk4_step(f, t, x, h)
