@@ -196,7 +196,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, stop)
         signal.signal(signal.SIGINT, stop)
     tcp = getattr(sitl, "tcp", None)
-    if tcp is not None:  # where a client connects (tests and scripts read this line)
+    if tcp is not None and args.tcp == 0:  # the port picked: where a client connects
         print(f"tcp:{args.bind}:{tcp.port}", flush=True)
     if not args.quiet:
         where = ", ".join(
