@@ -512,8 +512,19 @@ def encode_command_ack(command: int, result: int, target_system: int,
                                             target_component)
 
 
-def encode_statustext(severity: int, text: str) -> Message:
-    return mav2.MAVLink_statustext_message(severity, text.encode("ascii", "replace")[:50], 0, 0)
+def encode_statustext(severity: int, text: str, text_id: int = 0) -> list[Message]:
+    """STATUSTEXT: one message (id 0) for up to 50 characters; a longer text in chunks of 50
+    sharing ``text_id`` (1..65535) with chunk_seq 0, 1, ..., the last one shorter than 50 (an
+    empty one if the text fills the chunks), as MAVLink's STATUSTEXT and PX4's mavlink_log
+    send it."""
+    raw = text.encode("ascii", "replace")
+    if len(raw) <= 50:
+        return [mav2.MAVLink_statustext_message(severity, raw, 0, 0)]
+    tid = (text_id - 1) % 65535 + 1
+    chunks = [raw[i:i + 50] for i in range(0, len(raw), 50)]
+    if len(chunks[-1]) == 50:
+        chunks.append(b"")
+    return [mav2.MAVLink_statustext_message(severity, c, tid, i) for i, c in enumerate(chunks)]
 
 
 def encode_param_value(name: str, value: float | int, is_int: bool, count: int,

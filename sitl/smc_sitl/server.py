@@ -210,6 +210,7 @@ class Sitl:
         self._last_reject = ""
         self._after_ack: list[ml.Message] = []
         self.setpoints_received = 0
+        self._statustext_id = 0
         #: PX4 1.14+: seconds disarmed on the ground (the EKF's z origin drifts meanwhile),
         #: and HOME_POSITION (lat, lon, alt AMSL, local x y z), set at boot and on arming.
         self._drift_s = 0.0
@@ -707,9 +708,10 @@ class Sitl:
         if not ev:
             return
         for e in ev:
-            msg = ml.encode_statustext(int(e.severity), e.text)
-            for link in self.links:
-                link.send(msg)
+            self._statustext_id += 1
+            for msg in ml.encode_statustext(int(e.severity), e.text, self._statustext_id):
+                for link in self.links:
+                    link.send(msg)
         ev.clear()
 
     def _drops(self) -> int:

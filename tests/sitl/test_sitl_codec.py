@@ -169,3 +169,19 @@ def test_link_counts_each_kind_of_bad_datagram():
         assert link.stats.mavlink1 == 1 and link.stats.total == total
     finally:
         link.close()
+
+
+@pytest.mark.parametrize("n", [1, 50, 51, 100, 137])
+def test_long_statustext_goes_out_in_chunks_that_reassemble(n):
+    text = "".join(chr(ord("a") + i % 26) for i in range(n))
+    msgs = ml.encode_statustext(4, text, 7)
+    parser = mav2.MAVLink(None)
+    got = [parser.decode(bytearray(m.pack(mav2.MAVLink(None, 1, 1)))) for m in msgs]
+    assert all(g.get_type() == "STATUSTEXT" and g.severity == 4 for g in got)
+    if n <= 50:
+        assert len(got) == 1 and got[0].id == 0 and got[0].text == text
+        return
+    assert {g.id for g in got} == {7}
+    assert [g.chunk_seq for g in got] == list(range(len(got)))
+    assert len(got[-1].text) < 50  # the last chunk says it is the last
+    assert "".join(g.text for g in got) == text

@@ -990,7 +990,8 @@ class ArduPilotSitl(Sitl):
             return
         if isinstance(m, ml.ParamListIn):
             for text in (FIRMWARE_STRING, "Frame: QUAD/PLUS"):
-                link.send(ml.encode_statustext(int(Severity.INFO), text))
+                for msg in ml.encode_statustext(int(Severity.INFO), text):
+                    link.send(msg)
             names = self.params.names()
             self._drops()
             for i, name in enumerate(names):
