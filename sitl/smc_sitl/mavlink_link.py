@@ -863,6 +863,22 @@ def _signing_timestamp() -> int:
     return int((time.time() - 1420070400) * 100000)
 
 
+
+def _endpoint(system_id: int, component_id: int, signing_key: bytes | None,
+              link_id: int) -> mav2.MAVLink:
+    """The MAVLink 2 codec of one link: robust parsing; with a key, signed output and only
+    unsigned messages outside ``SIGNED_ONLY`` accepted."""
+    mav = mav2.MAVLink(None, system_id, component_id)
+    mav.robust_parsing = True
+    if signing_key is not None:
+        s = mav.signing
+        s.secret_key = signing_key
+        s.sign_outgoing = True
+        s.link_id = link_id
+        s.timestamp = _signing_timestamp()
+        s.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in SIGNED_ONLY
+    return mav
+
 class Link:
     """One UDP MAVLink 2 endpoint of the SITL."""
 
@@ -891,17 +907,9 @@ class Link:
         self.peer_gone = False
         #: Wall time (monotonic) of the last valid MAVLink datagram from the partner.
         self.last_rx_s = -math.inf
-        self.mav = mav2.MAVLink(None, system_id, component_id)
-        self.mav.robust_parsing = True
+        self.mav = _endpoint(system_id, component_id, signing_key, link_id)
         self.stats = RxStats()
         self._out = bytearray()
-        if signing_key is not None:
-            s = self.mav.signing
-            s.secret_key = signing_key
-            s.sign_outgoing = True
-            s.link_id = link_id
-            s.timestamp = _signing_timestamp()
-            s.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in SIGNED_ONLY
 
     @property
     def port(self) -> int:
@@ -1026,18 +1034,10 @@ class TcpLink(Link):
         self.partner_set = False
         self.peer_gone = False
         self.last_rx_s = -math.inf
-        self.mav = mav2.MAVLink(None, system_id, component_id)
-        self.mav.robust_parsing = True
+        self.mav = _endpoint(system_id, component_id, signing_key, link_id)
         self.stats = RxStats()
         self._out = bytearray()
         self._backlog = bytearray()
-        if signing_key is not None:
-            s = self.mav.signing
-            s.secret_key = signing_key
-            s.sign_outgoing = True
-            s.link_id = link_id
-            s.timestamp = _signing_timestamp()
-            s.allow_unsigned_callback = lambda _mav, msg_id: msg_id not in SIGNED_ONLY
 
     @property
     def port(self) -> int:

@@ -850,14 +850,6 @@ class ArduPilotSitl(Sitl):
         self._timeline()
         super().step()
 
-    def _heartbeat(self) -> None:
-        c = self.commander
-        msg = ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status),
-                                  self.personality.autopilot)
-        for link in self.links:
-            link.send(msg)
-        self._next_heartbeat_us = self.clock.t_us + 1_000_000
-
     def _mission_tick(self) -> None:
         """Upload retries only (MISSION_CURRENT is an EXT_STAT stream in ArduPilot)."""
         for r in self.mission.tick(time.monotonic()):
