@@ -219,16 +219,19 @@ def summary(spec: BenchSpec, records: Sequence[dict[str, Any]], wall_s: float) -
             "cells": cells, "goals": goal_checks(cells)}
 
 
+def json_safe(v: Any) -> Any:
+    """JSON-safe: non-finite floats -> None, through dicts, lists and tuples."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, dict):
+        return {k: json_safe(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [json_safe(x) for x in v]
+    return v
+
+
 def write_json(path: Path, obj: Any) -> None:
-    def clean(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None
-        if isinstance(v, dict):
-            return {k: clean(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [clean(x) for x in v]
-        return v
-    path.write_text(json.dumps(clean(obj), indent=1) + "\n")
+    path.write_text(json.dumps(json_safe(obj), indent=1) + "\n")
 
 
 def _mm(v: float | None) -> str:

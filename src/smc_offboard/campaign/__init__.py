@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from smc_offboard import params
+from smc_offboard.bench import json_safe
 from smc_offboard.campaign.spec import Plan, load_plan
 
 
@@ -26,7 +27,7 @@ def run_campaign(spec_path: str | Path, out: Path, workers: int | None = None,
     plan = load_plan(spec_path, params_dir)
     info = runner.run(plan, out, workers, scheduler, quiet)
     rows = runner.read_rows(plan, out)
-    obj = report.clean(report.summary(plan, rows, info.wall_s, info.workers))
+    obj = json_safe(report.summary(plan, rows, info.wall_s, info.workers))
     names: list[str] = []
     if figures:
         from smc_offboard.campaign.figures import campaign_figures

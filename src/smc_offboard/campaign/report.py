@@ -145,17 +145,6 @@ def summary(plan: Plan, rows: Mapping[str, np.ndarray], wall_s: float,
             "wall_s": wall_s, "workers": workers, "cells": cells(plan, rows)}
 
 
-def clean(v: Any) -> Any:
-    """JSON-safe: non-finite floats -> None."""
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, dict):
-        return {k: clean(x) for k, x in v.items()}
-    if isinstance(v, list | tuple):
-        return [clean(x) for x in v]
-    return v
-
-
 def _m(v: float | None) -> str:
     if v is None or not math.isfinite(v):
         return "∞"
