@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import socket
 import subprocess
 import sys
 import time
@@ -26,6 +27,10 @@ from smc_offboard.params import PARAMS_DIR  # noqa: E402
 
 mav = mavutil.mavlink
 GUIDED, LAND, STABILIZE = 4, 9, 0
+#: the SITL free-runs at this many times real time (``--speed``): the flights, the EKF's
+#: warm-up and GUID_TIMEOUT are checked on simulated time stamps (``time_boot_ms``), the wall
+#: clock only bounds the waits; the warm-up timeline test runs at 1 (its order is wall time)
+SPEED = 4.0
 
 
 @pytest.fixture(scope="module")
@@ -46,10 +51,11 @@ def fast_params(tmp_path_factory: pytest.TempPathFactory) -> Path:
 class Ap:
     """A running ``smc-sitl --autopilot ardupilot --tcp 0`` and a pymavlink TCP client."""
 
-    def __init__(self, params: Path, *args: str) -> None:
+    def __init__(self, params: Path, *args: str, speed: float = SPEED) -> None:
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "smc_sitl.cli", "--autopilot", "ardupilot", "--tcp", "0",
-             "--quiet", "--params", str(params), "--vehicle", "ardupilot-quad", *args],
+             "--quiet", "--params", str(params), "--vehicle", "ardupilot-quad", "--speed",
+             f"{speed:g}", *args],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         assert self.proc.stdout is not None
         self.url = self.proc.stdout.readline().strip()
@@ -184,10 +190,19 @@ def test_identity_heartbeat_and_autopilot_version(ap: Ap) -> None:
         assert caps & bit
 
 
-def test_ekf_warmup_withholds_position_and_refuses_arming(ap: Ap) -> None:
+@pytest.fixture
+def ap_realtime(fast_params: Path) -> Iterator[Ap]:
+    """At 1 x real time: what it checks is the order messages arrive in, on the wall clock."""
+    a = Ap(fast_params, speed=1.0)
+    yield a
+    a.close()
+
+
+def test_ekf_warmup_withholds_position_and_refuses_arming(ap_realtime: Ap) -> None:
     """No GPS_GLOBAL_ORIGIN / HOME_POSITION before "EKF3 IMU0 origin set", no LOCAL_POSITION_NED
     before "EKF3 IMU0 is using GPS"; arming in GUIDED meanwhile: FAILED with "PreArm: Need
     Position Estimate" (AP_Arming_Copter::mandatory_gps_checks); afterwards "Arming motors"."""
+    ap = ap_realtime
     ap.conn.mav.request_data_stream_send(1, 1, mav.MAV_DATA_STREAM_POSITION, 10, 1)
     assert ap.mode(GUIDED) == mav.MAV_RESULT_ACCEPTED  # any mode while disarmed
     assert ap.recv("HEARTBEAT", 5.0, lambda m: m.system_status == mav.MAV_STATE_STANDBY)
@@ -329,10 +344,8 @@ def test_guided_climb_rate_hold_timeout_land_disarm(ap: Ap) -> None:
         end = time.monotonic() + 10.0 * seconds + 5.0
         while time.monotonic() < end:
             ap.conn.mav.send(_att(7, q, thrust=thrust))
-            for _ in range(5):
-                m = ap.conn.recv_match(blocking=False)
-                if m is not None:
-                    state[m.get_type()] = m
+            while (m := ap.conn.recv_match(blocking=False)) is not None:  # all, fresh state
+                state[m.get_type()] = m
             att = state.get("ATTITUDE")
             if att is not None:
                 start = att.time_boot_ms if start is None else start  # type: ignore
@@ -361,11 +374,10 @@ def test_guided_climb_rate_hold_timeout_land_disarm(ap: Ap) -> None:
     assert abs(state["LOCAL_POSITION_NED"].vz) < 0.3  # type: ignore[attr-defined]
     assert state["LOCAL_POSITION_NED"].z < z_hold + 1.5  # type: ignore[attr-defined]
     assert ap.command(mav.MAV_CMD_NAV_LAND) == 0
-    assert ap.recv("LOCAL_POSITION_NED", 5.0, lambda m: m.vz > 0.3) is not None
-    time.sleep(1.0)
-    while ap.conn.recv_match(blocking=False) is not None:
-        pass
-    m = ap.recv("LOCAL_POSITION_NED", 3.0)
+    m = ap.recv("LOCAL_POSITION_NED", 5.0, lambda m: m.vz > 0.3)
+    assert m is not None
+    t_land = m.time_boot_ms
+    m = ap.recv("LOCAL_POSITION_NED", 10.0, lambda m: m.time_boot_ms >= t_land + 1000)
     assert m is not None and m.vz == pytest.approx(0.5, abs=0.1)  # LAND_SPEED 50 cm/s
     assert ap.wait_text("Disarming motors", 20.0)
     hb = ap.recv("HEARTBEAT", 3.0)
@@ -404,25 +416,30 @@ def test_mavproxy_like_connect_and_param_fetch(fast_params: Path) -> None:
         udp.close()
 
 
-def test_cli_bad_input_is_one_line(fast_params: Path) -> None:
-    """A port in use, three --out links, an unknown vehicle: one line, no traceback."""
-    a = Ap(fast_params)
-    try:
-        port = a.url.rsplit(":", 1)[1]
-        r = subprocess.run([sys.executable, "-m", "smc_sitl.cli", "--autopilot", "ardupilot",
-                            "--tcp", port, "--quiet"], capture_output=True, text=True,
-                           timeout=30)
-        assert r.returncode == 1 and "cannot open link" in r.stderr
-        assert "Traceback" not in r.stderr
-    finally:
-        a.close()
-    outs = [x for i in range(3) for x in ("--out", f"udp:127.0.0.1:{15000 + i}")]
-    for extra in (outs, ["--vehicle", "no-such-vehicle"]):
-        r = subprocess.run([sys.executable, "-m", "smc_sitl.cli", "--autopilot", "ardupilot",
-                            "--tcp", "0", "--quiet", *extra], capture_output=True, text=True,
-                           timeout=30)
-        assert r.returncode == 2, r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+def test_cli_bad_input_is_one_line() -> None:
+    """A port in use (a listening TCP socket on it), three --out links, an unknown vehicle: one
+    line, no traceback. The three run at once."""
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = str(taken.getsockname()[1])
+        outs = [x for i in range(3) for x in ("--out", f"udp:127.0.0.1:{15000 + i}")]
+        runs = [(["--tcp", port], 1), (["--tcp", "0", *outs], 2),
+                (["--tcp", "0", "--vehicle", "no-such-vehicle"], 2)]
+        procs = [subprocess.Popen([sys.executable, "-m", "smc_sitl.cli", "--autopilot",
+                                   "ardupilot", "--quiet", *extra], stdout=subprocess.PIPE,
+                                  stderr=subprocess.PIPE, text=True) for extra, _ in runs]
+        try:
+            results = [p.communicate(timeout=60) for p in procs]
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.kill()
+                    p.communicate()
+    for (extra, code), p, (_, err) in zip(runs, procs, results, strict=True):
+        assert p.returncode == code, (extra, err)
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, (extra, err)
+    assert "cannot open link" in results[0][1]
 
 
 def test_guided_nogps_arms_before_position_and_thrust_as_thrust(ap: Ap) -> None:
@@ -440,20 +457,24 @@ def test_guided_nogps_arms_before_position_and_thrust_as_thrust(ap: Ap) -> None:
     level = [1.0, 0.0, 0.0, 0.0]
     up = mav.MAVLink_set_position_target_local_ned_message(0, 1, 1, 1, 0b110111111000, 0, 0,
                                                           -5.0, 0, 0, 0, 0, 0, 0, 0, 0)
-    last = None
-    for msg, seconds in ((up, 1.5), (_att(7, level, thrust=0.0), 1.5)):
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
+
+    def send_for(msg, seconds: float):  # noqa: ANN001, ANN202
+        """Send ``msg`` once per LOCAL_POSITION_NED (20 Hz) for ``seconds`` of simulated
+        time (its stamps); the last LOCAL_POSITION_NED."""
+        m = ap.recv("LOCAL_POSITION_NED", 5.0)
+        assert m is not None, "no LOCAL_POSITION_NED"
+        t_end = m.time_boot_ms + 1000 * seconds
+        while m.time_boot_ms < t_end:
             ap.conn.mav.send(msg)
-            m = ap.recv("LOCAL_POSITION_NED", 0.05)
-            last = m or last
-        assert last is not None and last.z > -0.05  # neither took off
-    end = time.monotonic() + 2.0
-    while time.monotonic() < end:
-        ap.conn.mav.send(_att(7, level, thrust=0.6))
-        m = ap.recv("LOCAL_POSITION_NED", 0.05)
-        last = m or last
-    assert last is not None and last.z < -0.5 and last.vz < -0.3
+            m = ap.recv("LOCAL_POSITION_NED", 5.0)
+            assert m is not None, "no LOCAL_POSITION_NED"
+        return m
+
+    for msg in (up, _att(7, level, thrust=0.0)):
+        last = send_for(msg, 1.5)
+        assert last.z > -0.05  # neither took off
+    last = send_for(_att(7, level, thrust=0.6), 2.0)
+    assert last.z < -0.5 and last.vz < -0.3
 
 
 def test_guided_takeoff_position_target_rtl(ap: Ap) -> None:
