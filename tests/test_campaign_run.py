@@ -134,7 +134,8 @@ def test_a_partial_directory_is_resumed_flying_only_what_is_missing(reference, t
 
 @pytest.mark.slow  # two CLI processes with a LocalCluster each: about 25 s on 2 busy cores
 def test_an_interrupted_campaign_resumes_with_the_same_command(reference, tmp_path):
-    spec = _write_spec(tmp_path / "longer.yaml", samples=24, chunk_size=1, conditions=["ideal"])
+    n = 12  # one-sample chunks: the interrupt (50 ms after the first) finds 11 still to fly
+    spec = _write_spec(tmp_path / "longer.yaml", samples=n, chunk_size=1, conditions=["ideal"])
     out = tmp_path / "interrupted"
     cmd = [str(Path(sys.executable).with_name("smc-sim")), "campaign", str(spec), "--out",
            str(out), "--workers", "1", "--no-figures"]
@@ -147,14 +148,14 @@ def test_an_interrupted_campaign_resumes_with_the_same_command(reference, tmp_pa
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     done = sorted((out / "chunks").glob("chunk-*.parquet"))
-    assert 1 <= len(done) < 24
+    assert 1 <= len(done) < n
     assert not (out / "summary.json").exists()
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300,
                            cwd=Path(__file__).parents[1])
     assert again.returncode == 0, again.stderr
-    assert f"resuming: {len(done)} of 24 chunks" in again.stderr
+    assert f"resuming: {len(done)} of {n} chunks" in again.stderr
     plan = load_plan(spec)
-    for c in range(24):  # every chunk as flown in one piece here, without Dask
+    for c in range(n):  # every chunk as flown in one piece here, without Dask
         expected = campaign_runner._table(plan, campaign_runner.run_chunk(plan, c))
         assert pq.read_table(out / "chunks" / f"chunk-{c:06d}.parquet").equals(expected)
 

@@ -3,8 +3,10 @@ its ``libcmavsdk`` inside the wheel) flies the SITL as it flies PX4 SITL, throug
 Offboard, Mission / MissionRaw, Param and Telemetry, on the API link (``udpin`` as the MAVSDK
 examples connect). The tests skip, saying why, only when the library cannot be loaded.
 
-The SITL runs in real time (``--speed 2``: MAVSDK's own timeouts are wall-clock); every wait
-is bounded and polls telemetry, so a busy machine only makes them slower.
+The SITL runs free at ``--speed 4`` (MAVSDK's own timeouts are wall-clock); the offboard
+tests at 2, since MAVSDK re-sends their setpoints on the wall clock and COM_OF_LOSS_T (1 s) is
+simulated time. Every wait is bounded and polls telemetry, so a busy machine only makes them
+slower.
 """
 
 from __future__ import annotations
@@ -42,7 +44,8 @@ except Exception as exc:  # noqa: BLE001 - ImportError or the shared library fai
     pytest.skip(f"MAVSDK cannot start here: {exc}", allow_module_level=True)
 
 HOME = (47.397742, 8.545594, 488.0)  # params/sitl.yaml SIM_HOME_*
-SPEED = "2"
+SPEED = 4.0
+OFFBOARD_SPEED = 2.0
 
 
 def _free_port() -> int:
@@ -56,12 +59,12 @@ def _free_port() -> int:
 class Flight:
     """A SITL child process and a MAVSDK instance connected to its API link."""
 
-    def __init__(self, *sitl_args: str) -> None:
+    def __init__(self, *sitl_args: str, speed: float = SPEED) -> None:
         self.port = _free_port()
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "smc_sitl.cli", "--quiet", "--gcs-port", "0", "--api-port",
              "0", "--gcs-remote", "127.0.0.1:9", "--api-remote", f"127.0.0.1:{self.port}",
-             "--speed", SPEED, *sitl_args], stderr=subprocess.PIPE, text=True)
+             "--speed", f"{speed:g}", *sitl_args], stderr=subprocess.PIPE, text=True)
 
     async def __aenter__(self) -> Flight:
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(
@@ -175,7 +178,7 @@ def test_telemetry_action_takeoff_goto_return_to_launch():
 
 def test_offboard_start_after_one_setpoint_position_body_velocity_attitude():
     async def go() -> None:
-        async with Flight() as f:
+        async with Flight(speed=OFFBOARD_SPEED) as f:
             await f.action.arm()
             # as the MAVSDK examples: one setpoint, then start (PX4 accepts at once)
             await f.offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -3.0, 0.0))
@@ -218,7 +221,7 @@ def test_offboard_start_after_one_setpoint_position_body_velocity_attitude():
 
 def test_offboard_position_global_starts_offboard():
     async def go() -> None:
-        async with Flight() as f:
+        async with Flight(speed=OFFBOARD_SPEED) as f:
             await f.action.arm()
             lat = HOME[0] + math.degrees(4.0 / 6378137.0)
             sp = PositionGlobalYaw(lat, HOME[1], 3.0, 0.0,
