@@ -43,7 +43,6 @@ from pymavlink import mavutil
 
 from smc_offboard.params import PARAMS_DIR
 
-pytestmark = [pytest.mark.loopback, pytest.mark.slow]
 ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 #: What the replay must reproduce of the DataFlash log: the moments the tilt first went beyond
@@ -106,6 +105,8 @@ def test_the_dataflash_log_shows_arducopter_turning_over(real: Flown) -> None:
     assert 0.4 < real.motor_at_max < 0.7
 
 
+@pytest.mark.loopback
+@pytest.mark.slow
 def test_replayed_commands_turn_the_personality_over_as_arducopter(real: Flown,
                                                                   replayed: Flown) -> None:
     """Old way: the logged commands lose the attitude (beyond 1.5 rad, then upside down) at the
@@ -120,6 +121,8 @@ def test_replayed_commands_turn_the_personality_over_as_arducopter(real: Flown,
         replayed.motor_at_max, real.motor_at_max)
 
 
+@pytest.mark.loopback
+@pytest.mark.slow
 def test_todays_offboard_flies_the_users_configuration(tmp_path: Path) -> None:
     """New way: the user's command line without the 90 s timeouts, against the personality with
     ArduCopter's own EKF timeline: waits for the position estimate, takes off, flies s1 within
