@@ -482,9 +482,16 @@ class _Loop(_Actuated):
         if rates is None:
             rates = (P + qs_rc * (st / ct), Q * cf - R * sf, qs_rc / ct)
         phi_d, th_d, psi_d = rates
-        e = (x[2] - r.pos_enu_m[2], phi - phr, th - thr, arrays.wrap_pi(psi - r.yaw_rad))
-        ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d, psi_d - r.yaw_rate_rad_s)
-        E, ED = np.stack(e), np.stack(ed)  # (channel, sample)
+        E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
+        sub = np.subtract
+        sub(x[2], r.pos_enu_m[2], out=E[0])
+        sub(phi, phr, out=E[1])
+        sub(th, thr, out=E[2])
+        E[3] = arrays.wrap_pi(psi - r.yaw_rad)
+        sub(vel[2], r.vel_enu_m_s[2], out=ED[0])
+        sub(phi_d, phr_d, out=ED[1])
+        sub(th_d, thr_d, out=ED[2])
+        sub(psi_d, r.yaw_rate_rad_s, out=ED[3])
         if self.second:  # SecondOrderSurface.evaluate
             c, d2 = self.c, self.d2
             rr = E * E + d2
@@ -600,7 +607,7 @@ class Group:
 
         acc = np.zeros((len(AXES), N))  # integral of e^2 dt, per axis of AXES and sample
         peak = np.zeros((len(AXES), N))
-        errs = np.empty((len(AXES), N))
+        errs, sq = np.empty((len(AXES), N)), np.empty((len(AXES), N))
         dead = np.full(N, -1)
         bound2 = BOUND_M * BOUND_M
         t_prev = 0.0
@@ -659,10 +666,10 @@ class Group:
                         dst[slice(None) if sel is None else sel] = new
                     u = inputs_of = _PlantInput(*inputs)
             # the row: bounds and the tracking errors of setup.axis_errors
-            ex, ey, ez = x[0] - ref.pos_enu_m[0], x[1] - ref.pos_enu_m[1], x[2] - ref.pos_enu_m[2]
-            total = x[0]
-            for a in x[1:]:
-                total = total + a
+            ex, ey, ez = errs[0], errs[1], errs[2]
+            for i in range(3):
+                np.subtract(x[i], ref.pos_enu_m[i], out=errs[i])
+            total = np.add.reduce(plant.x, axis=0)  # x[0] + x[1] + ... + x[11], row by row
             ok = (ex * ex + ey * ey + ez * ez <= bound2) & np.isfinite(total)
             if not ok.all():
                 dead[(dead < 0) & ~ok] = k
@@ -674,10 +681,12 @@ class Group:
             dpsi = x[11] - ref.yaw_rad
             if not np.abs(dpsi).max() <= math.pi:
                 dpsi = np.where(np.abs(dpsi) <= math.pi, dpsi, arrays.wrap_pi(dpsi))
-            errs[0], errs[1], errs[2], errs[5] = ex, ey, ez, dpsi
+            errs[5] = dpsi
             np.subtract(x[9], phi_ref, out=errs[3])
             np.subtract(x[10], theta_ref, out=errs[4])
-            acc += w * (errs * errs)
+            np.multiply(errs, errs, out=sq)
+            np.multiply(w, sq, out=sq)
+            acc += sq
             np.maximum(peak, np.abs(errs), out=peak)
             dt_prev, t_prev = dt_next, t
             if k == n or bool((dead >= 0).all()):

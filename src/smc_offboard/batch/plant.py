@@ -34,65 +34,60 @@ class Plant:
         n = len(x0[0])
         self.c = consts
         self.x = np.array(x0, dtype=float)
-        self.sin, self.cos = np.empty((3, n)), np.empty((3, n))
+        # sin and cos of (phi, theta, psi) interleaved: sf, cf, st, ct, sp, cp (pairs of
+        # factors in one operation); ``sin``, ``cos`` are its (3, N) views
+        self._trig, self._strig = np.empty((6, n)), np.empty((6, n))
+        self.sin, self.cos = self._trig[0::2], self._trig[1::2]
         self.vel, self.euler_rates = np.empty((3, n)), np.empty((3, n))
         self._m = np.empty((3, 3, n))  # rotation R (row, column, sample)
         self._s = np.empty((12, n))  # a stage's state
         self._k = np.empty((4, 12, n))  # k1..k4
-        self._ssin, self._scos = np.empty((3, n)), np.empty((3, n))
         self._v3 = np.empty((3, n))
         self._u = np.empty((4, n))  # T / m, tau_x / Ixx, tau_y / Iyy, tau_z / Izz
-        self._t = np.empty((5, n))
+        self._p = np.empty((6, 2, n))  # pairs of products
+        self._t = np.empty((2, n))
 
     def row(self) -> None:
         """The row's sin, cos, rotation, world velocity and Euler rates (of ``x``)."""
         x = self.x
         np.sin(x[9:12], out=self.sin)
         np.cos(x[9:12], out=self.cos)
-        self._kinematics(x, self.sin, self.cos, self.vel, self.euler_rates)
+        self._kinematics(x, self._trig, self.vel, self.euler_rates)
 
-    def _kinematics(self, x: Arr, sn: Arr, cs: Arr, vel: Arr, er: Arr) -> None:
+    def _kinematics(self, x: Arr, trig: Arr, vel: Arr, er: Arr) -> None:
         """R v into ``vel`` and eqs (23)-(25) into ``er`` (their operations in
         :func:`~smc_offboard.model.dynamics.derivatives`)."""
-        m, t, v3 = self._m, self._t, self._v3
+        m, p, v3 = self._m, self._p, self._v3
         mul, add, sub = np.multiply, np.add, np.subtract
-        sf, st, sp = sn
-        cf, ct, cp = cs
-        sfst, cfst, a, b, qs_rc = t
-        mul(sf, st, out=sfst)
-        mul(cf, st, out=cfst)
-        mul(ct, cp, out=m[0, 0])
-        mul(sfst, cp, out=a)
-        mul(cf, sp, out=b)
-        sub(a, b, out=m[0, 1])
-        mul(cfst, cp, out=a)
-        mul(sf, sp, out=b)
-        add(a, b, out=m[0, 2])
-        mul(ct, sp, out=m[1, 0])
-        mul(sfst, sp, out=a)
-        mul(cf, cp, out=b)
-        add(a, b, out=m[1, 1])
-        mul(cfst, sp, out=a)
-        mul(sf, cp, out=b)
-        sub(a, b, out=m[1, 2])
+        sc = trig[0:2]  # sf, cf
+        st, ct, sp, cp = trig[2], trig[3], trig[4], trig[5]
+        f, a, b, c, d, qsc = p  # f = (sf st, cf st); a = f cp; b = f sp; c = sc sp; d = sc cp
+        mul(sc, st, out=f)
+        mul(f, cp, out=a)
+        mul(f, sp, out=b)
+        mul(sc, sp, out=c)
+        mul(sc, cp, out=d)
+        mul(ct, trig[5:3:-1], out=m[0:2, 0])  # ct cp, ct sp
+        sub(a[0], c[1], out=m[0, 1])  # sf st cp - cf sp
+        add(a[1], c[0], out=m[0, 2])  # cf st cp + sf sp
+        add(b[0], d[1], out=m[1, 1])  # sf st sp + cf cp
+        sub(b[1], d[0], out=m[1, 2])  # cf st sp - sf cp
         np.negative(st, out=m[2, 0])
-        mul(sf, ct, out=m[2, 1])
-        mul(cf, ct, out=m[2, 2])
+        mul(sc, ct, out=m[2, 1:3])  # sf ct, cf ct
         mul(m[:, 0], x[3], out=vel)
         mul(m[:, 1], x[4], out=v3)
         add(vel, v3, out=vel)
         mul(m[:, 2], x[5], out=v3)
         add(vel, v3, out=vel)
         P, Q, R = x[6], x[7], x[8]
-        mul(Q, sf, out=qs_rc)
-        mul(R, cf, out=a)
-        add(qs_rc, a, out=qs_rc)
+        qs_rc = self._t[1]
+        mul(Q, sc, out=qsc)  # Q sf, Q cf
+        mul(R, sc, out=f)  # R sf, R cf
+        add(qsc[0], f[1], out=qs_rc)
         mul(qs_rc, st, out=er[0])
         np.divide(er[0], ct, out=er[0])
         add(P, er[0], out=er[0])
-        mul(Q, cf, out=er[1])
-        mul(R, sf, out=a)
-        sub(er[1], a, out=er[1])
+        sub(qsc[1], f[0], out=er[1])
         np.divide(qs_rc, ct, out=er[2])
 
     def _derivatives(self, x: Arr, stage: int, t: float, disturbance: Disturbance,
@@ -100,19 +95,22 @@ class Plant:
         """k of RK4 stage ``stage`` at state ``x`` (stage 0: the row, after :meth:`row`)."""
         k = self._k[stage]
         if stage == 0:
-            sn, cs = self.sin, self.cos
+            trig = self._trig
             k[0:3] = self.vel
             k[9:12] = self.euler_rates
         else:
-            sn, cs = self._ssin, self._scos
-            np.sin(x[9:12], out=sn)
-            np.cos(x[9:12], out=cs)
-            self._kinematics(x, sn, cs, k[0:3], k[9:12])
-        c, u, a, b = self.c, self._u, self._t[0], self._t[1]
+            trig = self._strig
+            np.sin(x[9:12], out=trig[0::2])
+            np.cos(x[9:12], out=trig[1::2])
+            self._kinematics(x, trig, k[0:3], k[9:12])
+        c, u = self.c, self._u
+        a, b = self._t
+        gsc = self._p[0]
         mul, add, sub = np.multiply, np.add, np.subtract
         vu, vv, vw, P, Q, R = x[3], x[4], x[5], x[6], x[7], x[8]
-        sf, st = sn[0], sn[1]
-        cf, ct = cs[0], cs[1]
+        st, ct = trig[2], trig[3]
+        mul(c.g, trig[0:2], out=gsc)  # g sf, g cf
+        mul(gsc, ct, out=gsc)
         mul(R, vv, out=k[3])  # (17)
         mul(Q, vw, out=a)
         sub(k[3], a, out=k[3])
@@ -121,15 +119,11 @@ class Plant:
         mul(P, vw, out=k[4])  # (18)
         mul(R, vu, out=a)
         sub(k[4], a, out=k[4])
-        mul(c.g, sf, out=a)
-        mul(a, ct, out=a)
-        sub(k[4], a, out=k[4])
+        sub(k[4], gsc[0], out=k[4])
         mul(Q, vu, out=k[5])  # (19)
         mul(P, vv, out=a)
         sub(k[5], a, out=k[5])
-        mul(c.g, cf, out=a)
-        mul(a, ct, out=a)
-        sub(k[5], a, out=k[5])
+        sub(k[5], gsc[1], out=k[5])
         add(k[5], u[0], out=k[5])
         mul(c.a1, Q, out=k[6])  # (20)
         mul(k[6], R, out=k[6])
