@@ -249,7 +249,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         if k == n:
             break
         x = rk4_step(f, t, x, h)
-        if not all(map(math.isfinite, x)):
+        if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):  # sum: the quick test
             raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
                                      f"t = {t:.3f} s", k + 1, rec.arrays())
         if progress is not None and k % report_every == 0:
