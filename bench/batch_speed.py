@@ -6,10 +6,12 @@
 Samples as in ``params/campaigns/paper.yaml``: mass and inertia +-20 %, disturbance amplitude
 +-50 % (and the rest of the vehicle as shipped). Two batches: every sample at 1 kHz, and control
 rates drawn from the divisors of the plant rate in 50-1000 Hz; then the first again on two
-threads (one process: numpy releases the GIL in its loops). The scalar figures are
-:func:`smc_offboard.batch.run_scalar` on a few of the same samples (``sim.simulate`` with its
-history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it. Wall time and this process's CPU
-time are both printed, with the load average: the machine is shared.
+threads (one process: numpy releases the GIL in its loops) and in two worker processes (half
+the samples each: both cores, as the campaign's two Dask workers; the goal's figure). The
+scalar figures are :func:`smc_offboard.batch.run_scalar` on a few of the same samples
+(``sim.simulate`` with its history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it.
+Wall time and CPU time (this process's; the workers' own for the two processes) are both
+printed, with the load average: the machine is shared.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import dataclasses as dc
 import os
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
@@ -53,6 +56,13 @@ def timed(fn: Callable[[], object]) -> tuple[float, float]:
     return time.perf_counter() - w, time.process_time() - c
 
 
+def _cpu_of_batch(setups: list[SimSetup]) -> float:
+    """run_batch in a worker process: its CPU seconds."""
+    c = time.process_time()
+    run_batch(setups)
+    return time.process_time() - c
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--samples", type=int, default=4000)
@@ -79,6 +89,16 @@ def main() -> None:
               f"CPU second; goal {GOAL:,} on 2 cores, i.e. {GOAL // 2:,} per CPU second with "
               f"a worker per core); scalar run_scalar {s_steps / s_wall:,.0f} steps/s wall "
               f"({s_steps / s_cpu:,.0f} per CPU second): x{gain:.0f}")
+    setups = samples(a.samples, [1000], a, 1)
+    halves = [setups[: len(setups) // 2], setups[len(setups) // 2:]]
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_cpu_of_batch, [h[:2] for h in halves]))  # workers started, imported
+        w0 = time.perf_counter()
+        cpus = list(pool.map(_cpu_of_batch, halves))
+        wall = time.perf_counter() - w0
+    steps = sum(s.steps for s in setups)
+    print(f"1 kHz, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s wall (goal {GOAL:,}; "
+          f"{steps / sum(cpus):,.0f} per CPU second of the two)")
     v, loop = params.load_vehicle(), params.load_position_loop()
     sc = dc.replace(params.load_scenario("s3"), duration_s=10.0)
     gains = params.load_gains("sosmc")
