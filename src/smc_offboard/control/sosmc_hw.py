@@ -83,7 +83,19 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        then the flat map and command filter of :mod:`.flatmap` (phi_ref, theta_ref and their
        derivatives), the filter started at the measured attitude (bumpless). z uses the
        observed p_z, v_z in H1; its d_z is left to the super-twisting integral.
-  (H17) rate output: omega_des = W^-1 (Psi'_ref - c sig(e)), the manifold rates of H1.
+  (H17) rate output: omega_des = W^-1 (Psi'_ref - c sig(e) - delta_hat), the manifold rates
+       of H1 less the kinematic disturbance delta_hat = z of H9: the body rates that make
+       Psi' = W omega + delta follow the manifold. A rate loop behind the link (PX4 1.14+,
+       ArduCopter) then rejects the mismatched part of d4 too; its matched part (in omega')
+       is the rate loop's own to reject.
+  (H19) rate output behind an autopilot's rate loop tuned for an attitude P of k_i (1/s):
+       delta_i >= (c_i / k_i)^2 (:meth:`HardwareSOSMC.follow_rate_loop`), so that the
+       manifold rates ask no more of the rate loop than its own attitude loop would.
+  (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
+       Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
+       (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude
+       loop then turns the vehicle at Psi'_ref less the disturbance, and its own feedback
+       K e acts on the remaining error only.
 
 What it is not: the estimate's own slow error (EKF bias) passes to the true position one to
 one, as for any controller that trusts the estimate.
@@ -308,6 +320,7 @@ class HardwareSOSMC:
         t_max = vehicle.max_thrust_n
         self.thrust_range = (g.thrust_min_frac * t_max, g.thrust_max_frac * t_max)
         self._dt = -1.0
+        self._slope_max = (math.inf, math.inf, math.inf)
         self._active = self.surfaces
         self._eps = (0.0, 0.0, 0.0, 0.0)
         self.reset()
@@ -328,6 +341,15 @@ class HardwareSOSMC:
                              (0.0, 0.0, 0.0))
         #: channels whose command was limited at the last update (z, phi, theta, psi)
         self.limited: tuple[bool, bool, bool, bool] = (False, False, False, False)
+        #: (H18) the Euler-rate feed-forward of the attitude output at the last update
+        self.euler_rate_ff: Vec3 = (0.0, 0.0, 0.0)
+
+    def follow_rate_loop(self, attitude_gain: Vec3) -> None:
+        """(H19) The rate output to an autopilot whose rate loop is tuned to follow an
+        attitude P of ``attitude_gain`` (1/s, roll, pitch, yaw; MC_*_P, ATC_ANG_*_P): the
+        manifold rates' slope at e = 0 kept within it, ``delta_i >= (c_i / k_i)^2``."""
+        self._slope_max = attitude_gain
+        self._dt = -1.0
 
     def linear_horizon(self, dt: float) -> float:
         """The period h* at which the near-zero linear gains are floored (slope <= 1/h*, H12):
@@ -350,7 +372,8 @@ class HardwareSOSMC:
             return self._hold(r)  # the wrapper should reject these; never let one in
         if dt != self._dt:
             h = self.linear_horizon(dt)
-            self._active = tuple(surf.for_period(h) for surf in self.surfaces)
+            self._active = tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
+                                 zip(self.surfaces, (math.inf, *self._slope_max), strict=True))
             self._eps = tuple(sta.layer_for(h) for sta in self.sta)  # type: ignore[assignment]
             self._dt = dt
         # translation: observed position and velocity, disturbance fed forward (H13-H16)
@@ -443,10 +466,13 @@ class HardwareSOSMC:
             self.sta[i].integrate(sigma[i], self._eps[i], dt, blocked[i])
         self.limited = tuple(b != 0.0 for b in blocked)  # type: ignore[assignment]
 
-        rp = phr_d + self._active[1].manifold_rate(e[1])
-        rt = thr_d + self._active[2].manifold_rate(e[2])
-        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3])
+        # rate output (H17): the manifold rates less the observed kinematic disturbance
+        obs = self.observers
+        rp = phr_d + self._active[1].manifold_rate(e[1]) - obs[0].z
+        rt = thr_d + self._active[2].manifold_rate(e[2]) - obs[1].z
+        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3]) - obs[2].z
         rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
+        self.euler_rate_ff = (phr_d - obs[0].z, thr_d - obs[1].z, r.yaw_rate_rad_s - obs[2].z)
         # the acceleration this command gives at this attitude, for the next observer step
         sp, cp = math.sin(psi), math.cos(psi)
         f = cmd.thrust_n / v.mass_kg

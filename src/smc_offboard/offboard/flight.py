@@ -42,6 +42,7 @@ from smc_offboard import flight_modes as fm
 from smc_offboard import frames, link
 from smc_offboard.actuator_normalisation import FullScale
 from smc_offboard.control import Controller, SlidingModeController, make_controller
+from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import Recorder
@@ -87,7 +88,7 @@ from smc_offboard.offboard.telemetry import TelemetryTracker, TruthTracker
 from smc_offboard.params import PositionLoopParams, Scenario, VehicleParams
 from smc_offboard.sim import initial_state
 from smc_offboard.trajectories import TrajectoryFn, make_trajectory, transition
-from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.types import Command, ControlStatus, Reference, Vec3, VehicleState
 
 #: In lockstep the simulator's clock stands still while it waits for a setpoint, so a peer
 #: starved of CPU costs wall time, not safety: telemetry counts as lost only after this long
@@ -527,8 +528,18 @@ class OffboardFlight:
         is tuned to follow (:func:`rate_surface_delta`). PX4 <= 1.13 (the built-in SITL, whose
         rate loop follows the law's own slope) keeps the law as it is."""
         ctrl = self.ctrl
-        if (self.output != "rates" or not self._mode_first()
-                or not isinstance(ctrl, SlidingModeController)):
+        if self.output != "rates" or not self._mode_first():
+            return
+        if isinstance(ctrl, HardwareSOSMC):
+            ctrl.follow_rate_loop(self.limits.attitude_gain)
+            self.rate_surfaces = [f"{a} slope <= {k:g} /s" for a, k in
+                                  zip(("phi", "theta", "psi"), self.limits.attitude_gain,
+                                      strict=True) if math.isfinite(k)]
+            if self.rate_surfaces:
+                self._say("rates: the manifold's slope kept at the autopilot's attitude gain "
+                          f"({', '.join(self.rate_surfaces)})")
+            return
+        if not isinstance(ctrl, SlidingModeController):
             return
         surfaces = list(ctrl.surfaces)
         changed = []
@@ -796,11 +807,21 @@ class OffboardFlight:
             return make_setpoint(self.output, cmd, status, self.fs)
         fs = replace(self.fs, thrust_n=self.scale.full_scale_n)
         sp = make_setpoint(self.output, cmd, status, fs, self.limits.tilt_max_rad,
-                           self.limits.thrust_range)
+                           self.limits.thrust_range, self._feedforward())
         if isinstance(sp, AttitudeSetpoint) and self.output == "rates":
             sp = replace(sp, body_rates_frd_rad_s=self.rate_limiter(sp.body_rates_frd_rad_s,
                                                                      dt))
         return sp
+
+    def _feedforward(self) -> tuple[Vec3, Vec3, str] | None:
+        """The ``attitude`` output's Euler-rate feed-forward, for a controller that gives one
+        (``sosmc_hw``): through ArduCopter's body rates, or PX4's yaw rate and the lead of its
+        attitude P (:func:`~smc_offboard.offboard.outputs.attitude_feedforward`)."""
+        ff = getattr(self.ctrl, "euler_rate_ff", None)
+        if self.output != "attitude" or ff is None:
+            return None
+        style = "body_rates" if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA else "lead"
+        return ff, self.limits.attitude_gain, style
 
     def _in_scenario_frame(self, s: VehicleState) -> VehicleState:
         """Telemetry relative to the take-off point (the scenario's origin)."""

@@ -7,7 +7,9 @@
 * ``rates``: SET_ATTITUDE_TARGET with FRD body rates and normalised thrust; the rates are
   ``W^-1 (Psi'_ref + e'_manifold)`` from the SOSMC attitude channels (PX4 >= 1.14, ArduPilot).
 * ``attitude``: SET_ATTITUDE_TARGET with the NED->FRD quaternion of (phi_ref, theta_ref,
-  psi_ref) and normalised thrust (PX4, ArduPilot).
+  psi_ref) and normalised thrust (PX4, ArduPilot). A controller that gives an Euler-rate
+  feed-forward ``Psi'_ff`` (``sosmc_hw``: the reference's rates less the observed kinematic
+  disturbance) has it carried as each autopilot takes it (:func:`attitude_feedforward`).
 Thrust in both SET_ATTITUDE_TARGET modes is T divided by the full-scale thrust: 4 b Omega_max^2,
 or ``m g / hover`` with the autopilot's hover throttle (:mod:`smc_offboard.offboard.calibration`).
 * ``position``: no law runs here: SET_POSITION_TARGET_LOCAL_NED (MAV_FRAME_LOCAL_NED) with the
@@ -30,6 +32,7 @@ OUTPUT_MODES = ("actuator", "rates", "attitude", "position")
 
 #: SET_ATTITUDE_TARGET type_mask bits.
 IGNORE_BODY_RATES = 1 | 2 | 4
+IGNORE_ROLL_PITCH_RATES = 1 | 2
 IGNORE_ATTITUDE = 128
 
 
@@ -81,6 +84,45 @@ NEUTRAL_POSITION = PositionSetpoint(IGNORE_POSITION | IGNORE_ACCELERATION | IGNO
                                     (0.0, 0.0, 0.0), 0.0)
 
 
+#: How the Euler-rate feed-forward travels with an attitude: ``lead`` (PX4: roll and pitch
+#: rates of SET_ATTITUDE_TARGET are discarded with an attitude, the yaw rate is a feed-forward
+#: about the vertical, ``yaw_sp_move_rate``), ``body_rates`` (ArduCopter: all three body rates
+#: are ``input_quaternion``'s angular-velocity feed-forward; a yaw rate alone is refused).
+FEEDFORWARD_STYLES = ("lead", "body_rates")
+
+
+def attitude_feedforward(att_ref: Vec3, euler_rate_ff: Vec3, gain: Vec3, style: str) -> tuple[
+        Vec3, Vec3, int]:
+    """(attitude (phi, theta, psi), FRD body rates, type_mask) that make an autopilot's
+    attitude loop turn at ``euler_rate_ff`` = (phi', theta', psi') on top of its feedback.
+
+    ``lead``: PX4's ``AttitudeControl::update`` gives ``omega_sp = K e + R^T e_z psi'_sp``. The
+    yaw rate goes as that feed-forward; the rest of the body rate W^-1 Psi'_ff, (phi',
+    c_phi theta', -s_phi theta') in FLU, is asked of the P loop by rotating the setpoint
+    ahead of the reference by it over the gain K (MC_*_P): ``q_sp = q_ref (x) exp(w / 2K)``.
+    An axis whose gain is unknown (inf) gets no lead.
+    ``body_rates``: the reference attitude with all three body rates W^-1 Psi'_ff at it."""
+    phi, theta, _ = att_ref
+    dphi, dth, dpsi = euler_rate_ff
+    sf, cf = math.sin(phi), math.cos(phi)
+    if style == "body_rates":
+        st, ct = math.sin(theta), math.cos(theta)
+        w = (dphi - st * dpsi, cf * dth + sf * ct * dpsi, -sf * dth + cf * ct * dpsi)
+        return att_ref, frames.flu_to_frd(w), 0
+    if style != "lead":
+        raise ValueError(f"unknown feed-forward style {style!r} (one of "
+                         f"{', '.join(FEEDFORWARD_STYLES)})")
+    rest = (dphi, cf * dth, -sf * dth)
+    v = tuple(r / k if math.isfinite(k) and k > 0.0 else 0.0
+              for r, k in zip(rest, gain, strict=True))
+    half = 0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    k = 0.5 * (math.sin(half) / half if half > 1e-12 else 1.0)
+    lead = (math.cos(half), k * v[0], k * v[1], k * v[2])
+    q = frames.quat_mul(frames.quat_from_euler(att_ref), lead)
+    return (frames.euler_from_quat(q), frames.flu_to_frd((0.0, 0.0, dpsi)),
+            IGNORE_ROLL_PITCH_RATES)
+
+
 def _thrust01(cmd: Command, fs: FullScale, lo: float, hi: float) -> tuple[float, bool]:
     t = cmd.thrust_n / fs.thrust_n
     return min(max(t, lo), hi), not lo <= t <= hi
@@ -88,10 +130,13 @@ def _thrust01(cmd: Command, fs: FullScale, lo: float, hi: float) -> tuple[float,
 
 def make_setpoint(mode: str, cmd: Command, status: ControlStatus, fs: FullScale,
                   tilt_max_rad: float = math.inf,
-                  thrust_range: tuple[float, float] = (0.0, 1.0)) -> Setpoint:
+                  thrust_range: tuple[float, float] = (0.0, 1.0),
+                  feedforward: tuple[Vec3, Vec3, str] | None = None) -> Setpoint:
     """The setpoint of ``mode`` for one control step; ``attitude`` with its roll and pitch
-    scaled together into ``tilt_max_rad`` (the autopilot's ANGLE_MAX / MPC_TILTMAX_AIR), the
-    thrust of both SET_ATTITUDE_TARGET modes clipped to ``thrust_range``."""
+    scaled together into ``tilt_max_rad`` (the autopilot's ANGLE_MAX / MPC_TILTMAX_AIR) and,
+    given ``feedforward`` = (Euler-rate feed-forward, attitude gain, style), carried as
+    :func:`attitude_feedforward`; the thrust of both SET_ATTITUDE_TARGET modes clipped to
+    ``thrust_range``."""
     if mode == "actuator":
         controls = normalise(cmd, fs)
         tx, ty, tz = frames.flu_to_frd(cmd.torque_flu_nm)
@@ -104,11 +149,14 @@ def make_setpoint(mode: str, cmd: Command, status: ControlStatus, fs: FullScale,
         rates = frames.flu_to_frd(status.body_rate_des_flu_rad_s)
         return AttitudeSetpoint(IGNORE_ATTITUDE, (1.0, 0.0, 0.0, 0.0), rates, thrust, clipped)
     if mode == "attitude":
-        phi, theta, psi = status.attitude_ref_rad
+        att, rates, mask = status.attitude_ref_rad, (0.0, 0.0, 0.0), IGNORE_BODY_RATES
+        if feedforward is not None:
+            att, rates, mask = attitude_feedforward(att, *feedforward)
+        phi, theta, psi = att
         if math.isfinite(tilt_max_rad):
             phi, theta = limit_tilt(phi, theta, tilt_max_rad)
         q = frames.quat_enu_to_ned(frames.quat_from_euler((phi, theta, psi)))
-        return AttitudeSetpoint(IGNORE_BODY_RATES, q, (0.0, 0.0, 0.0), thrust, clipped)
+        return AttitudeSetpoint(mask, q, rates, thrust, clipped)
     if mode == "position":
         raise ValueError("the position output sends the reference (position_setpoint), not a "
                          "command")
