@@ -121,6 +121,11 @@ class Commander:
         return self.main, self.sub
 
     @property
+    def armed_at_s(self) -> float:
+        """Simulated time of the last arming."""
+        return self._armed_at
+
+    @property
     def custom_mode(self) -> int:
         return self.personality.custom_mode(self.mode)
 

@@ -45,12 +45,11 @@ from smc_offboard.params import PARAMS_DIR
 
 ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
-#: What the replay must reproduce of the DataFlash log: the moments the tilt first went beyond
-#: 1.5 rad and beyond pi/2 (upside down), within 1 s of the log's (s after GUIDED; less than the
-#: 2.5 s ArduCopter sat on the ground after arming, ignoring the commands: the personality does
-#: not model ARMING_DELAY and the spool-up, so its first seconds differ), the share of the
-#: GUIDED window spent beyond 1.5 rad (within a factor 2) and with a motor at its maximum
-#: (within 0.15).
+#: What the replay must reproduce of the DataFlash log: the 2.5 s ArduCopter sat level on the
+#: ground after arming with its motors stopped, ignoring the commands (ARMING_DELAY_SEC 2 s,
+#: then MOT_SPOOL_TIME 0.5 s), the moments the tilt first went beyond 1.5 rad and beyond pi/2
+#: (upside down), within 1 s of the log's (s after GUIDED), the share of the GUIDED window
+#: spent beyond 1.5 rad (within a factor 2) and with a motor at its maximum (within 0.15).
 LOST_WITHIN_S = 1.0
 TILT_SHARE_FACTOR = 2.0
 MOTOR_AT_MAX_WITHIN = 0.15
@@ -112,6 +111,9 @@ def test_replayed_commands_turn_the_personality_over_as_arducopter(real: Flown,
     """Old way: the logged commands lose the attitude (beyond 1.5 rad, then upside down) at the
     moment they did in ArduCopter, for a like share of the flight, motors at their limit."""
     assert replayed.t_s[-1] == pytest.approx(real.t_s[-1], abs=0.05)
+    for f in (real, replayed):  # on the ground, level, motors stopped for 2.5 s after arming
+        assert f.tilt[f.t_s < 2.4].max() < 0.05
+        assert f.motors[f.motors_t_s < 1.9].max() < 0.05
     assert replayed.tilt.max() > 1.5
     for tilt in (1.5, math.pi / 2):
         assert abs(replayed.first_s(tilt) - real.first_s(tilt)) <= LOST_WITHIN_S, tilt

@@ -541,9 +541,19 @@ class ArduCopterCommander(Commander):
 
 
 # ----------------------------------------------------------------------------------- flight
+#: ArduCopter's ARMING_DELAY_SEC (config.h): after arming the motors stay at ground idle this
+#: long (``ap.in_arming_delay``, motors.cpp), then spool up over MOT_SPOOL_TIME.
+ARMING_DELAY_S = 2.0
+
+
 class ArduCopterFlight(FlightControl):
     """The flight modes' ArduCopter rules over the shared loops; the attitude output of every
     mode goes through ``ArduCopterATC`` (:mod:`smc_sitl.ardupilot_atc`) when it is there.
+
+    * Armed on the ground: :data:`ARMING_DELAY_S` at ground idle, then MOT_SPOOL_TIME of
+      spool-up with zero throttle and the attitude controller relaxed
+      (``zero_throttle_and_relax_ac`` until THROTTLE_UNLIMITED): no thrust, whatever the
+      mode, for 2.5 s by default (the shared DataFlash log: take-off 2.5 s after arming).
 
     * GUIDED / GUIDED_NoGPS on SET_ATTITUDE_TARGET (``angle_control_run``): the thrust is a
       climb-rate stick (0.5 hold, 1 WPNAV_SPEED_UP, 0 WPNAV_SPEED_DN; the vertical loop
@@ -594,8 +604,9 @@ class ArduCopterFlight(FlightControl):
 
     def update(self, mode: Mode, armed: bool, s: VehicleState, sp: Setpoint | None, dt: float,
                landed: bool) -> Command:
-        ap = self.sitl.ap
-        main = mode[0]
+        since = self.sitl.clock.t_s - self.sitl.commander.armed_at_s
+        if armed and landed and since < ARMING_DELAY_S + self.sitl.ap.arming.spool_time_s:
+            return self._idle(s, quat_from_euler(s.euler_rad))
         if not armed or mode in (GUIDED_TAKEOFF, RTL):
             return super().update(mode, armed, s, sp, dt, landed)
         key = (mode[0], mode[1], armed)
@@ -605,7 +616,12 @@ class ArduCopterFlight(FlightControl):
             self._prev = key
             self.takeoff_done = False
             self._reset()
-        q = quat_from_euler(s.euler_rad)
+        return self._mode_command(mode, s, quat_from_euler(s.euler_rad), sp, dt, landed)
+
+    def _mode_command(self, mode: Mode, s: VehicleState, q: Quat, sp: Setpoint | None,
+                      dt: float, landed: bool) -> Command:
+        ap = self.sitl.ap
+        main = mode[0]
         level = quat_from_euler((0.0, 0.0, self._hold_yaw))
         pilot_dn = (ap.pilot.speed_dn_cm_s or ap.pilot.speed_up_cm_s) / 100.0
         if main == MainMode.MANUAL:

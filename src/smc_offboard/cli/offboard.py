@@ -7,6 +7,7 @@ heartbeat, telemetry lost), 4 controller fault, 130 Ctrl-C, 143 SIGTERM.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -487,7 +488,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         signal.signal(signal.SIGTERM, previous)
         tlog.close()
-        conn.close()
+        with contextlib.suppress(AttributeError, OSError):  # pymavlink's TCP after a lost link
+            conn.close()
         _stop_child(child)
 
 
