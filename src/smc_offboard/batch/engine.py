@@ -15,8 +15,7 @@ mismatch) and of the mixer, gains, position loop, initial state, disturbance amp
 frequencies, phases and pulse times.
 
 Each plant step is :func:`smc_offboard.model.integrator.rk4_step` over
-:func:`smc_offboard.model.dynamics.derivatives` on one (12, N) array
-(:class:`smc_offboard.batch.plant.Plant`, the same operations written out); the controllers are the
+:func:`smc_offboard.model.dynamics.derivatives` called with arrays; the controllers are the
 paper's three (:class:`smc_offboard.control.sliding.SlidingModeController`) written with the
 same operations in the same order (their attitude solve is
 :mod:`smc_offboard.control.attitude_solve` itself). A sample's result is therefore the scalar
@@ -44,7 +43,6 @@ from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr, VehicleArrays
 from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.cascade import Cascade
-from smc_offboard.batch.plant import Plant
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, run_scalar, unbounded
 from smc_offboard.conditions import Conditions, real_vehicle
 from smc_offboard.conditions.schema import MotorConditions
@@ -56,7 +54,11 @@ from smc_offboard.model.dynamics import (
     FIRST_CHANNEL_EQ,
     PlantConstants,
     PlantInput,
+    derivatives,
+    euler_rates,
+    rotation,
 )
+from smc_offboard.model.integrator import rk4_step
 from smc_offboard.params import (
     PulseDisturbance,
     PX4CascadeGains,
@@ -72,6 +74,10 @@ RowHook = Callable[[int, list[Arr]], None]
 CHUNK = 4096
 
 # The scalar code, called with arrays of shape (N,) (its hints say float).
+_derivatives: Any = derivatives
+_rotation: Any = rotation
+_euler_rates: Any = euler_rates
+_rk4_step: Any = rk4_step
 _body_acceleration: Any = attitude_solve.body_acceleration
 _torques: Any = attitude_solve.torques
 _PlantConstants: Any = PlantConstants
@@ -203,17 +209,16 @@ class _Disturbance:
 
 
 class _Trig:
-    """The row's sin and cos of (phi, theta, psi), world velocity R v and Euler rates (eqs
-    23-25), computed once (:meth:`smc_offboard.batch.plant.Plant.row`) for the controllers
-    and RK4's first stage; ``sin`` and ``cos`` are handed to the scalar functions that take
-    ``sin=`` and ``cos=``: the same array object gives the stored values, any other array
-    numpy's. A control class on an index subset gets the subset of the values."""
+    """sin and cos of given arrays (the row's phi, theta, psi) computed once, handed to the
+    scalar functions that take ``sin=`` and ``cos=``: the same array object gives the stored
+    values (the row's state is read by the controllers and by RK4's first stage), any other
+    array numpy's. A control class on an index subset gets the subset of the values."""
 
-    def __init__(self, angles: Sequence[Arr], sins: Arr, coss: Arr, vel: Arr,
-                 euler_rates: Arr) -> None:
+    def __init__(self, angles: Sequence[Arr], sins: list[Arr] | None = None,
+                 coss: list[Arr] | None = None) -> None:
         self._a = tuple(angles)
-        self._s, self._c, self._v, self._e = sins, coss, vel, euler_rates
-        self.vel, self.euler_rates = list(vel), list(euler_rates)
+        self._s = [np.sin(a) for a in angles] if sins is None else sins
+        self._c = [np.cos(a) for a in angles] if coss is None else coss
 
     def sin(self, a: Arr) -> Arr:
         for b, v in zip(self._a, self._s):
@@ -229,8 +234,7 @@ class _Trig:
 
     def subset(self, sel: Arr, angles: Sequence[Arr]) -> _Trig:
         """The values at ``sel`` for ``angles`` (this trig's angles at ``sel``)."""
-        return _Trig(angles, self._s[:, sel], self._c[:, sel], self._v[:, sel],
-                     self._e[:, sel])
+        return _Trig(angles, [v[sel] for v in self._s], [v[sel] for v in self._c])
 
 
 class _Actuated:
@@ -449,10 +453,11 @@ class _Loop(_Actuated):
         phi, th, psi = x[9], x[10], x[11]
         P, Q, R = x[6], x[7], x[8]
         sin, cos = trig.sin, trig.cos
-        vel = trig.vel
+        rows = _rotation(phi, th, psi, sin, cos)
+        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
         rates: tuple[Arr, Arr, Arr] | None = None
         if self.euler_rates == "measured":
-            er = trig.euler_rates
+            er = _euler_rates((phi, th, psi), (P, Q, R), sin, cos)
             rates = tuple(er[i] + d[9 + i] if 9 + i in d else er[i]
                           for i in range(3))
         elif self.euler_rates == "differentiated":
@@ -460,7 +465,7 @@ class _Loop(_Actuated):
                 dt = t - self._diff_t
                 pe = self._diff_e
                 rates = ((phi - pe[0]) / dt, (th - pe[1]) / dt, arrays.wrap_pi(psi - pe[2]) / dt)
-            self._diff_t, self._diff_e = np.full(len(phi), t), (phi.copy(), th.copy(), psi.copy())
+            self._diff_t, self._diff_e = np.full(len(phi), t), (phi, th, psi)
         # position loop and flat mapping (control.flatmap)
         ax = r.acc_enu_m_s2[0] - self.kd * (vel[0] - r.vel_enu_m_s[0]) - self.kp * (
             x[0] - r.pos_enu_m[0])
@@ -535,7 +540,8 @@ class _CascadeLoop(_Actuated):
     def _control(self, t: float, x: list[Arr], trig: _Trig, d: dict[int, Arr]) -> tuple[
             Arr, Arr, Arr, Arr]:
         r = self.ref if self.ref is not None else self.traj(t)
-        x, vel = [a.copy() for a in x], [a.copy() for a in trig.vel]  # the law keeps some
+        rows = _rotation(x[9], x[10], x[11], trig.sin, trig.cos)
+        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
         cmd, self.phi_ref, self.theta_ref = self.law.update(x, vel, r, self.period)
         return cmd
 
@@ -579,8 +585,7 @@ class Group:
 
     def _run(self, on_row: RowHook | None) -> list[Outcome]:
         N, h, n = self.n_samples, self.h, self.n
-        plant = Plant(self.consts, self.x0)
-        x = list(plant.x)  # the rows of the state, stepped in place
+        x = [a.copy() for a in self.x0]
         for lp in self.loops:
             lp.reset()
         single = len(self.loops) == 1
@@ -588,6 +593,7 @@ class Group:
         inputs_of: PlantInput | None = None  # u when it is made of ``inputs``
         phi_ref, theta_ref = np.zeros(N), np.zeros(N)
         dist = self.dist
+        consts = self.consts
         u: PlantInput | None = None
 
         memo: dict[float, dict[int, Arr]] = {}
@@ -605,6 +611,12 @@ class Group:
                         out[i] = out[i] + val if i in out else val
             return out
 
+        def f(t: float, xs: list[Arr]) -> list[Arr]:
+            dx = _derivatives(xs, u, consts, None, trig.sin, trig.cos)
+            for i, val in disturbance(t).items():
+                dx[i] = dx[i] + val
+            return dx
+
         acc = np.zeros((len(AXES), N))  # integral of e^2 dt, per axis of AXES and sample
         peak = np.zeros((len(AXES), N))
         errs, sq = np.empty((len(AXES), N)), np.empty((len(AXES), N))
@@ -615,8 +627,7 @@ class Group:
         for k in range(n + 1):
             t = k * h
             ref = self.traj(t)
-            plant.row()
-            trig = _Trig(x[9:12], plant.sin, plant.cos, plant.vel, plant.euler_rates)
+            trig = _Trig(x[9:12])
             for lp in self.loops:
                 due = lp.due(k)
                 if due is not None:
@@ -627,7 +638,7 @@ class Group:
                         sel = pos if lp.idx is None else lp.idx[pos]
                         ctl._load(lp, pos)
                     ctl.ref = ref
-                    xs = x if sel is None else list(plant.x[:, sel])
+                    xs = x if sel is None else [a[sel] for a in x]
                     d = disturbance(t)
                     cmd = ctl._control(t, xs, trig if sel is None else trig.subset(sel, xs[9:12]),
                                        d if sel is None else {i: v[sel] for i, v in d.items()})
@@ -669,7 +680,9 @@ class Group:
             ex, ey, ez = errs[0], errs[1], errs[2]
             for i in range(3):
                 np.subtract(x[i], ref.pos_enu_m[i], out=errs[i])
-            total = np.add.reduce(plant.x, axis=0)  # x[0] + x[1] + ... + x[11], row by row
+            total = x[0]
+            for a in x[1:]:
+                total = total + a
             ok = (ex * ex + ey * ey + ez * ez <= bound2) & np.isfinite(total)
             if not ok.all():
                 dead[(dead < 0) & ~ok] = k
@@ -697,9 +710,8 @@ class Group:
                 gone = np.flatnonzero(dead >= 0) if dead_count < N else slice(None)
                 for a, a0 in zip(x, self.x0, strict=True):
                     a[gone] = a0[gone]
-                plant.row()
-            assert u is not None  # every class controls all its samples at row 0
-            plant.step(t, h, u, disturbance)
+                trig = _Trig(x[9:12])
+            x = _rk4_step(f, t, x, h)
         duration = t_prev
         out = []
         for j in range(N):
