@@ -78,11 +78,14 @@ def test_an_unknown_gain_gives_no_lead_but_keeps_the_yaw_rate():
 @settings(max_examples=200, deadline=None)
 @given(att=ANGLES, ff=RATES)
 def test_ardupilot_body_rates_are_the_euler_rates_inverse(att, ff):
-    """ArduCopter takes all three body rates with the attitude (``input_quaternion``'s
-    ``ang_vel_body``): they must have the Euler rates Psi'_ff at the reference attitude."""
+    """ArduCopter takes all three body rates with the attitude; ``input_quaternion`` targets
+    ``attitude_desired_quat * ang_vel_body`` (q v q*): that must be the body rate whose Euler
+    rates are Psi'_ff at the reference attitude."""
     att_sp, rates_frd, mask = attitude_feedforward(att, ff, (4.5, 4.5, 4.5), "body_rates")
     assert mask == 0 and att_sp == att
-    got = euler_rates(att, frames.frd_to_flu(rates_frd))
+    q = frames.quat_enu_to_ned(frames.quat_from_euler(att))
+    target = frames.quat_rotate(q, rates_frd)  # what ArduCopter makes of them
+    got = euler_rates(att, frames.frd_to_flu(target))
     assert got == pytest.approx(ff, abs=1e-9)
 
 

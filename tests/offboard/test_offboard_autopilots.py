@@ -314,7 +314,7 @@ def test_px4_1_15_switches_to_offboard_first_and_anchors_at_the_take_off_point(t
         for w, w_max in zip((m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate), lim,
                             strict=True):
             assert abs(w) <= w_max * (1 + 1e-6)
-    assert "rates: the manifold's slope kept at the autopilot's attitude gain" in err
+    assert "rates: the manifold's slope kept within what the autopilot's rate input follows" in err
     # facing north with the scenario's yaw east: the yaw command bit its limit
     assert max(abs(m.body_yaw_rate) for m in sent) == pytest.approx(20 * DEG, rel=1e-6)
     assert min(m.thrust for m in sent) >= 0.12 - 1e-7

@@ -67,6 +67,7 @@ from smc_offboard.offboard.calibration import (
     calibration_record,
     limits_from_params,
     params_for,
+    rate_output_slope,
     rate_surface_delta,
     thrust_scale,
 )
@@ -524,26 +525,27 @@ class OffboardFlight:
 
     def _match_rate_loop(self) -> None:
         """``rates`` on PX4 1.14+ and ArduPilot: the manifold rates' slope at zero error kept
-        at the autopilot's attitude gain (MC_*_P / ATC_ANG_*_P), the loop its rate controller
-        is tuned to follow (:func:`rate_surface_delta`). PX4 <= 1.13 (the built-in SITL, whose
-        rate loop follows the law's own slope) keeps the law as it is."""
+        at what the autopilot's rate input follows (:func:`rate_output_slope`: its attitude
+        gain MC_*_P, half of ATC_ANG_*_P; :func:`rate_surface_delta`). PX4 <= 1.13 (the
+        built-in SITL, whose rate loop follows the law's own slope) keeps the law as it is."""
         ctrl = self.ctrl
         if self.output != "rates" or not self._mode_first():
             return
+        slopes = rate_output_slope(self.autopilot, self.limits.attitude_gain)
         if isinstance(ctrl, HardwareSOSMC):
-            ctrl.follow_rate_loop(self.limits.attitude_gain)
+            ctrl.follow_rate_loop(slopes)
             self.rate_surfaces = [f"{a} slope <= {k:g} /s" for a, k in
-                                  zip(("phi", "theta", "psi"), self.limits.attitude_gain,
-                                      strict=True) if math.isfinite(k)]
+                                  zip(("phi", "theta", "psi"), slopes, strict=True)
+                                  if math.isfinite(k)]
             if self.rate_surfaces:
-                self._say("rates: the manifold's slope kept at the autopilot's attitude gain "
+                self._say("rates: the manifold's slope kept within what the autopilot's rate input follows "
                           f"({', '.join(self.rate_surfaces)})")
             return
         if not isinstance(ctrl, SlidingModeController):
             return
         surfaces = list(ctrl.surfaces)
         changed = []
-        for i, k in zip((1, 2, 3), self.limits.attitude_gain, strict=True):
+        for i, k in zip((1, 2, 3), slopes, strict=True):
             sf = surfaces[i]
             if isinstance(sf, SecondOrderSurface):
                 delta = rate_surface_delta(sf.c, sf.delta, k)
@@ -556,7 +558,7 @@ class OffboardFlight:
         if changed:
             ctrl.surfaces = tuple(surfaces)
             self.rate_surfaces = changed
-            self._say("rates: the manifold's slope kept at the autopilot's attitude gain "
+            self._say("rates: the manifold's slope kept within what the autopilot's rate input follows "
                       f"({', '.join(changed)})")
 
     def _check_guid_options(self) -> None:

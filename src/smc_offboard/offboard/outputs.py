@@ -101,14 +101,18 @@ def attitude_feedforward(att_ref: Vec3, euler_rate_ff: Vec3, gain: Vec3, style: 
     c_phi theta', -s_phi theta') in FLU, is asked of the P loop by rotating the setpoint
     ahead of the reference by it over the gain K (MC_*_P): ``q_sp = q_ref (x) exp(w / 2K)``.
     An axis whose gain is unknown (inf) gets no lead.
-    ``body_rates``: the reference attitude with all three body rates W^-1 Psi'_ff at it."""
+    ``body_rates``: the reference attitude q with all three body rates; ArduCopter's
+    ``input_quaternion`` uses ``attitude_desired_quat * ang_vel_body`` (q v q*, the body rates
+    turned into NED) as its body-frame target rate and integrates it on the right of q, so the
+    rates go as ``q* w q`` and that product gives back w = W^-1 Psi'_ff (at north, q* w q = w)."""
     phi, theta, _ = att_ref
     dphi, dth, dpsi = euler_rate_ff
     sf, cf = math.sin(phi), math.cos(phi)
     if style == "body_rates":
         st, ct = math.sin(theta), math.cos(theta)
         w = (dphi - st * dpsi, cf * dth + sf * ct * dpsi, -sf * dth + cf * ct * dpsi)
-        return att_ref, frames.flu_to_frd(w), 0
+        q = frames.quat_enu_to_ned(frames.quat_from_euler(att_ref))
+        return att_ref, frames.quat_rotate(frames.quat_conj(q), frames.flu_to_frd(w)), 0
     if style != "lead":
         raise ValueError(f"unknown feed-forward style {style!r} (one of "
                          f"{', '.join(FEEDFORWARD_STYLES)})")
