@@ -538,8 +538,8 @@ class OffboardFlight:
                                   zip(("phi", "theta", "psi"), slopes, strict=True)
                                   if math.isfinite(k)]
             if self.rate_surfaces:
-                self._say("rates: the manifold's slope kept within what the autopilot's rate input follows "
-                          f"({', '.join(self.rate_surfaces)})")
+                self._say("rates: the manifold's slope kept within what the autopilot's rate "
+                          f"input follows ({', '.join(self.rate_surfaces)})")
             return
         if not isinstance(ctrl, SlidingModeController):
             return
@@ -558,8 +558,8 @@ class OffboardFlight:
         if changed:
             ctrl.surfaces = tuple(surfaces)
             self.rate_surfaces = changed
-            self._say("rates: the manifold's slope kept within what the autopilot's rate input follows "
-                      f"({', '.join(changed)})")
+            self._say("rates: the manifold's slope kept within what the autopilot's rate "
+                      f"input follows ({', '.join(changed)})")
 
     def _check_guid_options(self) -> None:
         assert self.params is not None
