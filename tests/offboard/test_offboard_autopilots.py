@@ -315,8 +315,11 @@ def test_px4_1_15_switches_to_offboard_first_and_anchors_at_the_take_off_point(t
                             strict=True):
             assert abs(w) <= w_max * (1 + 1e-6)
     assert "rates: the manifold's slope kept within what the autopilot's rate input follows" in err
-    # facing north with the scenario's yaw east: the yaw command bit its limit
-    assert max(abs(m.body_yaw_rate) for m in sent) == pytest.approx(20 * DEG, rel=1e-6)
+    # facing north with the scenario's yaw east: a vehicle that has
+    # not climbed is asked neither to move nor to turn (the take-off climbs first)
+    assert all(abs(r["x_ref"]) < 1e-9 and abs(r["y_ref"]) < 1e-9 for r in takeoff)
+    assert all(r["psi_ref"] == pytest.approx(math.pi / 2, abs=1e-6) for r in takeoff)
+    assert max(abs(m.body_yaw_rate) for m in sent) < 1 * DEG
     assert min(m.thrust for m in sent) >= 0.12 - 1e-7
 
 

@@ -172,6 +172,10 @@ class FlightConfig:
     takeoff_lag_rad: float = 0.5
     takeoff_yaw_rate_rad_s: float = 0.5
     takeoff_stall_s: float = 30.0  # ... and gives up after waiting this long at a stretch
+    #: the take-off climbs this high straight up, heading held, before it moves and turns
+    #: towards the scenario's initial state (a vehicle still on the ground, e.g. in
+    #: ArduCopter's 2.5 s arming delay, must not be asked to tilt or turn)
+    takeoff_climb_m: float = 1.0
 
 
 @dataclass
@@ -1014,13 +1018,22 @@ class OffboardFlight:
         return s
 
     def _make_takeoff(self, s: VehicleState) -> None:
-        dist = math.dist(s.pos_enu_m, self.initial_pos)
-        yaw1 = self.cfg.scenario.trajectory.yaw_rad
-        turn = abs(math.remainder(yaw1 - s.euler_rad[2], math.tau))
-        duration = max(3.0, dist / self.cfg.takeoff_speed_m_s,
-                       turn / self.cfg.takeoff_yaw_rate_rad_s)
-        self.takeoff_traj = transition(s.pos_enu_m, s.euler_rad[2], self.initial_pos, yaw1,
-                                       duration)
+        """The take-off path: straight up by ``takeoff_climb_m`` (at most to the initial
+        height), heading held, then to the scenario's initial position and yaw; each leg a
+        rest-to-rest quintic at ``takeoff_speed_m_s`` / ``takeoff_yaw_rate_rad_s``."""
+        cfg = self.cfg
+        p0, yaw0 = s.pos_enu_m, s.euler_rad[2]
+        yaw1 = cfg.scenario.trajectory.yaw_rad
+        climb = min(cfg.takeoff_climb_m, max(self.initial_pos[2] - p0[2], 0.0))
+        lift = (p0[0], p0[1], p0[2] + climb)
+        t_lift = max(2.0, climb / cfg.takeoff_speed_m_s) if climb > 0.0 else 0.0
+        turn = abs(math.remainder(yaw1 - yaw0, math.tau))
+        t_move = max(3.0, math.dist(lift, self.initial_pos) / cfg.takeoff_speed_m_s,
+                     turn / cfg.takeoff_yaw_rate_rad_s)
+        up = transition(p0, yaw0, lift, yaw0, t_lift)
+        move = transition(lift, yaw0, self.initial_pos, yaw1, t_move)
+        self.takeoff_traj = lambda t: up(t) if t < t_lift else move(t - t_lift)
+        duration = t_lift + t_move
         self.takeoff_path_s = duration
         self.takeoff_end = duration + self.cfg.settle_s
         self._takeoff_frozen_s = self._takeoff_stall_s = 0.0
