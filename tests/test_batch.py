@@ -175,6 +175,30 @@ def test_a_diverging_sample_is_unbounded_and_leaves_the_others_alone() -> None:
         assert_same(o, run_scalar(s))
 
 
+def test_ended_samples_leave_a_group_of_control_classes_alone() -> None:
+    """A quarter of the group ended: the group drops it (every class keeps its live samples'
+    state, the disturbances their amplitudes) and flies on; the others stay the scalar
+    simulator's."""
+    g = params.load_gains("fosmc")
+    lagged = dc.replace(VEHICLE, motor_time_constant_s=0.02)
+
+    def scaled(s: SimSetup, f: float) -> SimSetup:  # d4's amplitude x f
+        return dc.replace(s, scenario=dc.replace(s.scenario, disturbances=tuple(
+            dc.replace(d, amplitude=d.amplitude * f) for d in s.scenario.disturbances)))
+
+    bad = setup("s3", "fosmc", 0.5, actuator="ideal",
+                gains=dc.replace(g, lam=dc.replace(g.lam, phi=1e4, theta=1e4)))
+    setups = [scaled(setup("s3", "sosmc", 0.5, actuator="motors", decimation=2,
+                           vehicle=lagged), 0.6), bad,
+              scaled(setup("s3", "fosmc", 0.5, actuator="motors", vehicle=lagged), 1.4),
+              scaled(setup("s3", "sosmc_hga", 0.5, actuator="ideal", decimation=4), 0.8)]
+    out = run_batch(setups)
+    assert not out[1].bounded and 0 < out[1].steps < bad.steps
+    for i in (0, 2, 3):
+        assert out[i].bounded
+        assert_same(out[i], run_scalar(setups[i]))
+
+
 def test_leaving_the_bound_stops_the_sample_there() -> None:
     far = setup("s1", "sosmc", 0.3, actuator="ideal")
     sc = dc.replace(far.scenario, initial=dc.replace(far.scenario.initial,

@@ -30,6 +30,7 @@ latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
@@ -201,6 +202,14 @@ class _Disturbance:
             self.omega = _col([d.omega_rad_s for d in ds])
             self.phase = _col([d.phase_rad for d in ds])
 
+    def take(self, pos: Arr) -> _Disturbance:
+        """This disturbance for the samples at ``pos`` only."""
+        out = copy.copy(self)
+        for name in ("amplitude", "start", "stop", "omega", "phase"):
+            if hasattr(self, name):
+                setattr(out, name, getattr(self, name)[pos])
+        return out
+
     def value(self, t: float) -> Arr:
         """:func:`smc_offboard.disturbances._value` per sample."""
         if self.pulse:
@@ -299,6 +308,15 @@ class _Actuated:
         """The same class for the samples at ``pos`` (their state: :meth:`_load`)."""
         return type(self)([self.setups[i] for i in pos], None, [self.models[i] for i in pos],
                           [self.plants[i] for i in pos])
+
+    def take(self, pos: Arr) -> _Actuated:
+        """This class for the samples at ``pos`` only, with their control and rotor state (the
+        group drops the samples that have ended)."""
+        out = self.subset(pos)
+        out._load(self, pos)
+        out._omega = [a[pos] for a in self._omega]
+        out._target = [a[pos] for a in self._target]
+        return out
 
     def _load(self, whole: _Actuated, pos: Arr) -> None:
         """Take the control state of the samples at ``pos`` from ``whole``."""
@@ -585,9 +603,16 @@ class Group:
 
     def _run(self, on_row: RowHook | None) -> list[Outcome]:
         N, h, n = self.n_samples, self.h, self.n
-        x = [a.copy() for a in self.x0]
-        for lp in self.loops:
+        x0, loops = self.x0, self.loops
+        x = [a.copy() for a in x0]
+        for lp in loops:
             lp.reset()
+        # ended samples are dropped from every array once they are a quarter of them (the
+        # cascade's law keeps its state elsewhere: its groups fly ended samples on instead)
+        compact = on_row is None and all(isinstance(lp, _Loop) for lp in loops)
+        orig = np.arange(N)  # each array place's sample
+        dead_all = np.full(N, -1)
+        acc_all, peak_all = np.zeros((len(AXES), N)), np.zeros((len(AXES), N))
         single = len(self.loops) == 1
         inputs = [np.zeros(N) for _ in range(5)]  # T, tau, W_G of every sample (scattered)
         inputs_of: PlantInput | None = None  # u when it is made of ``inputs``
@@ -628,7 +653,7 @@ class Group:
             t = k * h
             ref = self.traj(t)
             trig = _Trig(x[9:12])
-            for lp in self.loops:
+            for lp in loops:
                 due = lp.due(k)
                 if due is not None:
                     pos, ctl = due
@@ -704,15 +729,45 @@ class Group:
             dt_prev, t_prev = dt_next, t
             if k == n or bool((dead >= 0).all()):
                 break
-            if dead_count := int(np.count_nonzero(dead >= 0)):
+            if (dead_count := int(np.count_nonzero(dead >= 0))) and compact and (
+                    4 * dead_count >= len(dead)):
+                live, gone = np.flatnonzero(dead < 0), np.flatnonzero(dead >= 0)
+                dead_all[orig[gone]] = dead[gone]
+                orig, dead = orig[live], dead[live]
+                x, x0 = [a[live] for a in x], [a[live] for a in x0]
+                consts = _PlantConstants(*(c[live] for c in consts))
+                dist = [ds.take(live) for ds in dist]
+                memo.clear()
+                phi_ref, theta_ref = phi_ref[live], theta_ref[live]
+                acc, peak = acc[:, live], peak[:, live]
+                errs, sq = np.empty((len(AXES), len(live))), np.empty((len(AXES), len(live)))
+                assert u is not None
+                made_of_inputs = u is inputs_of
+                inputs = [a[live] for a in inputs]
+                u = _PlantInput(*(a[live] if isinstance(a, np.ndarray) else a for a in u))
+                if made_of_inputs:
+                    u = inputs_of = _PlantInput(*inputs)
+                kept = []
+                for lp in loops:
+                    if lp.idx is None:
+                        kept.append(lp.take(live))
+                    elif len(pos := np.flatnonzero(np.isin(lp.idx, live))):
+                        new_lp = lp.take(pos)
+                        new_lp.idx = np.searchsorted(live, lp.idx[pos])
+                        kept.append(new_lp)
+                loops = kept
+                trig = _Trig(x[9:12])
+            elif dead_count:
                 # a finished sample flies on from its start, so that its numbers stay small
                 # (sin and cos of huge angles are slow); it is not read any more
-                gone = np.flatnonzero(dead >= 0) if dead_count < N else slice(None)
-                for a, a0 in zip(x, self.x0, strict=True):
-                    a[gone] = a0[gone]
+                ended = np.flatnonzero(dead >= 0) if dead_count < len(dead) else slice(None)
+                for a, a0 in zip(x, x0, strict=True):
+                    a[ended] = a0[ended]
                 trig = _Trig(x[9:12])
             x = _rk4_step(f, t, x, h)
         duration = t_prev
+        dead_all[orig], acc_all[:, orig], peak_all[:, orig] = dead, acc, peak
+        dead, acc, peak = dead_all, acc_all, peak_all
         out = []
         for j in range(N):
             if dead[j] >= 0:
