@@ -9,7 +9,7 @@ conditions) are flown as one run_batch call, their first ``--scalar`` flights th
 run_scalar; ``--seconds`` caps each flight's duration (the cost per step does not depend on
 it). CPU time of this process is the measure (the machine is shared; the load is printed);
 the campaign's wall time on W idle cores is its CPU time / W. A flight that diverges is
-counted by the steps it flew (the batch engine flies ended flights on until they are a quarter
+counted by the steps it flew (the batch engine flies ended flights on until they are an eighth
 of their group, then drops them; that CPU time is counted too).
 """
 

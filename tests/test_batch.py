@@ -176,9 +176,9 @@ def test_a_diverging_sample_is_unbounded_and_leaves_the_others_alone() -> None:
 
 
 def test_ended_samples_leave_a_group_of_control_classes_alone() -> None:
-    """A quarter of the group ended: the group drops it (every class keeps its live samples'
-    state, the disturbances their amplitudes) and flies on; the others stay the scalar
-    simulator's."""
+    """A quarter of the group ended (an eighth suffices): the group drops it (every class
+    keeps its live samples' state, the disturbances their amplitudes) and flies on; the others
+    stay the scalar simulator's."""
     g = params.load_gains("fosmc")
     lagged = dc.replace(VEHICLE, motor_time_constant_s=0.02)
 

@@ -607,7 +607,7 @@ class Group:
         x = [a.copy() for a in x0]
         for lp in loops:
             lp.reset()
-        # ended samples are dropped from every array once they are a quarter of them (the
+        # ended samples are dropped from every array once they are an eighth of them (the
         # cascade's law keeps its state elsewhere: its groups fly ended samples on instead)
         compact = on_row is None and all(isinstance(lp, _Loop) for lp in loops)
         orig = np.arange(N)  # each array place's sample
@@ -730,7 +730,7 @@ class Group:
             if k == n or bool((dead >= 0).all()):
                 break
             if (dead_count := int(np.count_nonzero(dead >= 0))) and compact and (
-                    4 * dead_count >= len(dead)):
+                    8 * dead_count >= len(dead)):
                 live, gone = np.flatnonzero(dead < 0), np.flatnonzero(dead >= 0)
                 dead_all[orig[gone]] = dead[gone]
                 orig, dead = orig[live], dead[live]
