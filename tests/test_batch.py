@@ -194,9 +194,9 @@ def test_ended_samples_leave_a_group_of_control_classes_alone() -> None:
               scaled(setup("s3", "sosmc_hga", 0.5, actuator="ideal", decimation=4), 0.8)]
     out = run_batch(setups)
     assert not out[1].bounded and 0 < out[1].steps < bad.steps
-    for i in (0, 2, 3):
-        assert out[i].bounded
-        assert_same(out[i], run_scalar(setups[i]))
+    assert all(o.bounded for o in (out[0], out[2], out[3]))
+    for s, o in zip(setups, out, strict=True):
+        assert_same(o, run_scalar(s))  # the scalar one ends on sin(inf) of an RK4 stage
 
 
 def test_leaving_the_bound_stops_the_sample_there() -> None:

@@ -248,7 +248,11 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                 *status.error, *status.error_rate, *status.u_eq, *status.u_sw, u.thrust_n))
         if k == n:
             break
-        x = rk4_step(f, t, x, h)
+        try:
+            x = rk4_step(f, t, x, h)
+        except (ValueError, OverflowError) as exc:  # math.sin(inf) of an RK4 stage's state
+            raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
+                                     f"t = {t:.3f} s ({exc})", k + 1, rec.arrays()) from exc
         if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):  # sum: the quick test
             raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
                                      f"t = {t:.3f} s", k + 1, rec.arrays())
