@@ -29,7 +29,8 @@ mav = mavutil.mavlink
 GUIDED, LAND, STABILIZE = 4, 9, 0
 #: the SITL free-runs at this many times real time (``--speed``): the flights, the EKF's
 #: warm-up and GUID_TIMEOUT are checked on simulated time stamps (``time_boot_ms``), the wall
-#: clock only bounds the waits; the warm-up timeline test runs at 1 (its order is wall time)
+#: clock only bounds the waits; the warm-up timeline test runs at 1 (its order is wall time),
+#: the GUID_TIMEOUT flight at 2 (its targets stream on the wall clock)
 SPEED = 4.0
 
 
@@ -326,11 +327,21 @@ def test_guided_targets_heartbeat_flags_and_stop_rules(ap: Ap) -> None:
     assert becomes(_att(7, [1.01, 0.0, 0.0, 0.0], thrust=0.5), 217)
 
 
-def test_guided_climb_rate_hold_timeout_land_disarm(ap: Ap) -> None:
+@pytest.fixture
+def ap_x2(fast_params: Path) -> Iterator[Ap]:
+    """At 2 x real time: a target streamed on the wall clock is never 3 s of simulated time
+    (GUID_TIMEOUT) late unless the client stalls for 1.5 s."""
+    a = Ap(fast_params, speed=2.0)
+    yield a
+    a.close()
+
+
+def test_guided_climb_rate_hold_timeout_land_disarm(ap_x2: Ap) -> None:
     """GUIDED on SET_ATTITUDE_TARGET with GUID_OPTIONS 0: thrust 0.5 on the ground does not take
     off, 0.8 climbs at 0.6 WPNAV_SPEED_UP = 1.5 m/s, 0.5 holds the altitude; a roll target
     leans; no target for GUID_TIMEOUT: level and hold the altitude; LAND descends at
     LAND_SPEED and disarms at touch-down ("Disarming motors")."""
+    ap = ap_x2
     assert ap.wait_text("EKF3 IMU0 is using GPS", 10.0)
     assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 50_000) == 0  # LOCAL_POSITION_NED
     assert ap.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, 30, 50_000) == 0  # ATTITUDE
