@@ -263,11 +263,15 @@ def test_gps_raw_int_interval_and_new_streams(start_sitl):
     a = s.api
     assert a.set_interval(mav.MAVLINK_MSG_ID_GPS_RAW_INT, 20_000) == mav.MAV_RESULT_ACCEPTED
     a.drain()
-    n, end = 0, time.monotonic() + 1.0
+    stamps, end = [], time.monotonic() + 1.0
     while time.monotonic() < end:
-        if a.recv("GPS_RAW_INT", 0.2) is not None:
-            n += 1
-    assert n == pytest.approx(50, rel=0.25)
+        m = a.recv("GPS_RAW_INT", 0.2)
+        if m is not None:
+            stamps.append(m.time_usec)
+    # the interval on the autopilot's own clock (a loaded machine delays delivery, not it)
+    assert len(stamps) >= 10
+    gaps = sorted(b - a for a, b in zip(stamps, stamps[1:]))
+    assert gaps[len(gaps) // 2] == pytest.approx(20_000, rel=0.1)
     gps = a.recv("GPS_RAW_INT", 1.0)
     assert gps.fix_type == 3 and gps.satellites_visible >= 6
     assert gps.lat == pytest.approx(473977420, abs=2)

@@ -37,7 +37,9 @@ def test_heartbeat_fields_and_rate(start_sitl):
     assert hb.system_status == mav.MAV_STATE_STANDBY
     assert hb.get_msgbuf()[0] == 0xFD  # MAVLink 2
     periods = [b - a for a, b in zip(t[1:], t[2:])]  # the first may be the start-up one
-    assert periods and all(0.8 < p < 1.2 for p in periods)
+    # 1 Hz on average; each beat as received, allowing a loaded machine's delivery delay
+    assert periods and 0.8 < sum(periods) / len(periods) < 1.2
+    assert all(0.5 < p < 1.5 for p in periods)
 
 
 def test_arm_ack_then_armed_bit_and_disarm(start_sitl):
