@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 from smc_offboard import frames
 from smc_offboard.actuator_normalisation import FullScale, normalise
+from smc_offboard.control import attitude_solve
 from smc_offboard.offboard.calibration import limit_tilt
 from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4
 
@@ -107,16 +108,15 @@ def attitude_feedforward(att_ref: Vec3, euler_rate_ff: Vec3, gain: Vec3, style: 
     rates go as ``q* w q`` and that product gives back w = W^-1 Psi'_ff (at north, q* w q = w)."""
     phi, theta, _ = att_ref
     dphi, dth, dpsi = euler_rate_ff
-    sf, cf = math.sin(phi), math.cos(phi)
+    trig = (math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta))
     if style == "body_rates":
-        st, ct = math.sin(theta), math.cos(theta)
-        w = (dphi - st * dpsi, cf * dth + sf * ct * dpsi, -sf * dth + cf * ct * dpsi)
+        w = attitude_solve.body_rates(trig, euler_rate_ff)
         q = frames.quat_enu_to_ned(frames.quat_from_euler(att_ref))
         return att_ref, frames.quat_rotate(frames.quat_conj(q), frames.flu_to_frd(w)), 0
     if style != "lead":
         raise ValueError(f"unknown feed-forward style {style!r} (one of "
                          f"{', '.join(FEEDFORWARD_STYLES)})")
-    rest = (dphi, cf * dth, -sf * dth)
+    rest = attitude_solve.body_rates(trig, (dphi, dth, 0.0))
     v = tuple(r / k if math.isfinite(k) and k > 0.0 else 0.0
               for r, k in zip(rest, gain, strict=True))
     half = 0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
