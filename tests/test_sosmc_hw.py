@@ -387,3 +387,33 @@ def test_flies_s1_at_50_hz_and_1_khz(decimation):
     assert np.all(np.isfinite(e))
     assert np.max(e) <= 1.01
     assert np.max(e[h["t_s"] >= 8.0]) < 0.01
+
+
+# ---------------------------------------------------------------------------------------------
+# Rate output (H17, H19): the kinematic disturbance the observer sees
+# ---------------------------------------------------------------------------------------------
+def _rates_after_a_kinematic_drift(c: HardwareSOSMC, steps: int = 500) -> tuple:
+    """Roll drifting at 0.5 rad/s with a zero gyro (a delta of 0.5 rad/s in phi', the form of
+    d4's mismatched part), the vehicle at the reference otherwise; the last rate command and
+    the observer's delta_hat."""
+    status = None
+    for k in range(steps):
+        phi = 0.5 * k * TS
+        _, status = c.update(k * TS, state(euler=(phi, 0.0, 0.4), t=k * TS), hover_ref(), TS)
+    assert status is not None
+    return status.body_rate_des_flu_rad_s, c.observers[0].z
+
+
+def test_rate_output_subtracts_the_observed_kinematic_disturbance(vehicle, position_loop):
+    """GIVEN phi drifting at 0.5 rad/s that no gyro shows WHEN the rates are asked THEN the
+    observer has delta_hat = 0.5 rad/s and the roll rate carries -delta_hat (H17): with
+    integrates_rates (ArduCopter, H19) the same law without it."""
+    gains = params.load_gains("sosmc_hw")
+    plain = HardwareSOSMC(gains, vehicle, position_loop)
+    integrating = HardwareSOSMC(gains, vehicle, position_loop)
+    for c, flag in ((plain, False), (integrating, True)):
+        c.follow_rate_loop((6.5, 6.5, 2.8), integrates_rates=flag)
+    (p1, _, _), z1 = _rates_after_a_kinematic_drift(plain)
+    (p2, _, _), z2 = _rates_after_a_kinematic_drift(integrating)
+    assert z1 == pytest.approx(0.5, abs=1e-6) and z2 == pytest.approx(0.5, abs=1e-6)
+    assert p1 - p2 == pytest.approx(-0.5, abs=1e-6)  # theta = 0: W^-1 keeps the roll rate

@@ -90,7 +90,11 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        is the rate loop's own to reject.
   (H19) rate output behind an autopilot's rate loop tuned for an attitude P of k_i (1/s):
        delta_i >= (c_i / k_i)^2 (:meth:`HardwareSOSMC.follow_rate_loop`), so that the
-       manifold rates ask no more of the rate loop than its own attitude loop would.
+       manifold rates ask no more of the rate loop than its own attitude loop would. An
+       autopilot that integrates the rates into its own attitude target and pulls the vehicle
+       back onto it (ArduCopter, angle P k) answers delta itself, with an error of
+       delta / (s + k); delta_hat subtracted as well would add to that (about 0.8 delta at
+       3 rad/s, against 0.55 delta without it), so there it is left out.
   (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
        Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
        (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude
@@ -321,6 +325,7 @@ class HardwareSOSMC:
         self.thrust_range = (g.thrust_min_frac * t_max, g.thrust_max_frac * t_max)
         self._dt = -1.0
         self._slope_max = (math.inf, math.inf, math.inf)
+        self._rates_less_delta = 1.0  # H17's delta_hat in the rate output (0: left out, H19)
         self._active = self.surfaces
         self._eps = (0.0, 0.0, 0.0, 0.0)
         self.reset()
@@ -344,11 +349,15 @@ class HardwareSOSMC:
         #: (H18) the Euler-rate feed-forward of the attitude output at the last update
         self.euler_rate_ff: Vec3 = (0.0, 0.0, 0.0)
 
-    def follow_rate_loop(self, attitude_gain: Vec3) -> None:
+    def follow_rate_loop(self, attitude_gain: Vec3, integrates_rates: bool = False) -> None:
         """(H19) The rate output to an autopilot whose rate loop is tuned to follow an
         attitude P of ``attitude_gain`` (1/s, roll, pitch, yaw; MC_*_P, ATC_ANG_*_P): the
-        manifold rates' slope at e = 0 kept within it, ``delta_i >= (c_i / k_i)^2``."""
+        manifold rates' slope at e = 0 kept within it, ``delta_i >= (c_i / k_i)^2``.
+        ``integrates_rates``: the autopilot integrates the rates into its own attitude target
+        and closes its angle loop on it (ArduCopter's ``input_rate_bf_roll_pitch_yaw``); that
+        loop already answers the kinematic disturbance, so H17's delta_hat is left out."""
         self._slope_max = attitude_gain
+        self._rates_less_delta = 0.0 if integrates_rates else 1.0
         self._dt = -1.0
 
     def linear_horizon(self, dt: float) -> float:
@@ -467,10 +476,10 @@ class HardwareSOSMC:
         self.limited = tuple(b != 0.0 for b in blocked)  # type: ignore[assignment]
 
         # rate output (H17): the manifold rates less the observed kinematic disturbance
-        obs = self.observers
-        rp = phr_d + self._active[1].manifold_rate(e[1]) - obs[0].z
-        rt = thr_d + self._active[2].manifold_rate(e[2]) - obs[1].z
-        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3]) - obs[2].z
+        obs, kd = self.observers, self._rates_less_delta
+        rp = phr_d + self._active[1].manifold_rate(e[1]) - kd * obs[0].z
+        rt = thr_d + self._active[2].manifold_rate(e[2]) - kd * obs[1].z
+        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3]) - kd * obs[2].z
         rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
         self.euler_rate_ff = (phr_d - obs[0].z, thr_d - obs[1].z, r.yaw_rate_rad_s - obs[2].z)
         # the acceleration this command gives at this attitude, for the next observer step

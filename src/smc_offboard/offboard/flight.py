@@ -537,7 +537,8 @@ class OffboardFlight:
             return
         slopes = rate_output_slope(self.autopilot, self.limits.attitude_gain)
         if isinstance(ctrl, HardwareSOSMC):
-            ctrl.follow_rate_loop(slopes)
+            ctrl.follow_rate_loop(slopes, integrates_rates=(
+                self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA))
             self.rate_surfaces = [f"{a} slope <= {k:g} /s" for a, k in
                                   zip(("phi", "theta", "psi"), slopes, strict=True)
                                   if math.isfinite(k)]
