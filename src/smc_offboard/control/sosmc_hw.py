@@ -85,9 +85,14 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        observed p_z, v_z in H1; its d_z is left to the super-twisting integral.
   (H17) rate output: omega_des = W^-1 (Psi'_ref - c sig(e) - delta_hat), the manifold rates
        of H1 less the kinematic disturbance delta_hat = z of H9: the body rates that make
-       Psi' = W omega + delta follow the manifold. A rate loop behind the link (PX4 1.14+,
-       ArduCopter) then rejects the mismatched part of d4 too; its matched part (in omega')
-       is the rate loop's own to reject.
+       Psi' = W omega + delta follow the manifold. A rate loop behind the link (PX4 1.14+)
+       then rejects the mismatched part of d4 too; its matched part (in omega') is the rate
+       loop's own to reject. (Not on ArduCopter: H19.)
+  (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
+       Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
+       (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude
+       loop then turns the vehicle at Psi'_ref less the disturbance, and its own feedback
+       K e acts on the remaining error only.
   (H19) rate output behind an autopilot's rate loop tuned for an attitude P of k_i (1/s):
        delta_i >= (c_i / k_i)^2 (:meth:`HardwareSOSMC.follow_rate_loop`), so that the
        manifold rates ask no more of the rate loop than its own attitude loop would. An
@@ -95,11 +100,6 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        back onto it (ArduCopter, angle P k) answers delta itself, with an error of
        delta / (s + k); delta_hat subtracted as well would add to that (about 0.8 delta at
        3 rad/s, against 0.55 delta without it), so there it is left out.
-  (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
-       Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
-       (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude
-       loop then turns the vehicle at Psi'_ref less the disturbance, and its own feedback
-       K e acts on the remaining error only.
 
 What it is not: the estimate's own slow error (EKF bias) passes to the true position one to
 one, as for any controller that trusts the estimate.

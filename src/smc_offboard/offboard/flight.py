@@ -824,11 +824,10 @@ class OffboardFlight:
         """The ``attitude`` output's Euler-rate feed-forward, for a controller that gives one
         (``sosmc_hw``): through ArduCopter's body rates, or PX4's yaw rate and the lead of its
         attitude P (:func:`~smc_offboard.offboard.outputs.attitude_feedforward`)."""
-        ff = getattr(self.ctrl, "euler_rate_ff", None)
-        if self.output != "attitude" or ff is None:
+        if self.output != "attitude" or not isinstance(self.ctrl, HardwareSOSMC):
             return None
         style = "body_rates" if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA else "lead"
-        return ff, self.limits.attitude_gain, style
+        return self.ctrl.euler_rate_ff, self.limits.attitude_gain, style
 
     def _in_scenario_frame(self, s: VehicleState) -> VehicleState:
         """Telemetry relative to the take-off point (the scenario's origin)."""
