@@ -7,15 +7,16 @@ here repeat their scalar originals operation for operation (same order, same rou
 ``np.where`` for the branches, so that each sample's value is the scalar one bit for bit
 (``tests/test_batch.py`` checks each against its original). Only sin, cos, sqrt, fmod, the
 four operations, ``np.float_power`` (libm's pow, as Python's ``**``) and ``math.atan2``
-mapped over the values are used: numpy's SIMD ``power``, ``arctan2`` and ``exp`` round
+(libm's, mapped over the values or in a loop compiled by numba) are used: numpy's SIMD ``power``, ``arctan2`` and ``exp`` round
 differently from libm.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,18 @@ class VehicleArrays:
             setattr(self, f.name, np.array([getattr(v, f.name) for v in vehicles], dtype=float))
         #: Omega_max^2 as the mixer computes it.
         self.top = self.omega_max_rad_s * self.omega_max_rad_s
+        self._limits: tuple[Arr, Arr, Arr, Arr] | None = None
+
+    def mixer_limits(self) -> tuple[Arr, Arr, Arr, Arr]:
+        """The mixer's clamps of T, roll-pitch and yaw demands and its yaw room
+        (:func:`smc_offboard.model.mixer.mix`), computed once."""
+        if self._limits is None:
+            top, b = self.top, self.thrust_coeff_n_s2
+            self._limits = (_MAX_FULL_SCALES * 4.0 * b * top,
+                            _MAX_FULL_SCALES * b * self.arm_length_m * top,
+                            _MAX_FULL_SCALES * 2.0 * self.drag_coeff_nm_s2 * top,
+                            YAW_THRUST_SHARE * top)
+        return self._limits
 
     def __getattr__(self, name: str) -> Any:  # for type checkers: attributes set above
         raise AttributeError(name)
@@ -49,7 +62,8 @@ class VehicleArrays:
     def subset(self, idx: Arr) -> VehicleArrays:
         out = object.__new__(VehicleArrays)
         for k, v in vars(self).items():
-            setattr(out, k, v[idx])
+            setattr(out, k, None if v is None else (
+                tuple(a[idx] for a in v) if isinstance(v, tuple) else v[idx]))
         return out
 
 
@@ -58,10 +72,35 @@ def col(values: Sequence[float]) -> Arr:
     return np.array(values, dtype=float)
 
 
+def _atan2_into(y: Arr, x: Arr, out: Arr) -> None:
+    """``out[i] = math.atan2(y[i], x[i])``: the loop numba compiles (:func:`_compiled_atan2`)."""
+    for i in range(out.size):
+        out[i] = math.atan2(y[i], x[i])
+
+
+@functools.cache
+def _compiled_atan2() -> Callable[[Arr, Arr, Arr], None] | None:
+    """:func:`_atan2_into` compiled by numba (the ``campaign`` extra), or None without it.
+    numba's ``math.atan2`` is a call to libm's ``atan2``, as Python's is, so the values are the
+    same; imported and compiled on first use (about 0.6 s once per process)."""
+    try:
+        import numba  # type: ignore[import-untyped,unused-ignore]
+    except ImportError:
+        return None
+    return numba.njit(_atan2_into, cache=False)  # type: ignore[no-any-return]
+
+
 def atan2(y: Arr, x: Arr) -> Arr:
-    """``math.atan2`` elementwise: libm's atan2 itself, mapped over the values (about 1.5x
-    faster than the argument of numpy's complex log, which also takes the modulus' log)."""
+    """``math.atan2`` elementwise: libm's atan2 itself, in a compiled loop when numba is
+    installed (about 5x faster), else mapped over the values (about 1.5x faster than the
+    argument of numpy's complex log, which also takes the modulus' log)."""
     yb, xb = np.broadcast_arrays(y, x)
+    loop = _compiled_atan2()
+    if loop is not None:
+        out = np.empty(yb.shape)
+        loop(np.ascontiguousarray(yb, dtype=float).ravel(),
+             np.ascontiguousarray(xb, dtype=float).ravel(), out.reshape(-1))
+        return out
     return np.fromiter(map(math.atan2, yb.ravel().tolist(), xb.ravel().tolist()), float,
                        yb.size).reshape(yb.shape)
 
@@ -80,7 +119,8 @@ def rotor_speed_sum(omega_sq: Arr4) -> Arr:
 
 
 def _clamp(v: Arr, lim: Arr) -> Arr:
-    return np.where(v < -lim, -lim, np.where(v > lim, lim, v))
+    """The mixer's ``_clamp`` for lim > 0 (NaN stays NaN, -0.0 stays -0.0, as there)."""
+    return np.minimum(np.maximum(v, -lim), lim)
 
 
 def _min4(a: Arr4) -> Arr:
@@ -114,39 +154,45 @@ def _mix_saturated(thrust_n: Arr, tx: Arr, ty: Arr, tz: Arr, p: VehicleArrays) -
     top = p.top
     b = p.thrust_coeff_n_s2
     zero = np.zeros_like(thrust_n)
-    lim_t = _MAX_FULL_SCALES * 4.0 * b * top
-    lim_rp = _MAX_FULL_SCALES * b * p.arm_length_m * top
-    lim_y = _MAX_FULL_SCALES * 2.0 * p.drag_coeff_nm_s2 * top
+    lim_t, lim_rp, lim_y, room = p.mixer_limits()
     rp = inverse((zero, _clamp(tx, lim_rp), _clamp(ty, lim_rp), zero),
                             p)
-    spread = _max4(rp) - _min4(rp)
+    hi_rp, lo_rp = _max4(rp), _min4(rp)
+    spread = hi_rp - lo_rp
     over = spread > top
     if over.any():
         k = top / np.where(over, spread, 1.0)
         rp = tuple(np.where(over, 0.0 + k * r, r) for r in rp)
-    base = np.minimum(np.maximum(_clamp(thrust_n, lim_t) / (4.0 * b), -_min4(rp)),
-                      top - _max4(rp))
+        hi_rp, lo_rp = _max4(rp), _min4(rp)
+    base = np.minimum(np.maximum(_clamp(thrust_n, lim_t) / (4.0 * b), -lo_rp), top - hi_rp)
     yaw = inverse((zero, zero, zero, _clamp(tz, lim_y)), p)
-    room = YAW_THRUST_SHARE * top
+    base_lo, base_hi = base - room, base + room
 
-    def collective_range(k: Any, sel: Any = slice(None)) -> tuple[Arr, Arr]:
-        d = tuple(r[sel] + k * y[sel] for r, y in zip(rp, yaw, strict=True))
-        return (np.maximum(-_min4(d), base[sel] - room[sel]),
-                np.minimum(top[sel] - _max4(d), base[sel] + room[sel]))
+    def collective_range(k: Any) -> tuple[Arr, Arr]:
+        d = tuple(r + k * y for r, y in zip(rp, yaw, strict=True))
+        return np.maximum(-_min4(d), base_lo), np.minimum(top - _max4(d), base_hi)
 
     k = np.ones_like(thrust_n)
     lo, hi = collective_range(1.0)
     need = np.flatnonzero(lo > hi)
     if len(need):
-        a, z = np.zeros(len(need)), np.ones(len(need))
-        for _ in range(40):
-            mid = 0.5 * (a + z)
-            lo_m, hi_m = collective_range(mid, need)
-            ok = lo_m <= hi_m
-            a, z = np.where(ok, mid, a), np.where(ok, z, mid)
-        k[need] = a
-        lo_n, hi_n = collective_range(a, need)
-        lo[need], hi[need] = lo_n, hi_n
+        k[need] = _bisect_share(np.array(rp)[:, need], np.array(yaw)[:, need], base_lo[need],
+                                top[need], base_hi[need])
+        lo, hi = collective_range(k)  # the others' k is still 1
     c = np.minimum(np.maximum(base, lo), hi)
     return tuple(np.minimum(np.maximum(c + (r + k * y), 0.0), top)
                  for r, y in zip(rp, yaw, strict=True))
+
+
+def _bisect_share(rp: Arr, yaw: Arr, base_lo: Arr, top: Arr, base_hi: Arr) -> Arr:
+    """The mixer's bisection for the largest feasible yaw share, on rotor x sample arrays (the
+    four rotors in one operation; min and max of the four are exact in any order)."""
+    a, z = np.zeros(rp.shape[1]), np.ones(rp.shape[1])
+    d = np.empty_like(rp)
+    for _ in range(40):
+        mid = 0.5 * (a + z)
+        np.multiply(mid, yaw, out=d)
+        d += rp
+        ok = np.maximum(-d.min(axis=0), base_lo) <= np.minimum(top - d.max(axis=0), base_hi)
+        a, z = np.where(ok, mid, a), np.where(ok, z, mid)
+    return a

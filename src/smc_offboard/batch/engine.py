@@ -281,6 +281,7 @@ class _Actuated:
         self.lagged = self.motors and any(t > 0.0 for t in taus)
         self.lag_a = _col([math.exp(-self.h / t) if t > 0.0 else 0.0 for t in taus])
         self.has_lag = np.array([t > 0.0 for t in taus])
+        self.all_lag = bool(self.has_lag.all())
         self.hover_omega = _col([math.sqrt(max(m.hover_omega_sq, 0.0)) for m in models])
         self._omega: list[Any] = []
         self._target: list[Any] = []
@@ -350,8 +351,12 @@ class _Actuated:
         return [np.sqrt(s) for s in arrays.mix(*cmd, self.model)]
 
     def _lag(self) -> PlantInput:
-        self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
-                       for w, t in zip(self._omega, self._target, strict=True)]
+        if self.all_lag:
+            self._omega = [t + (w - t) * self.lag_a
+                           for w, t in zip(self._omega, self._target, strict=True)]
+        else:
+            self._omega = [np.where(self.has_lag, t + (w - t) * self.lag_a, t)
+                           for w, t in zip(self._omega, self._target, strict=True)]
         return self._rotors(self._omega)
 
     def _rotors(self, w: list[Arr]) -> PlantInput:
@@ -705,9 +710,9 @@ class Group:
             ex, ey, ez = errs[0], errs[1], errs[2]
             for i in range(3):
                 np.subtract(x[i], ref.pos_enu_m[i], out=errs[i])
-            total = x[0]
-            for a in x[1:]:
-                total = total + a
+            total = x[0] + x[1]
+            for a in x[2:]:
+                np.add(total, a, out=total)
             ok = (ex * ex + ey * ey + ez * ez <= bound2) & np.isfinite(total)
             if not ok.all():
                 dead[(dead < 0) & ~ok] = k

@@ -73,18 +73,19 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
     sf, cf = sin(phi), cos(phi)
     st, ct = sin(th), cos(th)
     sp, cp = sin(psi), cos(psi)
-    wg = u.rotor_speed_sum_rad_s
+    thrust, tau_x, tau_y, tau_z, wg = u
     qs_rc = Q * sf + R * cf
+    sf_st, cf_st = sf * st, cf * st
     out = [
-        ct * cp * vu + (sf * st * cp - cf * sp) * vv + (cf * st * cp + sf * sp) * vw,  # (14)
-        ct * sp * vu + (sf * st * sp + cf * cp) * vv + (cf * st * sp - sf * cp) * vw,  # (15)
+        ct * cp * vu + (sf_st * cp - cf * sp) * vv + (cf_st * cp + sf * sp) * vw,  # (14)
+        ct * sp * vu + (sf_st * sp + cf * cp) * vv + (cf_st * sp - sf * cp) * vw,  # (15)
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
         R * vv - Q * vw + g * st,  # (17)
         P * vw - R * vu - g * sf * ct,  # (18)
-        Q * vu - P * vv - g * cf * ct + u.thrust_n * inv_mass,  # (19)
-        a1 * Q * R + u.torque_x_nm * inv_ixx - a2 * Q * wg,  # (20)
-        b1 * P * R + u.torque_y_nm * inv_iyy + b2 * P * wg,  # (21)
-        d1 * P * Q + u.torque_z_nm * inv_izz,  # (22)
+        Q * vu - P * vv - g * cf * ct + thrust * inv_mass,  # (19)
+        a1 * Q * R + tau_x * inv_ixx - a2 * Q * wg,  # (20)
+        b1 * P * R + tau_y * inv_iyy + b2 * P * wg,  # (21)
+        d1 * P * Q + tau_z * inv_izz,  # (22)
         P + qs_rc * st / ct,  # (23)
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
