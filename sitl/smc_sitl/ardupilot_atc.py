@@ -23,9 +23,23 @@ the next loop (``ModeGuided::angle_control_run``). Sources, ArduPilot master (li
   actuator value into thrust).
 
 Not modelled: battery-voltage and air-density compensation (``get_compensation_gain`` = 1, the
-plant has no sag), thrust boost on motor loss, SMAX/PDMX/notch filters, the landed gain
-reduction, the throttle low-pass (PILOT_THR_FILT 0 = off). The throttle/attitude mix is
-ATC_THR_MIX_MAX, what ``Copter::update_throttle_mix`` sets in flight in GUIDED.
+plant has no sag). The shared log's ArduCopter had it on (MOT_BAT_VOLT_MAX 12.8, MOTB.LiftMax
+0.97-1.0, BAT.Volt 12.6 throughout); applied simply (1/LiftMax, 1/air-density ratio 0.945 on
+the mixer input, the battery ratio on the curve) it changes the unsaturated steps' output match
+by 0.001 rms and breaks the steps with motors at MOT_SPIN_MAX (pitch 52.79 s never rises), so
+how it meets the limits would have to be modelled too. Nor: thrust boost on motor loss,
+SMAX/PDMX/notch filters (0 in the log), the landed gain reduction and the landed I-term relax
+(``make_safe_ground_handling``), the throttle low-pass (PILOT_THR_FILT 0 = off). The
+throttle/attitude mix is ATC_THR_MIX_MAX, what ``Copter::update_throttle_mix`` sets in flight
+in GUIDED.
+
+Replaying a DataFlash log (:meth:`ArduCopterATC.update` with ``gyro_filtered``,
+:meth:`ArduCopterATC.set_attitude_target`, :meth:`ArduCopterATC.set_rate_target`,
+:meth:`ArduCopterATC.match_rate_outputs`, :meth:`ArduCopterATC.prime_gyro_filter`): RATE.R is
+already INS_GYRO_FILTER's output (``AP_AHRS::get_gyro_latest``, what ``rate_controller_run``
+uses), so it must not be filtered again: a second 20 Hz Butterworth delays it by its group
+delay sqrt(2) / (2 pi 20 Hz) = 11 ms, and held on the shared log the roll output RATE.ROut is
+then missed by 0.24 rms instead of 0.011.
 
 Frames: the interface is ENU/FLU (:mod:`smc_offboard.frames`); inside, NED/FRD as ArduPilot.
 """
@@ -33,6 +47,7 @@ Frames: the interface is ENU/FLU (:mod:`smc_offboard.frames`); inside, NED/FRD a
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from smc_offboard import allocation
@@ -405,15 +420,46 @@ class ArduCopterATC:
         replayed DataFlash log holds the controller on the autopilot's own target with this."""
         self._att_target = quat_enu_to_ned(quat_normalise(attitude_flu))
 
+    def set_rate_target(self, rates_flu: Vec3) -> None:
+        """Put the rate PIDs' target for the next loop (``_ang_vel_body``, RATE.RDes/PDes/YDes)
+        at ``rates_flu`` (FLU rad/s): a replay holds the rate loop on the autopilot's own
+        target with this, after :meth:`update` has computed the model's."""
+        self._rate_target = flu_to_frd(rates_flu)
+
+    def prime_gyro_filter(self, rates_flu: Sequence[Vec3], dt_s: float) -> None:
+        """Run INS_GYRO_FILTER from rest over the body rates ``rates_flu`` (FLU rad/s, one per
+        ``dt_s``) and nothing else: the filter's state when a replay hands the loop over to a
+        plant whose true rates these were (:attr:`gyro_flu` is its last output)."""
+        self._gyro_filter.reset()
+        for w in rates_flu:
+            self._gyro = self._gyro_filter.apply(flu_to_frd(w), dt_s)
+
+    def match_rate_outputs(self, outputs: Vec3) -> None:
+        """Move each rate PID's integrator (within +-IMAX) so that the last loop's output
+        :attr:`rate_out` (P + I + D + FF) becomes ``outputs``, ArduPilot's roll / pitch / yaw
+        (RATE.ROut/POut/YOut): a replayed DataFlash log, which has no PIDR/PIDP/PIDY at
+        LOG_BITMASK 176127, holds the rate loops on the autopilot's own integrators with this."""
+        for pid, want, have in zip(self._pids, outputs, self.rate_out, strict=True):
+            imax = pid.g.imax
+            pid.integrator = min(max(pid.integrator + want - have, -imax), imax)
+
     def update(self, s: VehicleState, dt_s: float, *, attitude_flu: Quat | None,
-               rates_flu: Vec3 | None, throttle: float) -> Command:
-        """One fast loop; raises ValueError for a non-finite input or dt <= 0."""
+               rates_flu: Vec3 | None, throttle: float, gyro_filtered: bool = False) -> Command:
+        """One fast loop; raises ValueError for a non-finite input or dt <= 0.
+
+        ``gyro_filtered``: the state's body rates are already INS_GYRO_FILTER's output (RATE.R of
+        a replayed log) and are used as they are; the filter restarts on them, so that a loop
+        without the flag continues from there (``LowPassFilter2p::reset(sample)``)."""
         vals = [dt_s, throttle, *(attitude_flu or ()), *(rates_flu or ())]
         if not all(math.isfinite(v) for v in vals) or dt_s <= 0.0:
             raise ValueError(f"ArduCopterATC.update: bad input dt={dt_s} attitude={attitude_flu} "
                              f"rates={rates_flu} throttle={throttle}")
         att_body = quat_enu_to_ned(quat_from_euler(s.euler_rad))
-        self._gyro = self._gyro_filter.apply(flu_to_frd(s.rates_flu_rad_s), dt_s)
+        if gyro_filtered:
+            self._gyro_filter.reset()
+            self._gyro = flu_to_frd(s.rates_flu_rad_s)
+        else:
+            self._gyro = self._gyro_filter.apply(flu_to_frd(s.rates_flu_rad_s), dt_s)
         if self._fresh:
             self._relax(att_body)
             self._set_throttle_out(throttle, att_body)
