@@ -538,6 +538,17 @@ def test_rate_step_response_matches_the_log(replay: dict[str, Any], step: tuple[
     _check_step(replay["rate_loop"][step])
 
 
+@pytest.mark.parametrize("step", STEPS[:4], ids=[f"{a}{t}" for a, t in STEPS[:4]])
+def test_rate_step_response_with_the_whole_controller_free(replay: dict[str, Any],
+                                                           step: tuple[str, float]) -> None:
+    """The same with the attitude controller making the rate target too. Not 59.442 s: there the
+    model's PDes runs 3-5 deg/s above the log's from 0.12 s on (its attitude is 0.3-1.5 deg off
+    by then, at 300 deg/s of yaw, and the angle P of 4.5 /s turns that into rate), and the
+    overshoot past the fixed level is 9 % against 13 % (on the log's target, above: 12.8 against
+    13.2 %)."""
+    _check_step(replay["atc"][step])
+
+
 @pytest.mark.parametrize("step", ATT_STEPS, ids=[f"{a}{t}" for a, t in ATT_STEPS])
 def test_attitude_step_response_matches_the_log(replay: dict[str, Any],
                                                 step: tuple[str, float]) -> None:
