@@ -103,6 +103,27 @@ def quat_rotate(q: Quat, v: Vec3) -> Vec3:
             vz + w * tz + x * ty - y * tx)
 
 
+def quat_from_rotation_vector(v: Vec3) -> Quat:
+    """The rotation by |v| (rad) about ``v``: ``exp(v / 2)``."""
+    angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if angle < 1e-12:
+        return (1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2])
+    s = math.sin(0.5 * angle) / angle
+    return (math.cos(0.5 * angle), s * v[0], s * v[1], s * v[2])
+
+
+def rotation_vector(q: Quat) -> Vec3:
+    """The rotation vector (axis times angle, the angle wrapped to (-pi, pi]) of unit ``q``:
+    ``2 log q``, the inverse of :func:`quat_from_rotation_vector`."""
+    w, x, y, z = q
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        k = 2.0 if w >= 0.0 else -2.0
+        return (k * x, k * y, k * z)
+    k = wrap_pi(2.0 * math.atan2(n, w)) / n
+    return (k * x, k * y, k * z)
+
+
 def quat_from_euler(e: Vec3) -> Quat:
     """ZYX Euler (roll, pitch, yaw) -> body-to-world unit quaternion ``qz qy qx``."""
     hr, hp, hy = 0.5 * e[0], 0.5 * e[1], 0.5 * e[2]

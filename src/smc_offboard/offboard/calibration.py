@@ -47,7 +47,8 @@ PX4_PARAMS = ("MPC_THR_HOVER", "MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRAT
 ARDUPILOT_PARAMS = ("MOT_THST_HOVER", "ATC_RATE_R_MAX", "ATC_RATE_P_MAX", "ATC_RATE_Y_MAX",
                     "ATC_ACCEL_R_MAX", "ATC_ACCEL_P_MAX", "ATC_ACCEL_Y_MAX", "ATC_ACC_R_MAX",
                     "ATC_ACC_P_MAX", "ATC_ACC_Y_MAX", "ANGLE_MAX", "ATC_ANGLE_MAX",
-                    "GUID_OPTIONS", "ATC_ANG_RLL_P", "ATC_ANG_PIT_P", "ATC_ANG_YAW_P")
+                    "GUID_OPTIONS", "ATC_ANG_RLL_P", "ATC_ANG_PIT_P", "ATC_ANG_YAW_P",
+                    "MOT_SPOOL_TIME")
 
 #: GUID_OPTIONS bit 3: SET_ATTITUDE_TARGET's thrust is thrust (else a climb-rate stick).
 GUID_THRUST_AS_THRUST = 8
@@ -195,23 +196,6 @@ def thrust_scale(vehicle: VehicleParams, limits: Limits) -> ThrustScale:
     return ThrustScale(weight / hover, hover, name, own, warning)
 
 
-#: ArduCopter integrates GUIDED body rates into its own attitude target and closes ATC_ANG_*_P
-#: around it (``input_rate_bf_roll_pitch_yaw``): the offboard's attitude loop sits outside a
-#: loop of that bandwidth and keeps its slope to this fraction of it (at the full gain the
-#: weakly actuated yaw, behind ATC_RAT_YAW_FLTE 2.5 Hz and a 270 deg/s^2 slew, limit-cycles at
-#: ~1 Hz, +-0.2 rad). PX4 takes offboard rates straight into its rate loop: the full gain.
-ARDUPILOT_RATE_SLOPE_FRACTION = 0.5
-
-
-def rate_output_slope(autopilot: int, attitude_gain: Vec3) -> Vec3:
-    """The largest slope (1/s, roll, pitch, yaw) of the ``rates`` output's attitude feedback
-    at zero error that ``autopilot``'s rate input follows (inf: no limit)."""
-    if autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
-        k = ARDUPILOT_RATE_SLOPE_FRACTION
-        return (k * attitude_gain[0], k * attitude_gain[1], k * attitude_gain[2])
-    return attitude_gain
-
-
 def rate_surface_delta(c: float, delta: float, gain_max: float) -> float:
     """The regularisation delta of ``sig(e) = e (e^2 + delta^2)^(-1/4)`` that keeps the
     manifold rate's slope at e = 0, ``c / sqrt(delta)``, within ``gain_max`` (1/s); beyond
@@ -291,7 +275,7 @@ def limit_tilt(phi: float, theta: float, tilt_max: float) -> tuple[float, float]
     return lo * phi, lo * theta
 
 
-__all__ = ["ARDUPILOT_PARAMS", "ARDUPILOT_RATE_SLOPE_FRACTION", "GUID_THRUST_AS_THRUST",
+__all__ = ["ARDUPILOT_PARAMS", "GUID_THRUST_AS_THRUST",
            "Limits", "PX4_PARAMS", "RateLimiter", "ThrustScale", "calibration_record",
-           "limit_tilt", "limits_from_params", "params_for", "rate_output_slope",
+           "limit_tilt", "limits_from_params", "params_for",
            "rate_surface_delta", "thrust_scale"]

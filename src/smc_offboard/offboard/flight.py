@@ -53,6 +53,7 @@ from smc_offboard.log_schema import (
     PHASES,
     START_PREFIX,
 )
+from smc_offboard.offboard.ardupilot_target import ArduCopterRateTarget, relaxed_s
 from smc_offboard.offboard.autopilot import (
     PX4_LAST_ACTUATOR,
     FirmwareVersion,
@@ -67,7 +68,6 @@ from smc_offboard.offboard.calibration import (
     calibration_record,
     limits_from_params,
     params_for,
-    rate_output_slope,
     rate_surface_delta,
     thrust_scale,
 )
@@ -272,6 +272,8 @@ class OffboardFlight:
         self.params: ParamClient | None = None
         self.params_read: dict[str, float] = {}
         self.rate_limiter = RateLimiter(self.limits)
+        #: ArduCopter's integrated attitude target under the rates output, predicted
+        self.ap_target: ArduCopterRateTarget | None = None
         self.warnings: list[str] = []
         self.rate_surfaces: list[str] = []  # what _match_rate_loop changed
         self._restore: tuple[str, float] | None = None  # a parameter set by us, old value
@@ -517,6 +519,10 @@ class OffboardFlight:
             self._check_guid_options()
         self.scale = thrust_scale(self.vehicle, self.limits)
         self.rate_limiter = RateLimiter(self.limits)
+        gain = self.limits.attitude_gain
+        if (self.output == "rates" and self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA
+                and all(math.isfinite(k) for k in gain)):
+            self.ap_target = ArduCopterRateTarget(gain)
         if self.scale.warning is not None:
             self._warn(self.scale.warning)
         tilt = self.limits.tilt_max_rad
@@ -529,16 +535,17 @@ class OffboardFlight:
 
     def _match_rate_loop(self) -> None:
         """``rates`` on PX4 1.14+ and ArduPilot: the manifold rates' slope at zero error kept
-        at what the autopilot's rate input follows (:func:`rate_output_slope`: its attitude
-        gain MC_*_P, half of ATC_ANG_*_P; :func:`rate_surface_delta`). PX4 <= 1.13 (the
+        within what the autopilot's rate loop is tuned to follow, its attitude gain MC_*_P or
+        ATC_ANG_*_P (:func:`rate_surface_delta`; on ArduCopter its own angle loop is
+        cancelled, :mod:`~smc_offboard.offboard.ardupilot_target`). PX4 <= 1.13 (the
         built-in SITL, whose rate loop follows the law's own slope) keeps the law as it is."""
         ctrl = self.ctrl
         if self.output != "rates" or not self._mode_first():
             return
-        slopes = rate_output_slope(self.autopilot, self.limits.attitude_gain)
+        slopes = self.limits.attitude_gain
         if isinstance(ctrl, HardwareSOSMC):
             ctrl.follow_rate_loop(slopes, integrates_rates=(
-                self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA))
+                self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA and self.ap_target is None))
             self.rate_surfaces = [f"{a} slope <= {k:g} /s" for a, k in
                                   zip(("phi", "theta", "psi"), slopes, strict=True)
                                   if math.isfinite(k)]
@@ -796,7 +803,7 @@ class OffboardFlight:
                 raise FlightAborted(f"controller fault: non-finite command at t = {s.t_s:.3f} "
                                     "s", EXIT_CONTROLLER)
             assert self.output is not None
-            sp = self._make_setpoint(cmd, status, dt)
+            sp = self._make_setpoint(s, cmd, status, dt)
         msg = self._setpoint_message(sp, s.t_s)
         self.port.send(msg)
         self.last_setpoint = msg
@@ -806,9 +813,11 @@ class OffboardFlight:
             self._log_text(END_TEXT)
             self._enter("landing", s)
 
-    def _make_setpoint(self, cmd: Command, status: ControlStatus, dt: float) -> Setpoint:
+    def _make_setpoint(self, s: VehicleState, cmd: Command, status: ControlStatus,
+                       dt: float) -> Setpoint:
         """The output's setpoint; SET_ATTITUDE_TARGET scaled to the autopilot's hover throttle,
-        its tilt and body rates kept within the autopilot's limits."""
+        its tilt and body rates kept within the autopilot's limits; on ArduCopter the rates
+        cancel its angle loop on its own integrated target (:mod:`.ardupilot_target`)."""
         assert self.output is not None
         if self.scale is None:
             return make_setpoint(self.output, cmd, status, self.fs)
@@ -816,9 +825,26 @@ class OffboardFlight:
         sp = make_setpoint(self.output, cmd, status, fs, self.limits.tilt_max_rad,
                            self.limits.thrust_range, self._feedforward())
         if isinstance(sp, AttitudeSetpoint) and self.output == "rates":
-            sp = replace(sp, body_rates_frd_rad_s=self.rate_limiter(sp.body_rates_frd_rad_s,
-                                                                     dt))
+            rates = sp.body_rates_frd_rad_s
+            tgt = self.ap_target
+            if tgt is not None and self._arducopter_relaxed(s):
+                tgt.relax()
+            elif tgt is not None:
+                rates = frames.flu_to_frd(tgt.rates(s.euler_rad, frames.frd_to_flu(rates), dt))
+            rates = self.rate_limiter(rates, dt)
+            if tgt is not None:
+                tgt.sent(frames.frd_to_flu(rates))
+            sp = replace(sp, body_rates_frd_rad_s=rates)
         return sp
+
+    def _arducopter_relaxed(self, s: VehicleState) -> bool:
+        """Whether ArduCopter holds its attitude target on the vehicle now: before the
+        take-off, and through its arming delay and spool-up after arming on the ground
+        (:func:`~smc_offboard.offboard.ardupilot_target.relaxed_s` from the arming)."""
+        if self.phase not in ("takeoff", "scenario"):
+            return True
+        return (self.phase == "takeoff" and not self._armed_at_start
+                and s.t_s - self.phase_t0 < relaxed_s(self.params_read))
 
     def _feedforward(self) -> tuple[Vec3, Vec3, str] | None:
         """The ``attitude`` output's Euler-rate feed-forward, for a controller that gives one

@@ -119,9 +119,7 @@ def attitude_feedforward(att_ref: Vec3, euler_rate_ff: Vec3, gain: Vec3, style: 
     rest = attitude_solve.body_rates(trig, (dphi, dth, 0.0))
     v = tuple(r / k if math.isfinite(k) and k > 0.0 else 0.0
               for r, k in zip(rest, gain, strict=True))
-    half = 0.5 * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    k = 0.5 * (math.sin(half) / half if half > 1e-12 else 1.0)
-    lead = (math.cos(half), k * v[0], k * v[1], k * v[2])
+    lead = frames.quat_from_rotation_vector((v[0], v[1], v[2]))
     q = frames.quat_mul(frames.quat_from_euler(att_ref), lead)
     return (frames.euler_from_quat(q), frames.flu_to_frd((0.0, 0.0, dpsi)),
             IGNORE_ROLL_PITCH_RATES)
