@@ -36,6 +36,7 @@ from typing import Any
 from smc_offboard import flight_modes as fm
 from smc_offboard.control.px4_cascade import PositionControl
 from smc_offboard.frames import Quat, quat_from_euler
+from smc_offboard.offboard.ardupilot_target import ARMING_DELAY_S
 from smc_offboard.params import PARAMS_DIR, ParamError, VehicleParams, load, px4_param
 from smc_offboard.types import Command, Vec3, VehicleState
 from smc_sitl import mavlink_link as ml
@@ -541,17 +542,14 @@ class ArduCopterCommander(Commander):
 
 
 # ----------------------------------------------------------------------------------- flight
-#: ArduCopter's ARMING_DELAY_SEC (config.h): after arming the motors stay at ground idle this
-#: long (``ap.in_arming_delay``, motors.cpp), then spool up over MOT_SPOOL_TIME.
-ARMING_DELAY_S = 2.0
 
 
 class ArduCopterFlight(FlightControl):
     """The flight modes' ArduCopter rules over the shared loops; the attitude output of every
     mode goes through ``ArduCopterATC`` (:mod:`smc_sitl.ardupilot_atc`) when it is there.
 
-    * Armed on the ground: :data:`ARMING_DELAY_S` at ground idle, then MOT_SPOOL_TIME of
-      spool-up with zero throttle and the attitude controller relaxed
+    * Armed on the ground: ARMING_DELAY_SEC (:data:`ARMING_DELAY_S`) at ground idle, then
+      MOT_SPOOL_TIME of spool-up with zero throttle and the attitude controller relaxed
       (``zero_throttle_and_relax_ac`` until THROTTLE_UNLIMITED): no thrust, whatever the
       mode, for 2.5 s by default (the shared DataFlash log: take-off 2.5 s after arming).
 
