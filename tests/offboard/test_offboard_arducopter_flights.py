@@ -1,0 +1,77 @@
+"""``smc-offboard --controller sosmc_hw --output rates`` flying the ArduCopter personality
+(ArduPilot's default quad, GUID_OPTIONS 8 set by ``--set-guid-options``) from the ground under
+s3's d4 = 2.5 sin 3t, whose mismatched part (2.5 rad/s in phi', theta') turns the vehicle and
+not ArduCopter's integrated attitude target.
+
+Closed form of ArduCopter's angle loop alone on that target: ATC_ANG_RLL_P = 4.5 /s against a
+2.5 rad/s kinematic disturbance at 3 rad/s leaves an attitude error of amplitude
+2.5 / |3j + 4.5| = 0.46 rad (RMS 0.33 rad), and it fights the offboard's loop (the take-off
+used to stall). With that loop cancelled (``offboard/ardupilot_target.py``) and the observed
+disturbance fed forward the error must be under a third of it, and the flight must take off,
+track, land and disarm.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+os.environ.setdefault("MAVLINK20", "1")
+from offboard_helpers import short_scenario  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.params import PARAMS_DIR  # noqa: E402
+
+pytestmark = pytest.mark.loopback
+
+#: RMS roll/pitch error of ArduCopter's angle P alone under d4's mismatched part.
+ANGLE_LOOP_RMS_RAD = 2.5 / math.hypot(3.0, 4.5) / math.sqrt(2.0)
+
+
+def _fast_ekf(root: Path) -> Path:
+    """params/ with the SITL's EKF origin and position estimate after 1.0 / 1.5 s (instead
+    of the shared log's 20 / 41.5 s)."""
+    d = root / "params"
+    shutil.copytree(PARAMS_DIR, d)
+    path = d / "ardupilot.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["ekf"].update(origin_s=1.0, warmup_s=1.5)
+    path.write_text(yaml.safe_dump(data))
+    return d
+
+
+def _last_heartbeat_armed(tlog: Path) -> bool:
+    m = mavutil.mavlink_connection(str(tlog))
+    armed = None
+    while (msg := m.recv_match(type="HEARTBEAT")) is not None:
+        if msg.get_srcComponent() == 1 and msg.autopilot == 3:
+            armed = bool(msg.base_mode & 128)
+    assert armed is not None, "no autopilot HEARTBEAT in the log"
+    return armed
+
+
+def test_sosmc_hw_rates_fly_s3_on_arducopter_from_the_ground(capsys, tmp_path):
+    sc = short_scenario(tmp_path, "s3", 8.0)
+    out = tmp_path / "rates"
+    rc = main(["--sitl", "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad",
+               "--set-guid-options", "--params", str(_fast_ekf(tmp_path)),
+               "--controller", "sosmc_hw", "--output", "rates", "--scenario", str(sc),
+               "--json", "--quiet", "--no-figures", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    m = json.loads(captured.out.strip().splitlines()[-1])
+    assert m["completed"]
+    assert not _last_heartbeat_armed(out / "flight.tlog")  # landed and disarmed
+    h = np.load(out / "history.npz")
+    e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
+    rms = float(np.sqrt(np.mean(e_att**2)))
+    assert rms < 0.3 * ANGLE_LOOP_RMS_RAD, (rms, ANGLE_LOOP_RMS_RAD)
+    assert max(m["rmse"][k] for k in ("x", "y", "z")) < 0.1, m["rmse"]
