@@ -11,7 +11,8 @@ the samples each: both cores, as the campaign's two Dask workers; the goal's fig
 scalar figures are :func:`smc_offboard.batch.run_scalar` on a few of the same samples
 (``sim.simulate`` with its history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it.
 Wall time and CPU time (this process's; the workers' own for the two processes) are both
-printed, with the load average: the machine is shared.
+printed, with the load average: the machine is shared. Whether ``atan2`` runs compiled (numba,
+the ``campaign`` extra) is printed first; its compilation is done before the timings.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from smc_offboard import params
-from smc_offboard.batch import SimSetup, run_batch, run_scalar
+from smc_offboard.batch import SimSetup, arrays, run_batch, run_scalar
 from smc_offboard.sim import simulate
 
 GOAL = 2_000_000
@@ -75,7 +76,9 @@ def main() -> None:
     plant_hz = round(1.0 / params.load_scenario(a.scenario).ts_s)
     mixed = [r for r in range(50, 1001) if plant_hz % r == 0]
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores; {a.samples} samples "
-          f"of {a.scenario} {a.controller} {a.actuator}, {a.seconds:g} s each")
+          f"of {a.scenario} {a.controller} {a.actuator}, {a.seconds:g} s each; atan2 "
+          f"{'compiled by numba' if arrays.compiled_atan2() else 'mapped (numba not installed)'}")
+    run_batch(samples(2, [1000], a, 1))  # imports and numba's compilation out of the timings
     for label, rates, threads in (("1 kHz", [1000], 1), (f"rates {mixed}", mixed, 1),
                                   ("1 kHz, 2 threads", [1000], 2)):
         setups = samples(a.samples, rates, a, 1)
@@ -108,6 +111,7 @@ def main() -> None:
         best = max(best, round(sc.duration_s / sc.ts_s) / r.wall_s)
     print(f"sim.simulate (s3, sosmc, ideal, recording, as bench/sim_speed.py): {best:,.0f} "
           f"steps/s (goal 50,000)")
+    print(f"load average {os.getloadavg()[0]:.2f} at the end")
 
 
 if __name__ == "__main__":

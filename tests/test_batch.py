@@ -258,3 +258,24 @@ def test_array_helpers_are_their_scalar_originals() -> None:
         assert wrapped[i] == frames.wrap_pi(float(a[i]))
         assert angles[i] == math.atan2(float(a[i]), float(b[i]))
         assert wg[i] == allocation.rotor_speed_sum(tuple(float(s[i]) for s in sq))
+
+
+def test_atan2_compiled_and_mapped_are_math_atan2() -> None:
+    """Both ways of arrays.atan2 (numba's compiled loop when installed, the map otherwise)
+    give libm's values, signed zeros, infinities and NaN included."""
+    rng = np.random.default_rng(5)
+    y = np.concatenate([rng.normal(0.0, 3.0, 500), [0.0, -0.0, 0.0, -0.0, 1.0, np.inf, np.nan]])
+    x = np.concatenate([rng.normal(0.0, 3.0, 500), [1.0, 1.0, -1.0, -1.0, -np.inf, np.inf, 1.0]])
+    ref = [math.atan2(a, b) for a, b in zip(y.tolist(), x.tolist(), strict=True)]
+    loops = [arrays._atan2_into]
+    compiled = arrays.compiled_atan2()
+    if compiled is not None:
+        loops.append(compiled)
+    for loop in loops:
+        out = np.empty(len(y))
+        loop(y, x, out)
+        for got, want in zip(out.tolist(), ref, strict=True):
+            assert got == want or (math.isnan(got) and math.isnan(want))
+            assert math.copysign(1.0, got) == math.copysign(1.0, want)
+    got = arrays.atan2(y, x)
+    assert [v for v in got.tolist() if not math.isnan(v)] == [v for v in ref if not math.isnan(v)]

@@ -16,23 +16,30 @@ from smc_offboard.params import Disturbance, PulseDisturbance
 DisturbanceFn = Callable[[float], tuple[float, ...] | None]
 
 
-def _value(d: Disturbance, t: float) -> float:
-    if isinstance(d, PulseDisturbance):
-        return d.amplitude if d.start_s <= t < d.stop_s else 0.0
-    return d.amplitude * math.sin(d.omega_rad_s * t + d.phase_rad)
-
-
 def make_disturbance(ds: Sequence[Disturbance]) -> DisturbanceFn:
     """t -> 12 additive terms for :func:`~smc_offboard.model.dynamics.derivatives` (None = 0)."""
     if not ds:
         return lambda t: None
-    idx = [[c - FIRST_CHANNEL_EQ for c in d.channels] for d in ds]
+    # per disturbance: pulse = amplitude on [start, stop), sine = amplitude sin(omega t + phase)
+    terms = [(isinstance(d, PulseDisturbance), d.amplitude, getattr(d, "start_s", 0.0),
+              getattr(d, "stop_s", 0.0), getattr(d, "omega_rad_s", 0.0),
+              getattr(d, "phase_rad", 0.0), [c - FIRST_CHANNEL_EQ for c in d.channels])
+             for d in ds]
+    sin = math.sin
 
     def at(t: float) -> tuple[float, ...] | None:
         out = [0.0] * 12
-        for d, channels in zip(ds, idx, strict=True):
-            val = _value(d, t)
+        for pulse, amplitude, start, stop, omega, phase, channels in terms:
+            if pulse:
+                val = amplitude if start <= t < stop else 0.0
+            else:
+                val = amplitude * sin(omega * t + phase)
             for i in channels:
                 out[i] += val
         return tuple(out)
     return at
+
+
+def disturbed_states(ds: Sequence[Disturbance]) -> tuple[int, ...]:
+    """The state indices (channel - 14) that ``ds`` enter, in increasing order."""
+    return tuple(sorted({c - FIRST_CHANNEL_EQ for d in ds for c in d.channels}))

@@ -7,7 +7,6 @@ reader, so that metrics and figures are computed one way for all of them.
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from itertools import chain
 from pathlib import Path
 from typing import Any
 
@@ -38,8 +37,7 @@ class Recorder:
         width = len(self.columns)
         if any(len(r) != width for r in self.rows):
             raise ValueError(f"every row must have {width} values")
-        data = np.fromiter(chain.from_iterable(self.rows), float,
-                           len(self.rows) * width).reshape(-1, width)
+        data = np.array(self.rows, dtype=float).reshape(-1, width)
         return {c: data[:, i] for i, c in enumerate(self.columns)}
 
 

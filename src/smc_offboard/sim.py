@@ -17,7 +17,7 @@ import numpy as np
 
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
 from smc_offboard.control import make_controller
-from smc_offboard.disturbances import make_disturbance
+from smc_offboard.disturbances import disturbed_states, make_disturbance
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import COLUMNS, Recorder
 from smc_offboard.model.actuators import make_actuator
@@ -174,10 +174,16 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
             d = extra if d is None else tuple(a + b for a, b in zip(d, extra, strict=True))
         return derivatives(xs, u, consts, d)  # type: ignore[arg-type]
 
-    if not world_active:  # no extra terms ever
+    disturbed = disturbed_states(scenario.disturbances)
+    if not world_active:  # no extra terms ever: the disturbance added where it enters
 
         def f(t: float, xs: State) -> State:
-            return derivatives(xs, u, consts, dist(t))  # type: ignore[arg-type]
+            dx = derivatives(xs, u, consts)  # type: ignore[arg-type]
+            if disturbed:
+                d = dist(t)
+                for i in disturbed:
+                    dx[i] = dx[i] + d[i]  # type: ignore[index]
+            return dx
 
     record = rec.rows.append
     s: VehicleState | None = None

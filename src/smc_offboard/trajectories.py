@@ -15,26 +15,30 @@ def helix(p: HelixTrajectory) -> TrajectoryFn:
     """(x0 + r cos wt, y0 + r sin wt, z0 + vz t): scenario 1 (errata proposal)."""
     r, w, vz = p.radius_m, p.omega_rad_s, p.climb_m_s
     cx, cy, cz = p.center_enu_m
+    cz0, yaw = cz + p.z0_m, p.yaw_rad
+    nrw, rw = -r * w, r * w
+    nrww = nrw * w
 
     def at(t: float) -> Reference:
         c, s = math.cos(w * t), math.sin(w * t)
-        return Reference((cx + r * c, cy + r * s, cz + p.z0_m + vz * t),
-                         (-r * w * s, r * w * c, vz),
-                         (-r * w * w * c, -r * w * w * s, 0.0), p.yaw_rad)
+        return Reference((cx + r * c, cy + r * s, cz0 + vz * t), (nrw * s, rw * c, vz),
+                         (nrww * c, nrww * s, 0.0), yaw)
     return at
 
 
 def viviani(p: VivianiTrajectory) -> TrajectoryFn:
     """Viviani's curve: (a(1 + cos s), a sin s, z0 + 2a sin(s/2)), s = w t (errata)."""
     a, w = p.a_m, p.omega_rad_s
+    z0, yaw = p.z0_m, p.yaw_rad
+    a2, naw, aw = 2.0 * a, -a * w, a * w
+    naww, hww = naw * w, -0.5 * a * w * w
 
     def at(t: float) -> Reference:
         s = w * t
         c, sn = math.cos(s), math.sin(s)
         ch, sh = math.cos(0.5 * s), math.sin(0.5 * s)
-        return Reference((a * (1.0 + c), a * sn, p.z0_m + 2.0 * a * sh),
-                         (-a * w * sn, a * w * c, a * w * ch),
-                         (-a * w * w * c, -a * w * w * sn, -0.5 * a * w * w * sh), p.yaw_rad)
+        return Reference((a * (1.0 + c), a * sn, z0 + a2 * sh), (naw * sn, aw * c, aw * ch),
+                         (naww * c, naww * sn, hww * sh), yaw)
     return at
 
 

@@ -7,8 +7,8 @@ here repeat their scalar originals operation for operation (same order, same rou
 ``np.where`` for the branches, so that each sample's value is the scalar one bit for bit
 (``tests/test_batch.py`` checks each against its original). Only sin, cos, sqrt, fmod, the
 four operations, ``np.float_power`` (libm's pow, as Python's ``**``) and ``math.atan2``
-(libm's, mapped over the values or in a loop compiled by numba) are used: numpy's SIMD ``power``, ``arctan2`` and ``exp`` round
-differently from libm.
+(libm's, mapped over the values or in a loop compiled by numba) are used: numpy's SIMD
+``power``, ``arctan2`` and ``exp`` round differently from libm.
 """
 
 from __future__ import annotations
@@ -73,13 +73,13 @@ def col(values: Sequence[float]) -> Arr:
 
 
 def _atan2_into(y: Arr, x: Arr, out: Arr) -> None:
-    """``out[i] = math.atan2(y[i], x[i])``: the loop numba compiles (:func:`_compiled_atan2`)."""
+    """``out[i] = math.atan2(y[i], x[i])``: the loop numba compiles (:func:`compiled_atan2`)."""
     for i in range(out.size):
         out[i] = math.atan2(y[i], x[i])
 
 
 @functools.cache
-def _compiled_atan2() -> Callable[[Arr, Arr, Arr], None] | None:
+def compiled_atan2() -> Callable[[Arr, Arr, Arr], None] | None:
     """:func:`_atan2_into` compiled by numba (the ``campaign`` extra), or None without it.
     numba's ``math.atan2`` is a call to libm's ``atan2``, as Python's is, so the values are the
     same; imported and compiled on first use (about 0.6 s once per process)."""
@@ -95,7 +95,7 @@ def atan2(y: Arr, x: Arr) -> Arr:
     installed (about 5x faster), else mapped over the values (about 1.5x faster than the
     argument of numpy's complex log, which also takes the modulus' log)."""
     yb, xb = np.broadcast_arrays(y, x)
-    loop = _compiled_atan2()
+    loop = compiled_atan2()
     if loop is not None:
         out = np.empty(yb.shape)
         loop(np.ascontiguousarray(yb, dtype=float).ravel(),

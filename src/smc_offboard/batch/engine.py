@@ -211,7 +211,7 @@ class _Disturbance:
         return out
 
     def value(self, t: float) -> Arr:
-        """:func:`smc_offboard.disturbances._value` per sample."""
+        """:func:`smc_offboard.disturbances.make_disturbance`'s value per sample."""
         if self.pulse:
             return np.where((self.start <= t) & (t < self.stop), self.amplitude, 0.0)
         return self.amplitude * np.sin(self.omega * t + self.phase)

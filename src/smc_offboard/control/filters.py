@@ -37,6 +37,7 @@ class CommandFilter:
 
     def __init__(self, omega_rad_s: float, zeta: float) -> None:
         self.omega, self.zeta = omega_rad_s, zeta
+        self._w2, self._2zw = omega_rad_s * omega_rad_s, 2.0 * zeta * omega_rad_s
         self._dt = -1.0
         self._ad: _Mat2 = ((1.0, 0.0), (0.0, 1.0))
         self._bd = (0.0, 0.0)
@@ -69,12 +70,11 @@ class CommandFilter:
         if dt != self._dt:
             self._discretise(dt)
         (a00, a01), (a10, a11) = self._ad
+        b0, b1 = self._bd
         x, v = self._x, self._v
-        self._x = a00 * x + a01 * v + self._bd[0] * u
-        self._v = a10 * x + a11 * v + self._bd[1] * u
-        w = self.omega
-        acc = w * w * (u - self._x) - 2.0 * self.zeta * w * self._v
-        return self._x, self._v, acc
+        self._x = nx = a00 * x + a01 * v + b0 * u
+        self._v = nv = a10 * x + a11 * v + b1 * u
+        return nx, nv, self._w2 * (u - nx) - self._2zw * nv
 
 
 class LowPass:

@@ -68,6 +68,7 @@ class SlidingModeController:
         self.name = name
         self.surfaces = surfaces
         self.beta = beta
+        self._neg_beta = tuple(-b for b in beta)  # -beta sgn(sigma) of (30), (43)
         self.vehicle = vehicle
         self.loop = PositionLoop(position_loop, vehicle.gravity_m_s2)
         self.min_tilt_cos = position_loop.min_tilt_cos
@@ -106,23 +107,25 @@ class SlidingModeController:
         e = (s.pos_enu_m[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
         ed = (s.vel_enu_m_s[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,
               psi_d - r.yaw_rate_rad_s)
-        sigma = [0.0] * 4
-        ueq = [0.0] * 4
-        usw = [0.0] * 4
         hga = self._hga
         if dt != self._dt:
             self._active = tuple(surf.for_period(dt) for surf in self.surfaces)
             self._dt = dt
-        rate = [0.0] * 4
-        for i in range(4):
-            sg, ueq[i], rate[i] = self._active[i].evaluate_with_rate(e[i], ed[i])
-            sw = -self.beta[i] * sgn(sg)
-            if hga is not None:
-                filtered = hga.filters[i].update(sw, dt)
-                if abs(sg) <= hga.sigma_d:
-                    sw = filtered
-            sigma[i] = sg
-            usw[i] = sw
+        # the four channels written out (no per-channel loop: this is the simulator's hot path)
+        f0, f1, f2, f3 = self._active
+        sg0, ueq0 = f0.evaluate(e[0], ed[0])
+        sg1, ueq1, rate1 = f1.evaluate_with_rate(e[1], ed[1])
+        sg2, ueq2, rate2 = f2.evaluate_with_rate(e[2], ed[2])
+        sg3, ueq3, rate3 = f3.evaluate_with_rate(e[3], ed[3])
+        sigma = (sg0, sg1, sg2, sg3)
+        ueq = (ueq0, ueq1, ueq2, ueq3)
+        nb0, nb1, nb2, nb3 = self._neg_beta
+        usw = [nb0 * sgn(sg0), nb1 * sgn(sg1), nb2 * sgn(sg2), nb3 * sgn(sg3)]
+        if hga is not None:
+            for i in range(4):
+                filtered = hga.filters[i].update(usw[i], dt)
+                if abs(sigma[i]) <= hga.sigma_d:
+                    usw[i] = filtered
 
         # altitude, eq (37) in its exact form
         cc = max(cf * ct, self.min_tilt_cos)
@@ -138,12 +141,12 @@ class SlidingModeController:
         tx, ty, tz = attitude_solve.torques(v, (P, Q, R), omega_dot, self._wg)
         cmd = Command(thrust, (tx, ty, tz))
         # the rate command that puts the Euler channels on their manifolds
-        rp = phr_d + rate[1]
-        rt = thr_d + rate[2]
-        ry = r.yaw_rate_rad_s + rate[3]
+        rp = phr_d + rate1
+        rt = thr_d + rate2
+        ry = r.yaw_rate_rad_s + rate3
         rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
         self._wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
-        status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
+        status = ControlStatus(sigma, e, ed, ueq, tuple(usw),  # type: ignore[arg-type]
                                (phr, thr, r.yaw_rad), rates_des)
         return cmd, status
 

@@ -28,6 +28,7 @@ class IdealActuator:
     def __init__(self, vehicle: VehicleParams, real: VehicleParams | None = None) -> None:
         self._p = vehicle
         self._real = None if real is None or real == vehicle else real
+        self._top = vehicle.omega_max_rad_s**2
         self.saturated = False
         self.omega_sq: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
@@ -37,10 +38,9 @@ class IdealActuator:
 
     def apply(self, cmd: Command, dt: float) -> PlantInput:
         tx, ty, tz = cmd.torque_flu_nm
-        self.omega_sq = allocation.inverse((cmd.thrust_n, tx, ty, tz), self._p)
-        top = self._p.omega_max_rad_s**2
-        self.saturated = min(self.omega_sq) < 0.0 or max(self.omega_sq) > top
-        wg = allocation.rotor_speed_sum(self.omega_sq)
+        self.omega_sq = sq = allocation.inverse((cmd.thrust_n, tx, ty, tz), self._p)
+        self.saturated = min(sq) < 0.0 or max(sq) > self._top
+        wg = allocation.rotor_speed_sum(sq)
         if self._real is not None:
             return PlantInput(*allocation.forward(self.omega_sq, self._real), wg)
         return PlantInput(cmd.thrust_n, tx, ty, tz, wg)
