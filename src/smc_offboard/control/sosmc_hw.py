@@ -87,7 +87,8 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        of H1 less the kinematic disturbance delta_hat = z of H9: the body rates that make
        Psi' = W omega + delta follow the manifold. A rate loop behind the link (PX4 1.14+)
        then rejects the mismatched part of d4 too; its matched part (in omega') is the rate
-       loop's own to reject. (Not on ArduCopter: H19.)
+       loop's own to reject. (On ArduCopter the offboard cancels its angle loop first,
+       :mod:`smc_offboard.offboard.ardupilot_target`; where it cannot, H19.)
   (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
        Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
        (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude
@@ -97,9 +98,10 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        delta_i >= (c_i / k_i)^2 (:meth:`HardwareSOSMC.follow_rate_loop`), so that the
        manifold rates ask no more of the rate loop than its own attitude loop would. An
        autopilot that integrates the rates into its own attitude target and pulls the vehicle
-       back onto it (ArduCopter, angle P k) answers delta itself, with an error of
-       delta / (s + k); delta_hat subtracted as well would add to that (about 0.8 delta at
-       3 rad/s, against 0.55 delta without it), so there it is left out.
+       back onto it (ArduCopter, angle P k), where the offboard cannot cancel that loop (its
+       gains not read), answers delta itself, with an error of delta / (s + k); delta_hat
+       subtracted as well would add to that (about 0.8 delta at 3 rad/s, against 0.55 delta
+       without it), so there it is left out.
 
 What it is not: the estimate's own slow error (EKF bias) passes to the true position one to
 one, as for any controller that trusts the estimate.
@@ -354,8 +356,9 @@ class HardwareSOSMC:
         attitude P of ``attitude_gain`` (1/s, roll, pitch, yaw; MC_*_P, ATC_ANG_*_P): the
         manifold rates' slope at e = 0 kept within it, ``delta_i >= (c_i / k_i)^2``.
         ``integrates_rates``: the autopilot integrates the rates into its own attitude target
-        and closes its angle loop on it (ArduCopter's ``input_rate_bf_roll_pitch_yaw``); that
-        loop already answers the kinematic disturbance, so H17's delta_hat is left out."""
+        and closes its angle loop on it (ArduCopter's ``input_rate_bf_roll_pitch_yaw``) and
+        the offboard does not cancel it; that loop already answers the kinematic disturbance,
+        so H17's delta_hat is left out."""
         self._slope_max = attitude_gain
         self._rates_less_delta = 0.0 if integrates_rates else 1.0
         self._dt = -1.0
