@@ -58,9 +58,11 @@ from smc_offboard.frames import (
     quat_conj,
     quat_enu_to_ned,
     quat_from_euler,
+    quat_from_rotation_vector,
     quat_mul,
     quat_normalise,
     quat_rotate,
+    rotation_vector,
     wrap_pi,
 )
 from smc_offboard.params import ArduCopterATCGains, ArduPilotRatePID, VehicleParams
@@ -191,25 +193,6 @@ def _alpha(dt: float, cutoff_hz: float) -> float:
     if cutoff_hz <= 0.0 or dt <= 0.0:
         return 1.0
     return dt / (dt + 1.0 / (2.0 * math.pi * cutoff_hz))
-
-
-def _axis_angle(q: Quat) -> Vec3:
-    """``Quaternion::to_axis_angle``: rotation vector, angle wrapped to (-pi, pi]."""
-    w, x, y, z = q
-    n = math.sqrt(x * x + y * y + z * z)
-    if n == 0.0:
-        return (0.0, 0.0, 0.0)
-    k = wrap_pi(2.0 * math.atan2(n, w)) / n
-    return (x * k, y * k, z * k)
-
-
-def _from_axis_angle(v: Vec3) -> Quat:
-    """``Quaternion::from_axis_angle(Vector3f)``: the rotation by |v| about v."""
-    theta = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if theta == 0.0:
-        return (1.0, 0.0, 0.0, 0.0)
-    s = math.sin(0.5 * theta) / theta
-    return (math.cos(0.5 * theta), v[0] * s, v[1] * s, v[2] * s)
 
 
 # ------------------------------------------------------------------------------ filters
@@ -484,7 +467,7 @@ class ArduCopterATC:
     def _update_attitude_target(self, dt: float) -> None:
         w = self._ang_vel_target
         self._att_target = quat_normalise(quat_mul(
-            self._att_target, _from_axis_angle((w[0] * dt, w[1] * dt, w[2] * dt))))
+            self._att_target, quat_from_rotation_vector((w[0] * dt, w[1] * dt, w[2] * dt))))
 
     def _input_rate_bf(self, rates_flu: Vec3, dt: float) -> None:
         """``input_rate_bf_roll_pitch_yaw_rads``: each body rate slewed by ATC_ACCEL_*_MAX with
@@ -498,8 +481,8 @@ class ArduCopterATC:
                 input_shaping_ang_vel(t, d, a, dt, tc) for t, d, a, tc in
                 zip(self._ang_vel_target, want, self.accel_max_rad_s2, tcs, strict=True))
         else:
-            self._att_target = quat_normalise(quat_mul(
-                self._att_target, _from_axis_angle((want[0] * dt, want[1] * dt, want[2] * dt))))
+            self._att_target = quat_normalise(quat_mul(self._att_target, quat_from_rotation_vector(
+                (want[0] * dt, want[1] * dt, want[2] * dt))))
             self._ang_vel_target = (0.0, 0.0, 0.0)
 
     def _input_quaternion(self, attitude_flu: Quat, rates_flu: Vec3, dt: float) -> None:
@@ -516,14 +499,14 @@ class ArduCopterATC:
         desired = self._desired
         w = quat_rotate(desired, w_body)
         if g.rate_ff_enab:
-            err = _axis_angle(quat_mul(quat_conj(self._att_target), desired))
+            err = rotation_vector(quat_mul(quat_conj(self._att_target), desired))
             self._ang_vel_target = tuple(  # type: ignore[assignment]
                 input_shaping_angle(wrap_pi(e), g.input_tc_s, a, t, d, m, dt) for e, a, t, d, m in
                 zip(err, self.accel_max_rad_s2, self._ang_vel_target, w, rmax, strict=True))
         else:
             self._att_target = desired
             self._ang_vel_target = w
-        self._desired = quat_normalise(quat_mul(desired, _from_axis_angle(
+        self._desired = quat_normalise(quat_mul(desired, quat_from_rotation_vector(
             (w[0] * dt, w[1] * dt, w[2] * dt))))
 
     def _thrust_heading_rotation_angles(self, att_body: Quat) -> Vec3:
@@ -543,10 +526,10 @@ class ArduCopterATC:
             err_angle = 0.0
         self._thrust_error_angle = err_angle
         ax, ay, az = quat_rotate(quat_conj(att_body), axis)
-        corr = _from_axis_angle((ax * err_angle, ay * err_angle, az * err_angle))
-        ex, ey, _ = _axis_angle(corr)
+        corr = quat_from_rotation_vector((ax * err_angle, ay * err_angle, az * err_angle))
+        ex, ey, _ = rotation_vector(corr)
         heading = quat_mul(quat_mul(quat_conj(corr), quat_conj(att_body)), self._att_target)
-        ez = _axis_angle(heading)[2]
+        ez = rotation_vector(heading)[2]
         g = self.gains
         accel_y = min(max(self.accel_max_rad_s2[2] / 2.0, ACCEL_Y_CONTROLLER_MIN),
                       ACCEL_Y_CONTROLLER_MAX)
@@ -556,7 +539,7 @@ class ArduCopterATC:
             if abs(ez) > ez_max:
                 ez = min(max(wrap_pi(ez), -ez_max), ez_max)
                 self._att_target = quat_mul(quat_mul(att_body, corr),
-                                            _from_axis_angle((0.0, 0.0, ez)))
+                                            quat_from_rotation_vector((0.0, 0.0, ez)))
         return (ex, ey, ez)
 
     def _attitude_controller_run_quat(self, att_body: Quat, dt: float) -> None:

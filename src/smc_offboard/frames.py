@@ -104,7 +104,8 @@ def quat_rotate(q: Quat, v: Vec3) -> Vec3:
 
 
 def quat_from_rotation_vector(v: Vec3) -> Quat:
-    """The rotation by |v| (rad) about ``v``: ``exp(v / 2)``."""
+    """The rotation by |v| (rad) about ``v``: ``exp(v / 2)`` (ArduPilot's
+    ``Quaternion::from_axis_angle(Vector3f)``)."""
     angle = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
     if angle < 1e-12:
         return (1.0, 0.5 * v[0], 0.5 * v[1], 0.5 * v[2])
@@ -114,7 +115,8 @@ def quat_from_rotation_vector(v: Vec3) -> Quat:
 
 def rotation_vector(q: Quat) -> Vec3:
     """The rotation vector (axis times angle, the angle wrapped to (-pi, pi]) of unit ``q``:
-    ``2 log q``, the inverse of :func:`quat_from_rotation_vector`."""
+    ``2 log q``, the inverse of :func:`quat_from_rotation_vector` (ArduPilot's
+    ``Quaternion::to_axis_angle``)."""
     w, x, y, z = q
     n = math.sqrt(x * x + y * y + z * z)
     if n < 1e-12:
