@@ -1,8 +1,13 @@
-"""Shared fixtures: the shipped parameter files, loaded once per session."""
+"""Shared fixtures: the shipped parameter files, loaded once per session; the lockstep SITL's
+parameter directory."""
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import pytest
+import yaml
 
 from smc_offboard import params
 
@@ -20,3 +25,25 @@ def position_loop() -> params.PositionLoopParams:
 @pytest.fixture(scope="session")
 def gains() -> dict[str, object]:
     return {name: params.load_gains(name) for name in params.GAINS_CLASSES}
+
+
+def without_lockstep_spin(params_dir: Path) -> Path:
+    """``params_dir``'s sitl.yaml with SIM_LS_SPIN 0: the lockstep SITL sleeps in ``select``
+    for the next setpoint instead of polling for 2 ms first. Lockstep runs do not depend on
+    it (simulated time advances only with setpoints); it is the test machine's CPU: the
+    offboard polls too, and two polling processes beside other work on 2 cores starve each
+    other (a PX4 1.15 s3 flight: 25 s of CPU with the shipped 2 ms, 10 s with 0)."""
+    path = params_dir / "sitl.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["rates"]["lockstep_spin_us"] = 0.0
+    path.write_text(yaml.safe_dump(data))
+    return params_dir
+
+
+@pytest.fixture(scope="session")
+def lockstep_params(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A copy of the shipped params/ for lockstep flights (see :func:`without_lockstep_spin`);
+    everything else as shipped."""
+    d = tmp_path_factory.mktemp("lockstep") / "params"
+    shutil.copytree(params.PARAMS_DIR, d)
+    return without_lockstep_spin(d)

@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -33,14 +34,21 @@ pytestmark = pytest.mark.loopback
 REPO = Path(__file__).resolve().parents[2]
 
 
-def _fly(capsys, tmp_path: Path, *args: str) -> dict:
-    out = tmp_path / "flight"
-    rc = main(["--sitl", "--spawn", "scenario", "--no-land", "--json", "--quiet",
-               "--no-figures", "--out", str(out), *args])
-    captured = capsys.readouterr()
-    assert rc == 0, captured.err
-    assert (out / "flight.tlog").stat().st_size > 0
-    return json.loads(captured.out.strip().splitlines()[-1])
+@pytest.fixture
+def fly(capsys, tmp_path: Path, lockstep_params: Path) -> Callable[..., dict]:
+    """``fly(*args)``: a lockstep flight from the scenario's initial state (parameters:
+    ``lockstep_params``), its ``--json`` metrics."""
+
+    def run(*args: str) -> dict:
+        out = tmp_path / "flight"
+        rc = main(["--sitl", "--spawn", "scenario", "--no-land", "--json", "--quiet",
+                   "--no-figures", "--params", str(lockstep_params), "--out", str(out), *args])
+        captured = capsys.readouterr()
+        assert rc == 0, captured.err
+        assert (out / "flight.tlog").stat().st_size > 0
+        return json.loads(captured.out.strip().splitlines()[-1])
+
+    return run
 
 
 def _sim(scenario: str | Path, controller: str, rate_hz: float) -> dict:
@@ -60,7 +68,7 @@ def _assert_reproduces(flown: dict, sim: dict) -> None:
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario", ["s1", "s2", "s3"])
 @pytest.mark.parametrize("controller", CONTROLLERS)
-def test_lockstep_flight_reproduces_smc_sim_motors(capsys, tmp_path, scenario, controller):
+def test_lockstep_flight_reproduces_smc_sim_motors(fly, tmp_path, scenario, controller):
     """GIVEN the SITL spawned at the scenario's initial state WHEN flown at 250 Hz THEN the
     RMSE of x, y, z, psi equal the in-process motors simulation's (10 % or 2 mm). SOSMC flies
     each scenario whole; the other laws its first 10 s (s2's d3 pulse and four periods of
@@ -68,15 +76,15 @@ def test_lockstep_flight_reproduces_smc_sim_motors(capsys, tmp_path, scenario, c
     sc: str | Path = scenario
     if controller != "sosmc":
         sc = short_scenario(tmp_path, scenario, 10.0)
-    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--controller", controller)
+    flown = fly("--scenario", str(sc), "--controller", controller)
     assert flown["completed"] and flown["link"]["messages_lost"] == 0
     _assert_reproduces(flown, _sim(sc, controller, 250.0))
 
 
 @pytest.mark.parametrize("rate", [50.0, 1000.0])
-def test_actuator_output_flies_at_50_and_1000_hz(capsys, tmp_path, rate):
+def test_actuator_output_flies_at_50_and_1000_hz(fly, tmp_path, rate):
     sc = short_scenario(tmp_path, "s1", 6.0)
-    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", f"{rate:g}")
+    flown = fly("--scenario", str(sc), "--rate", f"{rate:g}")
     assert flown["control_rate_hz"] == rate and flown["completed"]
     # no --output: the SITL's AUTOPILOT_VERSION (PX4 1.13) picked the actuator path
     assert flown["output"] == "actuator" and flown["autopilot_version"] == "1.13.3"
@@ -84,31 +92,30 @@ def test_actuator_output_flies_at_50_and_1000_hz(capsys, tmp_path, rate):
     _assert_reproduces(flown, _sim(sc, "sosmc", rate))
 
 
-def test_rates_output_flies_at_50_hz_through_the_sitl_inner_loop(capsys, tmp_path):
+def test_rates_output_flies_at_50_hz_through_the_sitl_inner_loop(fly, tmp_path):
     """SET_ATTITUDE_TARGET body rates + thrust (the PX4 >= 1.14 / ArduPilot path) tracks s1."""
     sc = short_scenario(tmp_path, "s1", 10.0)
-    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", "50", "--output", "rates")
+    flown = fly("--scenario", str(sc), "--rate", "50", "--output", "rates")
     assert flown["completed"] and flown["output"] == "rates"
     assert flown["output_reason"] == "--output"
     assert flown["rmse"]["x"] < 0.1 and flown["rmse"]["y"] < 0.1 and flown["rmse"]["z"] < 0.6
     assert flown["settle_s"]["z"] is not None or flown["rmse"]["z"] < 0.6
 
 
-def test_attitude_output_flies(capsys, tmp_path):
+def test_attitude_output_flies(fly, tmp_path):
     sc = short_scenario(tmp_path, "s1", 10.0)
-    flown = _fly(capsys, tmp_path, "--scenario", str(sc), "--rate", "100",
-                 "--output", "attitude")
+    flown = fly("--scenario", str(sc), "--rate", "100", "--output", "attitude")
     # the SITL's PX4-style attitude P loop lags the flat-mapped reference: looser than rates
     assert flown["completed"] and flown["rmse"]["z"] < 0.6 and flown["rmse"]["x"] < 0.3
 
 
-def test_from_the_ground_takeoff_fly_and_land(capsys, tmp_path):
+def test_from_the_ground_takeoff_fly_and_land(capsys, tmp_path, lockstep_params):
     """The embedded default: from the ground, take off (not scored), fly, land, disarm; the
     figures are written."""
     sc = short_scenario(tmp_path, "s1", 4.0)
     out = tmp_path / "ground"
     rc = main(["--sitl", "--scenario", str(sc), "--rate", "100", "--json", "--quiet",
-               "--out", str(out)])
+               "--params", str(lockstep_params), "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     m = json.loads(captured.out.strip().splitlines()[-1])
@@ -326,13 +333,13 @@ def test_sigterm_mid_flight_asks_for_land_and_keeps_the_log(tmp_path):
         gcs.close()
 
 
-def test_smc_log_report_of_a_flight_equals_its_live_metrics(capsys, tmp_path):
+def test_smc_log_report_of_a_flight_equals_its_live_metrics(fly, capsys, tmp_path):
     """Round trip: the metrics ``smc-log report`` computes from a loopback flight's tlog agree
     with what the same flight printed live (``--json``) within 1 %."""
     from smc_offboard.cli.log import main as log_main
 
     sc = short_scenario(tmp_path, "s2", 6.0)
-    live = _fly(capsys, tmp_path, "--scenario", str(sc), "--controller", "sosmc_hga")
+    live = fly("--scenario", str(sc), "--controller", "sosmc_hga")
     rc = log_main(["report", str(tmp_path / "flight" / "flight.tlog"), "--out",
                    str(tmp_path / "report"), "--json"])
     out = capsys.readouterr()

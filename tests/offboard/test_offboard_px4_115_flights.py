@@ -42,12 +42,14 @@ def _last_heartbeat_armed(tlog) -> bool:
 
 
 @pytest.mark.parametrize("output", ["rates", "attitude"])
-def test_sosmc_hw_flies_s3_on_px4_1_15_from_the_ground(capsys, tmp_path, output):
+def test_sosmc_hw_flies_s3_on_px4_1_15_from_the_ground(capsys, tmp_path, output,
+                                                      lockstep_params):
     sc = short_scenario(tmp_path, "s3", 8.0)
     out = tmp_path / output
     rc = main(["--sitl", "--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx",
                "--controller", "sosmc_hw", "--output", output, "--scenario", str(sc),
-               "--json", "--quiet", "--no-figures", "--out", str(out)])
+               "--json", "--quiet", "--no-figures", "--params", str(lockstep_params),
+               "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     m = json.loads(captured.out.strip().splitlines()[-1])
