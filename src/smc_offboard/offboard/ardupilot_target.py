@@ -16,12 +16,13 @@ The offboard knows every rate it sent, so it integrates the same target, from th
 attitude whenever ArduCopter relaxes it (landed, spooling: ``make_safe_ground_handling``,
 ``zero_throttle_and_relax_ac``), and sends what makes ``w_rate`` its own rate:
 
-    w = R(q_t* (x) q_b) (w_des - P e_hat).
+    w = R(q_t* (x) q_b) (w_des - P e_hat),
 
+``e_hat`` split into thrust vector and heading as ``thrust_heading_rotation_angles`` does.
 ArduCopter then follows ``w_des + P (e - e_hat)``: its angle loop is cancelled, up to the
-prediction's error (its input shaping between messages, the sqrt controller beyond its linear
-range, the thrust/heading split of ``thrust_heading_rotation_angles``, all second order while
-the error stays within the linear range). All vectors FLU here; the callers convert.
+prediction's error (its input shaping between messages, which the offboard's own ATC_ACCEL
+limiter mirrors; the sqrt controller beyond its linear range). All vectors FLU here; the
+callers convert.
 
 After arming ArduCopter holds the motors at ground idle for ARMING_DELAY_SEC and spools up
 over MOT_SPOOL_TIME, its attitude controller relaxed onto the vehicle all along
@@ -48,7 +49,7 @@ from smc_offboard.frames import (
 
 #: ArduCopter's ARMING_DELAY_SEC (ArduCopter/config.h): motors at ground idle after arming.
 ARMING_DELAY_S = 2.0
-#: MOT_SPOOL_TIME's default (AP_MotorsMulticopter), when the parameter was not read.
+#: MOT_SPOOL_TIME's default (AP_MOTORS_SPOOL_UP_TIME_DEFAULT), when the parameter was not read.
 SPOOL_TIME_DEFAULT_S = 0.5
 
 
