@@ -148,22 +148,25 @@ def test_telemetry_action_takeoff_goto_return_to_launch():
             # goto_location: 15 m north of home at 6 m, facing east
             lat = HOME[0] + math.degrees(15.0 / 6378137.0)
             await f.action.goto_location(lat, HOME[1], HOME[2] + 6.0, 90.0)
-            await f.until(lambda: _at(f.ned(), (15.0, 0.0, -6.0), 0.5), 25.0, "goto target")
+            await f.until(lambda: _at_rest(f, (15.0, 0.0, -6.0), 0.5), 25.0, "goto target")
             heading = (await f.telemetry.heading()).heading_deg
             assert heading == pytest.approx(90.0, abs=3.0)
-            # RTL with RTL_RETURN_ALT = 8 m: climbs to 8 m, returns, lands, disarms
+            # RTL with RTL_RETURN_ALT = 8 m: climbs to 8 m, flies home at 8 m, lands, disarms
             await f.param.set_param_float("RTL_RETURN_ALT", 8.0)
             await f.param.set_param_float("RTL_DESCEND_ALT", 8.0)
             assert await f.action.get_return_to_launch_altitude() == pytest.approx(8.0)
+            track: list[tuple[float, float]] = []  # every position message: simulated time
+            recorder = asyncio.create_task(_record_track(f, track))
             await f.action.return_to_launch()
             await f.until(lambda: _is(f.mode(), FlightMode.RETURN_TO_LAUNCH), 5.0, "RTL mode")
-            top = 0.0
-            end = time.monotonic() + 60.0
-            while await f.armed() and time.monotonic() < end:
-                top = max(top, await f.rel_alt())
-                await asyncio.sleep(0.1)
-            assert not await f.armed(), "did not land and disarm"
-            assert top == pytest.approx(8.0, abs=0.4)
+            await f.until(lambda: _not(f.armed()), 60.0, "RTL to land and disarm")
+            recorder.cancel()
+            # the leg home, before it first gets within 2 m of home: at RTL_RETURN_ALT (the
+            # climb's own overshoot from hover, ~0.55 m, is the position loop's, not RTL's)
+            home_at = next(i for i, (dist, _alt) in enumerate(track) if dist < 2.0)
+            leg = [alt for dist, alt in track[:home_at] if dist < 10.0]
+            assert len(leg) >= 5, track
+            assert max(abs(alt - 8.0) for alt in leg) <= 0.3, leg
             n, e, _d = await f.ned()
             assert math.hypot(n, e) < 1.0
             # land: a second take-off and Action.land()
@@ -290,6 +293,25 @@ def test_mission_raw_and_mission_upload_download_start_progress():
 async def _heading(f: Flight) -> float:
     return float((await f.telemetry.heading()).heading_deg)
 
+
+async def _at_rest(f: Flight, target: tuple[float, float, float], tol: float) -> bool:
+    """Within ``tol`` of ``target`` (NED) and still (< 0.1 m/s): a manoeuvre that starts
+    from here starts from the same state whatever the wall-clock delay before it."""
+    pv = await f.telemetry.position_velocity_ned()
+    p, v = pv.position, pv.velocity
+    return (all(abs(a - b) <= tol for a, b in zip((p.north_m, p.east_m, p.down_m), target,
+                                                   strict=True))
+            and math.sqrt(v.north_m_s**2 + v.east_m_s**2 + v.down_m_s**2) < 0.1)
+
+
+async def _record_track(f: Flight, track: list[tuple[float, float]]) -> None:
+    """(horizontal distance from home, altitude above it) of every position message: the
+    SITL's stream in simulated time, however late a loaded machine delivers it."""
+    k = math.radians(1.0) * 6378137.0
+    async for p in f.telemetry.subscribe_position():
+        n = (p.latitude_deg - HOME[0]) * k
+        e = (p.longitude_deg - HOME[1]) * k * math.cos(math.radians(HOME[0]))
+        track.append((math.hypot(n, e), float(p.relative_altitude_m)))
 
 
 async def _near(v: Awaitable[float], target: float, tol: float) -> bool:
