@@ -5,18 +5,23 @@ from __future__ import annotations
 import subprocess
 import sys
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import pytest
 from sitl_client import Client, SitlProcess
 
 
 @pytest.fixture
-def start_sitl() -> Iterator[Callable[..., SitlProcess]]:
-    """``start_sitl(*args)``: a running SITL whose two links speak to two fresh clients."""
+def start_sitl(lockstep_params: Path) -> Iterator[Callable[..., SitlProcess]]:
+    """``start_sitl(*args)``: a running SITL whose two links speak to two fresh clients; a
+    lockstep one without ``--params`` of its own gets ``lockstep_params`` (no 2 ms poll for
+    each setpoint: the same run, less of a loaded machine's CPU)."""
     running: list[SitlProcess] = []
 
     def start(*args: str) -> SitlProcess:
         gcs, api = Client("gcs"), Client("api")
+        if "--lockstep" in args and "--params" not in args:
+            args = ("--params", str(lockstep_params), *args)
         cmd = [sys.executable, "-m", "smc_sitl.cli", "--quiet", "--gcs-port", "0",
                "--api-port", "0", "--gcs-remote", f"127.0.0.1:{gcs.port}", "--api-remote",
                f"127.0.0.1:{api.port}", *args]

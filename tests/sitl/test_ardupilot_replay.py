@@ -41,8 +41,6 @@ from ardupilot_replay import (
 )
 from pymavlink import mavutil
 
-from smc_offboard.params import PARAMS_DIR
-
 ARMED = mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED
 
 #: What the replay must reproduce of the DataFlash log: the 2.5 s ArduCopter sat level on the
@@ -59,12 +57,14 @@ MOTOR_AT_MAX_WITHIN = 0.15
 RMSE_BOUND_M = {"x": 0.038, "y": 0.096, "z": 0.756}
 
 
-def _users_params(root: Path, **ekf: float) -> Path:
+def _users_params(lockstep_params: Path, root: Path, **ekf: float) -> Path:
     """params/ as the user had it: vehicle.yaml at 3.0 kg and 1381 rad/s (the rest is the
     shipped vehicle file, not params/vehicles/ardupilot-quad.yaml), the autopilot with
-    GUID_OPTIONS 8; ``ekf`` overrides the SITL's EKF timeline."""
+    GUID_OPTIONS 8; ``ekf`` overrides the SITL's EKF timeline. Copied from the shipped files
+    as the ``lockstep_params`` fixture has them (the SITL's lockstep poll off: not the user's
+    configuration, the test machine's CPU)."""
     d = root / "params"
-    shutil.copytree(PARAMS_DIR, d)
+    shutil.copytree(lockstep_params, d)
     for name, edit in (("vehicle.yaml", {"mass_kg": 3.0, "omega_max_rad_s": 1381.0}),
                        ("ardupilot.yaml", None)):
         path = d / name
@@ -84,8 +84,9 @@ def real() -> Flown:
 
 
 @pytest.fixture(scope="module")
-def replayed(tmp_path_factory: pytest.TempPathFactory) -> Flown:
-    params = _users_params(tmp_path_factory.mktemp("replay"), origin_s=1.0, warmup_s=1.5)
+def replayed(tmp_path_factory: pytest.TempPathFactory, lockstep_params: Path) -> Flown:
+    params = _users_params(lockstep_params, tmp_path_factory.mktemp("replay"), origin_s=1.0,
+                           warmup_s=1.5)
     r = Replay(params, step_s=0.002)  # a target per attitude-controller update (SIM_CTRL_DEC)
     try:
         return r.fly(read_commands(shared_log(".tlog")))
@@ -125,11 +126,12 @@ def test_replayed_commands_turn_the_personality_over_as_arducopter(real: Flown,
 
 @pytest.mark.loopback
 @pytest.mark.slow
-def test_todays_offboard_flies_the_users_configuration(tmp_path: Path) -> None:
+def test_todays_offboard_flies_the_users_configuration(tmp_path: Path,
+                                                       lockstep_params: Path) -> None:
     """New way: the user's command line without the 90 s timeouts, against the personality with
     ArduCopter's own EKF timeline: waits for the position estimate, takes off, flies s1 within
     2x of the built-in figures, lands and is disarmed by the autopilot, exit 0."""
-    params = _users_params(tmp_path)
+    params = _users_params(lockstep_params, tmp_path)
     sitl, url = start_sitl(params, step_ms=4)  # 4 plant steps per target at 250 Hz, as --sitl
     out = tmp_path / "flight"
     try:
