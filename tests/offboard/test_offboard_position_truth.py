@@ -115,8 +115,10 @@ def test_matches_truth_within_hil_resolution_only():
 
 
 # --------------------------------------------------------------------------- loopback
-def _fly(capsys, out: Path, *args: str) -> dict:
-    rc = main(["--sitl", "--json", "--quiet", "--no-figures", "--out", str(out), *args])
+def _fly(capsys, out: Path, params_dir: Path, *args: str) -> dict:
+    """A lockstep flight with ``params_dir`` (the ``lockstep_params`` fixture)."""
+    rc = main(["--sitl", "--json", "--quiet", "--no-figures", "--params", str(params_dir),
+               "--out", str(out), *args])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     return json.loads(captured.out.strip().splitlines()[-1])
@@ -130,7 +132,7 @@ def _sim_px4_cascade(scenario: Path, rate_hz: float) -> dict:
 
 
 @pytest.mark.loopback
-def test_position_output_takes_off_tracks_s1_and_lands(capsys, tmp_path):
+def test_position_output_takes_off_tracks_s1_and_lands(capsys, tmp_path, lockstep_params):
     """GIVEN the SITL in lockstep, on the ground WHEN ``--controller px4_cascade`` flies 6 s of
     s1 at 100 Hz (take-off, scenario, land) THEN it completes and lands (disarmed), the RMSE
     is within the measured bound (x 0.020, y 0.112, z 0.318 m) and within 15 % or 3 mm of the
@@ -139,8 +141,8 @@ def test_position_output_takes_off_tracks_s1_and_lands(capsys, tmp_path):
     against the ground truth and scored."""
     sc = short_scenario(tmp_path, "s1", 6.0)
     out = tmp_path / "pos"
-    flown = _fly(capsys, out, "--scenario", str(sc), "--controller", "px4_cascade",
-                 "--rate", "100")
+    flown = _fly(capsys, out, lockstep_params, "--scenario", str(sc), "--controller",
+                 "px4_cascade", "--rate", "100")
     assert flown["completed"] and flown["actuator"] == "mavlink:position"
     assert flown["controller"] == "px4_cascade"
     assert flown["truth"] == "telemetry" and flown["truth_check"] == "HIL_STATE_QUATERNION"
@@ -166,7 +168,8 @@ def test_position_output_takes_off_tracks_s1_and_lands(capsys, tmp_path):
 
 
 @pytest.mark.loopback
-def test_metrics_are_on_the_ground_truth_when_hil_state_quaternion_comes(capsys, tmp_path):
+def test_metrics_are_on_the_ground_truth_when_hil_state_quaternion_comes(capsys, tmp_path,
+                                                                         lockstep_params):
     """GIVEN a SITL whose estimate has 5 cm white position noise WHEN flown (px4_cascade,
     spawned at s1's initial state) THEN metrics.json says the truth is HIL_STATE_QUATERNION and
     its RMSE is the truth's: the telemetry's (also reported) is larger by the noise, e^2 + s^2;
@@ -175,8 +178,8 @@ def test_metrics_are_on_the_ground_truth_when_hil_state_quaternion_comes(capsys,
     cond.write_text("seed: 5\nestimate: {pos_sigma_m: [0.05, 0.05, 0.05]}\n")
     sc = short_scenario(tmp_path, "s1", 4.0)
     out = tmp_path / "truth"
-    flown = _fly(capsys, out, "--scenario", str(sc), "--controller", "px4_cascade",
-                 "--rate", "100", "--spawn", "scenario", "--no-land",
+    flown = _fly(capsys, out, lockstep_params, "--scenario", str(sc), "--controller",
+                 "px4_cascade", "--rate", "100", "--spawn", "scenario", "--no-land",
                  "--conditions", str(cond))
     assert flown["truth"] == "HIL_STATE_QUATERNION" and "truth_check" not in flown
     assert (flown["conditions"], flown["seed"]) == ("noisy", 5)
