@@ -71,11 +71,10 @@ def _assert_reproduces(flown: dict, sim: dict) -> None:
 def test_lockstep_flight_reproduces_smc_sim_motors(fly, tmp_path, scenario, controller):
     """GIVEN the SITL spawned at the scenario's initial state WHEN flown at 250 Hz THEN the
     RMSE of x, y, z, psi equal the in-process motors simulation's (10 % or 2 mm). SOSMC flies
-    each scenario whole; the other laws its first 10 s (s2's d3 pulse and four periods of
+    the first 20 s (s1 whole; one whole period of s2's and s3's Viviani curve, whose second
+    period retraces it), the other laws the first 10 s (s2's d3 pulse and four periods of
     s3's d4 included), both sides cut alike."""
-    sc: str | Path = scenario
-    if controller != "sosmc":
-        sc = short_scenario(tmp_path, scenario, 10.0)
+    sc = short_scenario(tmp_path, scenario, 20.0 if controller == "sosmc" else 10.0)
     flown = fly("--scenario", str(sc), "--controller", controller)
     assert flown["completed"] and flown["link"]["messages_lost"] == 0
     _assert_reproduces(flown, _sim(sc, controller, 250.0))
