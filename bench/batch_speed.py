@@ -6,9 +6,10 @@
 Samples as in ``params/campaigns/paper.yaml``: mass and inertia +-20 %, disturbance amplitude
 +-50 % (and the rest of the vehicle as shipped). Two batches: every sample at 1 kHz, and control
 rates drawn from the divisors of the plant rate in 50-1000 Hz; then the first again on two
-threads (one process: numpy releases the GIL in its loops) and in two worker processes (half
-the samples each: both cores, as the campaign's two Dask workers; the goal's figure). The
-scalar figures are :func:`smc_offboard.batch.run_scalar` on a few of the same samples
+threads (one process: numpy releases the GIL in its loops), and both in two worker processes
+with ``--samples`` each (both cores, each with a chunk of its own as the campaign's two Dask
+workers run theirs: ``params/campaigns/paper.yaml`` has 2,500 samples, 7,500 flights, per
+chunk; the goal's figure). The scalar figures are :func:`smc_offboard.batch.run_scalar` on a few of the same samples
 (``sim.simulate`` with its history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it.
 Wall time and CPU time (this process's; the workers' own for the two processes) are both
 printed, with the load average: the machine is shared. Whether ``atan2`` runs compiled (numba,
@@ -92,16 +93,16 @@ def main() -> None:
               f"CPU second; goal {GOAL:,} on 2 cores, i.e. {GOAL // 2:,} per CPU second with "
               f"a worker per core); scalar run_scalar {s_steps / s_wall:,.0f} steps/s wall "
               f"({s_steps / s_cpu:,.0f} per CPU second): x{gain:.0f}")
-    setups = samples(a.samples, [1000], a, 1)
-    halves = [setups[: len(setups) // 2], setups[len(setups) // 2:]]
     with ProcessPoolExecutor(2) as pool:
-        list(pool.map(_cpu_of_batch, [h[:2] for h in halves]))  # workers started, imported
-        w0 = time.perf_counter()
-        cpus = list(pool.map(_cpu_of_batch, halves))
-        wall = time.perf_counter() - w0
-    steps = sum(s.steps for s in setups)
-    print(f"1 kHz, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s wall (goal {GOAL:,}; "
-          f"{steps / sum(cpus):,.0f} per CPU second of the two)")
+        list(pool.map(_cpu_of_batch, [samples(2, [1000], a, 1)] * 2))  # started, compiled
+        for label, rates in (("1 kHz", [1000]), (f"rates {mixed}", mixed)):
+            chunks = [samples(a.samples, rates, a, seed) for seed in (2, 3)]
+            w0 = time.perf_counter()
+            cpus = list(pool.map(_cpu_of_batch, chunks))
+            wall = time.perf_counter() - w0
+            steps = sum(s.steps for c in chunks for s in c)
+            print(f"{label}, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s wall (goal "
+                  f"{GOAL:,}; {steps / sum(cpus):,.0f} per CPU second of the two)")
     v, loop = params.load_vehicle(), params.load_position_loop()
     sc = dc.replace(params.load_scenario("s3"), duration_s=10.0)
     gains = params.load_gains("sosmc")
