@@ -6,6 +6,7 @@ import struct
 from pathlib import Path
 
 import yaml
+from pymavlink import mavutil
 
 from smc_offboard import params
 
@@ -52,3 +53,15 @@ def serve_params(mav, msg, table: dict[str, tuple[float, int]], bytewise: bool,
     if name in table:
         mav.param_value_send(*param_value_args(name, *table[name], bytewise))
     return True
+
+
+def last_heartbeat_armed(tlog: Path, autopilot: int) -> bool:
+    """The armed flag of the last HEARTBEAT of the autopilot (component 1, MAV_AUTOPILOT
+    ``autopilot``) in ``tlog``; fails if there is none."""
+    m = mavutil.mavlink_connection(str(tlog))
+    armed = None
+    while (msg := m.recv_match(type="HEARTBEAT")) is not None:
+        if msg.get_srcComponent() == 1 and msg.autopilot == autopilot:
+            armed = bool(msg.base_mode & 128)
+    assert armed is not None, "no autopilot HEARTBEAT in the log"
+    return armed

@@ -24,11 +24,9 @@ import pytest
 import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import short_scenario  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
+from offboard_helpers import last_heartbeat_armed, short_scenario  # noqa: E402
 
 from smc_offboard.cli.offboard import main  # noqa: E402
-from smc_offboard.params import PARAMS_DIR  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 
@@ -36,11 +34,11 @@ pytestmark = pytest.mark.loopback
 ANGLE_LOOP_RMS_RAD = 2.5 / math.hypot(3.0, 4.5) / math.sqrt(2.0)
 
 
-def _fast_ekf(root: Path) -> Path:
-    """params/ with the SITL's EKF origin and position estimate after 1.0 / 1.5 s (instead
-    of the shared log's 20 / 41.5 s)."""
+def _fast_ekf(root: Path, lockstep_params: Path) -> Path:
+    """``lockstep_params`` with the SITL's EKF origin and position estimate after 1.0 / 1.5 s
+    (instead of the shared log's 20 / 41.5 s)."""
     d = root / "params"
-    shutil.copytree(PARAMS_DIR, d)
+    shutil.copytree(lockstep_params, d)
     path = d / "ardupilot.yaml"
     data = yaml.safe_load(path.read_text())
     data["ekf"].update(origin_s=1.0, warmup_s=1.5)
@@ -48,28 +46,18 @@ def _fast_ekf(root: Path) -> Path:
     return d
 
 
-def _last_heartbeat_armed(tlog: Path) -> bool:
-    m = mavutil.mavlink_connection(str(tlog))
-    armed = None
-    while (msg := m.recv_match(type="HEARTBEAT")) is not None:
-        if msg.get_srcComponent() == 1 and msg.autopilot == 3:
-            armed = bool(msg.base_mode & 128)
-    assert armed is not None, "no autopilot HEARTBEAT in the log"
-    return armed
-
-
-def test_sosmc_hw_rates_fly_s3_on_arducopter_from_the_ground(capsys, tmp_path):
+def test_sosmc_hw_rates_fly_s3_on_arducopter_from_the_ground(capsys, tmp_path, lockstep_params):
     sc = short_scenario(tmp_path, "s3", 8.0)
     out = tmp_path / "rates"
     rc = main(["--sitl", "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad",
-               "--set-guid-options", "--params", str(_fast_ekf(tmp_path)),
+               "--set-guid-options", "--params", str(_fast_ekf(tmp_path, lockstep_params)),
                "--controller", "sosmc_hw", "--output", "rates", "--scenario", str(sc),
                "--json", "--quiet", "--no-figures", "--out", str(out)])
     captured = capsys.readouterr()
     assert rc == 0, captured.err
     m = json.loads(captured.out.strip().splitlines()[-1])
     assert m["completed"]
-    assert not _last_heartbeat_armed(out / "flight.tlog")  # landed and disarmed
+    assert not last_heartbeat_armed(out / "flight.tlog", 3)  # landed and disarmed
     h = np.load(out / "history.npz")
     e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
     rms = float(np.sqrt(np.mean(e_att**2)))

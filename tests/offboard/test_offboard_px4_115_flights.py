@@ -20,8 +20,7 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import short_scenario  # noqa: E402
-from pymavlink import mavutil  # noqa: E402
+from offboard_helpers import last_heartbeat_armed, short_scenario  # noqa: E402
 
 from smc_offboard.cli.offboard import main  # noqa: E402
 
@@ -29,16 +28,6 @@ pytestmark = pytest.mark.loopback
 
 #: RMS roll/pitch error of PX4's attitude P under d4's mismatched part (module docstring).
 P_LOOP_RMS_RAD = 2.5 / math.hypot(3.0, 6.5) / math.sqrt(2.0)
-
-
-def _last_heartbeat_armed(tlog) -> bool:
-    m = mavutil.mavlink_connection(str(tlog))
-    armed = None
-    while (msg := m.recv_match(type="HEARTBEAT")) is not None:
-        if msg.get_srcComponent() == 1 and msg.autopilot == 12:
-            armed = bool(msg.base_mode & 128)
-    assert armed is not None, "no autopilot HEARTBEAT in the log"
-    return armed
 
 
 @pytest.mark.parametrize("output", ["rates", "attitude"])
@@ -54,7 +43,7 @@ def test_sosmc_hw_flies_s3_on_px4_1_15_from_the_ground(capsys, tmp_path, output,
     assert rc == 0, captured.err
     m = json.loads(captured.out.strip().splitlines()[-1])
     assert m["completed"]
-    assert not _last_heartbeat_armed(out / "flight.tlog")  # landed and disarmed
+    assert not last_heartbeat_armed(out / "flight.tlog", 12)  # landed and disarmed
     h = np.load(out / "history.npz")
     e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
     rms = float(np.sqrt(np.mean(e_att**2)))  # to the law's attitude reference
