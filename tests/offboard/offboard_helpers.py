@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import os
 import struct
 from pathlib import Path
 
 import yaml
-from pymavlink import mavutil
 
-from smc_offboard import params
+os.environ.setdefault("MAVLINK20", "1")  # before pymavlink picks its wire version
+from pymavlink import mavutil  # noqa: E402
+
+from smc_offboard import params  # noqa: E402
 
 
 def short_scenario(tmp_path: Path, name: str, duration_s: float) -> Path:
