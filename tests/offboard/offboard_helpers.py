@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import json
 import os
 import struct
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import yaml
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink picks its wire version
 from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard import params  # noqa: E402
+from smc_offboard.cli.offboard import main  # noqa: E402
 
 
 def short_scenario(tmp_path: Path, name: str, duration_s: float) -> Path:
@@ -56,6 +60,24 @@ def serve_params(mav, msg, table: dict[str, tuple[float, int]], bytewise: bool,
     if name in table:
         mav.param_value_send(*param_value_args(name, *table[name], bytewise))
     return True
+
+
+def fly_s3_from_the_ground(capsys: Any, tmp_path: Path, argv: list[str],
+                           autopilot: int) -> tuple[dict[str, Any], float]:
+    """``smc-offboard --sitl ARGV`` on s3 cut to 8 s from the ground: exit 0, completed,
+    landed and disarmed (the autopilot's last HEARTBEAT, MAV_AUTOPILOT ``autopilot``). Returns
+    the metrics and the RMS roll/pitch error to the law's attitude reference (rad)."""
+    out = tmp_path / "flight"
+    rc = main(["--sitl", *argv, "--scenario", str(short_scenario(tmp_path, "s3", 8.0)),
+               "--json", "--quiet", "--no-figures", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    m = json.loads(captured.out.strip().splitlines()[-1])
+    assert m["completed"]
+    assert not last_heartbeat_armed(out / "flight.tlog", autopilot)
+    h = np.load(out / "history.npz")
+    e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
+    return m, float(np.sqrt(np.mean(e_att**2)))
 
 
 def last_heartbeat_armed(tlog: Path, autopilot: int) -> bool:

@@ -13,20 +13,16 @@ track, land and disarm.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil
 from pathlib import Path
 
-import numpy as np
 import pytest
 import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import last_heartbeat_armed, short_scenario  # noqa: E402
-
-from smc_offboard.cli.offboard import main  # noqa: E402
+from offboard_helpers import fly_s3_from_the_ground  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 
@@ -47,19 +43,9 @@ def _fast_ekf(root: Path, lockstep_params: Path) -> Path:
 
 
 def test_sosmc_hw_rates_fly_s3_on_arducopter_from_the_ground(capsys, tmp_path, lockstep_params):
-    sc = short_scenario(tmp_path, "s3", 8.0)
-    out = tmp_path / "rates"
-    rc = main(["--sitl", "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad",
-               "--set-guid-options", "--params", str(_fast_ekf(tmp_path, lockstep_params)),
-               "--controller", "sosmc_hw", "--output", "rates", "--scenario", str(sc),
-               "--json", "--quiet", "--no-figures", "--out", str(out)])
-    captured = capsys.readouterr()
-    assert rc == 0, captured.err
-    m = json.loads(captured.out.strip().splitlines()[-1])
-    assert m["completed"]
-    assert not last_heartbeat_armed(out / "flight.tlog", 3)  # landed and disarmed
-    h = np.load(out / "history.npz")
-    e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
-    rms = float(np.sqrt(np.mean(e_att**2)))
+    m, rms = fly_s3_from_the_ground(capsys, tmp_path, [
+        "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad", "--set-guid-options",
+        "--params", str(_fast_ekf(tmp_path, lockstep_params)), "--controller", "sosmc_hw",
+        "--output", "rates"], autopilot=3)
     assert rms < 0.3 * ANGLE_LOOP_RMS_RAD, (rms, ANGLE_LOOP_RMS_RAD)
     assert max(m["rmse"][k] for k in ("x", "y", "z")) < 0.1, m["rmse"]

@@ -12,17 +12,13 @@ at 3 rad/s behind ~50 ms), and the flight must take off, track, land and disarm.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
-import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import last_heartbeat_armed, short_scenario  # noqa: E402
-
-from smc_offboard.cli.offboard import main  # noqa: E402
+from offboard_helpers import fly_s3_from_the_ground  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 
@@ -33,19 +29,8 @@ P_LOOP_RMS_RAD = 2.5 / math.hypot(3.0, 6.5) / math.sqrt(2.0)
 @pytest.mark.parametrize("output", ["rates", "attitude"])
 def test_sosmc_hw_flies_s3_on_px4_1_15_from_the_ground(capsys, tmp_path, output,
                                                       lockstep_params):
-    sc = short_scenario(tmp_path, "s3", 8.0)
-    out = tmp_path / output
-    rc = main(["--sitl", "--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx",
-               "--controller", "sosmc_hw", "--output", output, "--scenario", str(sc),
-               "--json", "--quiet", "--no-figures", "--params", str(lockstep_params),
-               "--out", str(out)])
-    captured = capsys.readouterr()
-    assert rc == 0, captured.err
-    m = json.loads(captured.out.strip().splitlines()[-1])
-    assert m["completed"]
-    assert not last_heartbeat_armed(out / "flight.tlog", 12)  # landed and disarmed
-    h = np.load(out / "history.npz")
-    e_att = np.concatenate([h["phi"] - h["phi_ref"], h["theta"] - h["theta_ref"]])
-    rms = float(np.sqrt(np.mean(e_att**2)))  # to the law's attitude reference
+    m, rms = fly_s3_from_the_ground(capsys, tmp_path, [
+        "--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx", "--controller", "sosmc_hw",
+        "--output", output, "--params", str(lockstep_params)], autopilot=12)
     assert rms < 0.3 * P_LOOP_RMS_RAD, (rms, P_LOOP_RMS_RAD)
     assert max(m["rmse"][k] for k in ("x", "y", "z")) < 0.1, m["rmse"]
