@@ -65,6 +65,7 @@ from smc_offboard.frames import (
     rotation_vector,
     wrap_pi,
 )
+from smc_offboard.offboard.ardupilot_target import thrust_heading_rotation
 from smc_offboard.params import ArduCopterATCGains, ArduPilotRatePID, VehicleParams
 from smc_offboard.types import Command, Vec3, VehicleState
 
@@ -512,24 +513,10 @@ class ArduCopterATC:
     def _thrust_heading_rotation_angles(self, att_body: Quat) -> Vec3:
         """``thrust_heading_rotation_angles``: thrust-vector correction (x, y) then heading (z),
         the heading error held to what saturates the yaw output at zero rate."""
-        tgt_vec = quat_rotate(self._att_target, _UP)
         body_vec = quat_rotate(att_body, _UP)
         self._thrust_angle = math.acos(min(max(-body_vec[2], -1.0), 1.0))
-        cx = body_vec[1] * tgt_vec[2] - body_vec[2] * tgt_vec[1]
-        cy = body_vec[2] * tgt_vec[0] - body_vec[0] * tgt_vec[2]
-        cz = body_vec[0] * tgt_vec[1] - body_vec[1] * tgt_vec[0]
-        dot = sum(a * b for a, b in zip(body_vec, tgt_vec, strict=True))
-        err_angle = math.acos(min(max(dot, -1.0), 1.0))
-        n = math.sqrt(cx * cx + cy * cy + cz * cz)
-        axis = _UP if n == 0.0 or err_angle == 0.0 else (cx / n, cy / n, cz / n)
-        if n == 0.0:
-            err_angle = 0.0
-        self._thrust_error_angle = err_angle
-        ax, ay, az = quat_rotate(quat_conj(att_body), axis)
-        corr = quat_from_rotation_vector((ax * err_angle, ay * err_angle, az * err_angle))
-        ex, ey, _ = rotation_vector(corr)
-        heading = quat_mul(quat_mul(quat_conj(corr), quat_conj(att_body)), self._att_target)
-        ez = rotation_vector(heading)[2]
+        (ex, ey, ez), self._thrust_error_angle, corr = thrust_heading_rotation(
+            att_body, self._att_target, _UP)
         g = self.gains
         accel_y = min(max(self.accel_max_rad_s2[2] / 2.0, ACCEL_Y_CONTROLLER_MIN),
                       ACCEL_Y_CONTROLLER_MAX)

@@ -59,24 +59,26 @@ def relaxed_s(params: Mapping[str, float]) -> float:
     return ARMING_DELAY_S + float(params.get("MOT_SPOOL_TIME", SPOOL_TIME_DEFAULT_S))
 
 
-def thrust_heading_error(q_body: Quat, q_target: Quat) -> Vec3:
-    """``thrust_heading_rotation_angles``: the error ArduCopter's angle P acts on (FLU body
-    frame, rad): x, y the rotation that tilts the thrust axis onto the target's, z the
-    heading rotation left after it."""
-    up: Vec3 = (0.0, 0.0, 1.0)
+def thrust_heading_rotation(q_body: Quat, q_target: Quat, up: Vec3) -> tuple[Vec3, float, Quat]:
+    """``AC_AttitudeControl::thrust_heading_rotation_angles`` before its yaw clamp: the error
+    ArduCopter's angle P acts on (body frame, rad; x, y the rotation that tilts the thrust
+    axis onto the target's, z the heading rotation left after it), the thrust-vector error
+    angle and that tilt correction as a quaternion. ``up``: the thrust direction in the body
+    frame of the quaternions ((0, 0, 1) in FLU, (0, 0, -1) in FRD)."""
     tv, bv = quat_rotate(q_target, up), quat_rotate(q_body, up)
-    cross = (bv[1] * tv[2] - bv[2] * tv[1], bv[2] * tv[0] - bv[0] * tv[2],
-             bv[0] * tv[1] - bv[1] * tv[0])
-    n = math.sqrt(cross[0] * cross[0] + cross[1] * cross[1] + cross[2] * cross[2])
+    cx = bv[1] * tv[2] - bv[2] * tv[1]
+    cy = bv[2] * tv[0] - bv[0] * tv[2]
+    cz = bv[0] * tv[1] - bv[1] * tv[0]
     angle = math.acos(min(max(bv[0] * tv[0] + bv[1] * tv[1] + bv[2] * tv[2], -1.0), 1.0))
+    n = math.sqrt(cx * cx + cy * cy + cz * cz)
+    axis = up if n == 0.0 or angle == 0.0 else (cx / n, cy / n, cz / n)
     if n == 0.0:
-        corr_v: Vec3 = (0.0, 0.0, 0.0)
-    else:
-        ax = quat_rotate(quat_conj(q_body), (cross[0] / n, cross[1] / n, cross[2] / n))
-        corr_v = (ax[0] * angle, ax[1] * angle, ax[2] * angle)
-    corr = quat_from_rotation_vector(corr_v)
+        angle = 0.0
+    ax, ay, az = quat_rotate(quat_conj(q_body), axis)
+    corr = quat_from_rotation_vector((ax * angle, ay * angle, az * angle))
+    ex, ey, _ = rotation_vector(corr)
     heading = quat_mul(quat_mul(quat_conj(corr), quat_conj(q_body)), q_target)
-    return (corr_v[0], corr_v[1], rotation_vector(heading)[2])
+    return (ex, ey, rotation_vector(heading)[2]), angle, corr
 
 
 class ArduCopterRateTarget:
@@ -105,7 +107,7 @@ class ArduCopterRateTarget:
             self.target = quat_normalise(quat_mul(self.target, quat_from_rotation_vector(
                 (w[0] * dt, w[1] * dt, w[2] * dt))))
         q_err = quat_mul(quat_conj(q), self.target)
-        e = thrust_heading_error(q, self.target)
+        e, _, _ = thrust_heading_rotation(q, self.target, (0.0, 0.0, 1.0))
         k = self.gain
         v = (desired_flu[0] - k[0] * e[0], desired_flu[1] - k[1] * e[1],
              desired_flu[2] - k[2] * e[2])
