@@ -11,6 +11,22 @@ from __future__ import annotations
 import math
 
 _Mat2 = tuple[tuple[float, float], tuple[float, float]]
+#: One step of a :class:`CommandFilter`: (a00, a01, a10, a11, b0, b1, w^2, 2 zeta w).
+FilterStep = tuple[float, float, float, float, float, float, float, float]
+
+
+def command_filter_step(k: FilterStep, x: float, v: float, u: float) -> tuple[
+        float, float, float]:
+    """(x, x', x'') after one exact step of :class:`CommandFilter` from (x, x') on input u."""
+    a00, a01, a10, a11, b0, b1, w2, two_zw = k
+    nx = a00 * x + a01 * v + b0 * u
+    nv = a10 * x + a11 * v + b1 * u
+    return nx, nv, w2 * (u - nx) - two_zw * nv
+
+
+def low_pass_step(a: float, gain: float, y: float, u: float) -> float:
+    """One exact step of :class:`LowPass` with pole ``a``."""
+    return a * y + gain * (1.0 - a) * u
 
 
 def _expm(a: list[list[float]]) -> list[list[float]]:
@@ -41,6 +57,7 @@ class CommandFilter:
         self._dt = -1.0
         self._ad: _Mat2 = ((1.0, 0.0), (0.0, 1.0))
         self._bd = (0.0, 0.0)
+        self._step: FilterStep = (1.0, 0.0, 0.0, 1.0, 0.0, 0.0, self._w2, self._2zw)
         self.reset(None)
 
     def reset(self, value: float | None) -> None:
@@ -55,6 +72,7 @@ class CommandFilter:
                    [0.0, 0.0, 0.0]])
         self._ad = ((e[0][0], e[0][1]), (e[1][0], e[1][1]))
         self._bd = (e[0][2], e[1][2])
+        self._step = (e[0][0], e[0][1], e[1][0], e[1][1], e[0][2], e[1][2], self._w2, self._2zw)
         self._dt = dt
 
     def coefficients(self, dt: float) -> tuple[_Mat2, tuple[float, float]]:
@@ -63,18 +81,21 @@ class CommandFilter:
             self._discretise(dt)
         return self._ad, self._bd
 
+    def step_coefficients(self, dt: float) -> FilterStep:
+        """What :func:`command_filter_step` takes for ``dt``."""
+        if dt != self._dt:
+            self._discretise(dt)
+        return self._step
+
     def update(self, u: float, dt: float) -> tuple[float, float, float]:
         if self._x is None:
             self._x, self._v = u, 0.0
             return u, 0.0, 0.0
         if dt != self._dt:
             self._discretise(dt)
-        (a00, a01), (a10, a11) = self._ad
-        b0, b1 = self._bd
-        x, v = self._x, self._v
-        self._x = nx = a00 * x + a01 * v + b0 * u
-        self._v = nv = a10 * x + a11 * v + b1 * u
-        return nx, nv, self._w2 * (u - nx) - self._2zw * nv
+        out = command_filter_step(self._step, self._x, self._v, u)
+        self._x, self._v = out[0], out[1]
+        return out
 
 
 class LowPass:
@@ -98,5 +119,5 @@ class LowPass:
         if dt != self._dt:
             self._a = self.pole(dt)
             self._dt = dt
-        self.y = self._a * self.y + self.gain * (1.0 - self._a) * u
+        self.y = low_pass_step(self._a, self.gain, self.y, u)
         return self.y

@@ -28,6 +28,19 @@ def flat_attitude(ax: float, ay: float, az: float, psi: float, g: float) -> tupl
     return phi, theta
 
 
+def desired_tilt(p: PositionLoopParams, g: float, s: VehicleState, r: Reference) -> tuple[
+        float, float]:
+    """(phi, theta) of the x-y loop's acceleration, clamped to +-max_tilt, before the command
+    filters (attribute access only: the compiled loop passes named tuples of the same fields)."""
+    ax = (r.acc_enu_m_s2[0] - p.kd_xy_1_s * (s.vel_enu_m_s[0] - r.vel_enu_m_s[0])
+          - p.kp_xy_1_s2 * (s.pos_enu_m[0] - r.pos_enu_m[0]))
+    ay = (r.acc_enu_m_s2[1] - p.kd_xy_1_s * (s.vel_enu_m_s[1] - r.vel_enu_m_s[1])
+          - p.kp_xy_1_s2 * (s.pos_enu_m[1] - r.pos_enu_m[1]))
+    phi, theta = flat_attitude(ax, ay, r.acc_enu_m_s2[2], s.euler_rad[2], g)
+    lim = p.max_tilt_rad
+    return min(max(phi, -lim), lim), min(max(theta, -lim), lim)
+
+
 class PositionLoop:
     """Desired tilt (phi_ref, theta_ref) and its derivatives from the x-y tracking error."""
 
@@ -44,13 +57,5 @@ class PositionLoop:
     def update(self, s: VehicleState, r: Reference, dt: float) -> tuple[
             tuple[float, float, float], tuple[float, float, float]]:
         """((phi, phi', phi''), (theta, theta', theta'')) references."""
-        p = self.p
-        ax = (r.acc_enu_m_s2[0] - p.kd_xy_1_s * (s.vel_enu_m_s[0] - r.vel_enu_m_s[0])
-              - p.kp_xy_1_s2 * (s.pos_enu_m[0] - r.pos_enu_m[0]))
-        ay = (r.acc_enu_m_s2[1] - p.kd_xy_1_s * (s.vel_enu_m_s[1] - r.vel_enu_m_s[1])
-              - p.kp_xy_1_s2 * (s.pos_enu_m[1] - r.pos_enu_m[1]))
-        phi, theta = flat_attitude(ax, ay, r.acc_enu_m_s2[2], s.euler_rad[2], self.g)
-        lim = p.max_tilt_rad
-        phi = min(max(phi, -lim), lim)
-        theta = min(max(theta, -lim), lim)
+        phi, theta = desired_tilt(self.p, self.g, s, r)
         return self.phi_filter.update(phi, dt), self.theta_filter.update(theta, dt)

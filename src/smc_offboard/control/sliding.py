@@ -29,13 +29,25 @@ W_G is taken from the previous command's rotor speeds through the nominal alloca
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from smc_offboard import allocation
 from smc_offboard.control import attitude_solve
-from smc_offboard.control.filters import LowPass
-from smc_offboard.control.flatmap import PositionLoop
-from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface, Surface, sgn
+from smc_offboard.control.filters import (
+    CommandFilter,
+    FilterStep,
+    LowPass,
+    command_filter_step,
+    low_pass_step,
+)
+from smc_offboard.control.flatmap import desired_tilt
+from smc_offboard.control.surfaces import (
+    LinearSurface,
+    SecondOrderSurface,
+    Surface,
+    sgn,
+    surface_terms,
+)
 from smc_offboard.frames import wrap_pi
 from smc_offboard.params import (
     FOSMCGains,
@@ -45,20 +57,140 @@ from smc_offboard.params import (
     SOSMCHGAGains,
     VehicleParams,
 )
-from smc_offboard.types import Command, ControlStatus, Reference, Vec4, VehicleState
+from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4, VehicleState
 
 #: The paper's three laws, as named on the command line, in files and in the metrics JSON.
 PAPER_CONTROLLERS = ("sosmc", "fosmc", "sosmc_hga")
 
 
-@dataclass(frozen=True, slots=True)
-class _HGA:
+class SlidingLaw(NamedTuple):
+    """The constants of :func:`law_step` for one control period (numbers, tuples and
+    attribute holders only, so that :mod:`smc_offboard.sim_compiled` can take it as it is)."""
+
+    linear: tuple[bool, bool, bool, bool]  # per channel: FOSMC's linear surface, else (27)
+    c: Vec4  # c of (27), or FOSMC's lambda
+    delta: Vec4  # the regularisation of (27) for this period (SecondOrderSurface.for_period)
+    neg_beta: Vec4  # -beta of (30), (43)
+    hga: bool
     sigma_d: float
-    filters: tuple[LowPass, LowPass, LowPass, LowPass]
+    hga_gain: Vec4
+    hga_pole: Vec4  # a = exp(-dt / T) of each K / (T s + 1), eq (46)
+    filter_step: FilterStep  # the position loop's command filters (both alike)
+    vehicle: VehicleParams  # the fields attitude_solve.torques and allocation.inverse read
+    loop: PositionLoopParams  # the fields desired_tilt reads, and min_tilt_cos
+
+
+class LawState(NamedTuple):
+    """What :func:`law_step` carries from one control step to the next."""
+
+    started: bool  # the command filters have a state (the first step starts them at rest)
+    phi: tuple[float, float]  # the phi_ref filter's (x, x')
+    theta: tuple[float, float]
+    hga_y: Vec4  # the HGA filters' outputs
+    wg: float  # W_G of the last command, through the nominal allocation
+
+    @classmethod
+    def initial(cls) -> LawState:
+        """Filters not started, HGA at rest, rotors at hover (W_G = 0: four equal speeds)."""
+        return cls(False, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0)
+
+
+class LawOutput(NamedTuple):
+    """A :func:`law_step`'s command and internals (:class:`Command`, :class:`ControlStatus`)."""
+
+    thrust_n: float
+    torque_flu_nm: Vec3
+    sigma: Vec4
+    error: Vec4
+    error_rate: Vec4
+    u_eq: Vec4
+    u_sw: Vec4
+    attitude_ref_rad: Vec3
+    body_rate_des_flu_rad_s: Vec3
+
+
+def fed_back_rates(measured: Vec3 | None, w_omega: Vec3) -> Vec3:
+    """The Euler rates fed back: the measured ones when the state has them, else W omega (a
+    function of its own so that numba drops the branch not taken)."""
+    if measured is None:
+        return w_omega
+    return measured
+
+
+def law_step(law: SlidingLaw, st: LawState, s: VehicleState, r: Reference) -> tuple[
+        LawOutput, LawState]:
+    """One control step of SOSMC, FOSMC or SOSMC-HGA (the module's docstring): pure, and
+    plain arithmetic on attributes, so that the compiled loop runs this very function."""
+    v, loop = law.vehicle, law.loop
+    phi_c, theta_c = desired_tilt(loop, v.gravity_m_s2, s, r)
+    if st.started:
+        phr, phr_d, phr_dd = command_filter_step(law.filter_step, st.phi[0], st.phi[1], phi_c)
+        thr, thr_d, thr_dd = command_filter_step(law.filter_step, st.theta[0], st.theta[1],
+                                                 theta_c)
+    else:  # CommandFilter.update's first step: at rest on its input
+        phr, phr_d, phr_dd = phi_c, 0.0, 0.0
+        thr, thr_d, thr_dd = theta_c, 0.0, 0.0
+    phi, th, psi = s.euler_rad
+    P, Q, R = s.rates_flu_rad_s
+    sf, cf = math.sin(phi), math.cos(phi)
+    st_, ct = math.sin(th), math.cos(th)
+    tt = st_ / ct
+    qs_rc = Q * sf + R * cf
+    qc_rs = Q * cf - R * sf
+    phi_d, th_d, psi_d = fed_back_rates(s.euler_rates_rad_s,
+                                    (P + qs_rc * tt, qc_rs, qs_rc / ct))  # W omega, (23)-(25)
+
+    e0, e1 = s.pos_enu_m[2] - r.pos_enu_m[2], phi - phr
+    e2, e3 = th - thr, wrap_pi(psi - r.yaw_rad)
+    ed0, ed1 = s.vel_enu_m_s[2] - r.vel_enu_m_s[2], phi_d - phr_d
+    ed2, ed3 = th_d - thr_d, psi_d - r.yaw_rate_rad_s
+    # the four channels written out (no per-channel loop: this is the simulator's hot path)
+    lin, c, dl = law.linear, law.c, law.delta
+    sg0, ueq0, _ = surface_terms(lin[0], c[0], dl[0], e0, ed0)
+    sg1, ueq1, rate1 = surface_terms(lin[1], c[1], dl[1], e1, ed1)
+    sg2, ueq2, rate2 = surface_terms(lin[2], c[2], dl[2], e2, ed2)
+    sg3, ueq3, rate3 = surface_terms(lin[3], c[3], dl[3], e3, ed3)
+    nb = law.neg_beta
+    usw0, usw1 = nb[0] * sgn(sg0), nb[1] * sgn(sg1)
+    usw2, usw3 = nb[2] * sgn(sg2), nb[3] * sgn(sg3)
+    hga_y = st.hga_y
+    if law.hga:  # eq (46): each filter runs on -beta sgn(sigma); its output inside the band
+        a, k = law.hga_pole, law.hga_gain
+        hga_y = (low_pass_step(a[0], k[0], hga_y[0], usw0),
+                 low_pass_step(a[1], k[1], hga_y[1], usw1),
+                 low_pass_step(a[2], k[2], hga_y[2], usw2),
+                 low_pass_step(a[3], k[3], hga_y[3], usw3))
+        sd = law.sigma_d
+        usw0 = hga_y[0] if abs(sg0) <= sd else usw0
+        usw1 = hga_y[1] if abs(sg1) <= sd else usw1
+        usw2 = hga_y[2] if abs(sg2) <= sd else usw2
+        usw3 = hga_y[3] if abs(sg3) <= sd else usw3
+
+    # altitude, eq (37) in its exact form
+    cc = max(cf * ct, loop.min_tilt_cos)
+    thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq0 + usw0) / cc
+
+    # attitude: desired Euler accelerations -> body angular acceleration -> torques
+    a_phi = phr_dd + ueq1 + usw1
+    a_th = thr_dd + ueq2 + usw2
+    a_psi = r.yaw_acc_rad_s2 + ueq3 + usw3
+    trig = (sf, cf, st_, ct)
+    _, omega_dot = attitude_solve.body_acceleration(trig, (P, Q, R), (phi_d, th_d, psi_d),
+                                                    (a_phi, a_th, a_psi))
+    tx, ty, tz = attitude_solve.torques(v, (P, Q, R), omega_dot, st.wg)
+    # the rate command that puts the Euler channels on their manifolds
+    rates_des = attitude_solve.body_rates(trig, (phr_d + rate1, thr_d + rate2,
+                                                 r.yaw_rate_rad_s + rate3))
+    wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
+    out = LawOutput(thrust, (tx, ty, tz), (sg0, sg1, sg2, sg3), (e0, e1, e2, e3),
+                    (ed0, ed1, ed2, ed3), (ueq0, ueq1, ueq2, ueq3), (usw0, usw1, usw2, usw3),
+                    (phr, thr, r.yaw_rad), rates_des)
+    return out, LawState(True, (phr, phr_d), (thr, thr_d), hga_y, wg)
 
 
 class SlidingModeController:
-    """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside."""
+    """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside
+    (:func:`law_step` with this controller's :class:`SlidingLaw` and :class:`LawState`)."""
 
     onboard = False  # runs on the companion computer, behind the telemetry link
 
@@ -66,89 +198,58 @@ class SlidingModeController:
                  beta: Vec4, vehicle: VehicleParams, position_loop: PositionLoopParams,
                  hga: HGAParams | None = None) -> None:
         self.name = name
-        self.surfaces = surfaces
         self.beta = beta
-        self._neg_beta = tuple(-b for b in beta)  # -beta sgn(sigma) of (30), (43)
         self.vehicle = vehicle
-        self.loop = PositionLoop(position_loop, vehicle.gravity_m_s2)
-        self.min_tilt_cos = position_loop.min_tilt_cos
-        self._hga = None if hga is None else _HGA(hga.sigma_d, tuple(
+        self.position_loop = position_loop
+        self.hga = hga
+        self._filter = CommandFilter(position_loop.filter_omega_rad_s, position_loop.filter_zeta)
+        self._hga_filters = None if hga is None else tuple(
             LowPass(k, tc) for k, tc in zip(hga.gain.as_tuple(), hga.time_constant_s.as_tuple(),
-                                            strict=True)))  # type: ignore[arg-type]
-        self._wg = 0.0
+                                            strict=True))
+        self.surfaces = surfaces
+        self.state = LawState.initial()
+
+    @property
+    def surfaces(self) -> tuple[Surface, ...]:
+        """The four channels' surfaces (z, phi, theta, psi); setting them takes effect at the
+        next update."""
+        return self._surfaces
+
+    @surfaces.setter
+    def surfaces(self, value: tuple[Surface, ...]) -> None:
+        self._surfaces = value
         self._dt = -1.0
-        self._active: tuple[Surface, ...] = surfaces
-        self.reset()
 
     def reset(self) -> None:
         """Forget filter states; the rotors are assumed at hover."""
-        self.loop.reset()
-        if self._hga is not None:
-            for f in self._hga.filters:
-                f.reset()
-        self._wg = 0.0  # W_G = 0 at hover: the four rotors turn equally fast
+        self.state = LawState.initial()
+
+    def law_for(self, dt: float) -> SlidingLaw:
+        """The constants of :func:`law_step` for a control held over ``dt``."""
+        active = tuple(surf.for_period(dt) for surf in self._surfaces)
+        linear = tuple(isinstance(a, LinearSurface) for a in active)
+        hga = self.hga
+        poles = (0.0, 0.0, 0.0, 0.0) if self._hga_filters is None else tuple(
+            f.pole(dt) for f in self._hga_filters)
+        return SlidingLaw(
+            linear,  # type: ignore[arg-type]
+            tuple(a.lam if isinstance(a, LinearSurface) else a.c for a in active),  # type: ignore[arg-type]
+            tuple(0.0 if isinstance(a, LinearSurface) else a.delta for a in active),  # type: ignore[arg-type]
+            tuple(-b for b in self.beta),  # type: ignore[arg-type]
+            hga is not None, 0.0 if hga is None else hga.sigma_d,
+            (0.0, 0.0, 0.0, 0.0) if hga is None else hga.gain.as_tuple(),
+            poles,  # type: ignore[arg-type]
+            self._filter.step_coefficients(dt), self.vehicle, self.position_loop)
 
     def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
             Command, ControlStatus]:
-        v = self.vehicle
-        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self.loop.update(s, r, dt)
-        phi, th, psi = s.euler_rad
-        P, Q, R = s.rates_flu_rad_s
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(th), math.cos(th)
-        tt = st / ct
-        qs_rc = Q * sf + R * cf
-        qc_rs = Q * cf - R * sf
-        if s.euler_rates_rad_s is None:
-            phi_d, th_d, psi_d = P + qs_rc * tt, qc_rs, qs_rc / ct  # Psi' = W omega, (23)-(25)
-        else:
-            phi_d, th_d, psi_d = s.euler_rates_rad_s
-
-        e = (s.pos_enu_m[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
-        ed = (s.vel_enu_m_s[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,
-              psi_d - r.yaw_rate_rad_s)
-        hga = self._hga
         if dt != self._dt:
-            self._active = tuple(surf.for_period(dt) for surf in self.surfaces)
+            self._law = self.law_for(dt)
             self._dt = dt
-        # the four channels written out (no per-channel loop: this is the simulator's hot path)
-        f0, f1, f2, f3 = self._active
-        sg0, ueq0 = f0.evaluate(e[0], ed[0])
-        sg1, ueq1, rate1 = f1.evaluate_with_rate(e[1], ed[1])
-        sg2, ueq2, rate2 = f2.evaluate_with_rate(e[2], ed[2])
-        sg3, ueq3, rate3 = f3.evaluate_with_rate(e[3], ed[3])
-        sigma = (sg0, sg1, sg2, sg3)
-        ueq = (ueq0, ueq1, ueq2, ueq3)
-        nb0, nb1, nb2, nb3 = self._neg_beta
-        usw = [nb0 * sgn(sg0), nb1 * sgn(sg1), nb2 * sgn(sg2), nb3 * sgn(sg3)]
-        if hga is not None:
-            for i in range(4):
-                filtered = hga.filters[i].update(usw[i], dt)
-                if abs(sigma[i]) <= hga.sigma_d:
-                    usw[i] = filtered
-
-        # altitude, eq (37) in its exact form
-        cc = max(cf * ct, self.min_tilt_cos)
-        thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq[0] + usw[0]) / cc
-
-        # attitude: desired Euler accelerations -> body angular acceleration -> torques
-        a_phi = phr_dd + ueq[1] + usw[1]
-        a_th = thr_dd + ueq[2] + usw[2]
-        a_psi = r.yaw_acc_rad_s2 + ueq[3] + usw[3]
-        trig = (sf, cf, st, ct)
-        _, omega_dot = attitude_solve.body_acceleration(trig, (P, Q, R), (phi_d, th_d, psi_d),
-                                                        (a_phi, a_th, a_psi))
-        tx, ty, tz = attitude_solve.torques(v, (P, Q, R), omega_dot, self._wg)
-        cmd = Command(thrust, (tx, ty, tz))
-        # the rate command that puts the Euler channels on their manifolds
-        rp = phr_d + rate1
-        rt = thr_d + rate2
-        ry = r.yaw_rate_rad_s + rate3
-        rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
-        self._wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
-        status = ControlStatus(sigma, e, ed, ueq, tuple(usw),  # type: ignore[arg-type]
-                               (phr, thr, r.yaw_rad), rates_des)
-        return cmd, status
+        out, self.state = law_step(self._law, self.state, s, r)
+        return (Command(out.thrust_n, out.torque_flu_nm),
+                ControlStatus(out.sigma, out.error, out.error_rate, out.u_eq, out.u_sw,
+                              out.attitude_ref_rad, out.body_rate_des_flu_rad_s))
 
 
 def make_sliding(name: str, gains: SOSMCGains | FOSMCGains | SOSMCHGAGains,

@@ -29,6 +29,21 @@ def sig_half_slope(e: float, delta: float) -> float:
     return (0.5 * e * e + delta * delta) * r**-1.25
 
 
+def surface_terms(linear: bool, c: float, delta: float, e: float, e_dot: float) -> tuple[
+        float, float, float]:
+    """(sigma, e''_eq, e'_manifold) of one channel: ``sigma = e' + c e`` (FOSMC, ``c`` its
+    lambda) or ``sigma = e' + c sig(e)`` (27) regularised by ``delta``; ``e''_eq`` holds
+    sigma' = 0 (``-c sig'(e) e'``, eqs 34, 41) and ``e'_manifold`` is e' on sigma = 0
+    (``-c sig(e)``). :func:`sig_half` and :func:`sig_half_slope` with the power computed once;
+    plain arithmetic, so the compiled loop (:mod:`smc_offboard.sim_compiled`) runs it too."""
+    if linear:
+        return e_dot + c * e, -c * e_dot, -c * e
+    d2 = delta * delta
+    r = e * e + d2
+    q = r**-0.25  # r > 0: delta > 0 (the loader's bound)
+    return e_dot + c * e * q, -c * (0.5 * e * e + d2) * (q / r) * e_dot, -c * (e * q)
+
+
 @dataclass(frozen=True, slots=True)
 class SecondOrderSurface:
     """sigma = e' + c sig(e) (eq 27, 40); ``delta`` > 0 regularises sig at e = 0."""
@@ -38,25 +53,13 @@ class SecondOrderSurface:
 
     def evaluate(self, e: float, e_dot: float) -> tuple[float, float]:
         """(sigma, e''_eq): the sliding variable (27) and the e'' that holds sigma' = 0,
-        ``-c sig'(e) e'`` (eqs 34, 41); :func:`sig_half` and :func:`sig_half_slope` with the
-        power computed once."""
-        d2 = self.delta * self.delta
-        r = e * e + d2
-        q = r**-0.25  # r > 0: delta > 0 (the loader's bound)
-        return e_dot + self.c * e * q, -self.c * (0.5 * e * e + d2) * (q / r) * e_dot
+        ``-c sig'(e) e'`` (eqs 34, 41)."""
+        sigma, u_eq, _ = surface_terms(False, self.c, self.delta, e, e_dot)
+        return sigma, u_eq
 
     def manifold_rate(self, e: float) -> float:
         """e' on the manifold sigma = 0: ``-c sig(e)``."""
         return -self.c * sig_half(e, self.delta)
-
-    def evaluate_with_rate(self, e: float, e_dot: float) -> tuple[float, float, float]:
-        """:meth:`evaluate` and :meth:`manifold_rate` together, the power computed once
-        (the same operations, so the same values)."""
-        d2 = self.delta * self.delta
-        r = e * e + d2
-        q = r**-0.25
-        return (e_dot + self.c * e * q, -self.c * (0.5 * e * e + d2) * (q / r) * e_dot,
-                -self.c * (e * q))
 
     def for_period(self, dt: float) -> SecondOrderSurface:
         """The surface for a control held over ``dt``: ``delta >= (c dt)^2``.
@@ -83,10 +86,6 @@ class LinearSurface:
 
     def manifold_rate(self, e: float) -> float:
         return -self.lam * e
-
-    def evaluate_with_rate(self, e: float, e_dot: float) -> tuple[float, float, float]:
-        """:meth:`evaluate` and :meth:`manifold_rate` together."""
-        return e_dot + self.lam * e, -self.lam * e_dot, -self.lam * e
 
     def for_period(self, dt: float) -> LinearSurface:
         return self

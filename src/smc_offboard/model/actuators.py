@@ -20,15 +20,29 @@ from smc_offboard.params import VehicleParams
 from smc_offboard.types import Command, Vec4
 
 
+def ideal_input(thrust_n: float, tx: float, ty: float, tz: float, vehicle: VehicleParams,
+                real: VehicleParams, mismatch: bool, top: float) -> tuple[PlantInput, bool, Vec4]:
+    """(plant input, saturated, Omega^2) of :class:`IdealActuator`: Omega^2 = A^-1 u with
+    ``vehicle``; the plant gets u itself, or with ``mismatch`` what ``real``'s rotors make of
+    that Omega^2; saturated when an Omega^2 leaves [0, ``top``]."""
+    sq = allocation.inverse((thrust_n, tx, ty, tz), vehicle)
+    saturated = min(sq) < 0.0 or max(sq) > top
+    wg = allocation.rotor_speed_sum(sq)
+    if mismatch:
+        ft, fx, fy, fz = allocation.forward(sq, real)
+        return PlantInput(ft, fx, fy, fz, wg), saturated, sq
+    return PlantInput(thrust_n, tx, ty, tz, wg), saturated, sq
+
+
 class IdealActuator:
     """(T, tau) straight to the plant; W_G from A^-1 u. ``saturated`` says the motors could not."""
 
     name = "ideal"
 
     def __init__(self, vehicle: VehicleParams, real: VehicleParams | None = None) -> None:
-        self._p = vehicle
-        self._real = None if real is None or real == vehicle else real
-        self._top = vehicle.omega_max_rad_s**2
+        self.vehicle = vehicle
+        self.real = None if real is None or real == vehicle else real
+        self.top = vehicle.omega_max_rad_s**2
         self.saturated = False
         self.omega_sq: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
@@ -38,12 +52,11 @@ class IdealActuator:
 
     def apply(self, cmd: Command, dt: float) -> PlantInput:
         tx, ty, tz = cmd.torque_flu_nm
-        self.omega_sq = sq = allocation.inverse((cmd.thrust_n, tx, ty, tz), self._p)
-        self.saturated = min(sq) < 0.0 or max(sq) > self._top
-        wg = allocation.rotor_speed_sum(sq)
-        if self._real is not None:
-            return PlantInput(*allocation.forward(self.omega_sq, self._real), wg)
-        return PlantInput(cmd.thrust_n, tx, ty, tz, wg)
+        real = self.real
+        u, self.saturated, self.omega_sq = ideal_input(
+            cmd.thrust_n, tx, ty, tz, self.vehicle, self.vehicle if real is None else real,
+            real is not None, self.top)
+        return u
 
 
 class MotorActuator:

@@ -120,14 +120,18 @@ def euler_rates(euler: Vec3, rates_flu: Vec3, sin: Any = math.sin, cos: Any = ma
     return (P + qs_rc * sin(th) / ct, Q * cf - R * sf, qs_rc / ct)
 
 
-def to_vehicle_state(t: float, x: Sequence[float],
-                     euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
-    """The controller's view of a plant state: world-frame velocity x' = R v (eqs 14-16)."""
+def world_velocity(x: Sequence[float]) -> Vec3:
+    """The world-frame velocity of plant state ``x``: x' = R v (eqs 14-16)."""
     (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = rotation(x[9], x[10], x[11])
     u, v, w = x[3], x[4], x[5]
-    vel = (a0 * u + a1 * v + a2 * w, b0 * u + b1 * v + b2 * w, c0 * u + c1 * v + c2 * w)
-    return VehicleState(t, (x[0], x[1], x[2]), vel, (x[9], x[10], x[11]), (x[6], x[7], x[8]),
-                        euler_rates_rad_s)
+    return (a0 * u + a1 * v + a2 * w, b0 * u + b1 * v + b2 * w, c0 * u + c1 * v + c2 * w)
+
+
+def to_vehicle_state(t: float, x: Sequence[float],
+                     euler_rates_rad_s: Vec3 | None = None) -> VehicleState:
+    """The controller's view of a plant state (velocity in the world frame)."""
+    return VehicleState(t, (x[0], x[1], x[2]), world_velocity(x), (x[9], x[10], x[11]),
+                        (x[6], x[7], x[8]), euler_rates_rad_s)
 
 
 def from_vehicle_state(s: VehicleState) -> tuple[float, ...]:
