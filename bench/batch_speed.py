@@ -9,8 +9,9 @@ rates drawn from the divisors of the plant rate in 50-1000 Hz; then the first ag
 threads (one process: numpy releases the GIL in its loops), and both in two worker processes
 with ``--samples`` each (both cores, each with a chunk of its own as the campaign's two Dask
 workers run theirs: ``params/campaigns/paper.yaml`` has 2,500 samples, 7,500 flights, per
-chunk; the goal's figure). The scalar figures are :func:`smc_offboard.batch.run_scalar` on a few of the same samples
-(``sim.simulate`` with its history) and ``sim.simulate`` as ``bench/sim_speed.py`` runs it.
+chunk; the goal's figure). The scalar figures are :func:`smc_offboard.batch.run_scalar` on
+a few of the same samples (``sim.simulate`` with its history) and ``sim.simulate`` as
+``bench/sim_speed.py`` runs it.
 Wall time and CPU time (this process's; the workers' own for the two processes) are both
 printed, with the load average: the machine is shared. Whether ``atan2`` runs compiled (numba,
 the ``campaign`` extra) is printed first; its compilation is done before the timings.

@@ -3,8 +3,10 @@
     .venv/bin/python bench/sim_speed.py [--scenario s3] [--controller sosmc] [--seconds 10]
 
 Prints the figure for the closed loop as `smc-sim` runs it (trajectory, controller, ideal
-actuator, RK4 plant, history recording; goal >= 50,000) and for the bare plant + controller
-step, each per wall second and per CPU second of this process (the machine may be shared).
+actuator, RK4 plant, history recording, the whole `simulate` call; goal >= 50,000): compiled
+by numba when it is installed (after the time to compile it or load it from its cache), and
+the Python loop; then the bare Python plant + controller step. Each per wall second and per
+CPU second of this process (the machine may be shared).
 ``bench/batch_speed.py`` compares the batch engine with this loop.
 """
 
@@ -15,7 +17,7 @@ import dataclasses
 import os
 import time
 
-from smc_offboard import params
+from smc_offboard import params, sim_compiled
 from smc_offboard.control import make_controller
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, to_vehicle_state
 from smc_offboard.model.integrator import rk4_step
@@ -36,14 +38,25 @@ def main() -> None:
     steps = round(sc.duration_s / sc.ts_s)
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    best = best_cpu = 0.0
-    for _ in range(a.repeat):
-        c0 = time.process_time()
-        r = simulate(sc, a.controller, gains, vehicle, loop, "ideal")
-        best = max(best, steps / r.wall_s)
-        best_cpu = max(best_cpu, steps / (time.process_time() - c0))
-    print(f"smc-sim closed loop ({sc.name}, {a.controller}, ideal, recording): "
-          f"{best:,.0f} steps/s ({best_cpu:,.0f} per CPU second; goal >= 50,000)")
+    loops = [(False, "Python loop")]
+    if sim_compiled.available():
+        c0 = time.perf_counter()
+        simulate(dataclasses.replace(sc, duration_s=sc.ts_s), a.controller, gains, vehicle,
+                 loop, "ideal", compiled=True)
+        print(f"compiled loop ready in {time.perf_counter() - c0:.2f} s (numba: compiled, or "
+              "loaded from its cache)")
+        loops.insert(0, (True, "compiled loop"))
+    else:
+        print("compiled loop: numba is not installed (pip install -e '.[campaign]')")
+    for compiled, what in loops:
+        best = best_cpu = 0.0
+        for _ in range(a.repeat):
+            c0, w0 = time.process_time(), time.perf_counter()
+            simulate(sc, a.controller, gains, vehicle, loop, "ideal", compiled=compiled)
+            best = max(best, steps / (time.perf_counter() - w0))
+            best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+        print(f"smc-sim {what} ({sc.name}, {a.controller}, ideal, recording): "
+              f"{best:,.0f} steps/s ({best_cpu:,.0f} per CPU second; goal >= 50,000)")
 
     consts = PlantConstants.of(vehicle)
     ctrl = make_controller(a.controller, gains, vehicle, loop)

@@ -10,17 +10,19 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from smc_offboard import sim_compiled
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
-from smc_offboard.control import make_controller
+from smc_offboard.control import SlidingModeController, make_controller
 from smc_offboard.disturbances import disturbed_states, make_disturbance
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import COLUMNS, Recorder
-from smc_offboard.model.actuators import make_actuator
+from smc_offboard.model.actuators import IdealActuator, make_actuator
 from smc_offboard.model.dynamics import (
     PlantConstants,
     PlantInput,
@@ -39,7 +41,7 @@ from smc_offboard.params import (
     plant_params,
 )
 from smc_offboard.trajectories import make_trajectory
-from smc_offboard.types import Command, ControlStatus, VehicleState
+from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
 
 
 class SimulationDiverged(RuntimeError):
@@ -96,11 +98,44 @@ def decimation_for(sc: Scenario, rate_hz: float) -> int:
     return int(round(dec))
 
 
+def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: IdealActuator,
+                       controller: str, x0: State, n: int, h: float, decimation: int,
+                       measured: bool, traj: Callable[[float], Reference],
+                       dist: Callable[[float], tuple[float, ...] | None],
+                       disturbed: tuple[int, ...], consts: PlantConstants,
+                       progress: Callable[[float], None] | None, started: float,
+                       real: Realisation, conditions: Conditions) -> SimResult:
+    """:func:`simulate`'s loop by :func:`smc_offboard.sim_compiled.run`, its result alike."""
+    period = h * decimation
+    out = sim_compiled.run(x0, n, h, decimation, measured, traj, dist, disturbed, consts,
+                           ctrl.law_for(period), act.vehicle, act.real, act.top, progress)
+    columns = (*COLUMNS, "thrust_applied_n")
+    history = {c: out.rows[:, i].copy() for i, c in enumerate(columns)}
+    k = len(out.rows)
+    if out.result == sim_compiled.BAD_COMMAND:
+        raise SimulationDiverged(f"{controller}: non-finite command at t = {k * h:.3f} s", k,
+                                 history)
+    if out.result == sim_compiled.BAD_STATE:
+        raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
+                                 f"t = {(k - 1) * h:.3f} s", k, history)
+    controls = n // decimation + 1  # each counted as sent, as the transparent loop does
+    real.telemetry.sent += controls
+    real.setpoints.sent += controls
+    wall = time.perf_counter() - started
+    return SimResult(history, wall, scenario.name, controller, act.name, 1.0 / period,
+                     "measured" if measured else "rebuilt", conditions.name, conditions.seed,
+                     {"telemetry_sent": real.telemetry.sent,
+                      "telemetry_lost": real.telemetry.lost,
+                      "setpoints_sent": real.setpoints.sent,
+                      "setpoints_lost": real.setpoints.lost},
+                     real.world.plant.max_thrust_n)
+
+
 def simulate(scenario: Scenario, controller: str, gains: object, vehicle: VehicleParams,
              position_loop: PositionLoopParams, actuator: str = "ideal", decimation: int = 1,
              progress: Callable[[float], None] | None = None,
              euler_rates: str = "measured", conditions: Conditions = IDEAL,
-             seed: int | None = None) -> SimResult:
+             seed: int | None = None, compiled: bool | None = None) -> SimResult:
     """Run ``controller`` on ``scenario``; the controller uses ``vehicle``, the plant the
     scenario's ``plant:`` overrides of it and the ``conditions``' mismatch.
 
@@ -116,6 +151,11 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     sample that arrives and its command reaches the mixer over the setpoint link; an onboard
     one (``px4_cascade``) runs at the control rate on the estimate and receives the reference
     over the setpoint link. The history (and every metric) holds the plant's true state.
+
+    ``compiled``: run the loop compiled by numba (:mod:`smc_offboard.sim_compiled`: the same
+    functions, the same history bit for bit) where it applies; None (default) does so when
+    numba is installed (and warns and runs the Python loop if numba cannot compile it), True
+    requires it, False keeps the Python loop.
     """
     if euler_rates not in EULER_RATE_SOURCES:
         raise ValueError(f"euler_rates must be one of {EULER_RATE_SOURCES}")
@@ -185,6 +225,23 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                     dx[i] = dx[i] + d[i]  # type: ignore[index]
             return dx
 
+    if compiled is not False:
+        covered = transparent and not world_active and differentiator is None
+        if (covered and isinstance(ctrl, SlidingModeController)
+                and isinstance(act, IdealActuator) and sim_compiled.available()):
+            try:
+                return _simulate_compiled(scenario, ctrl, act, controller, x, n, h,
+                                          decimation, measured, traj, dist, disturbed, consts,
+                                          progress, started, real, conditions)
+            except sim_compiled.NotCompiled as exc:
+                if compiled:
+                    raise
+                warnings.warn(f"{exc}; the Python loop runs instead", RuntimeWarning,
+                              stacklevel=2)
+        elif compiled:
+            raise ValueError(f"{controller} with actuator {actuator}, Euler rates {euler_rates} "
+                             f"and conditions {conditions.name!r} has no compiled loop"
+                             + ("" if sim_compiled.available() else " (numba is missing)"))
     record = rec.rows.append
     s: VehicleState | None = None
 

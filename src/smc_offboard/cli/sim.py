@@ -68,6 +68,13 @@ def _flight_path(p: argparse.ArgumentParser, actuator: str, euler_rates: str,
                         "(default: %(default)s)")
 
 
+def _python_loop(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--python-loop", action="store_true",
+                   help="run the simulator's Python loop where the numba-compiled one would "
+                        "run (the same history bit for bit; for a law edited with what numba "
+                        "does not compile, or to step through it)")
+
+
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--params", type=Path, default=params.PARAMS_DIR, metavar="DIR",
@@ -99,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="(default: %(default)s)")
     run.add_argument("--json", action="store_true", help="print the metrics JSON last on stdout")
     _flight_path(run, "ideal", "measured", None)
+    _python_loop(run)
     _conditions_arg(run)
     _common(run)
     cmp_ = sub.add_parser("compare", help="several controllers on one scenario, overlaid",
@@ -108,6 +116,7 @@ def build_parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--controllers", nargs="+", choices=CONTROLLERS,
                       default=list(PAPER_CONTROLLERS), help="(default: the paper's three)")
     _flight_path(cmp_, "ideal", "measured", None)
+    _python_loop(cmp_)
     _conditions_arg(cmp_)
     _common(cmp_)
     tab = sub.add_parser("table", help="metrics table for scenarios x controllers",
@@ -117,6 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
     tab.add_argument("--controllers", nargs="+", choices=CONTROLLERS,
                      default=list(PAPER_CONTROLLERS), help="(default: the paper's three)")
     _flight_path(tab, "ideal", "measured", None)
+    _python_loop(tab)
     _conditions_arg(tab)
     _common(tab)
     b = sub.add_parser("bench", help="scenarios x controllers x conditions x seeds",
@@ -189,7 +199,8 @@ def _run_one(scenario_name: str, controller: str, args: argparse.Namespace) -> t
     label = f"{scenario.name} {controller} {args.actuator}" + (
         "" if conditions.ideal else f" {conditions.name}")
     res = simulate(scenario, controller, gains, vehicle, loop, args.actuator, decimation,
-                   _Progress(label, args.quiet), args.euler_rates, conditions, args.seed)
+                   _Progress(label, args.quiet), args.euler_rates, conditions, args.seed,
+                   compiled=False if args.python_loop else None)
     metrics = compute_metrics(res.history, scenario.name, controller, res.wall_s)
     metrics["actuator"] = args.actuator
     metrics["control_rate_hz"] = res.control_rate_hz

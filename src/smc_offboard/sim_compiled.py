@@ -1,0 +1,337 @@
+"""The closed loop of :func:`smc_offboard.sim.simulate`, compiled by numba, where it can be.
+
+The paper's setting: ``sosmc``, ``fosmc`` or ``sosmc_hga``, the ideal actuator, ``measured`` or
+``rebuilt`` Euler rates, conditions that change only the plant (no estimate error, instant
+links, no wind or other extra terms). Everything else runs in :func:`~smc_offboard.sim.simulate`'s
+Python loop.
+
+Nothing here restates an equation: numba compiles the very functions the Python loop calls
+(the plant :func:`~smc_offboard.model.dynamics.derivatives`, the RK4 step, the control law
+:func:`~smc_offboard.control.sliding.law_step` with its surfaces, filters, flat map, attitude
+solve and allocation, the ideal actuator), registered with ``numba.extending.register_jitable``.
+numba's ``math`` functions are libm's, as Python's are, and it does not reorder floating-point
+operations, so the history is the Python loop's bit for bit (``tests/test_sim_compiled.py``).
+The trajectory and the disturbances are evaluated in Python before the loop (they are
+closures over the scenario), at exactly the times the Python loop evaluates them.
+
+numba comes with the ``campaign`` extra; without it :func:`available` is False. The compiled
+code is cached on disk under a key of the sources it is compiled from, so an edit of any of
+them compiles anew (``SMC_OFFBOARD_CACHE``, default ``~/.cache/smc-offboard``).
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from smc_offboard import allocation, frames
+from smc_offboard.control import attitude_solve, filters, flatmap, sliding, surfaces
+from smc_offboard.control.sliding import LawOutput, LawState, SlidingLaw, law_step
+from smc_offboard.model import actuators, dynamics, integrator
+from smc_offboard.model.actuators import ideal_input
+from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, euler_rates
+from smc_offboard.model.integrator import rk4_step12
+from smc_offboard.params import VehicleParams
+from smc_offboard.trajectories import TrajectoryFn
+
+#: The functions the loop calls, compiled where they are called (their modules key the cache).
+JITABLE = (derivatives, dynamics.rotation, dynamics.world_velocity, euler_rates, rk4_step12,
+           law_step, sliding.fed_back_rates, surfaces.surface_terms, surfaces.sgn,
+           filters.command_filter_step, filters.low_pass_step, flatmap.desired_tilt,
+           flatmap.flat_attitude, attitude_solve.body_acceleration, attitude_solve.body_rates,
+           attitude_solve.torques, allocation.inverse, allocation.forward,
+           allocation.rotor_speed_sum, frames.wrap_pi, ideal_input)
+_SOURCES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
+            dynamics, integrator, sys.modules[__name__])
+
+#: Columns of a row, after ``history.COLUMNS``: what the plant got as thrust.
+ROW_WIDTH = 45
+
+#: Outcomes of a chunk of rows.
+DONE, BAD_COMMAND, BAD_STATE = 0, 1, 2
+
+
+class _State(NamedTuple):
+    """:class:`~smc_offboard.types.VehicleState`'s fields, as numba takes them."""
+
+    t_s: float
+    pos_enu_m: tuple[float, float, float]
+    vel_enu_m_s: tuple[float, float, float]
+    euler_rad: tuple[float, float, float]
+    rates_flu_rad_s: tuple[float, float, float]
+    euler_rates_rad_s: tuple[float, float, float] | None
+
+
+class _Reference(NamedTuple):
+    """:class:`~smc_offboard.types.Reference`'s fields."""
+
+    pos_enu_m: tuple[float, float, float]
+    vel_enu_m_s: tuple[float, float, float]
+    acc_enu_m_s2: tuple[float, float, float]
+    yaw_rad: float
+    yaw_rate_rad_s: float
+    yaw_acc_rad_s2: float
+
+
+class _Vehicle(NamedTuple):
+    """The fields of :class:`~smc_offboard.params.VehicleParams` that the loop reads."""
+
+    mass_kg: float
+    gravity_m_s2: float
+    thrust_coeff_n_s2: float
+    drag_coeff_nm_s2: float
+    arm_length_m: float
+    ixx_kg_m2: float
+    iyy_kg_m2: float
+    izz_kg_m2: float
+    rotor_inertia_kg_m2: float
+
+
+class _Loop(NamedTuple):
+    """The fields of :class:`~smc_offboard.params.PositionLoopParams` that the loop reads."""
+
+    kp_xy_1_s2: float
+    kd_xy_1_s: float
+    max_tilt_rad: float
+    min_tilt_cos: float
+
+
+def _fields_of(cls: Any, obj: object) -> Any:
+    return cls(*(float(getattr(obj, f)) for f in cls._fields))
+
+
+def _numba_law(law: SlidingLaw, vehicle: _Vehicle) -> Any:
+    """``law`` as numba takes it: floats throughout, named tuples for its parameter objects."""
+    def floats(t: Sequence[float]) -> Any:
+        return tuple(float(v) for v in t)
+    return law._replace(vehicle=vehicle, loop=_fields_of(_Loop, law.loop),  # type: ignore[arg-type]
+                        c=floats(law.c), delta=floats(law.delta), neg_beta=floats(law.neg_beta),
+                        hga_gain=floats(law.hga_gain), hga_pole=floats(law.hga_pole),
+                        sigma_d=float(law.sigma_d),
+                        filter_step=floats(law.filter_step))
+
+
+def _row(a: Any, k: int) -> tuple[float, float, float, float, float, float, float, float,
+                                  float, float, float, float]:
+    """Row ``k`` of a (rows, 12) array as a tuple."""
+    return (a[k, 0], a[k, 1], a[k, 2], a[k, 3], a[k, 4], a[k, 5], a[k, 6], a[k, 7], a[k, 8],
+            a[k, 9], a[k, 10], a[k, 11])
+
+
+def _plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants, t: float,
+                h: float, d0: Any, dm: Any, d1: Any, disturbed: Any) -> list[float]:
+    """The Python loop's ``f``: x' of (14)-(25) with d(tt) added where it enters; d at the
+    stage times t, t + h/2 and t + h is given."""
+    dx = derivatives(xs, u, c)
+    d = d0 if tt == t else (d1 if tt == t + h else dm)
+    for i in disturbed:
+        dx[i] = dx[i] + d[i]
+    return dx
+
+
+def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
+          measured: bool, disturbed: Any, has_dist: bool, refs: Any, dist: Any,
+          consts: PlantConstants, law: SlidingLaw, model: Any, real: Any,
+          mismatch: bool, top: float, carry: Any, out: Any) -> tuple[
+              int, int, Any]:
+    """Rows k0 .. k1 - 1 of the closed loop into ``out``; (outcome, row, carry)."""
+    x_in, st, o, u, saturated = carry
+    x = list(x_in)  # the plant state as the RK4 step gives it (a list)
+    for k in range(k0, k1):
+        t = k * h
+        rr = refs[k]
+        ref: Any = _Reference((rr[0], rr[1], rr[2]), (rr[3], rr[4], rr[5]), (rr[6], rr[7], rr[8]),
+                         rr[9], rr[10], rr[11])
+        d0 = _row(dist, 3 * k)
+        pos, eul, rates = (x[0], x[1], x[2]), (x[9], x[10], x[11]), (x[6], x[7], x[8])
+        if k % decimation == 0:
+            # named tuples where law_step reads VehicleState and Reference (attributes alike);
+            # two calls, as the two states are of two types
+            if measured:
+                tr = euler_rates(eul, rates)
+                if has_dist:
+                    tr = (tr[0] + d0[9], tr[1] + d0[10], tr[2] + d0[11])
+                o, st = law_step(law, st, _State(  # type: ignore[arg-type]
+                    t, pos, dynamics.world_velocity(x), eul, rates, tr), ref)
+            else:
+                o, st = law_step(law, st, _State(  # type: ignore[arg-type]
+                    t, pos, dynamics.world_velocity(x), eul, rates, None), ref)
+            tq = o.torque_flu_nm
+            if not (math.isfinite(o.thrust_n) and math.isfinite(tq[0])
+                    and math.isfinite(tq[1]) and math.isfinite(tq[2])):
+                return BAD_COMMAND, k, (x, st, o, u, saturated)
+            u, saturated, _ = ideal_input(o.thrust_n, tq[0], tq[1], tq[2], model, real,
+                                          mismatch, top)
+        vel = dynamics.world_velocity(x)
+        row = out[k]
+        row[0] = t
+        for i in range(3):
+            row[1 + i] = x[i]
+            row[4 + i] = vel[i]
+            row[7 + i] = x[9 + i]
+            row[10 + i] = x[6 + i]
+            row[13 + i] = rr[i]
+        row[16] = rr[9]
+        row[17] = o.attitude_ref_rad[0]
+        row[18] = o.attitude_ref_rad[1]
+        row[19] = o.thrust_n
+        row[20] = o.torque_flu_nm[0]
+        row[21] = o.torque_flu_nm[1]
+        row[22] = o.torque_flu_nm[2]
+        row[23] = 1.0 if saturated else 0.0
+        for i in range(4):
+            row[24 + i] = o.sigma[i]
+            row[28 + i] = o.error[i]
+            row[32 + i] = o.error_rate[i]
+            row[36 + i] = o.u_eq[i]
+            row[40 + i] = o.u_sw[i]
+        row[44] = u.thrust_n
+        if k == n:
+            return DONE, k + 1, (x, st, o, u, saturated)
+        x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),
+                       _row(dist, 3 * k + 2), disturbed)
+        for v in x:
+            if not math.isfinite(v):
+                return BAD_STATE, k + 1, (x, st, o, u, saturated)
+    return DONE, k1, (x, st, o, u, saturated)
+
+
+def _source_key() -> str:
+    """A digest of what the compiled code is made of: its modules' sources and the versions."""
+    import numba  # type: ignore[import-untyped,unused-ignore]
+
+    h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
+    for m in _SOURCES:
+        h.update(inspect.getsource(m).encode())
+    return h.hexdigest()[:16]
+
+
+def _cache_dir() -> Path:
+    root = os.environ.get("SMC_OFFBOARD_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "smc-offboard")
+    return Path(root) / f"numba-{_source_key()}"
+
+
+@functools.cache
+def _compiled() -> Callable[..., Any] | None:
+    """The compiled chunk of rows (:func:`_rows`), or None without numba."""
+    try:
+        import numba
+        from numba.core import config
+        from numba.extending import overload, register_jitable
+    except ImportError:
+        return None
+    for fn in JITABLE:
+        register_jitable(fn)
+    register_jitable(_row)
+    register_jitable(_plant_rate)
+
+    @overload(math.fmod)
+    def _fmod(x: Any, y: Any, /) -> Any:  # not in numba's math; fmod is exact, as libm's
+        def fmod(x: Any, y: Any, /) -> Any:
+            return np.fmod(x, y)
+        return fmod
+    # the cache goes to a directory of its own, named by the sources' digest; where that
+    # cannot be written, compile in memory (numba's other cache places know no digest)
+    cache = _cache_dir()
+    try:
+        cache.mkdir(parents=True, exist_ok=True)
+        writable = os.access(cache, os.W_OK)
+    except OSError:
+        writable = False
+    if not writable:
+        return numba.njit(_rows)  # type: ignore[no-any-return]
+    saved = config.CACHE_DIR  # type: ignore[attr-defined]
+    try:
+        config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]
+        rows = numba.njit(_rows, cache=True)
+    finally:
+        config.CACHE_DIR = saved  # type: ignore[attr-defined]
+    return rows
+
+
+class NotCompiled(RuntimeError):
+    """numba could not compile the loop (e.g. a law edited with what numba does not take)."""
+
+
+_broken: list[str] = []  # why numba could not compile the loop, once it failed in this process
+
+
+def available() -> bool:
+    """numba is installed and has not failed to compile the loop in this process."""
+    return not _broken and _compiled() is not None
+
+
+class Outcome(NamedTuple):
+    """What :func:`run` gives back: the rows done, and why it stopped."""
+
+    rows: np.ndarray  # (rows done, ROW_WIDTH)
+    result: int  # DONE, BAD_COMMAND (at row len(rows)) or BAD_STATE (after len(rows) rows)
+
+
+def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
+        traj: TrajectoryFn, dist: Callable[[float], tuple[float, ...] | None],
+        disturbed: tuple[int, ...], consts: PlantConstants, law: SlidingLaw,
+        model: VehicleParams, real: VehicleParams | None, top: float,
+        progress: Callable[[float], None] | None = None) -> Outcome:
+    """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.simulate` records them.
+
+    ``law`` is the controller's :class:`SlidingLaw` for the control period ``h * decimation``,
+    ``model`` the vehicle its actuator allocates with and ``real`` the plant's when it differs
+    (:class:`~smc_offboard.model.actuators.IdealActuator`), ``top`` its Omega_max^2.
+    """
+    compiled = _compiled()
+    if compiled is None:
+        raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
+    refs = np.empty((n + 1, 12))
+    for k in range(n + 1):
+        r = traj(k * h)
+        refs[k] = (*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
+                   r.yaw_acc_rad_s2)
+    has_dist = bool(disturbed)
+    d = np.zeros((3 * (n + 1), 12))  # read at every row (zeros: no disturbance)
+    if has_dist:
+        h2 = 0.5 * h
+        for k in range(n + 1):
+            t = k * h  # the times the Python loop's RK4 stages are at
+            d[3 * k] = dist(t)
+            d[3 * k + 1] = dist(t + h2)
+            d[3 * k + 2] = dist(t + h)
+    vm = _fields_of(_Vehicle, model)
+    claw = _numba_law(law, vm)
+    z3, z4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
+    carry: Any = (
+        [float(v) for v in x0], LawState.initial(),
+        LawOutput(model.mass_kg * model.gravity_m_s2, z3, z4, z4, z4, z4, z4, z3, z3),
+        PlantInput(0.0, 0.0, 0.0, 0.0, 0.0), False)
+    out = np.empty((n + 1, ROW_WIDTH))
+    chunk = n + 1 if progress is None else max(1, (n + 1) // 50)
+    k = 0
+    result = DONE
+    from numba.core.errors import NumbaError
+
+    while k <= n:
+        try:
+                result, k, carry = compiled(
+                k, min(k + chunk, n + 1), n, h, decimation, h * decimation, measured,
+                np.array(disturbed, dtype=np.int64), has_dist, refs, d, consts, claw, vm,
+                vm if real is None else _fields_of(_Vehicle, real), real is not None, top,
+                (tuple(carry[0]), *carry[1:]), out)
+        except NumbaError as exc:
+            why = str(exc).strip().splitlines()[0]
+            _broken.append(why)
+            raise NotCompiled(f"numba could not compile the loop: {why}") from exc
+        if result != DONE:
+            break
+        if progress is not None:
+            progress(min(k, n) / n if n else 1.0)
+    return Outcome(out[:k], result)
