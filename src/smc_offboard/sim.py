@@ -12,7 +12,7 @@ import math
 import time
 import warnings
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -269,7 +269,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                                                                          / period))
                     last_sample_t = t
                     if differentiator is not None:
-                        s = replace(s, euler_rates_rad_s=differentiator.update(t, s.euler_rad))
+                        s = s._replace(euler_rates_rad_s=differentiator.update(t, s.euler_rad))
                     cmd, status = ctrl.update(t, s, ref, period * steps)
                     setpoints.sent += 1
                 applied = cmd
@@ -290,7 +290,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                                                                      / period))
                 last_sample_t = s.t_s
                 if differentiator is not None:
-                    s = replace(s, euler_rates_rad_s=differentiator.update(s.t_s, s.euler_rad))
+                    s = s._replace(euler_rates_rad_s=differentiator.update(s.t_s, s.euler_rad))
                 cmd, status = ctrl.update(s.t_s, s, ref if s.t_s == t else traj(s.t_s),
                                           period * steps)
                 setpoints.send(t, cmd)

@@ -35,13 +35,14 @@ import numpy as np
 
 from smc_offboard import allocation, frames
 from smc_offboard.control import attitude_solve, filters, flatmap, sliding, surfaces
-from smc_offboard.control.sliding import LawOutput, LawState, SlidingLaw, law_step
+from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
 from smc_offboard.model import actuators, dynamics, integrator
 from smc_offboard.model.actuators import ideal_input
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, euler_rates
 from smc_offboard.model.integrator import rk4_step12
 from smc_offboard.params import VehicleParams
 from smc_offboard.trajectories import TrajectoryFn
+from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
 
 #: The functions the loop calls, compiled where they are called (their modules key the cache).
 JITABLE = (derivatives, dynamics.rotation, dynamics.world_velocity, euler_rates, rk4_step12,
@@ -58,28 +59,6 @@ ROW_WIDTH = 45
 
 #: Outcomes of a chunk of rows.
 DONE, BAD_COMMAND, BAD_STATE = 0, 1, 2
-
-
-class _State(NamedTuple):
-    """:class:`~smc_offboard.types.VehicleState`'s fields, as numba takes them."""
-
-    t_s: float
-    pos_enu_m: tuple[float, float, float]
-    vel_enu_m_s: tuple[float, float, float]
-    euler_rad: tuple[float, float, float]
-    rates_flu_rad_s: tuple[float, float, float]
-    euler_rates_rad_s: tuple[float, float, float] | None
-
-
-class _Reference(NamedTuple):
-    """:class:`~smc_offboard.types.Reference`'s fields."""
-
-    pos_enu_m: tuple[float, float, float]
-    vel_enu_m_s: tuple[float, float, float]
-    acc_enu_m_s2: tuple[float, float, float]
-    yaw_rad: float
-    yaw_rate_rad_s: float
-    yaw_acc_rad_s2: float
 
 
 class _Vehicle(NamedTuple):
@@ -144,32 +123,32 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
           mismatch: bool, top: float, carry: Any, out: Any) -> tuple[
               int, int, Any]:
     """Rows k0 .. k1 - 1 of the closed loop into ``out``; (outcome, row, carry)."""
-    x_in, st, o, u, saturated = carry
+    x_in, st, cmd, status, u, saturated = carry
+    tq = cmd.torque_flu_nm
     x = list(x_in)  # the plant state as the RK4 step gives it (a list)
     for k in range(k0, k1):
         t = k * h
         rr = refs[k]
-        ref: Any = _Reference((rr[0], rr[1], rr[2]), (rr[3], rr[4], rr[5]), (rr[6], rr[7], rr[8]),
-                         rr[9], rr[10], rr[11])
+        ref = Reference((rr[0], rr[1], rr[2]), (rr[3], rr[4], rr[5]), (rr[6], rr[7], rr[8]),
+                        rr[9], rr[10], rr[11])
         d0 = _row(dist, 3 * k)
         pos, eul, rates = (x[0], x[1], x[2]), (x[9], x[10], x[11]), (x[6], x[7], x[8])
         if k % decimation == 0:
-            # named tuples where law_step reads VehicleState and Reference (attributes alike);
-            # two calls, as the two states are of two types
+            # two calls: with and without measured Euler rates, the states are of two types
             if measured:
                 tr = euler_rates(eul, rates)
                 if has_dist:
                     tr = (tr[0] + d0[9], tr[1] + d0[10], tr[2] + d0[11])
-                o, st = law_step(law, st, _State(  # type: ignore[arg-type]
+                cmd, status, st = law_step(law, st, VehicleState(
                     t, pos, dynamics.world_velocity(x), eul, rates, tr), ref)
             else:
-                o, st = law_step(law, st, _State(  # type: ignore[arg-type]
+                cmd, status, st = law_step(law, st, VehicleState(
                     t, pos, dynamics.world_velocity(x), eul, rates, None), ref)
-            tq = o.torque_flu_nm
-            if not (math.isfinite(o.thrust_n) and math.isfinite(tq[0])
+            tq = cmd.torque_flu_nm
+            if not (math.isfinite(cmd.thrust_n) and math.isfinite(tq[0])
                     and math.isfinite(tq[1]) and math.isfinite(tq[2])):
-                return BAD_COMMAND, k, (x, st, o, u, saturated)
-            u, saturated, _ = ideal_input(o.thrust_n, tq[0], tq[1], tq[2], model, real,
+                return BAD_COMMAND, k, (x, st, cmd, status, u, saturated)
+            u, saturated, _ = ideal_input(cmd.thrust_n, tq[0], tq[1], tq[2], model, real,
                                           mismatch, top)
         vel = dynamics.world_velocity(x)
         row = out[k]
@@ -181,28 +160,28 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
             row[10 + i] = x[6 + i]
             row[13 + i] = rr[i]
         row[16] = rr[9]
-        row[17] = o.attitude_ref_rad[0]
-        row[18] = o.attitude_ref_rad[1]
-        row[19] = o.thrust_n
-        row[20] = o.torque_flu_nm[0]
-        row[21] = o.torque_flu_nm[1]
-        row[22] = o.torque_flu_nm[2]
+        row[17] = status.attitude_ref_rad[0]
+        row[18] = status.attitude_ref_rad[1]
+        row[19] = cmd.thrust_n
+        row[20] = tq[0]
+        row[21] = tq[1]
+        row[22] = tq[2]
         row[23] = 1.0 if saturated else 0.0
         for i in range(4):
-            row[24 + i] = o.sigma[i]
-            row[28 + i] = o.error[i]
-            row[32 + i] = o.error_rate[i]
-            row[36 + i] = o.u_eq[i]
-            row[40 + i] = o.u_sw[i]
+            row[24 + i] = status.sigma[i]
+            row[28 + i] = status.error[i]
+            row[32 + i] = status.error_rate[i]
+            row[36 + i] = status.u_eq[i]
+            row[40 + i] = status.u_sw[i]
         row[44] = u.thrust_n
         if k == n:
-            return DONE, k + 1, (x, st, o, u, saturated)
+            return DONE, k + 1, (x, st, cmd, status, u, saturated)
         x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),
                        _row(dist, 3 * k + 2), disturbed)
         for v in x:
             if not math.isfinite(v):
-                return BAD_STATE, k + 1, (x, st, o, u, saturated)
-    return DONE, k1, (x, st, o, u, saturated)
+                return BAD_STATE, k + 1, (x, st, cmd, status, u, saturated)
+    return DONE, k1, (x, st, cmd, status, u, saturated)
 
 
 def _source_key() -> str:
@@ -311,7 +290,7 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
     z3, z4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     carry: Any = (
         [float(v) for v in x0], LawState.initial(),
-        LawOutput(model.mass_kg * model.gravity_m_s2, z3, z4, z4, z4, z4, z4, z3, z3),
+        Command(model.mass_kg * model.gravity_m_s2, z3), ControlStatus(z4, z4, z4, z4, z4, z3, z3),
         PlantInput(0.0, 0.0, 0.0, 0.0, 0.0), False)
     out = np.empty((n + 1, ROW_WIDTH))
     chunk = n + 1 if progress is None else max(1, (n + 1) // 50)

@@ -1,12 +1,15 @@
 """Typed value objects passed between trajectories, controllers, plant adapters and logs.
 
+Named tuples (immutable; ``._replace`` for a changed copy): the simulator builds several per
+step, and numba takes and builds them in the compiled loop (:mod:`smc_offboard.sim_compiled`).
+
 All of them are in the paper's frames: ENU world, FLU body, ZYX Euler angles (phi, theta, psi),
 SI units. MAVLink's NED/FRD appears only in :mod:`smc_offboard.frames` and the link adapters.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -15,8 +18,7 @@ Vec4 = tuple[float, float, float, float]
 CHANNELS = ("z", "phi", "theta", "psi")
 
 
-@dataclass(frozen=True, slots=True)
-class VehicleState:
+class VehicleState(NamedTuple):
     """What a controller sees: pose and rates, from the plant or from telemetry.
 
     ``euler_rates_rad_s`` is a measured (phi', theta', psi'); None means the controller rebuilds
@@ -31,8 +33,7 @@ class VehicleState:
     euler_rates_rad_s: Vec3 | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Reference:
+class Reference(NamedTuple):
     """A trajectory sample: position and its two derivatives, yaw and its two derivatives."""
 
     pos_enu_m: Vec3
@@ -43,16 +44,14 @@ class Reference:
     yaw_acc_rad_s2: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class Command:
+class Command(NamedTuple):
     """Virtual control u = [T, tau]^T of eq (3): collective thrust along body +z, FLU torques."""
 
     thrust_n: float
     torque_flu_nm: Vec3
 
 
-@dataclass(frozen=True, slots=True)
-class ControlStatus:
+class ControlStatus(NamedTuple):
     """A controller's internals for logs and figures, per channel (z, phi, theta, psi).
 
     ``u_eq`` and ``u_sw`` are the equivalent and switching parts of the desired second

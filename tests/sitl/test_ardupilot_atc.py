@@ -143,7 +143,7 @@ def test_hover_at_reference_and_boosted_when_tilted(gains: ArduCopterATCGains,
     assert cmd.thrust_n == pytest.approx(quad.mass_kg * quad.gravity_m_s2, rel=1e-9)
     assert cmd.torque_flu_nm == pytest.approx((0.0, 0.0, 0.0), abs=1e-9)
     tilt = math.radians(30.0)
-    leaning = dataclasses.replace(LEVEL, euler_rad=(tilt, 0.0, 0.0))
+    leaning = LEVEL._replace(euler_rad=(tilt, 0.0, 0.0))
     atc = ArduCopterATC(gains, quad)
     for _ in range(20):
         cmd = atc.update(leaning, DT, attitude_flu=frames.quat_from_euler((tilt, 0.0, 0.0)),
@@ -413,7 +413,7 @@ def _fork_run(log: _Log, quad: VehicleParams, fork: ArduCopterATC, i1: int, ts: 
     PDes / YDes: its RATE.R/P (deg/s), ANG.Roll/Pitch (deg) and RATE.ROut/POut."""
     frame = SITLFrame(quad, fork)
     fork.prime_gyro_filter([log.true_rates(i) for i in range(i1 - 40, i1)], DT)
-    start = dataclasses.replace(log.state(i1), rates_flu_rad_s=log.true_rates(i1))
+    start = log.state(i1)._replace(rates_flu_rad_s=log.true_rates(i1))
     plant = Plant(quad, lambda _t: None, DT / 3, tuple(from_vehicle_state(start)),
                   airborne=True, world=frame)  # type: ignore[arg-type]
     plant.release()

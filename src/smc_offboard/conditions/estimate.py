@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import replace
 
 import numpy as np
 
@@ -68,7 +67,7 @@ class EstimateModel:
         """The estimate at ``t``: the lagged truth plus bias and noise, stamped ``t``."""
         s = self.true_lagged()
         if not self.noisy:
-            return s if s.t_s == t else replace(s, t_s=t)
+            return s if s.t_s == t else s._replace(t_s=t)
         if self.walk.any():
             if self._t_bias is not None and t > self._t_bias:
                 dt = t - self._t_bias

@@ -31,7 +31,7 @@ def flat_attitude(ax: float, ay: float, az: float, psi: float, g: float) -> tupl
 def desired_tilt(p: PositionLoopParams, g: float, s: VehicleState, r: Reference) -> tuple[
         float, float]:
     """(phi, theta) of the x-y loop's acceleration, clamped to +-max_tilt, before the command
-    filters (attribute access only: the compiled loop passes named tuples of the same fields)."""
+    filters (attribute access only: the compiled loop passes a named tuple of ``p``'s fields)."""
     ax = (r.acc_enu_m_s2[0] - p.kd_xy_1_s * (s.vel_enu_m_s[0] - r.vel_enu_m_s[0])
           - p.kp_xy_1_s2 * (s.pos_enu_m[0] - r.pos_enu_m[0]))
     ay = (r.acc_enu_m_s2[1] - p.kd_xy_1_s * (s.vel_enu_m_s[1] - r.vel_enu_m_s[1])

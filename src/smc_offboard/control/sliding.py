@@ -95,20 +95,6 @@ class LawState(NamedTuple):
         return cls(False, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0, 0.0, 0.0), 0.0)
 
 
-class LawOutput(NamedTuple):
-    """A :func:`law_step`'s command and internals (:class:`Command`, :class:`ControlStatus`)."""
-
-    thrust_n: float
-    torque_flu_nm: Vec3
-    sigma: Vec4
-    error: Vec4
-    error_rate: Vec4
-    u_eq: Vec4
-    u_sw: Vec4
-    attitude_ref_rad: Vec3
-    body_rate_des_flu_rad_s: Vec3
-
-
 def fed_back_rates(measured: Vec3 | None, w_omega: Vec3) -> Vec3:
     """The Euler rates fed back: the measured ones when the state has them, else W omega (a
     function of its own so that numba drops the branch not taken)."""
@@ -118,7 +104,7 @@ def fed_back_rates(measured: Vec3 | None, w_omega: Vec3) -> Vec3:
 
 
 def law_step(law: SlidingLaw, st: LawState, s: VehicleState, r: Reference) -> tuple[
-        LawOutput, LawState]:
+        Command, ControlStatus, LawState]:
     """One control step of SOSMC, FOSMC or SOSMC-HGA (the module's docstring): pure, and
     plain arithmetic on attributes, so that the compiled loop runs this very function."""
     v, loop = law.vehicle, law.loop
@@ -182,10 +168,11 @@ def law_step(law: SlidingLaw, st: LawState, s: VehicleState, r: Reference) -> tu
     rates_des = attitude_solve.body_rates(trig, (phr_d + rate1, thr_d + rate2,
                                                  r.yaw_rate_rad_s + rate3))
     wg = allocation.rotor_speed_sum(allocation.inverse((thrust, tx, ty, tz), v))
-    out = LawOutput(thrust, (tx, ty, tz), (sg0, sg1, sg2, sg3), (e0, e1, e2, e3),
-                    (ed0, ed1, ed2, ed3), (ueq0, ueq1, ueq2, ueq3), (usw0, usw1, usw2, usw3),
-                    (phr, thr, r.yaw_rad), rates_des)
-    return out, LawState(True, (phr, phr_d), (thr, thr_d), hga_y, wg)
+    status = ControlStatus((sg0, sg1, sg2, sg3), (e0, e1, e2, e3), (ed0, ed1, ed2, ed3),
+                           (ueq0, ueq1, ueq2, ueq3), (usw0, usw1, usw2, usw3),
+                           (phr, thr, r.yaw_rad), rates_des)
+    return (Command(thrust, (tx, ty, tz)), status,
+            LawState(True, (phr, phr_d), (thr, thr_d), hga_y, wg))
 
 
 class SlidingModeController:
@@ -246,10 +233,8 @@ class SlidingModeController:
         if dt != self._dt:
             self._law = self.law_for(dt)
             self._dt = dt
-        out, self.state = law_step(self._law, self.state, s, r)
-        return (Command(out.thrust_n, out.torque_flu_nm),
-                ControlStatus(out.sigma, out.error, out.error_rate, out.u_eq, out.u_sw,
-                              out.attitude_ref_rad, out.body_rate_des_flu_rad_s))
+        cmd, status, self.state = law_step(self._law, self.state, s, r)
+        return cmd, status
 
 
 def make_sliding(name: str, gains: SOSMCGains | FOSMCGains | SOSMCHGAGains,

@@ -393,7 +393,7 @@ class HardwareSOSMC:
         dist = self.observer.d
         ff = g.dist_feedforward
         acc_ref = r.acc_enu_m_s2
-        r_xy = dataclasses.replace(r, acc_enu_m_s2=(acc_ref[0] - ff[0] * dist[0],
+        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - ff[0] * dist[0],
                                                     acc_ref[1] - ff[1] * dist[1], acc_ref[2]))
         phi, th, psi = s.euler_rad
         if self._fresh:  # bumpless start: the attitude references leave from the attitude
@@ -401,7 +401,7 @@ class HardwareSOSMC:
             self.loop.theta_filter.reset(th)
             self._fresh = False
         (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self.loop.update(
-            dataclasses.replace(s, pos_enu_m=pos, vel_enu_m_s=vel), r_xy, dt)
+            s._replace(pos_enu_m=pos, vel_enu_m_s=vel), r_xy, dt)
         P, Q, R = s.rates_flu_rad_s
         sf, cf = math.sin(phi), math.cos(phi)
         st, ct = math.sin(th), math.cos(th)

@@ -126,7 +126,7 @@ def _minus(a: tuple[float, float, float], b: tuple[float, float, float]) -> tupl
 def _shifted(r: Reference, by: tuple[float, float, float]) -> Reference:
     """``r`` moved by ``by`` (scenario frame -> the autopilot's local frame)."""
     p = r.pos_enu_m
-    return replace(r, pos_enu_m=(p[0] + by[0], p[1] + by[1], p[2] + by[2]))
+    return r._replace(pos_enu_m=(p[0] + by[0], p[1] + by[1], p[2] + by[2]))
 
 
 def _measured_dt(dt: float, period: float) -> float:
@@ -795,7 +795,7 @@ class OffboardFlight:
             sp = position_setpoint(_shifted(ref, self.anchor))
         else:
             if self.cfg.euler_rates == "differentiated":
-                s = replace(s, euler_rates_rad_s=self.differentiator.update(s.t_s,
+                s = s._replace(euler_rates_rad_s=self.differentiator.update(s.t_s,
                                                                              s.euler_rad))
             t_ref, ref = self._reference(s)
             cmd, status = self.ctrl.update(t_ref, s, ref, dt)
@@ -859,7 +859,7 @@ class OffboardFlight:
         """Telemetry relative to the take-off point (the scenario's origin)."""
         if not self.anchored:
             return s
-        return replace(s, pos_enu_m=_minus(s.pos_enu_m, self.anchor))
+        return s._replace(pos_enu_m=_minus(s.pos_enu_m, self.anchor))
 
     def _setpoint_message(self, sp: Setpoint, t_s: float) -> Any:
         assert self.target is not None
@@ -929,7 +929,7 @@ class OffboardFlight:
             self._last_error = e
             truth = self.truth.at(s.t_s, 1.5 * self.period)
             if truth is not None:
-                truth = replace(truth, pos_enu_m=_minus(truth.pos_enu_m, self.truth_anchor))
+                truth = truth._replace(pos_enu_m=_minus(truth.pos_enu_m, self.truth_anchor))
                 self.truth_recorder.append((t_ref, *truth.pos_enu_m, *truth.vel_enu_m_s,
                                             *truth.euler_rad, *truth.rates_flu_rad_s, *row[13:]))
                 if self._telemetry_is_truth and not matches_truth(s, truth):

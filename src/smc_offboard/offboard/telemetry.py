@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 from smc_offboard.frames import wrap_pi
 from smc_offboard.types import Vec3, VehicleState
@@ -161,12 +161,12 @@ class TruthTracker:
         after = next((i for i in range(len(h) - 1, -1, -1) if h[i].t_s < t_s - EXACT_S), None)
         after = 0 if after is None else after + 1  # first sample at or after t_s - 1 us
         if after < len(h) and abs(h[after].t_s - t_s) <= EXACT_S:
-            return replace(h[after], t_s=t_s)
+            return h[after]._replace(t_s=t_s)
         if 0 < after < len(h):
             a, b = h[after - 1], h[after]
             return _interpolate(a, b, (t_s - a.t_s) / (b.t_s - a.t_s), t_s)
         near = h[0] if after == 0 else h[-1]
-        return replace(near, t_s=t_s) if abs(near.t_s - t_s) <= tol_s else None
+        return near._replace(t_s=t_s) if abs(near.t_s - t_s) <= tol_s else None
 
 
 #: Two time stamps this close are the same instant (ms telemetry against us ground truth).
