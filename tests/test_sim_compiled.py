@@ -135,3 +135,22 @@ def test_a_law_numba_cannot_compile_falls_back_to_the_python_loop_with_a_warning
     assert_identical(fallen.history, simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal",
                                               compiled=False).history)
     assert not sim_compiled.available()  # and it is not tried again in this process
+
+
+def test_the_warning_names_what_numba_could_not_type_and_where() -> None:
+    import time
+
+    import numba
+    from numba.core.errors import NumbaError
+
+    def law(x: float) -> float:
+        return x * time.perf_counter()  # numba knows no time module
+
+    def loop(x: float) -> float:
+        return law(x)
+
+    numba.extending.register_jitable(law)
+    with pytest.raises(NumbaError) as info:
+        numba.njit(loop)(1.0)
+    why = sim_compiled._reason(info.value)
+    assert "perf_counter" in why and "test_sim_compiled.py" in why, why

@@ -2,7 +2,8 @@
 
 The control is evaluated once per step of ``scenario.ts_s`` (or every ``decimation`` steps)
 and held over it; the plant integrates with RK4 at ``ts_s``; disturbances are evaluated at the
-RK4 stage times.
+RK4 stage times. Where numba is installed and the setting allows, the same loop runs compiled
+(:mod:`smc_offboard.sim_compiled`), with the same history bit for bit.
 """
 
 from __future__ import annotations

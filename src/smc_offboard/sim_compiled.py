@@ -238,6 +238,17 @@ def _compiled() -> Callable[..., Any] | None:
     return rows
 
 
+def _reason(exc: Exception) -> str:
+    """The telling part of a numba error: the innermost failure (numba nests one per call it
+    could not type) and where it is."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    inner = [i for i, ln in enumerate(lines) if "Failed in nopython mode pipeline" in ln]
+    start = inner[-1] + 1 if inner and inner[-1] + 1 < len(lines) else 0
+    what = lines[start] if lines else type(exc).__name__
+    where = next((ln for ln in lines[start:] if ln.startswith("File ")), "")
+    return f"{what} ({where.rstrip(':')})" if where else what
+
+
 class NotCompiled(RuntimeError):
     """numba could not compile the loop (e.g. a law edited with what numba does not take)."""
 
@@ -271,6 +282,8 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
     compiled = _compiled()
     if compiled is None:
         raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
+    from numba.core.errors import NumbaError  # numba is there: _compiled() imported it
+
     refs = np.empty((n + 1, 12))
     for k in range(n + 1):
         r = traj(k * h)
@@ -296,17 +309,15 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
     chunk = n + 1 if progress is None else max(1, (n + 1) // 50)
     k = 0
     result = DONE
-    from numba.core.errors import NumbaError
-
     while k <= n:
         try:
-                result, k, carry = compiled(
+            result, k, carry = compiled(
                 k, min(k + chunk, n + 1), n, h, decimation, h * decimation, measured,
                 np.array(disturbed, dtype=np.int64), has_dist, refs, d, consts, claw, vm,
                 vm if real is None else _fields_of(_Vehicle, real), real is not None, top,
                 (tuple(carry[0]), *carry[1:]), out)
         except NumbaError as exc:
-            why = str(exc).strip().splitlines()[0]
+            why = _reason(exc)
             _broken.append(why)
             raise NotCompiled(f"numba could not compile the loop: {why}") from exc
         if result != DONE:
