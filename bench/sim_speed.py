@@ -1,6 +1,7 @@
 """Simulated steps per second of plant (RK4) + SOSMC at Ts = 1 ms, in one process.
 
     .venv/bin/python bench/sim_speed.py [--scenario s3] [--controller sosmc] [--seconds 10]
+                                        [--actuator ideal]
 
 Prints the figure for the closed loop as `smc-sim` runs it (trajectory, controller, ideal
 actuator, RK4 plant, history recording, the whole `simulate` call; goal >= 50,000): compiled
@@ -29,6 +30,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", default="s3")
     ap.add_argument("--controller", default="sosmc")
+    ap.add_argument("--actuator", choices=("ideal", "motors"), default="ideal")
     ap.add_argument("--seconds", type=float, default=10.0, help="simulated seconds per run")
     ap.add_argument("--repeat", type=int, default=3)
     a = ap.parse_args()
@@ -42,7 +44,7 @@ def main() -> None:
     if sim_compiled.available():
         c0 = time.perf_counter()
         simulate(dataclasses.replace(sc, duration_s=sc.ts_s), a.controller, gains, vehicle,
-                 loop, "ideal", compiled=True)
+                 loop, a.actuator, compiled=True)
         print(f"compiled loop ready in {time.perf_counter() - c0:.2f} s (numba: compiled, or "
               "loaded from its cache)")
         loops.insert(0, (True, "compiled loop"))
@@ -52,10 +54,10 @@ def main() -> None:
         best = best_cpu = 0.0
         for _ in range(a.repeat):
             c0, w0 = time.process_time(), time.perf_counter()
-            simulate(sc, a.controller, gains, vehicle, loop, "ideal", compiled=compiled)
+            simulate(sc, a.controller, gains, vehicle, loop, a.actuator, compiled=compiled)
             best = max(best, steps / (time.perf_counter() - w0))
             best_cpu = max(best_cpu, steps / (time.process_time() - c0))
-        print(f"smc-sim {what} ({sc.name}, {a.controller}, ideal, recording): "
+        print(f"smc-sim {what} ({sc.name}, {a.controller}, {a.actuator}, recording): "
               f"{best:,.0f} steps/s ({best_cpu:,.0f} per CPU second; goal >= 50,000)")
 
     consts = PlantConstants.of(vehicle)

@@ -2,8 +2,9 @@
 
 numba compiles the same functions the Python loop calls, so every recorded column must be the
 Python loop's bit for bit: for the three paper laws, both Euler-rate sources it covers, held
-controls (decimation), a plant that differs from the controller's model, with the progress
-callback, and up to the row where a loop diverges. numba comes with the test install.
+controls (decimation), the ideal actuator and the mixer with and without motor lag, a plant
+that differs from the controller's model, with the progress callback, and up to the row where a
+loop diverges. numba comes with the test install.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import pytest
 
 from smc_offboard import params, sim_compiled
-from smc_offboard.conditions import IDEAL, Conditions
+from smc_offboard.conditions import IDEAL, Conditions, load_conditions
 from smc_offboard.sim import SimResult, SimulationDiverged, simulate
 
 VEHICLE = params.load_vehicle()
@@ -25,13 +26,16 @@ LOOP = params.load_position_loop()
 #: a plant whose rotors give 10 % more thrust than the controller's model (IdealActuator
 #: then forwards A^-1 u through the real vehicle)
 STRONGER = Conditions("stronger", motors=dc.replace(IDEAL.motors, thrust_coeff_error=0.1))
+#: rotors that follow their speed command with a 20 ms lag
+LAGGED = dc.replace(VEHICLE, motor_time_constant_s=0.02)
 
 
 def fly(scenario: str, controller: str, compiled: bool, duration: float = 1.5,
+        actuator: str = "ideal", vehicle: params.VehicleParams = VEHICLE,
         **kw: object) -> SimResult:
     sc = dc.replace(params.load_scenario(scenario), duration_s=duration)
     gains = kw.pop("gains", params.load_gains(controller))
-    return simulate(sc, controller, gains, VEHICLE, LOOP, "ideal", compiled=compiled,
+    return simulate(sc, controller, gains, vehicle, LOOP, actuator, compiled=compiled,
                     **kw)  # type: ignore[arg-type]
 
 
@@ -42,18 +46,23 @@ def assert_identical(a: dict[str, np.ndarray], b: dict[str, np.ndarray]) -> None
         assert np.array_equal(a[k], b[k]), (k, np.max(np.abs(a[k] - b[k])))
 
 
-@pytest.mark.parametrize(("scenario", "controller", "decimation", "euler_rates", "conditions"), [
-    ("s1", "sosmc", 1, "measured", IDEAL),
-    ("s2", "fosmc", 1, "measured", IDEAL),  # d3's pulse (0 <= t < 1 s) inside the flight
-    ("s3", "sosmc_hga", 1, "measured", IDEAL),  # d4 on (20)-(24)
-    ("s3", "sosmc", 4, "rebuilt", IDEAL),  # 250 Hz, W omega from the body rates
-    ("s2", "sosmc_hga", 20, "measured", IDEAL),  # 50 Hz: the surfaces widened for the period
-    ("s3", "fosmc", 2, "rebuilt", STRONGER),
+@pytest.mark.parametrize(("scenario", "controller", "decimation", "euler_rates", "conditions",
+                          "actuator", "vehicle"), [
+    ("s1", "sosmc", 1, "measured", IDEAL, "ideal", VEHICLE),
+    ("s2", "fosmc", 1, "measured", IDEAL, "ideal", VEHICLE),  # d3's pulse (0 <= t < 1 s)
+    ("s3", "sosmc_hga", 1, "measured", IDEAL, "ideal", VEHICLE),  # d4 on (20)-(24)
+    ("s3", "sosmc", 4, "rebuilt", IDEAL, "ideal", VEHICLE),  # 250 Hz, W omega from the gyro
+    ("s2", "sosmc_hga", 20, "measured", IDEAL, "ideal", VEHICLE),  # 50 Hz: surfaces widened
+    ("s3", "fosmc", 2, "rebuilt", STRONGER, "ideal", VEHICLE),
+    ("s3", "sosmc", 1, "measured", IDEAL, "motors", LAGGED),  # mixer, rotors lagged every row
+    ("s1", "sosmc_hga", 4, "rebuilt", STRONGER, "motors", VEHICLE),  # mixer, no lag
+    ("s3", "fosmc", 5, "measured", STRONGER, "motors", LAGGED),
 ])
 def test_the_compiled_loop_records_the_python_loops_history_bit_for_bit(
         scenario: str, controller: str, decimation: int, euler_rates: str,
-        conditions: Conditions) -> None:
-    kw = {"decimation": decimation, "euler_rates": euler_rates, "conditions": conditions}
+        conditions: Conditions, actuator: str, vehicle: params.VehicleParams) -> None:
+    kw = {"decimation": decimation, "euler_rates": euler_rates, "conditions": conditions,
+          "actuator": actuator, "vehicle": vehicle}
     py = fly(scenario, controller, False, **kw)
     jit = fly(scenario, controller, True, **kw)
     assert len(py.history["t_s"]) == 1501
@@ -90,12 +99,14 @@ def test_what_it_does_not_cover_runs_in_python_unless_compiled_is_required() -> 
     sc = dc.replace(params.load_scenario("s1"), duration_s=0.05)
     gains = params.load_gains("sosmc")
     with pytest.raises(ValueError, match="no compiled loop"):
-        simulate(sc, "sosmc", gains, VEHICLE, LOOP, "motors", compiled=True)
+        simulate(sc, "sosmc", gains, VEHICLE, LOOP, "motors", conditions=load_conditions(
+            "px4-ekf"), compiled=True)
     with pytest.raises(ValueError, match="no compiled loop"):
         simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", euler_rates="differentiated",
                  compiled=True)
-    auto = simulate(sc, "sosmc", gains, VEHICLE, LOOP, "motors")
-    assert_identical(auto.history, simulate(sc, "sosmc", gains, VEHICLE, LOOP, "motors",
+    auto = simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", euler_rates="differentiated")
+    assert_identical(auto.history, simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal",
+                                            euler_rates="differentiated",
                                             compiled=False).history)
 
 
@@ -107,7 +118,7 @@ def test_the_cache_key_follows_every_source_it_is_compiled_from(
     monkeypatch.syspath_prepend(str(tmp_path))
     module = importlib.import_module("edited_law")
     try:
-        monkeypatch.setattr(sim_compiled, "_SOURCES", (*sim_compiled._SOURCES, module))
+        monkeypatch.setattr(sim_compiled, "MODULES", (*sim_compiled.MODULES, module))
         before = sim_compiled._source_key()
         assert sim_compiled._source_key() == before
         src.write_text("def gain():\n    return 2.0\n")

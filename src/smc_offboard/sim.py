@@ -23,7 +23,7 @@ from smc_offboard.control import SlidingModeController, make_controller
 from smc_offboard.disturbances import disturbed_states, make_disturbance
 from smc_offboard.estimation import EulerRateDifferentiator
 from smc_offboard.history import COLUMNS, Recorder
-from smc_offboard.model.actuators import IdealActuator, make_actuator
+from smc_offboard.model.actuators import Actuator, make_actuator
 from smc_offboard.model.dynamics import (
     PlantConstants,
     PlantInput,
@@ -99,7 +99,7 @@ def decimation_for(sc: Scenario, rate_hz: float) -> int:
     return int(round(dec))
 
 
-def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: IdealActuator,
+def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: Actuator,
                        controller: str, x0: State, n: int, h: float, decimation: int,
                        measured: bool, traj: Callable[[float], Reference],
                        dist: Callable[[float], tuple[float, ...] | None],
@@ -109,7 +109,7 @@ def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: Ide
     """:func:`simulate`'s loop by :func:`smc_offboard.sim_compiled.run`, its result alike."""
     period = h * decimation
     out = sim_compiled.run(x0, n, h, decimation, measured, traj, dist, disturbed, consts,
-                           ctrl.law_for(period), act.vehicle, act.real, act.top, progress)
+                           ctrl.law_for(period), act, progress)
     columns = (*COLUMNS, "thrust_applied_n")
     history = {c: out.rows[:, i].copy() for i, c in enumerate(columns)}
     k = len(out.rows)
@@ -229,7 +229,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     if compiled is not False:
         covered = transparent and not world_active and differentiator is None
         if (covered and isinstance(ctrl, SlidingModeController)
-                and isinstance(act, IdealActuator) and sim_compiled.available()):
+                and sim_compiled.available()):
             try:
                 return _simulate_compiled(scenario, ctrl, act, controller, x, n, h,
                                           decimation, measured, traj, dist, disturbed, consts,

@@ -1,14 +1,16 @@
 """The closed loop of :func:`smc_offboard.sim.simulate`, compiled by numba, where it can be.
 
-The paper's setting: ``sosmc``, ``fosmc`` or ``sosmc_hga``, the ideal actuator, ``measured`` or
-``rebuilt`` Euler rates, conditions that change only the plant (no estimate error, instant
-links, no wind or other extra terms). Everything else runs in :func:`~smc_offboard.sim.simulate`'s
-Python loop.
+The paper's laws: ``sosmc``, ``fosmc`` or ``sosmc_hga``, with either actuator (ideal, or the
+mixer with motor lag), ``measured`` or ``rebuilt`` Euler rates, conditions that change only the
+plant (no estimate error, instant links, no wind or other extra terms). Everything else runs
+in :func:`~smc_offboard.sim.simulate`'s Python loop.
 
 Nothing here restates an equation: numba compiles the very functions the Python loop calls
 (the plant :func:`~smc_offboard.model.dynamics.derivatives`, the RK4 step, the control law
 :func:`~smc_offboard.control.sliding.law_step` with its surfaces, filters, flat map, attitude
-solve and allocation, the ideal actuator), registered with ``numba.extending.register_jitable``.
+solve and allocation, the actuators' :func:`~smc_offboard.model.actuators.ideal_input` and
+:func:`~smc_offboard.model.actuators.motor_input` with the mixer), registered with
+``numba.extending.register_jitable``.
 numba's ``math`` functions are libm's, as Python's are, and it does not reorder floating-point
 operations, so the history is the Python loop's bit for bit (``tests/test_sim_compiled.py``).
 The trajectory and the disturbances are evaluated in Python before the loop (they are
@@ -36,23 +38,17 @@ import numpy as np
 from smc_offboard import allocation, frames
 from smc_offboard.control import attitude_solve, filters, flatmap, sliding, surfaces
 from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
-from smc_offboard.model import actuators, dynamics, integrator
-from smc_offboard.model.actuators import ideal_input
+from smc_offboard.model import actuators, dynamics, integrator, mixer
+from smc_offboard.model.actuators import IdealActuator, MotorActuator, ideal_input, motor_input
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, euler_rates
 from smc_offboard.model.integrator import rk4_step12
-from smc_offboard.params import VehicleParams
 from smc_offboard.trajectories import TrajectoryFn
 from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
 
-#: The functions the loop calls, compiled where they are called (their modules key the cache).
-JITABLE = (derivatives, dynamics.rotation, dynamics.world_velocity, euler_rates, rk4_step12,
-           law_step, sliding.fed_back_rates, surfaces.surface_terms, surfaces.sgn,
-           filters.command_filter_step, filters.low_pass_step, flatmap.desired_tilt,
-           flatmap.flat_attitude, attitude_solve.body_acceleration, attitude_solve.body_rates,
-           attitude_solve.torques, allocation.inverse, allocation.forward,
-           allocation.rotor_speed_sum, frames.wrap_pi, ideal_input)
-_SOURCES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
-            dynamics, integrator, sys.modules[__name__])
+#: The modules the loop draws from: numba may compile every function in them (where the loop
+#: calls it), and their sources key the cache.
+MODULES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
+           mixer, dynamics, integrator)
 
 #: Columns of a row, after ``history.COLUMNS``: what the plant got as thrust.
 ROW_WIDTH = 45
@@ -73,6 +69,8 @@ class _Vehicle(NamedTuple):
     iyy_kg_m2: float
     izz_kg_m2: float
     rotor_inertia_kg_m2: float
+    omega_max_rad_s: float
+    motor_time_constant_s: float
 
 
 class _Loop(NamedTuple):
@@ -119,11 +117,11 @@ def _plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants
 
 def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
           measured: bool, disturbed: Any, has_dist: bool, refs: Any, dist: Any,
-          consts: PlantConstants, law: SlidingLaw, model: Any, real: Any,
-          mismatch: bool, top: float, carry: Any, out: Any) -> tuple[
-              int, int, Any]:
+          consts: PlantConstants, law: SlidingLaw, model: Any, real: Any, motors: bool,
+          mismatch: bool, top: float, carry: Any, out: Any) -> tuple[int, int, Any]:
     """Rows k0 .. k1 - 1 of the closed loop into ``out``; (outcome, row, carry)."""
-    x_in, st, cmd, status, u, saturated = carry
+    x_in, st, cmd, status, u, saturated, omega = carry
+    lagged = motors and real.motor_time_constant_s > 0.0  # the rotors move on every row
     tq = cmd.torque_flu_nm
     x = list(x_in)  # the plant state as the RK4 step gives it (a list)
     for k in range(k0, k1):
@@ -147,9 +145,13 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
             tq = cmd.torque_flu_nm
             if not (math.isfinite(cmd.thrust_n) and math.isfinite(tq[0])
                     and math.isfinite(tq[1]) and math.isfinite(tq[2])):
-                return BAD_COMMAND, k, (x, st, cmd, status, u, saturated)
-            u, saturated, _ = ideal_input(cmd.thrust_n, tq[0], tq[1], tq[2], model, real,
-                                          mismatch, top)
+                return BAD_COMMAND, k, (x, st, cmd, status, u, saturated, omega)
+            if not motors:
+                u, saturated, _ = ideal_input(cmd.thrust_n, tq[0], tq[1], tq[2], model, real,
+                                              mismatch, top)
+        if motors and (lagged or k % decimation == 0):
+            u, saturated, omega, _ = motor_input(cmd.thrust_n, tq[0], tq[1], tq[2], model, real,
+                                                 omega, h)
         vel = dynamics.world_velocity(x)
         row = out[k]
         row[0] = t
@@ -175,13 +177,13 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
             row[40 + i] = status.u_sw[i]
         row[44] = u.thrust_n
         if k == n:
-            return DONE, k + 1, (x, st, cmd, status, u, saturated)
+            return DONE, k + 1, (x, st, cmd, status, u, saturated, omega)
         x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),
                        _row(dist, 3 * k + 2), disturbed)
         for v in x:
             if not math.isfinite(v):
-                return BAD_STATE, k + 1, (x, st, cmd, status, u, saturated)
-    return DONE, k1, (x, st, cmd, status, u, saturated)
+                return BAD_STATE, k + 1, (x, st, cmd, status, u, saturated, omega)
+    return DONE, k1, (x, st, cmd, status, u, saturated, omega)
 
 
 def _source_key() -> str:
@@ -189,7 +191,7 @@ def _source_key() -> str:
     import numba  # type: ignore[import-untyped,unused-ignore]
 
     h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for m in _SOURCES:
+    for m in (*MODULES, sys.modules[__name__]):
         h.update(inspect.getsource(m).encode())
     return h.hexdigest()[:16]
 
@@ -209,10 +211,10 @@ def _compiled() -> Callable[..., Any] | None:
         from numba.extending import overload, register_jitable
     except ImportError:
         return None
-    for fn in JITABLE:
-        register_jitable(fn)
-    register_jitable(_row)
-    register_jitable(_plant_rate)
+    for m in (*MODULES, sys.modules[__name__]):
+        for fn in vars(m).values():
+            if inspect.isfunction(fn) and fn.__module__ == m.__name__ and fn is not _rows:
+                register_jitable(fn)  # the function itself, unchanged for Python callers
 
     @overload(math.fmod)
     def _fmod(x: Any, y: Any, /) -> Any:  # not in numba's math; fmod is exact, as libm's
@@ -271,13 +273,12 @@ class Outcome(NamedTuple):
 def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         traj: TrajectoryFn, dist: Callable[[float], tuple[float, ...] | None],
         disturbed: tuple[int, ...], consts: PlantConstants, law: SlidingLaw,
-        model: VehicleParams, real: VehicleParams | None, top: float,
+        act: IdealActuator | MotorActuator,
         progress: Callable[[float], None] | None = None) -> Outcome:
     """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.simulate` records them.
 
     ``law`` is the controller's :class:`SlidingLaw` for the control period ``h * decimation``,
-    ``model`` the vehicle its actuator allocates with and ``real`` the plant's when it differs
-    (:class:`~smc_offboard.model.actuators.IdealActuator`), ``top`` its Omega_max^2.
+    ``act`` the actuator as reset for the flight (its vehicles, its rotors' state).
     """
     compiled = _compiled()
     if compiled is None:
@@ -298,13 +299,18 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
             d[3 * k] = dist(t)
             d[3 * k + 1] = dist(t + h2)
             d[3 * k + 2] = dist(t + h)
-    vm = _fields_of(_Vehicle, model)
+    motors = isinstance(act, MotorActuator)
+    vm = _fields_of(_Vehicle, act.vehicle)
+    real = act.real
+    vr = vm if real is None else _fields_of(_Vehicle, real)
+    top = act.top if isinstance(act, IdealActuator) else 0.0
     claw = _numba_law(law, vm)
     z3, z4 = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0)
     carry: Any = (
         [float(v) for v in x0], LawState.initial(),
-        Command(model.mass_kg * model.gravity_m_s2, z3), ControlStatus(z4, z4, z4, z4, z4, z3, z3),
-        PlantInput(0.0, 0.0, 0.0, 0.0, 0.0), False)
+        Command(vm.mass_kg * vm.gravity_m_s2, z3), ControlStatus(z4, z4, z4, z4, z4, z3, z3),
+        PlantInput(0.0, 0.0, 0.0, 0.0, 0.0), False,
+        tuple(map(float, act.omega)) if isinstance(act, MotorActuator) else z4)
     out = np.empty((n + 1, ROW_WIDTH))
     chunk = n + 1 if progress is None else max(1, (n + 1) // 50)
     k = 0
@@ -313,9 +319,9 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         try:
             result, k, carry = compiled(
                 k, min(k + chunk, n + 1), n, h, decimation, h * decimation, measured,
-                np.array(disturbed, dtype=np.int64), has_dist, refs, d, consts, claw, vm,
-                vm if real is None else _fields_of(_Vehicle, real), real is not None, top,
-                (tuple(carry[0]), *carry[1:]), out)
+                np.array(disturbed, dtype=np.int64), has_dist, refs, d, consts, claw, vm, vr,
+                motors, not motors and real is not None, top, (tuple(carry[0]), *carry[1:]),
+                out)
         except NumbaError as exc:
             why = _reason(exc)
             _broken.append(why)

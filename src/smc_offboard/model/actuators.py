@@ -15,7 +15,7 @@ import math
 
 from smc_offboard import allocation
 from smc_offboard.model.dynamics import PlantInput
-from smc_offboard.model.mixer import mix
+from smc_offboard.model.mixer import mix, mix_finite
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Command, Vec4
 
@@ -59,39 +59,56 @@ class IdealActuator:
         return u
 
 
+def motor_input(thrust_n: float, tx: float, ty: float, tz: float, vehicle: VehicleParams,
+                real: VehicleParams, omega: Vec4, dt: float) -> tuple[
+                    PlantInput, bool, Vec4, Vec4]:
+    """(plant input, saturated, rotor speeds, Omega^2) of :class:`MotorActuator` after ``dt``
+    from rotor speeds ``omega``, for a finite command: mixed with ``vehicle``, each speed
+    lagged by ``real``'s motor time constant (exactly, for a target held over dt), the forces
+    ``real``'s."""
+    m = mix_finite(thrust_n, tx, ty, tz, vehicle)
+    s1, s2, s3, s4 = m.omega_sq
+    target = (math.sqrt(s1), math.sqrt(s2), math.sqrt(s3), math.sqrt(s4))
+    tau = real.motor_time_constant_s
+    if tau > 0.0:
+        a = math.exp(-dt / tau)
+        w1, w2, w3, w4 = (target[0] + (omega[0] - target[0]) * a,
+                          target[1] + (omega[1] - target[1]) * a,
+                          target[2] + (omega[2] - target[2]) * a,
+                          target[3] + (omega[3] - target[3]) * a)
+    else:
+        w1, w2, w3, w4 = target
+    sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
+    t, ax, ay, az = allocation.forward(sq, real)
+    return PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4), m.saturated, (w1, w2, w3, w4), sq
+
+
 class MotorActuator:
     """Mixer with 0 <= Omega^2 <= Omega_max^2, optional first-order lag on each Omega_i."""
 
     name = "motors"
 
     def __init__(self, vehicle: VehicleParams, real: VehicleParams | None = None) -> None:
-        self._p = vehicle
-        self._real = vehicle if real is None else real
+        self.vehicle = vehicle
+        self.real = vehicle if real is None else real
         self.saturated = False
         self.omega_sq: Vec4 = (0.0, 0.0, 0.0, 0.0)
-        self._omega = [0.0, 0.0, 0.0, 0.0]
+        self.omega: Vec4 = (0.0, 0.0, 0.0, 0.0)
 
     def reset(self, omega_sq: Vec4) -> None:
         """Start with the rotors at ``omega_sq`` (e.g. hover)."""
         self.omega_sq = omega_sq
-        self._omega = [math.sqrt(max(s, 0.0)) for s in omega_sq]
+        s1, s2, s3, s4 = (math.sqrt(max(s, 0.0)) for s in omega_sq)
+        self.omega = (s1, s2, s3, s4)
         self.saturated = False
 
     def apply(self, cmd: Command, dt: float) -> PlantInput:
         tx, ty, tz = cmd.torque_flu_nm
-        m = mix(cmd.thrust_n, tx, ty, tz, self._p)
-        self.saturated = m.saturated
-        target = [math.sqrt(s) for s in m.omega_sq]
-        tau = self._real.motor_time_constant_s
-        if tau > 0.0:
-            a = math.exp(-dt / tau)
-            self._omega = [t + (w - t) * a for w, t in zip(self._omega, target, strict=True)]
-        else:
-            self._omega = target
-        w1, w2, w3, w4 = self._omega
-        self.omega_sq = (w1 * w1, w2 * w2, w3 * w3, w4 * w4)
-        t, ax, ay, az = allocation.forward(self.omega_sq, self._real)
-        return PlantInput(t, ax, ay, az, -w1 + w2 - w3 + w4)
+        if not all(math.isfinite(v) for v in (cmd.thrust_n, tx, ty, tz)):
+            mix(cmd.thrust_n, tx, ty, tz, self.vehicle)  # raises, naming the demand
+        u, self.saturated, self.omega, self.omega_sq = motor_input(
+            cmd.thrust_n, tx, ty, tz, self.vehicle, self.real, self.omega, dt)
+        return u
 
 
 Actuator = IdealActuator | MotorActuator

@@ -14,7 +14,7 @@ PX4's sequential desaturation (``ControlAllocationSequentialDesaturation``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from smc_offboard import allocation
 from smc_offboard.params import VehicleParams
@@ -25,8 +25,7 @@ YAW_THRUST_SHARE = 0.15
 _MAX_FULL_SCALES = 1e3
 
 
-@dataclass(frozen=True, slots=True)
-class MixerOutput:
+class MixerOutput(NamedTuple):
     omega_sq: Vec4
     saturated: bool
 
@@ -39,6 +38,14 @@ def _clamp(v: float, lim: float) -> float:
     return -lim if v < -lim else (lim if v > lim else v)
 
 
+def _collective_range(rp: Vec4, yaw: Vec4, k: float, base: float, room: float,
+                      top: float) -> tuple[float, float]:
+    """The collective Omega^2 that keeps every rotor in range with roll/pitch ``rp`` and the
+    yaw share ``k`` of ``yaw``, within ``room`` of ``base``."""
+    d = _shift(rp, k, yaw)
+    return max(-min(d), base - room), min(top - max(d), base + room)
+
+
 def mix(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> MixerOutput:
     """Allocate u = [T, tau]^T to rotor speeds squared with the priority above.
 
@@ -46,6 +53,13 @@ def mix(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> M
     """
     if not all(math.isfinite(v) for v in (thrust_n, tx, ty, tz)):
         raise ValueError(f"non-finite mixer input {(thrust_n, tx, ty, tz)}")
+    return mix_finite(thrust_n, tx, ty, tz, p)
+
+
+def mix_finite(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> (
+        MixerOutput):
+    """:func:`mix` of a finite demand (plain arithmetic on ``p``'s fields: the compiled
+    simulator, :mod:`smc_offboard.sim_compiled`, runs it too)."""
     top = p.omega_max_rad_s * p.omega_max_rad_s
     ideal = allocation.inverse((thrust_n, tx, ty, tz), p)
     if min(ideal) >= 0.0 and max(ideal) <= top:
@@ -62,21 +76,17 @@ def mix(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> M
     yaw = allocation.inverse((0.0, 0.0, 0.0, _clamp(tz, lim_y)), p)
     room = YAW_THRUST_SHARE * top
 
-    def collective_range(k: float) -> tuple[float, float]:
-        d = _shift(rp, k, yaw)
-        return max(-min(d), base - room), min(top - max(d), base + room)
-
     k = 1.0
-    lo, hi = collective_range(k)
+    lo, hi = _collective_range(rp, yaw, k, base, room, top)
     if lo > hi:  # feasible shares form an interval [0, k_max] (a convex polytope's projection)
         a, z = 0.0, 1.0
         for _ in range(40):
             mid = 0.5 * (a + z)
-            lo_m, hi_m = collective_range(mid)
+            lo_m, hi_m = _collective_range(rp, yaw, mid, base, room, top)
             a, z = (mid, z) if lo_m <= hi_m else (a, mid)
         k = a
-        lo, hi = collective_range(k)
+        lo, hi = _collective_range(rp, yaw, k, base, room, top)
     c = min(max(base, lo), hi)
     d = _shift(rp, k, yaw)
-    out = tuple(min(max(c + di, 0.0), top) for di in d)
-    return MixerOutput(out, True)  # type: ignore[arg-type]
+    return MixerOutput((min(max(c + d[0], 0.0), top), min(max(c + d[1], 0.0), top),
+                        min(max(c + d[2], 0.0), top), min(max(c + d[3], 0.0), top)), True)
