@@ -15,7 +15,7 @@ import math
 
 from smc_offboard import allocation
 from smc_offboard.model.dynamics import PlantInput
-from smc_offboard.model.mixer import mix, mix_finite
+from smc_offboard.model.mixer import mix_finite, require_finite
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Command, Vec4
 
@@ -104,8 +104,7 @@ class MotorActuator:
 
     def apply(self, cmd: Command, dt: float) -> PlantInput:
         tx, ty, tz = cmd.torque_flu_nm
-        if not all(math.isfinite(v) for v in (cmd.thrust_n, tx, ty, tz)):
-            mix(cmd.thrust_n, tx, ty, tz, self.vehicle)  # raises, naming the demand
+        require_finite(cmd.thrust_n, tx, ty, tz)
         u, self.saturated, self.omega, self.omega_sq = motor_input(
             cmd.thrust_n, tx, ty, tz, self.vehicle, self.real, self.omega, dt)
         return u

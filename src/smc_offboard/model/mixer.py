@@ -51,9 +51,14 @@ def mix(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> M
 
     Raises ValueError for a non-finite demand (callers reject those before the mixer).
     """
+    require_finite(thrust_n, tx, ty, tz)
+    return mix_finite(thrust_n, tx, ty, tz, p)
+
+
+def require_finite(thrust_n: float, tx: float, ty: float, tz: float) -> None:
+    """ValueError naming a demand that is not finite (what the mixer cannot allocate)."""
     if not all(math.isfinite(v) for v in (thrust_n, tx, ty, tz)):
         raise ValueError(f"non-finite mixer input {(thrust_n, tx, ty, tz)}")
-    return mix_finite(thrust_n, tx, ty, tz, p)
 
 
 def mix_finite(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> (
