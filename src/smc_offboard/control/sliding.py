@@ -29,7 +29,8 @@ W_G is taken from the previous command's rotor speeds through the nominal alloca
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Iterable
+from typing import NamedTuple, TypeVar
 
 from smc_offboard import allocation
 from smc_offboard.control import attitude_solve
@@ -58,6 +59,8 @@ from smc_offboard.params import (
     VehicleParams,
 )
 from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4, VehicleState
+
+_T = TypeVar("_T")
 
 #: The paper's three laws, as named on the command line, in files and in the metrics JSON.
 PAPER_CONTROLLERS = ("sosmc", "fosmc", "sosmc_hga")
@@ -175,6 +178,12 @@ def law_step(law: SlidingLaw, st: LawState, s: VehicleState, r: Reference) -> tu
             LawState(True, (phr, phr_d), (thr, thr_d), hga_y, wg))
 
 
+def _four(values: Iterable[_T]) -> tuple[_T, _T, _T, _T]:
+    """Four per-channel values (z, phi, theta, psi) as a tuple of four."""
+    a, b, c, d = values
+    return a, b, c, d
+
+
 class SlidingModeController:
     """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside
     (:func:`law_step` with this controller's :class:`SlidingLaw` and :class:`LawState`)."""
@@ -214,18 +223,15 @@ class SlidingModeController:
     def law_for(self, dt: float) -> SlidingLaw:
         """The constants of :func:`law_step` for a control held over ``dt``."""
         active = tuple(surf.for_period(dt) for surf in self._surfaces)
-        linear = tuple(isinstance(a, LinearSurface) for a in active)
         hga = self.hga
-        poles = (0.0, 0.0, 0.0, 0.0) if self._hga_filters is None else tuple(
+        poles = (0.0, 0.0, 0.0, 0.0) if self._hga_filters is None else _four(
             f.pole(dt) for f in self._hga_filters)
         return SlidingLaw(
-            linear,  # type: ignore[arg-type]
-            tuple(a.lam if isinstance(a, LinearSurface) else a.c for a in active),  # type: ignore[arg-type]
-            tuple(0.0 if isinstance(a, LinearSurface) else a.delta for a in active),  # type: ignore[arg-type]
-            tuple(-b for b in self.beta),  # type: ignore[arg-type]
-            hga is not None, 0.0 if hga is None else hga.sigma_d,
-            (0.0, 0.0, 0.0, 0.0) if hga is None else hga.gain.as_tuple(),
-            poles,  # type: ignore[arg-type]
+            _four(isinstance(a, LinearSurface) for a in active),
+            _four(a.lam if isinstance(a, LinearSurface) else a.c for a in active),
+            _four(0.0 if isinstance(a, LinearSurface) else a.delta for a in active),
+            _four(-b for b in self.beta), hga is not None, 0.0 if hga is None else hga.sigma_d,
+            (0.0, 0.0, 0.0, 0.0) if hga is None else hga.gain.as_tuple(), poles,
             self._filter.step_coefficients(dt), self.vehicle, self.position_loop)
 
     def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
