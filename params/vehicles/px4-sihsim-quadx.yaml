@@ -25,3 +25,10 @@ izz_kg_m2: 0.030
 rotor_inertia_kg_m2: 0.0
 omega_max_rad_s: 1000.0
 motor_time_constant_s: 0.05       # SIH_T_TAU
+# Drag (PX4-Autopilot src/modules/simulation/simulator_sih/sih.cpp, generate_force_and_torques:
+# _Fa_I = -_KDV * _v_I, "first order drag to slow down the aircraft", in the world frame and
+# isotropic, so the same -KDV v in the body frame; _Ma_B = -_KDW * _w_B, "first order angular
+# damper"), with the defaults of sih_params.c: SIH_KDV 1.0 N/(m/s), SIH_KDW 0.025 N m/(rad/s)
+# (both in the shared ULogs' parameters).
+drag_linear_n_s_m: [1.0, 1.0, 1.0]
+damping_nm_s_rad: [0.025, 0.025, 0.025]

@@ -61,6 +61,12 @@ class VehicleParams:
     rotor_inertia_kg_m2: float = num("kg m^2", 0.0, 1.0, doc="I_zzm, gyroscopic term of (20)-(21)")
     omega_max_rad_s: float = num("rad/s", 0.0, 1e5, lo_open=True, doc="motor speed limit")
     motor_time_constant_s: float = num("s", 0.0, 1.0, doc="first-order motor lag; 0 = ideal")
+    drag_linear_n_s_m: Vec3 = num("N s/m", 0.0, 100.0, default=(0.0, 0.0, 0.0),
+                                  doc="FLU body x, y, z: F_i = -k_i v_i (air-relative)")
+    drag_quadratic_n_s2_m2: Vec3 = num("N s^2/m^2", 0.0, 100.0, default=(0.0, 0.0, 0.0),
+                                       doc="FLU body x, y, z: F_i = -k_i |v_i| v_i")
+    damping_nm_s_rad: Vec3 = num("N m s/rad", 0.0, 10.0, default=(0.0, 0.0, 0.0),
+                                 doc="rotational damping about FLU x, y, z: M_i = -k_i omega_i")
 
     @property
     def hover_omega_sq(self) -> float:

@@ -4,7 +4,7 @@ stream (so a run is reproducible from (seed, condition) and one source does not 
 
 The plant side (:class:`World`) is applied where the real vehicle meets it: the plant's
 parameters, extra forces and torques on the right-hand sides of (17)-(22) (rotor drag in the
-wind, thrust acting off the centre of gravity) and the battery's scale on what the rotors give.
+wind, the airframe's drag made air-relative, thrust acting off the centre of gravity) and the battery's scale on what the rotors give.
 """
 
 from __future__ import annotations
@@ -60,12 +60,23 @@ class World:
         self.k_drag = c.wind.rotor_drag_1_s
         self.windy = self.k_drag > 0.0 and (any(c.wind.mean_enu_m_s)
                                             or self.wind.gusts is not None)
+        self.lin_drag, self.quad_drag = plant.drag_linear_n_s_m, plant.drag_quadratic_n_s2_m2
+        self.airframe_drag = any(self.lin_drag) or any(self.quad_drag)
+        self.windy = self.windy or (self.airframe_drag and (any(c.wind.mean_enu_m_s)
+                                                            or self.wind.gusts is not None))
         self.cog = c.mismatch.cog_offset_flu_m
         self.inv_i = (1.0 / plant.ixx_kg_m2, 1.0 / plant.iyy_kg_m2)
         b = c.battery
         self.scale0, self.drop_per_s = b.thrust_scale_start, b.thrust_scale_drop_per_min / 60.0
         self.battery = self.scale0 != 1.0 or self.drop_per_s > 0.0
         self.extra: tuple[float, ...] | None = None
+
+    def _drag_to_air(self, axis: int, v: float, wind: float) -> float:
+        """What turns the plant's airframe drag on the ground velocity ``v`` (eqs 17-19 of
+        :mod:`smc_offboard.model.dynamics`) into drag on the air-relative ``v - wind``."""
+        lin, quad = self.lin_drag[axis], self.quad_drag[axis]
+        va = v - wind
+        return ((lin + quad * abs(v)) * v - (lin + quad * abs(va)) * va) / self.plant.mass_kg
 
     @property
     def active(self) -> bool:
@@ -87,8 +98,12 @@ class World:
             r = rotation(x[9], x[10], x[11])  # body -> world rows; R^T w is the body wind
             wb0 = r[0][0] * w[0] + r[1][0] * w[1] + r[2][0] * w[2]
             wb1 = r[0][1] * w[0] + r[1][1] * w[1] + r[2][1] * w[2]
+            wb2 = r[0][2] * w[0] + r[1][2] * w[1] + r[2][2] * w[2]
             extra[3] = -self.k_drag * (x[3] - wb0)  # (17)
             extra[4] = -self.k_drag * (x[4] - wb1)  # (18)
+            if self.airframe_drag:
+                for i, wb in ((3, wb0), (4, wb1), (5, wb2)):
+                    extra[i] += self._drag_to_air(i - 3, x[i], wb)
         rx, ry, _ = self.cog
         if rx or ry:  # thrust applied at -r from the centre of gravity: tau = (-r) x (0, 0, T)
             extra[6] = -ry * u.thrust_n * self.inv_i[0]  # (20)

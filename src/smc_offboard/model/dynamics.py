@@ -8,6 +8,13 @@ Fixed typos (``../shared/paper/errata.md``): eq (8)/(23) row 1 is ``[1, s_phi t_
 c_phi t_theta]``; gravity in the body frame is ``R^T [0 0 -mg]^T``; (21) divides by ``Iyy``; the
 gyroscopic term is ``-omega x h`` with ``h = I_zzm W_G e_z``, so (20) carries ``-I_zzm Q W_G / Ixx``
 and (21) ``+I_zzm P W_G / Iyy`` (the sign convention of Bouabdallah et al.).
+
+Drag, which the paper's plant lacks (zero in ``params/vehicle.yaml``, so its runs are unchanged):
+per FLU body axis a force ``-(k_lin + k_quad |v_i|) v_i`` on the body velocity (17)-(19), and
+a rotational damping moment ``-k_w omega_i`` (20)-(22). PX4 SIH's ``F = -SIH_KDV v`` (world
+frame, isotropic, so the same in the body) and ``M = -SIH_KDW omega`` are the linear case; the
+velocity is the ground velocity (a wind's air-relative correction is the world's,
+:class:`smc_offboard.conditions.world.World`).
 """
 
 from __future__ import annotations
@@ -50,13 +57,26 @@ class PlantConstants(NamedTuple):
     inv_izz: float
     a2: float  # I_zzm / Ixx
     b2: float  # I_zzm / Iyy
+    lin_x: float  # linear drag / m per FLU axis (1/s), (17)-(19)
+    lin_y: float
+    lin_z: float
+    quad_x: float  # quadratic drag / m per FLU axis (1/m)
+    quad_y: float
+    quad_z: float
+    damp_x: float  # rotational damping / I per axis (1/s), (20)-(22)
+    damp_y: float
+    damp_z: float
 
     @classmethod
     def of(cls, p: VehicleParams) -> PlantConstants:
         ixx, iyy, izz = p.ixx_kg_m2, p.iyy_kg_m2, p.izz_kg_m2
-        return cls(1.0 / p.mass_kg, p.gravity_m_s2, (iyy - izz) / ixx, (izz - ixx) / iyy,
+        m = p.mass_kg
+        (lx, ly, lz), (qx, qy, qz) = p.drag_linear_n_s_m, p.drag_quadratic_n_s2_m2
+        wx, wy, wz = p.damping_nm_s_rad
+        return cls(1.0 / m, p.gravity_m_s2, (iyy - izz) / ixx, (izz - ixx) / iyy,
                    (ixx - iyy) / izz, 1.0 / ixx, 1.0 / iyy, 1.0 / izz,
-                   p.rotor_inertia_kg_m2 / ixx, p.rotor_inertia_kg_m2 / iyy)
+                   p.rotor_inertia_kg_m2 / ixx, p.rotor_inertia_kg_m2 / iyy,
+                   lx / m, ly / m, lz / m, qx / m, qy / m, qz / m, wx / ixx, wy / iyy, wz / izz)
 
 
 def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
@@ -69,7 +89,8 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
     same operations in the same order, so each sample's result is the scalar one bit for bit.
     """
     _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
-    inv_mass, g, a1, b1, d1, inv_ixx, inv_iyy, inv_izz, a2, b2 = c
+    (inv_mass, g, a1, b1, d1, inv_ixx, inv_iyy, inv_izz, a2, b2,
+     lin_x, lin_y, lin_z, quad_x, quad_y, quad_z, damp_x, damp_y, damp_z) = c
     sf, cf = sin(phi), cos(phi)
     st, ct = sin(th), cos(th)
     sp, cp = sin(psi), cos(psi)
@@ -80,12 +101,12 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
         ct * cp * vu + (sf_st * cp - cf * sp) * vv + (cf_st * cp + sf * sp) * vw,  # (14)
         ct * sp * vu + (sf_st * sp + cf * cp) * vv + (cf_st * sp - sf * cp) * vw,  # (15)
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
-        R * vv - Q * vw + g * st,  # (17)
-        P * vw - R * vu - g * sf * ct,  # (18)
-        Q * vu - P * vv - g * cf * ct + thrust * inv_mass,  # (19)
-        a1 * Q * R + tau_x * inv_ixx - a2 * Q * wg,  # (20)
-        b1 * P * R + tau_y * inv_iyy + b2 * P * wg,  # (21)
-        d1 * P * Q + tau_z * inv_izz,  # (22)
+        R * vv - Q * vw + g * st - (lin_x + quad_x * abs(vu)) * vu,  # (17)
+        P * vw - R * vu - g * sf * ct - (lin_y + quad_y * abs(vv)) * vv,  # (18)
+        Q * vu - P * vv - g * cf * ct + thrust * inv_mass - (lin_z + quad_z * abs(vw)) * vw,  # (19)
+        a1 * Q * R + tau_x * inv_ixx - a2 * Q * wg - damp_x * P,  # (20)
+        b1 * P * R + tau_y * inv_iyy + b2 * P * wg - damp_y * Q,  # (21)
+        d1 * P * Q + tau_z * inv_izz - damp_z * R,  # (22)
         P + qs_rc * st / ct,  # (23)
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
