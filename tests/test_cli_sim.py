@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -154,3 +155,19 @@ def test_bench_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, why):
     rc = main(["bench", "--out", str(tmp_path / "b"), "--quiet", *extra])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and why in err[0]
+
+
+def test_vehicle_flag_flies_that_vehicle_file(tmp_path, capsys):
+    """GIVEN --vehicle px4-sihsim-quadx (1.0 kg; the Pelican is 1.32 kg) THEN the run records it
+    and its mean thrust over the flight is the 1 kg vehicle's weight m g (the net climb is
+    small), not the Pelican's."""
+    out = tmp_path / "run"
+    rc = main(["--scenario", str(_scenario(tmp_path)), "--controller", "sosmc_hw",
+               "--vehicle", "px4-sihsim-quadx", "--actuator", "motors", "--rate", "250",
+               "--out", str(out), "--json", "--quiet", "--no-figures"])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    m = json.loads(captured.out.strip().splitlines()[-1])
+    assert m["vehicle"] == "px4-sihsim-quadx"
+    h = np.load(out / "history.npz")
+    assert float(np.mean(h["thrust_n"])) == pytest.approx(1.0 * 9.80665, rel=0.15)

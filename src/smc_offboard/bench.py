@@ -52,6 +52,7 @@ class BenchSpec:
     actuator: str = "motors"
     euler_rates: str = "differentiated"
     params_dir: Path = params.PARAMS_DIR
+    vehicle: str | None = None  # params/vehicles/NAME.yaml or a file; None: vehicle.yaml
 
 
 @dataclass(frozen=True)
@@ -80,7 +81,7 @@ def check(spec: BenchSpec) -> None:
         load_conditions(cname, spec.params_dir)
     for s in spec.scenarios:
         sc = params.load_scenario(s, spec.params_dir)
-        params.plant_params(params.load_vehicle(spec.params_dir), sc,
+        params.plant_params(params.load_vehicle(spec.params_dir, spec.vehicle), sc,
                             params.scenario_path(s, spec.params_dir))
         decimation_for(sc, spec.rate_hz)
     for c in spec.controllers:
@@ -95,7 +96,7 @@ def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
     rec: dict[str, Any] = {**dataclasses.asdict(key), "scenario": sc.name}
     try:
         res = simulate(sc, key.controller, params.load_gains(key.controller, d),
-                       params.load_vehicle(d), params.load_position_loop(d), spec.actuator,
+                       params.load_vehicle(d, spec.vehicle), params.load_position_loop(d), spec.actuator,
                        decimation_for(sc, spec.rate_hz), euler_rates=spec.euler_rates,
                        conditions=cond, seed=key.seed)
     except SimulationDiverged as exc:

@@ -75,10 +75,15 @@ def _python_loop(p: argparse.ArgumentParser) -> None:
                         "does not compile, or to step through it)")
 
 
-def _common(p: argparse.ArgumentParser) -> None:
+def _common(p: argparse.ArgumentParser, vehicle: bool = True) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--params", type=Path, default=params.PARAMS_DIR, metavar="DIR",
                    help="parameter directory (default: %(default)s)")
+    if vehicle:  # a campaign names its vehicle in its spec
+        p.add_argument("--vehicle", metavar="NAME|FILE",
+                       help="the vehicle flown and modelled: params/vehicles/NAME.yaml (e.g. "
+                            "px4-sihsim-quadx, ardupilot-quad) or a .yaml file (default: the "
+                            "parameter directory's vehicle.yaml, the paper's Pelican)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress line on stderr")
 
@@ -163,7 +168,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="an existing Dask scheduler to send the work to instead")
     camp.add_argument("--json", action="store_true",
                       help="print summary.json's object last on stdout")
-    _common(camp)
+    _common(camp, vehicle=False)
     return parser
 
 
@@ -190,7 +195,7 @@ class _Progress:
 def _run_one(scenario_name: str, controller: str, args: argparse.Namespace) -> tuple[
         params.Scenario, SimResult, dict[str, Any]]:
     scenario = params.load_scenario(scenario_name, args.params)
-    vehicle = params.load_vehicle(args.params)
+    vehicle = params.load_vehicle(args.params, args.vehicle)
     loop = params.load_position_loop(args.params)
     gains = params.load_gains(controller, args.params)
     params.plant_params(vehicle, scenario, params.scenario_path(scenario_name, args.params))
@@ -207,6 +212,7 @@ def _run_one(scenario_name: str, controller: str, args: argparse.Namespace) -> t
     metrics["euler_rates"] = res.euler_rates
     metrics["conditions"] = res.conditions
     metrics["seed"] = res.seed
+    metrics["vehicle"] = args.vehicle or "vehicle.yaml"
     return scenario, res, metrics
 
 
@@ -279,7 +285,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise params.ParamError("--seeds and --workers must be >= 1")
     spec = bench.BenchSpec(tuple(args.scenarios), tuple(args.controllers),
                            tuple(args.conditions), args.seeds, args.rate, args.actuator,
-                           args.euler_rates, args.params)
+                           args.euler_rates, args.params, args.vehicle)
     started = time.perf_counter()
     tty = sys.stderr.isatty()
 
