@@ -4,6 +4,8 @@ quality and figures.
     smc-log report LOG --out DIR [--json] [--html]  # metrics.json, figures, summary.txt
     smc-log compare A B ... --out DIR               # table.md (a row per log), overlaid figures
     smc-log summary LOG [--json]                    # counts, rates, link loss, modes, duration
+    smc-log estimate LOG [LOG ...] [--json] [--segment offboard|armed|all]
+                                                    # estimate vs SIH / SITL ground truth
 
 Exit codes: 0 everything computed, 1 a report of the readable part but no tracking metrics or
 reading stopped early, 2 usage error or nothing readable. Problems go to stderr, one line each.
@@ -21,6 +23,13 @@ from typing import Any
 
 from smc_offboard.analysis.report import metrics_table
 from smc_offboard.logs.compare import quality_table
+from smc_offboard.logs.estimate_logs import (
+    SEGMENTS,
+    NoGroundTruth,
+    NoWindow,
+    estimate_report,
+    read_inputs,
+)
 from smc_offboard.logs.evaluate import (
     EXIT_OK,
     EXIT_PARTIAL,
@@ -63,6 +72,17 @@ def build_parser() -> argparse.ArgumentParser:
                                       "vehicle, modes, armed intervals, duration.")
     summ.add_argument("log", type=Path, metavar="LOG")
     summ.add_argument("--json", action="store_true", help="print the summary as JSON instead")
+    est = sub.add_parser("estimate", help="the autopilot's estimate against the simulator's "
+                                          "ground truth, as EstimateConditions values",
+                         description="Error of the state estimate against PX4 SIH's or "
+                                     "ArduPilot SITL's ground truth, per ENU / FLU axis, and "
+                                     "the EstimateConditions values that reproduce it.")
+    est.add_argument("logs", type=Path, nargs="+", metavar="LOG", help=".ulg or .bin")
+    est.add_argument("--segment", choices=SEGMENTS, default="offboard",
+                     help="longest OFFBOARD / GUIDED segment (default), longest armed "
+                          "interval, or the whole log; the first two while airborne")
+    est.add_argument("--json", action="store_true",
+                     help="print one JSON object (a list of the logs' figures) last")
     return parser
 
 
@@ -172,6 +192,56 @@ def _cmd_summary(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+_UNITS = {"pos": ("m", 1e3, "mm"), "vel": ("m/s", 1e3, "mm/s"), "att": ("rad", 1e3, "mrad"),
+          "rate": ("rad/s", 1e3, "mrad/s")}
+
+
+def format_estimate(r: dict[str, Any]) -> str:
+    """The text of ``smc-log estimate`` for one log."""
+    w = r["window_s"]
+    lines = [f"{Path(r['log']).name}: {r['segment']} window {w[0]:.1f}-{w[1]:.1f} s "
+             f"({w[1] - w[0]:.1f} s), {r['firmware']}"]
+    for q, d in r["axes"].items():
+        unit, k, shown = _UNITS[q]
+        lines.append(f"  {q} ({d['source']}, every {d['dt_s'] * 1e3:.1f} ms), {shown}:")
+        for ax, a in d.items():
+            if isinstance(a, dict):
+                lines.append(f"    {ax:5s} mean {a['mean'] * k:9.2f}  std {a['std'] * k:8.2f}  "
+                             f"rms {a['rms'] * k:8.2f}  tau {a['tau_s']:5.2f} s  "
+                             f"white {a['white'] * k:7.2f}")
+    g = r["ground"]
+    if g is not None:
+        lines.append(f"  z origin offset on the ground {g['z_origin_offset_m']:+.3f} m "
+                     f"(t {g['span_s'][0]:.1f}-{g['span_s'][1]:.1f} s)")
+    if r["gps"] is not None:
+        lines.append(f"  GPS {r['gps']['rate_hz']:.2f} Hz ({r['gps']['source']})")
+    for q, why in r["not_measured"].items():
+        lines.append(f"  {q}: not measured ({why})")
+    lines.append("  estimate conditions:")
+    for key, v in r["conditions"]["estimate"].items():
+        val = (f"{v:.3g}" if isinstance(v, float)
+               else "[" + ", ".join(f"{x:.3g}" for x in v) + "]")
+        lines.append(f"    {key}: {val}")
+    return "\n".join(lines)
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    results, codes = [], []
+    for path in args.logs:
+        try:
+            r = estimate_report(read_inputs(path), args.segment)
+        except (Unreadable, NoGroundTruth, NoWindow) as exc:
+            print(f"{PROG}: {exc}", file=sys.stderr)
+            codes.append(EXIT_UNREADABLE)
+            continue
+        print(format_estimate(r))
+        results.append(r)
+        codes.append(EXIT_OK)
+    if args.json:
+        print(json.dumps(nan_to_none(results)))
+    return max(codes)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -180,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return {"report": _cmd_report, "compare": _cmd_compare,
-                "summary": _cmd_summary}[args.command](args)
+                "summary": _cmd_summary, "estimate": _cmd_estimate}[args.command](args)
     except Unreadable as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return EXIT_UNREADABLE
