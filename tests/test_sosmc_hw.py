@@ -417,3 +417,92 @@ def test_rate_output_subtracts_the_observed_kinematic_disturbance(vehicle, posit
     (p2, _, _), z2 = _rates_after_a_kinematic_drift(integrating)
     assert z1 == pytest.approx(0.5, abs=1e-6) and z2 == pytest.approx(0.5, abs=1e-6)
     assert p1 - p2 == pytest.approx(-0.5, abs=1e-6)  # theta = 0: W^-1 keeps the roll rate
+
+
+# ---------------------------------------------------------------------------------------------
+# An estimate whose velocity disagrees with its position (H15b); drag as a model term (H13b)
+# ---------------------------------------------------------------------------------------------
+def test_translation_observer_finds_the_measured_velocitys_bias_from_the_position():
+    """GIVEN a body at constant velocity 0.8 m/s, exact position, and a measured velocity
+    0.3 m/s too high (an EKF's velocity against its own position) THEN with w_b = 1.5 rad/s
+    the bias state converges to 0.3 and the observed velocity to the true 0.8 (the position's
+    derivative); without it (w_b = 0) the observed velocity is the biased 1.1."""
+    for w_b, v_expected, b_expected in ((1.5, 0.8, 0.3), (0.0, 1.1, 0.0)):
+        obs = TranslationObserver(3.0, (10.0, 10.0, 15.0), 5.0, w_b)
+        p = 0.0
+        for _ in range(int(20.0 / TS)):
+            _, ve = obs.update((p, 0.0, 0.0), (0.8 + 0.3, 0.0, 0.0), (0.0, 0.0, 0.0), TS)
+            p += TS * 0.8
+        assert ve[0] == pytest.approx(v_expected, abs=2e-3)
+        assert obs.b[0] == pytest.approx(b_expected, abs=2e-3)
+
+
+def test_position_error_dynamics_with_the_bias_state_are_critically_damped():
+    """(H15b) e'' + w_p e' + w_b^2 e = 0 with w_p = 3, w_b = 1.5: a double pole at 1.5 rad/s.
+    GIVEN the observer settled on a body at rest and a 0.2 m/s velocity bias switched on at
+    t = 0 THEN the observed position's error never changes sign (no overshoot) and follows the
+    closed form e(t) = -b t exp(-1.5 t) of that double pole (peak 0.2 / (1.5 e) = 49 mm at
+    t = 1/1.5 s), within 5 % of the peak."""
+    obs = TranslationObserver(3.0, (50.0, 50.0, 50.0), 5.0, 1.5)
+    for _ in range(100):
+        obs.update((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.001)
+    errs, times = [], []
+    for k in range(1, 6000):
+        pe, _ = obs.update((0.0, 0.0, 0.0), (0.2, 0.0, 0.0), (0.0, 0.0, 0.0), 0.001)
+        errs.append(pe[0])
+        times.append(k * 0.001)
+    e = -np.array(errs)  # measured p (0) minus observed p
+    t = np.array(times)
+    closed = -0.2 * t * np.exp(-1.5 * t)
+    peak = 0.2 / (1.5 * math.e)
+    assert np.all(e <= 1e-9)
+    assert np.max(np.abs(e - closed)) < 0.05 * peak
+
+
+def _fly_vehicle(scenario: str, vehicle: str, gains, conditions=None):
+    from smc_offboard.conditions import IDEAL
+
+    sc = params.load_scenario(scenario)
+    return simulate(sc, "sosmc_hw", gains, params.load_vehicle(vehicle=vehicle),
+                    params.load_position_loop(), actuator="motors", decimation=4,
+                    euler_rates="differentiated", conditions=conditions or IDEAL).history
+
+
+@pytest.mark.slow
+def test_a_velocity_offset_of_the_estimate_is_not_followed():
+    """GIVEN an estimate whose velocity is 5 cm/s off in x (position exact: ArduCopter SITL's
+    EOF3 showed -2 cm/s) on the Viviani path THEN the law as flown (w_b = 0) holds x off by
+    the closed form within 20 %: the observed position runs b / w_p ahead of the measured one
+    and the loop settles at kp (e + b / w_p) = -kd b, e = -b (kd / kp + 1 / w_p) = -0.05 (6 / 9
+    + 1 / 3) = -50 mm; with H15b the x RMSE is under a tenth of that."""
+    from smc_offboard.conditions import Conditions
+    from smc_offboard.conditions.schema import EstimateConditions
+
+    c = Conditions("offset", estimate=EstimateConditions(vel_offset_m_s=(0.05, 0.0, 0.0)))
+    g = params.load_gains("sosmc_hw")
+    closed = (g.xy_kd_1_s / g.xy_kp_1_s2 + 1.0 / g.obs_pos_bw_rad_s) * 0.05
+    for w_b in (0.0, g.obs_vel_bias_bw_rad_s):
+        h = _fly_vehicle("viviani", "px4-sihsim-quadx",
+                         dataclasses.replace(g, obs_vel_bias_bw_rad_s=w_b), c)
+        late = h["t_s"] > 10.0
+        ex = h["x"][late] - h["x_ref"][late]
+        if w_b == 0.0:
+            assert float(np.mean(ex)) == pytest.approx(-closed, rel=0.2)
+        else:
+            assert float(np.sqrt(np.mean(ex**2))) < 0.1 * closed
+
+
+@pytest.mark.slow
+def test_sih_drag_is_rejected_not_lagged_behind():
+    """GIVEN PX4 SIH's airframe (linear drag 1 N s/m on 1 kg: 0.31 m/s^2 at the path's 0.31
+    m/s) on the Viviani path, exact state THEN the x-y error is under a tenth of the lag that a
+    position-velocity cascade without a disturbance estimate leaves, (k/m) v / (K_p K_v) with
+    PX4's MPC_XY_P 0.95 and MPC_XY_VEL_P_ACC 1.8 (0.18 m at 0.31 m/s), both with the drag as
+    a model term (H13b) and with the observer alone."""
+    g = params.load_gains("sosmc_hw")
+    lag = (1.0 / 1.0) * 0.314 / (0.95 * 1.8)
+    for drag_model in (True, False):
+        h = _fly_vehicle("viviani", "px4-sihsim-quadx",
+                         dataclasses.replace(g, drag_model=drag_model))
+        m = compute_metrics(h, "viviani", "sosmc_hw")
+        assert max(m["rmse"]["x"], m["rmse"]["y"]) < 0.1 * lag, m["rmse"]

@@ -52,6 +52,15 @@ obs_pos_bw_rad_s: 3.0
 obs_vel_bw_rad_s: [10.0, 10.0, 15.0]
 obs_dist_max_m_s2: 5.0
 dist_feedforward: [1.0, 1.0, 0.0]   # x, y: fed forward (wind); z: left to the STA integral
+# (H15b) the measured velocity's slow bias, from the position: critically damped with the
+# position correction at w_b = obs_pos_bw / 2. An EKF's velocity that disagrees with its own
+# position (PX4 SIH's EKF2: 0.15-0.4 m/s over 2-6 s, 85 % of the tracking error's power below
+# 0.1 Hz; ArduCopter SITL's EKF3: a constant -2 cm/s) is then not followed below ~1 rad/s.
+# 0 is the law as flown on the real autopilots on 2026-12-24 (../shared/data/logs, section 6).
+obs_vel_bias_bw_rad_s: 1.5
+# (H13b) the vehicle file's drag (drag_linear_n_s_m, drag_quadratic_n_s2_m2) as a model term of
+# the observer and the loops: fed forward, so the observer's d holds only what the file lacks.
+drag_model: true
 
 # Delay floor of the near-zero linear gains (H12): slope <= delay_margin / (dt/2 + loop_delay).
 # loop_delay: px4-ekf's estimate lag 5 ms + telemetry 3-8 ms + setpoint 2-7 ms ~ 15 ms.

@@ -2,7 +2,8 @@
 # project's plant (ENU world / FLU body, SI units, F_i = b Omega_i^2, Omega_i <= Omega_max).
 # Sources: libraries/SITL/SIM_Frame.h/.cpp (default Model) and SIM_Motor.cpp of ArduPilot master;
 # checked against ../shared/data/logs/arducopter-sitl-smc-offboard-rates-s1.bin (ArduCopter SITL,
-# master of 2025-05-02; fits in /tmp/team/findings-ardupilot.md, test tests/sitl/test_ardupilot_atc.py).
+# master of 2025-05-02; the fits below are pinned by tests/sitl/test_ardupilot_atc.py and
+# tests/sitl/test_ardupilot_replay.py on that log).
 #
 # Thrust: SIM_Frame::init sets velocity_max = v_hover / sqrt(hoverThrOut), so a rotor at full
 # command gives (m g / 4) / hoverThrOut = 3.0 * 9.80665 / (4 * 0.39) = 18.859 N; SIM_Motor's
@@ -28,3 +29,18 @@ rotor_inertia_kg_m2: 0.0          # SIM_Motor has no rotor gyroscopic term
 omega_max_rad_s: 1381.0           # see above (only b Omega_max^2 is physical here)
 motor_time_constant_s: 0.0        # SIM_Frame Model.slew_max 150/s: a 0.1 command step takes 0.7 ms,
                                   #   below one 2.5 ms ArduCopter loop
+# Drag (SIM_Frame.cpp Frame::init / calculate_forces, SIM_Motor.cpp Motor::calculate_forces).
+# Frame::init splits the reference drag m g tan(refAngle 45 deg) = 29.42 N at refSpd 15.08 m/s
+# into momentum drag and areaCd: with air density 1.1568 kg/m^3 (ISA at refAlt 593 m), disc_area
+# 0.385 m^2 and mdrag_coef 0.2, momentum drag is 6.49 N at refSpd and areaCd = 0.1743 m^2 (the
+# SITL prints the same as "Suggested EK3_DRAG_BCOEF_* = 17.209, EK3_DRAG_MCOEF = 0.209").
+# Per body axis calculate_forces subtracts areaCd 0.5 rho v|v| (quadratic: 0.101 N s^2/m^2);
+# each motor subtracts momentum drag mdrag sqrt(rho A / 4) v (sqrt|T|...), linear in v, at hover
+# thrust 0.724 N s/m per axis. SIM_Motor also reduces thrust by the climb inflow 0.5 rho A_eff
+# v_in^2 (climb only: half of its 0.051 is added to z's quadratic term). Rotational damping:
+# rot_accel -= gyro radians(400) / terminal_rotation_rate (refRotRate 120): 0.0582 1/s times
+# the inertia. Checked against the section-6 DataFlash logs (IMU.Acc x m against SIM2's body
+# velocity): -0.727 v - 0.093 v|v| (x), -0.719 v - 0.122 v|v| (y), r^2 0.9996 / 0.9993.
+drag_linear_n_s_m: [0.724, 0.724, 0.724]
+drag_quadratic_n_s2_m2: [0.101, 0.101, 0.126]
+damping_nm_s_rad: [0.00134, 0.00134, 0.00267]

@@ -314,6 +314,11 @@ class SOSMCHWGains:
                                    doc="bound on the observed acceleration disturbance")
     dist_feedforward: Vec3 = num("", 0.0, 1.0, default=(1.0, 1.0, 0.0),
                                  doc="share of the observed disturbance fed forward, x y z")
+    obs_vel_bias_bw_rad_s: float = num("rad/s", 0.0, 1e3, default=0.0,
+                                       doc="measured velocity's slow bias from the position "
+                                           "(H15b); 0: the velocity is trusted at all frequencies")
+    drag_model: bool = field(default=False, metadata={
+        "doc": "the vehicle file's drag in the observer's and the loops' acceleration (H13b)"})
     loop_delay_s: float = num("s", 0.0, 1.0, default=0.0,
                               doc="delay beyond the hold: estimate lag, link, motors")
     delay_margin: float = num("", 0.0, 1.0, lo_open=True, default=1.0,

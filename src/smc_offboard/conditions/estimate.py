@@ -1,5 +1,6 @@
 """The state estimate a controller sees: the true state, delayed by the estimator's lag, plus
-per-axis white noise and a random-walk bias (an EKF2 output as its logs show it). No I/O.
+per-axis white noise, a random-walk bias and a constant offset (an EKF output as its logs show
+it). No I/O.
 
 Noise is drawn once per :meth:`EstimateModel.estimate` call (one estimate per consumer sample:
 the onboard loops' or the telemetry stream's rate), the bias walks by ``walk * sqrt(dt)`` between
@@ -31,7 +32,9 @@ class EstimateModel:
                                *cfg.rate_sigma_rad_s))
         self.walk = np.array((*cfg.pos_bias_walk_m_sqrt_s, *cfg.vel_bias_walk_m_s_sqrt_s,
                               *cfg.att_bias_walk_rad_sqrt_s, *cfg.rate_bias_walk_rad_s_sqrt_s))
-        self.noisy = bool(self.sigma.any() or self.walk.any())
+        self.offset = np.array((*cfg.pos_offset_m, *cfg.vel_offset_m_s, *cfg.att_offset_rad,
+                                0.0, 0.0, 0.0))
+        self.noisy = bool(self.sigma.any() or self.walk.any() or self.offset.any())
         self.lag_s = cfg.lag_s
         self.tau = cfg.bias_time_constant_s
         self.reset()
@@ -39,9 +42,9 @@ class EstimateModel:
     def reset(self) -> None:
         self._hist: deque[VehicleState] = deque()
         self._latest: VehicleState | None = None
-        self._bias = np.zeros(12)  # position, velocity, attitude, body rates
+        self._walked = np.zeros(12)  # position, velocity, attitude, body rates
         if self.tau > 0.0:
-            self._bias = self.walk * math.sqrt(self.tau / 2.0) * self.rng.standard_normal(12)
+            self._walked = self.walk * math.sqrt(self.tau / 2.0) * self.rng.standard_normal(12)
         self._t_bias: float | None = None
 
     def push(self, truth: VehicleState) -> None:
@@ -74,13 +77,13 @@ class EstimateModel:
                 n12 = self.rng.standard_normal(12)
                 if self.tau > 0.0:
                     a = math.exp(-dt / self.tau)
-                    self._bias = a * self._bias + self.walk * math.sqrt(
+                    self._walked = a * self._walked + self.walk * math.sqrt(
                         self.tau / 2.0 * (1.0 - a * a)) * n12
                 else:
-                    self._bias += self.walk * math.sqrt(dt) * n12
+                    self._walked += self.walk * math.sqrt(dt) * n12
             self._t_bias = t
         n = (self.sigma * self.rng.standard_normal(12)).tolist()
-        b = self._bias.tolist()
+        b = (self._walked + self.offset).tolist()
         p, v, e, w = s.pos_enu_m, s.vel_enu_m_s, s.euler_rad, s.rates_flu_rad_s
         rn = (n[9] + b[9], n[10] + b[10], n[11] + b[11])
         rates = s.euler_rates_rad_s

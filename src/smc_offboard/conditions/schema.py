@@ -26,10 +26,13 @@ def _vec(unit: str, hi: float, doc: str = "") -> Any:
 
 @dataclass(frozen=True)
 class EstimateConditions:
-    """The state estimate a controller sees (an EKF2 output): per-axis white noise, a bias that
-    random-walks (with ``bias_time_constant_s`` > 0 a first-order Gauss-Markov walk, stationary
-    std ``walk * sqrt(tau / 2)``: the slow, correlated error EKF2 logs show against ground
-    truth), and the estimator's own lag (a pure delay of the true state)."""
+    """The state estimate a controller sees (an EKF2 / EKF3 output): per-axis white noise, a
+    bias that random-walks (with ``bias_time_constant_s`` > 0 a first-order Gauss-Markov walk,
+    stationary std ``walk * sqrt(tau / 2)``: the slow, correlated error EKF logs show against
+    ground truth), a constant offset (the signed mean error of a log, e.g. a velocity that
+    disagrees with its own position) and the estimator's own lag (a pure delay of the truth).
+    Position and velocity errors are independent, so the estimated velocity is not the
+    derivative of the estimated position, as in the real EKFs' logs."""
 
     pos_sigma_m: Vec3 = _vec("m", 10.0, "ENU x, y, z")
     vel_sigma_m_s: Vec3 = _vec("m/s", 10.0, "ENU")
@@ -40,6 +43,9 @@ class EstimateConditions:
     att_bias_walk_rad_sqrt_s: Vec3 = _vec("rad/sqrt(s)", 1.0)
     rate_bias_walk_rad_s_sqrt_s: Vec3 = _vec("rad/s/sqrt(s)", 1.0)
     bias_time_constant_s: float = num("s", 0.0, 1e4, default=0.0, doc="0: pure random walk")
+    pos_offset_m: Vec3 = num("m", -10.0, 10.0, default=_ZERO3, doc="constant, ENU")
+    vel_offset_m_s: Vec3 = num("m/s", -5.0, 5.0, default=_ZERO3, doc="constant, ENU")
+    att_offset_rad: Vec3 = num("rad", -0.5, 0.5, default=_ZERO3, doc="roll, pitch, yaw")
     lag_s: float = num("s", 0.0, 1.0, default=0.0)
 
 

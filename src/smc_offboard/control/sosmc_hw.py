@@ -78,7 +78,19 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        p- = p + h v + h^2/2 (a + d), v- = v + h (a + d);
   (H14) v = v- + k_v (v_m - v-), d = d + k_d (v_m - v-), k_v = 1 - q^2, k_d = (1 - q)^2 / h,
        q = exp(-w_v h): the (v, d) error has a double pole at q for every h;
+  (H13b) with ``drag_model``, a includes the vehicle file's drag R D(R^T v) / m (the plant's
+       eqs 17-19), and the loops below ask the thrust for -D / m on top (the drag is then fed
+       forward, and d holds only what the file does not know);
   (H15) p = p- + k_p (p_m - p-), k_p = 1 - exp(-w_p h).
+  (H15b) the measured velocity's slow bias: v_m = v + b, innovation v_m - b - v-, and
+       b = b - k_b h (p_m - p-), k_b = w_b^2: with (H15) the position error obeys
+       e'' + w_p e' + w_b^2 e = 0 (critically damped at w_b = w_p / 2), so below ~w_b the
+       velocity is the estimated position's derivative. An EKF whose velocity disagrees with
+       its own position (PX4 SIH: 0.15-0.4 m/s, 2-6 s; ArduCopter SITL: a constant -2 cm/s)
+       otherwise holds the x-y loop off: for a constant b the observed position runs b / w_p
+       ahead and kp (e + b / w_p) = -kd b, e = -b (kd / kp + 1 / w_p); a slow b passes as
+       about (s + kd) / (s^2 + kd s + kp), which was 87-89 % of the x-y error flown on the
+       real PX4 SIH.
   (H16) x-y: a_xy = p''_ref - kd (v - v_ref) - kp (p - p_ref) - d_xy on the observed state,
        then the flat map and command filter of :mod:`.flatmap` (phi_ref, theta_ref and their
        derivatives), the filter started at the measured attitude (bumpless). z uses the
@@ -117,6 +129,7 @@ from smc_offboard.control import attitude_solve
 from smc_offboard.control.flatmap import PositionLoop
 from smc_offboard.control.surfaces import SecondOrderSurface
 from smc_offboard.frames import wrap_pi
+from smc_offboard.model import dynamics
 from smc_offboard.params import PositionLoopParams, SOSMCHWGains, VehicleParams
 from smc_offboard.types import Command, ControlStatus, Reference, Vec3, VehicleState
 
@@ -190,17 +203,25 @@ class RobustDifferentiator:
 # ------------------------------------------------------------------------------------------
 # Translational observer: position, velocity and an acceleration disturbance per axis
 # ------------------------------------------------------------------------------------------
+#: Bound on the observed bias of the measured velocity (H15b): EKF2 on PX4 SIH 0.1-0.4 m/s.
+VEL_BIAS_MAX_M_S = 2.0
+
+
 class TranslationObserver:
     """p' = v, v' = a + d, d' = 0 per ENU axis, with the known acceleration ``a`` of the last
     command; corrected by the measured position and velocity (eqs H13-H15).
 
     The velocity and the disturbance come from the measured velocity through a double pole at
     ``exp(-w_v dt)``, the position from the measured position through ``1 - exp(-w_p dt)``:
-    at any step the error dynamics are those poles (stable for every dt > 0).
+    at any step the error dynamics are those poles (stable for every dt > 0). With
+    ``vel_bias_bw_rad_s`` = w_b > 0 the measured velocity's slow bias ``b`` is a state too
+    (H15b), so that below ~w_b the velocity is the estimated position's derivative.
     """
 
-    def __init__(self, pos_bw_rad_s: float, vel_bw_rad_s: Vec3, dist_max_m_s2: float) -> None:
+    def __init__(self, pos_bw_rad_s: float, vel_bw_rad_s: Vec3, dist_max_m_s2: float,
+                 vel_bias_bw_rad_s: float = 0.0) -> None:
         self.pos_bw, self.vel_bw, self.dist_max = pos_bw_rad_s, vel_bw_rad_s, dist_max_m_s2
+        self.bias_gain = vel_bias_bw_rad_s**2  # k_b of H15b (1/s^2)
         self._dt = -1.0
         self._k: tuple[tuple[float, float, float], ...] = ()
         self.reset()
@@ -209,6 +230,7 @@ class TranslationObserver:
         self.p: list[float] | None = None
         self.v = [0.0, 0.0, 0.0]
         self.d = [0.0, 0.0, 0.0]
+        self.b = [0.0, 0.0, 0.0]  # slow bias of the measured velocity (H15b)
 
     def _gains(self, dt: float) -> tuple[tuple[float, float, float], ...]:
         """Per axis (k_p, k_v, k_d) of eqs H14-H15 for this step."""
@@ -225,15 +247,19 @@ class TranslationObserver:
             self.p, self.v = list(pos), list(vel)
             return pos, vel
         gains = self._gains(dt)
+        kb = self.bias_gain * dt
         for i in range(3):
             kp, kv, kd = gains[i]
             a = acc[i] + self.d[i]
             p_pred = self.p[i] + dt * self.v[i] + 0.5 * dt * dt * a
             v_pred = self.v[i] + dt * a
-            innov = vel[i] - v_pred
+            innov = vel[i] - self.b[i] - v_pred
             self.v[i] = v_pred + kv * innov
             self.d[i] = _clamp(self.d[i] + kd * innov, -self.dist_max, self.dist_max)
             self.p[i] = p_pred + kp * (pos[i] - p_pred)
+            if kb:
+                self.b[i] = _clamp(self.b[i] - kb * (pos[i] - p_pred), -VEL_BIAS_MAX_M_S,
+                                   VEL_BIAS_MAX_M_S)
         p, v = self.p, self.v
         return (p[0], p[1], p[2]), (v[0], v[1], v[2])
 
@@ -322,7 +348,9 @@ class HardwareSOSMC:
         self.observers = tuple(RobustDifferentiator(g.observer_lipschitz_rad_s3,
                                                     periodic=(i == 2)) for i in range(3))
         self.observer = TranslationObserver(g.obs_pos_bw_rad_s, g.obs_vel_bw_rad_s,
-                                            g.obs_dist_max_m_s2)
+                                            g.obs_dist_max_m_s2, g.obs_vel_bias_bw_rad_s)
+        self._drag = g.drag_model and any((*vehicle.drag_linear_n_s_m,
+                                            *vehicle.drag_quadratic_n_s2_m2))
         t_max = vehicle.max_thrust_n
         self.thrust_range = (g.thrust_min_frac * t_max, g.thrust_max_frac * t_max)
         self._dt = -1.0
@@ -375,6 +403,18 @@ class HardwareSOSMC:
         z4 = (0.0, 0.0, 0.0, 0.0)
         return self._last, ControlStatus(z4, z4, z4, z4, z4, (0.0, 0.0, r.yaw_rad))
 
+    def _drag_acc(self, vel: Vec3, euler: Vec3) -> Vec3:
+        """(H13b) The vehicle file's drag as a world acceleration at velocity ``vel``: R D(R^T v)
+        / m, D per body axis -(k_lin + k_quad |v_b|) v_b (the plant's eqs 17-19)."""
+        v = self.vehicle
+        rows = dynamics.rotation(*euler)
+        vb = [rows[0][j] * vel[0] + rows[1][j] * vel[1] + rows[2][j] * vel[2] for j in range(3)]
+        f = [-(kl + kq * abs(u)) * u / v.mass_kg for kl, kq, u in
+             zip(v.drag_linear_n_s_m, v.drag_quadratic_n_s2_m2, vb, strict=True)]
+        return (rows[0][0] * f[0] + rows[0][1] * f[1] + rows[0][2] * f[2],
+                rows[1][0] * f[0] + rows[1][1] * f[1] + rows[1][2] * f[2],
+                rows[2][0] * f[0] + rows[2][1] * f[1] + rows[2][2] * f[2])
+
     # ------------------------------------------------------------------------------ update
     def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
             Command, ControlStatus]:
@@ -390,12 +430,13 @@ class HardwareSOSMC:
             self._dt = dt
         # translation: observed position and velocity, disturbance fed forward (H13-H16)
         pos, vel = self.observer.update(s.pos_enu_m, s.vel_enu_m_s, self._acc, dt)
-        dist = self.observer.d
-        ff = g.dist_feedforward
-        acc_ref = r.acc_enu_m_s2
-        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - ff[0] * dist[0],
-                                                    acc_ref[1] - ff[1] * dist[1], acc_ref[2]))
         phi, th, psi = s.euler_rad
+        drag = self._drag_acc(vel, s.euler_rad) if self._drag else (0.0, 0.0, 0.0)
+        ff = g.dist_feedforward
+        dist = self.observer.d
+        dist = (ff[0] * dist[0] + drag[0], ff[1] * dist[1] + drag[1], ff[2] * dist[2] + drag[2])
+        acc_ref = r.acc_enu_m_s2
+        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - dist[0], acc_ref[1] - dist[1], acc_ref[2]))
         if self._fresh:  # bumpless start: the attitude references leave from the attitude
             self.loop.phi_filter.reset(phi)
             self.loop.theta_filter.reset(th)
@@ -426,7 +467,7 @@ class HardwareSOSMC:
 
         # altitude (H3): T = m (g + z''_ref + u_eq + u_sta) / (c_phi c_theta), in its range
         cc = max(cf * ct, self.min_tilt_cos)
-        acc_z = acc_ref[2] - ff[2] * dist[2] + ueq[0] + usw[0]
+        acc_z = acc_ref[2] - dist[2] + ueq[0] + usw[0]
         t_lo, t_hi = self.thrust_range
         thrust_des = v.mass_kg * (v.gravity_m_s2 + acc_z) / cc
         thrust = _clamp(thrust_des, t_lo, t_hi)
@@ -488,8 +529,8 @@ class HardwareSOSMC:
         # the acceleration this command gives at this attitude, for the next observer step
         sp, cp = math.sin(psi), math.cos(psi)
         f = cmd.thrust_n / v.mass_kg
-        self._acc = (f * (cf * st * cp + sf * sp), f * (cf * st * sp - sf * cp),
-                     f * cf * ct - v.gravity_m_s2)
+        self._acc = (f * (cf * st * cp + sf * sp) + drag[0], f * (cf * st * sp - sf * cp)
+                     + drag[1], f * cf * ct - v.gravity_m_s2 + drag[2])
         self._wg = allocation.rotor_speed_sum(allocation.inverse(
             (cmd.thrust_n, *cmd.torque_flu_nm), v))
         status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]

@@ -1,0 +1,31 @@
+# The real ArduCopter SITL's world (4.7.0-dev, --model quad) as its own logs show it
+# (../shared/data/logs, section 6: two DataFlash logs with the simulator's truth SIM / SIM2, the
+# GUIDED segment). Fly it with `--vehicle ardupilot-quad` (SIM_Frame's drag is in that file).
+# Every estimate number: `smc-log estimate ../shared/data/logs/arducopter-sitl-sosmc_hw-*.bin`
+# (EKF3 against SIM2, ENU / FLU; the two flights in the comments).
+description: "ArduCopter SITL EKF3 (GPS 5 Hz, no GPS noise), mm-level errors, a -2 cm/s velocity offset; +5.6 % thrust; TCP link"
+seed: 5
+estimate:
+  pos_sigma_m: [0.0003, 0.0003, 0.0003]     # white 0.1-0.2 mm
+  vel_sigma_m_s: [0.0003, 0.0003, 0.0003]   # white 0.1 mm/s
+  att_sigma_rad: [0.0001, 0.0001, 0.001]    # white 0.1 / 0.1 / 0.9-1.3 mrad
+  bias_time_constant_s: 4.0                 # 1/e times 1.5-7 s
+  pos_bias_walk_m_sqrt_s: [0.008, 0.0065, 0.0057]   # std 9-13.5 / 8.6-10 / 7-9 mm
+  vel_bias_walk_m_s_sqrt_s: [0.008, 0.003, 0.0011]  # std 8-14 / 3-5 / 1.6 mm/s
+  att_bias_walk_rad_sqrt_s: [0.0004, 0.0007, 0.010] # std 0.5-0.6 / 0.9-1.1 / 12-17 mrad
+  # constant: EKF3's velocity disagrees with its own position by -0.019..-0.024 / -0.016 m/s
+  # (displacement / T against mean v_est; the truth: 0.000), the error that held the flown x-y
+  # tracking 2 cm off (74-84 % of its RMSE in the rates flight); attitude +2.1-2.7 / +1.0-1.5 /
+  # +20-24 mrad
+  vel_offset_m_s: [-0.021, -0.016, 0.0]
+  att_offset_rad: [0.0024, 0.0013, 0.022]
+  lag_s: 0.0                                # attitude 0; position / velocity 0-50 ms, not identified
+link:
+  telemetry_latency_s: 0.002                # tlogs: state at 250 Hz, receive jitter < 3 ms p95,
+  telemetry_jitter_s: 0.003                 #   setpoints every 5.8 ms (p50), no loss (TCP)
+  setpoint_latency_s: 0.002
+  setpoint_jitter_s: 0.003
+motors:
+  # SIM_Frame / ArduCopter's battery and air-density compensation: the flown hover took 27.85 N
+  # of commanded thrust for m g = 29.42 N (GUIA.Thrust 0.369 against MOT_THST_HOVER 0.39)
+  thrust_coeff_error: 0.056
