@@ -82,7 +82,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="longest OFFBOARD / GUIDED segment (default), longest armed "
                           "interval, or the whole log; the first two while airborne")
     est.add_argument("--json", action="store_true",
-                     help="print one JSON object (a list of the logs' figures) last")
+                     help='print one JSON object last: {"logs": [one per log]}')
     return parser
 
 
@@ -238,7 +238,7 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         results.append(r)
         codes.append(EXIT_OK)
     if args.json:
-        print(json.dumps(nan_to_none(results)))
+        print(json.dumps(nan_to_none({"logs": results})))
     return max(codes)
 
 

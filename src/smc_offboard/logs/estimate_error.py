@@ -63,8 +63,8 @@ def corr_time(e: np.ndarray, dt: float) -> float:
     never does within the record, 0 for a constant error."""
     d = np.asarray(e, float) - np.mean(e)
     n = len(d)
-    if n < 2 or not np.any(d):
-        return 0.0
+    if n < 2 or np.std(d) <= 1e-12 * max(1.0, float(np.max(np.abs(e)))):
+        return 0.0  # a constant (to rounding)
     f = np.fft.rfft(d, 2 * n)
     ac = np.fft.irfft(f * np.conj(f))[:n]
     below = np.flatnonzero(ac < math.exp(-1.0) * ac[0])
