@@ -994,6 +994,14 @@ class ArduPilotSitl(Sitl):
         if isinstance(m, ml.DataStreamIn):
             self._data_stream(link, m)
             return
+        if isinstance(m, ml.TimesyncIn) and m.tc1 == 0 and link is self._stepper:
+            # answered as ArduPilot does (GCS_MAVLINK::handle_timesync), nothing else changes;
+            # in lockstep it also steps the clock: a client must send no target during
+            # GUIDED's NAV_TAKEOFF climb (any target ends it, ModeGuided's set_* switch the
+            # sub-mode), and this SITL's clock moves only with what that client sends
+            super()._handle(link, src_sys, src_comp, m, target_system)
+            self._lockstep_tick(link)
+            return
         if isinstance(m, ml.ParamListIn):
             for text in (FIRMWARE_STRING, "Frame: QUAD/PLUS"):
                 for msg in ml.encode_statustext(int(Severity.INFO), text):
