@@ -53,6 +53,14 @@ from smc_offboard.log_schema import (
     PHASES,
     START_PREFIX,
 )
+from smc_offboard.offboard.ardupilot_actions import (
+    MAV_CMD_NAV_TAKEOFF,
+    NavTakeoff,
+    lockstep_tick,
+    needs_nav_takeoff,
+    takeoff_altitude_m,
+    takeoff_params,
+)
 from smc_offboard.offboard.ardupilot_target import ArduCopterRateTarget, relaxed_s
 from smc_offboard.offboard.autopilot import (
     PX4_LAST_ACTUATOR,
@@ -176,6 +184,10 @@ class FlightConfig:
     #: towards the scenario's initial state (a vehicle still on the ground, e.g. in
     #: ArduCopter's 2.5 s arming delay, must not be asked to tilt or turn)
     takeoff_climb_m: float = 1.0
+    #: ArduCopter with the position output: MAV_CMD_NAV_TAKEOFF to the scenario's start height
+    #: first (:mod:`~smc_offboard.offboard.ardupilot_actions`), the climb given this long
+    #: (autopilot time, from the command) to get there
+    nav_takeoff_timeout_s: float = 30.0
 
 
 @dataclass
@@ -252,6 +264,9 @@ class MavlinkPort:
 
 class OffboardFlight:
     """One flight of ``cfg.scenario`` with ``cfg.controller`` over ``port``."""
+
+    #: ArduCopter's NAV_TAKEOFF climb (position output from the ground), once asked for
+    nav_takeoff: NavTakeoff | None = None
 
     def __init__(self, cfg: FlightConfig, port: MavlinkPort, vehicle: VehicleParams,
                  gains: object, position_loop: PositionLoopParams,
@@ -788,6 +803,9 @@ class OffboardFlight:
             self.first_step_t = s.t_s
         self.last_step_wall = now
         s = self._advance_phase(s)
+        if self.phase == "nav_takeoff":
+            self._nav_takeoff_step(s)
+            return
         sp: Setpoint
         if self.ctrl is None:  # the autopilot's cascade flies the reference
             t_ref, ref = self._reference(s)
@@ -812,6 +830,18 @@ class OffboardFlight:
             self.scenario_done = True
             self._log_text(END_TEXT)
             self._enter("landing", s)
+
+    def _nav_takeoff_step(self, s: VehicleState) -> None:
+        """A control step during ArduCopter's NAV_TAKEOFF climb: no target (any would end the
+        take-off); in lockstep a TIMESYNC request steps the simulator's clock instead."""
+        nav = self.nav_takeoff
+        assert nav is not None
+        if self.cfg.lockstep:
+            tick = lockstep_tick(self.port.packer, s.t_s)
+            self.port.send(tick)
+            self.last_setpoint = tick
+        ref = Reference((0.0, 0.0, nav.alt_m), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), s.euler_rad[2])
+        self._log_internals(s, 0.0, ref, NO_COMMAND, NO_STATUS, NEUTRAL_POSITION)
 
     def _make_setpoint(self, s: VehicleState, cmd: Command, status: ControlStatus,
                        dt: float) -> Setpoint:
@@ -952,7 +982,10 @@ class OffboardFlight:
         """The next of arm / mode switch, or the flight once armed in the companion mode."""
         armed, mode = self.armed, self._in_companion_mode()
         if armed and mode:
-            self._enter("takeoff" if self.cfg.takeoff else "scenario", s)
+            first = ("nav_takeoff" if needs_nav_takeoff(self.autopilot, self.output,
+                                                        self.cfg.takeoff, self._armed_at_start)
+                     else "takeoff")
+            self._enter(first if self.cfg.takeoff else "scenario", s)
         elif self._mode_first():
             self._enter("mode" if not mode else "arm", s)
         else:
@@ -974,6 +1007,8 @@ class OffboardFlight:
         elif self.phase == "mode":
             if self._in_companion_mode():
                 self._sequence(s)
+        elif self.phase == "nav_takeoff":
+            self._nav_takeoff_progress(s)
         elif self.phase in ("takeoff", "scenario"):
             if not self._in_companion_mode():
                 raise FlightAborted(f"the autopilot left "
@@ -992,9 +1027,28 @@ class OffboardFlight:
                 self._warn(f"still armed {self.cfg.land_timeout_s:g} s after LAND: asked for "
                            "a normal disarm (refused while not landed)")
                 self.phase = "done"
-        if self.phase == "takeoff" and not self.anchored:
+        if self.phase in ("nav_takeoff", "takeoff") and not self.anchored:
             return self._anchor_at(s)
         return s
+
+    def _nav_takeoff_progress(self, s: VehicleState) -> None:
+        """ArduCopter's NAV_TAKEOFF climb (``s`` in the scenario's frame): once at the
+        altitude, the take-off path (position targets) to the scenario's start; out of GUIDED,
+        or not there within ``nav_takeoff_timeout_s``, the flight ends."""
+        nav = self.nav_takeoff
+        assert nav is not None
+        if not self._in_companion_mode():
+            raise FlightAborted("the autopilot left GUIDED during its NAV_TAKEOFF climb (now "
+                                f"{fm.mode_name(self.autopilot, self.custom_mode)})")
+        height, climb = s.pos_enu_m[2], s.vel_enu_m_s[2]
+        if nav.reached(height, climb) and not self.commands.busy():
+            self._log_text(f"SMC: NAV_TAKEOFF climb done at {height:.3f} m")
+            self._enter("takeoff", s)
+            self._make_takeoff(s)
+            return
+        why = nav.failure(s.t_s, height, climb)
+        if why is not None:
+            raise FlightAborted(why)
 
     def _arm_refused(self, s: VehicleState) -> None:
         """The arm command was refused or not answered: ask again every second while the
@@ -1072,6 +1126,13 @@ class OffboardFlight:
             self.commands.submit(link.MAV_CMD_COMPONENT_ARM_DISARM, (1.0,), optional=True)
         elif phase == "mode":
             self._set_mode("offboard")
+        elif phase == "nav_takeoff":
+            alt = takeoff_altitude_m(self.initial_pos[2], self.cfg.takeoff_climb_m)
+            self.nav_takeoff = NavTakeoff(alt, s.t_s, self.cfg.nav_takeoff_timeout_s)
+            self.commands.submit(MAV_CMD_NAV_TAKEOFF, takeoff_params(alt))
+            self.last_setpoint = lockstep_tick(self.port.packer, s.t_s)  # no target now
+            self._say(f"MAV_CMD_NAV_TAKEOFF to {alt:g} m above the take-off point (ArduCopter "
+                      "flies GUIDED position targets only once airborne)")
         elif phase == "scenario":
             if not self.cfg.takeoff and self.ctrl is not None:  # spawned at the initial
                 self.ctrl.reset()  # state: start as smc-sim does
