@@ -321,3 +321,32 @@ def test_a_velocity_bias_walk_biases_the_velocity_only():
         px.append(s.pos_enu_m[0])
     assert np.std(vy) == pytest.approx(0.02, rel=0.15)
     assert np.std(px) == 0.0
+
+
+def test_a_second_order_bias_keeps_the_std_and_is_smooth():
+    """GIVEN walk 0.01 m/sqrt(s), tau 2 s, bias_order 2 THEN across 400 estimators the bias std
+    is the first-order one's, 0.01 m, at the start and after 10 s; and its change over 0.01 s
+    has a std of about std * 0.01 / tau / sqrt 2 ~ 0.035 mm (a first-order walk's is walk
+    sqrt(0.01) = 1 mm): under a tenth of the first-order walk's."""
+    def run(order: int) -> tuple[list[float], list[float], list[float]]:
+        cfg = EstimateConditions(pos_bias_walk_m_sqrt_s=(0.01, 0.0, 0.0),
+                                 bias_time_constant_s=2.0, bias_order=order)
+        start, end, step = [], [], []
+        for seed in range(400):
+            est = EstimateModel(cfg, np.random.default_rng(seed))
+            est.push(_truth(0.0))
+            start.append(est.estimate(0.0).pos_enu_m[0])
+            for k in range(1, 1001):
+                s = est.estimate(k * 0.01)
+                if k == 999:
+                    before = s.pos_enu_m[0]
+            end.append(s.pos_enu_m[0])
+            step.append(s.pos_enu_m[0] - before)
+        return start, end, step
+
+    start, end, step = run(2)
+    assert np.std(start) == pytest.approx(0.01, rel=0.12)
+    assert np.std(end) == pytest.approx(0.01, rel=0.12)
+    _, _, step1 = run(1)
+    assert np.std(step1) == pytest.approx(0.001, rel=0.12)
+    assert np.std(step) < 0.1 * np.std(step1)

@@ -9,16 +9,16 @@ estimate:
   pos_sigma_m: [0.0003, 0.0003, 0.0003]     # white 0.1-0.2 mm
   vel_sigma_m_s: [0.0003, 0.0003, 0.0003]   # white 0.1 mm/s
   att_sigma_rad: [0.0001, 0.0001, 0.001]    # white 0.1 / 0.1 / 0.9-1.3 mrad
-  bias_time_constant_s: 4.0                 # 1/e times 1.5-7 s
-  pos_bias_walk_m_sqrt_s: [0.008, 0.0065, 0.0057]   # std 9-13.5 / 8.6-10 / 7-9 mm
-  vel_bias_walk_m_s_sqrt_s: [0.008, 0.003, 0.0011]  # std 8-14 / 3-5 / 1.6 mm/s
-  att_bias_walk_rad_sqrt_s: [0.0004, 0.0007, 0.010] # std 0.5-0.6 / 0.9-1.1 / 12-17 mrad
-  # constant: EKF3's velocity disagrees with its own position by -0.019..-0.024 / -0.016 m/s
-  # (displacement / T against mean v_est; the truth: 0.000), the error that held the flown x-y
-  # tracking 2 cm off (74-84 % of its RMSE in the rates flight); attitude +2.1-2.7 / +1.0-1.5 /
-  # +20-24 mrad
-  vel_offset_m_s: [-0.021, -0.016, 0.0]
-  att_offset_rad: [0.0024, 0.0013, 0.022]
+  bias_time_constant_s: 3.5                 # the command's one tau: 4.8 / 2.2 s
+  pos_bias_walk_m_sqrt_s: [0.0098, 0.0069, 0.0066]  # .0095-.0100 / .0056-.0082 / .0065-.0067
+  vel_bias_walk_m_s_sqrt_s: [0.016, 0.006, 0.0014]  # .011-.021 / .0046-.0077 / .0010-.0017
+  att_bias_walk_rad_sqrt_s: [0.0004, 0.0009, 0.0114]  # .0004 / .0006-.0011 / .0109-.0118
+  # constant (the logs' mean error): EKF3's velocity -17 / -14 and -10 / -13 mm/s off the truth
+  # while its position error stays at -10..-1 / -7..-6 mm, so the velocity disagrees with its
+  # own position: the error that held the flown x-y tracking 2 cm off (74-84 % of its RMSE in
+  # the rates flight); attitude +2.1..2.7 / -1.0..-1.5 / -20..-24 mrad (ENU: roll, pitch, yaw)
+  vel_offset_m_s: [-0.014, -0.014, 0.0]
+  att_offset_rad: [0.0024, -0.0013, -0.022]
   lag_s: 0.0                                # attitude 0; position / velocity 0-50 ms, not identified
 link:
   telemetry_latency_s: 0.002                # tlogs: state at 250 Hz, receive jitter < 3 ms p95,

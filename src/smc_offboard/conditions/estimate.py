@@ -6,8 +6,11 @@ Noise is drawn once per :meth:`EstimateModel.estimate` call (one estimate per co
 the onboard loops' or the telemetry stream's rate), the bias walks by ``walk * sqrt(dt)`` between
 calls, so its standard deviation after t seconds is ``walk * sqrt(t)``; with a time constant
 tau it is a Gauss-Markov process ``b' = -b / tau + walk * n``, started in its stationary
-distribution (std ``walk * sqrt(tau / 2)``) and stepped exactly. ``euler_rates`` (the
-"measured" Euler rates) are the true ones, delayed, plus the body-rate noise.
+distribution (std ``walk * sqrt(tau / 2)``) and stepped exactly. With ``bias_order`` 2 the walk
+passes two first-order stages of the same tau, S(w) ~ 1 / (1 + w^2 tau^2)^2 (the first stage's
+std sqrt 2 times, the output's the same ``walk * sqrt(tau / 2)``): an error as smooth as an EKF's
+output, whose derivative has a std of about std / tau instead of growing as 1 / sqrt(dt).
+``euler_rates`` (the "measured" Euler rates) are the true ones, delayed, plus the body-rate noise.
 """
 
 from __future__ import annotations
@@ -37,14 +40,20 @@ class EstimateModel:
         self.noisy = bool(self.sigma.any() or self.walk.any() or self.offset.any())
         self.lag_s = cfg.lag_s
         self.tau = cfg.bias_time_constant_s
+        self.second_order = cfg.bias_order == 2 and self.tau > 0.0
         self.reset()
 
     def reset(self) -> None:
         self._hist: deque[VehicleState] = deque()
         self._latest: VehicleState | None = None
         self._walked = np.zeros(12)  # position, velocity, attitude, body rates
+        self._stage = np.zeros(12)  # the first stage of a second-order walk
         if self.tau > 0.0:
             self._walked = self.walk * math.sqrt(self.tau / 2.0) * self.rng.standard_normal(12)
+            if self.second_order:  # stationary: var x1 = 2 s^2, var x2 = s^2, cov = s^2
+                self._stage = math.sqrt(2.0) * self._walked
+                self._walked = 0.5 * self._stage + 0.5 * self.walk * math.sqrt(
+                    self.tau / 2.0) * self.rng.standard_normal(12) * math.sqrt(2.0)
         self._t_bias: float | None = None
 
     def push(self, truth: VehicleState) -> None:
@@ -75,7 +84,12 @@ class EstimateModel:
             if self._t_bias is not None and t > self._t_bias:
                 dt = t - self._t_bias
                 n12 = self.rng.standard_normal(12)
-                if self.tau > 0.0:
+                if self.tau > 0.0 and self.second_order:
+                    a = math.exp(-dt / self.tau)
+                    self._walked = a * self._walked + (1.0 - a) * self._stage
+                    self._stage = a * self._stage + self.walk * math.sqrt(
+                        self.tau * (1.0 - a * a)) * n12
+                elif self.tau > 0.0:
                     a = math.exp(-dt / self.tau)
                     self._walked = a * self._walked + self.walk * math.sqrt(
                         self.tau / 2.0 * (1.0 - a * a)) * n12

@@ -43,6 +43,8 @@ class EstimateConditions:
     att_bias_walk_rad_sqrt_s: Vec3 = _vec("rad/sqrt(s)", 1.0)
     rate_bias_walk_rad_s_sqrt_s: Vec3 = _vec("rad/s/sqrt(s)", 1.0)
     bias_time_constant_s: float = num("s", 0.0, 1e4, default=0.0, doc="0: pure random walk")
+    bias_order: int = num("", 1, 2, default=1, doc="2: the walk through two first-order "
+                          "stages (a smooth error, as an EKF's output predictor gives)")
     pos_offset_m: Vec3 = num("m", -10.0, 10.0, default=_ZERO3, doc="constant, ENU")
     vel_offset_m_s: Vec3 = num("m/s", -5.0, 5.0, default=_ZERO3, doc="constant, ENU")
     att_offset_rad: Vec3 = num("rad", -0.5, 0.5, default=_ZERO3, doc="roll, pitch, yaw")
