@@ -96,8 +96,9 @@ def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
     rec: dict[str, Any] = {**dataclasses.asdict(key), "scenario": sc.name}
     try:
         res = simulate(sc, key.controller, params.load_gains(key.controller, d),
-                       params.load_vehicle(d, spec.vehicle), params.load_position_loop(d), spec.actuator,
-                       decimation_for(sc, spec.rate_hz), euler_rates=spec.euler_rates,
+                       params.load_vehicle(d, spec.vehicle), params.load_position_loop(d),
+                       spec.actuator, decimation_for(sc, spec.rate_hz),
+                       euler_rates=spec.euler_rates,
                        conditions=cond, seed=key.seed)
     except SimulationDiverged as exc:
         rec.update(metrics=None, failed=str(exc))

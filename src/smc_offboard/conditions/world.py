@@ -4,7 +4,8 @@ stream (so a run is reproducible from (seed, condition) and one source does not 
 
 The plant side (:class:`World`) is applied where the real vehicle meets it: the plant's
 parameters, extra forces and torques on the right-hand sides of (17)-(22) (rotor drag in the
-wind, the airframe's drag made air-relative, thrust acting off the centre of gravity) and the battery's scale on what the rotors give.
+wind, the airframe's drag made air-relative, thrust acting off the centre of gravity) and the
+battery's scale on what the rotors give.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +36,7 @@ def real_vehicle(nominal: VehicleParams, c: Conditions, source: str = "") -> Veh
     """The plant's vehicle: the controller's model with the condition's mismatch applied."""
     m, mo = c.mismatch, c.motors
     ix, iy, iz = m.inertia_fraction
-    changes = {
+    changes: dict[str, Any] = {
         "mass_kg": nominal.mass_kg * (1.0 + m.mass_fraction),
         "ixx_kg_m2": nominal.ixx_kg_m2 * (1.0 + ix),
         "iyy_kg_m2": nominal.iyy_kg_m2 * (1.0 + iy),

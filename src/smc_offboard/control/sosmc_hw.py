@@ -433,8 +433,9 @@ class HardwareSOSMC:
         phi, th, psi = s.euler_rad
         drag = self._drag_acc(vel, s.euler_rad) if self._drag else (0.0, 0.0, 0.0)
         ff = g.dist_feedforward
-        dist = self.observer.d
-        dist = (ff[0] * dist[0] + drag[0], ff[1] * dist[1] + drag[1], ff[2] * dist[2] + drag[2])
+        d_obs = self.observer.d
+        dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1],
+                ff[2] * d_obs[2] + drag[2])
         acc_ref = r.acc_enu_m_s2
         r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - dist[0], acc_ref[1] - dist[1], acc_ref[2]))
         if self._fresh:  # bumpless start: the attitude references leave from the attitude
