@@ -16,10 +16,9 @@ estimate:
   # is not the derivative of the estimated position (v_est - d p_est / dt: 0.15-0.22 / 0.25-0.40
   # m/s), which is what made the flown tracking error (87-89 % of its x-y variance)
   bias_time_constant_s: 4.0                 # 1/e times: position 2.9-7.9 s, velocity 2.6-6.0 s, attitude 2-10 s
+  bias_order: 2                             # smooth: EKF2's output predictor (EKF2_TAU_POS / VEL 0.25 s)
   pos_bias_walk_m_sqrt_s: [0.071, 0.165, 0.233]     # std 72-139 / 182-263 / 299-343 mm
-  vel_bias_walk_m_s_sqrt_s: [0.13, 0.27, 0.05]      # std 112-185 / 254-359 / 163-167 mm/s; x, y
-  #   from the inconsistency above (up to 0.22 / 0.40 m/s), z from the flown z tracking (the
-  #   barometric height's velocity error follows its position error: eps_z 0.13-0.14 m/s)
+  vel_bias_walk_m_s_sqrt_s: [0.17, 0.22, 0.08]      # std 112-185 / 254-359 / 163-167 mm/s
   att_bias_walk_rad_sqrt_s: [0.013, 0.0078, 0.085]  # std 14-21 / 8-12 / 77-147 mrad (yaw resets in flight)
   lag_s: 0.0                                # attitude leads 2-5 ms (truth at 100 Hz); rates lag 6-10 ms
   # Not here: the means (frame offsets: x / y -0.17 / +0.18 m, equal to GPS against truth; the
