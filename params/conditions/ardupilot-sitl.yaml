@@ -13,11 +13,13 @@ estimate:
   pos_bias_walk_m_sqrt_s: [0.0098, 0.0069, 0.0066]  # .0095-.0100 / .0056-.0082 / .0065-.0067
   vel_bias_walk_m_s_sqrt_s: [0.016, 0.006, 0.0014]  # .011-.021 / .0046-.0077 / .0010-.0017
   att_bias_walk_rad_sqrt_s: [0.0004, 0.0009, 0.0114]  # .0004 / .0006-.0011 / .0109-.0118
-  # constant (the logs' mean error): EKF3's velocity -17 / -14 and -10 / -13 mm/s off the truth
-  # while its position error stays at -10..-1 / -7..-6 mm, so the velocity disagrees with its
-  # own position: the error that held the flown x-y tracking 2 cm off (74-84 % of its RMSE in
-  # the rates flight); attitude +2.1..2.7 / -1.0..-1.5 / -20..-24 mrad (ENU: roll, pitch, yaw)
-  vel_offset_m_s: [-0.014, -0.014, 0.0]
+  # constant: EKF3's velocity disagrees with its own position, mean(v_est) minus the estimated
+  # position's displacement rate -0.023 / -0.016 m/s (`smc-log estimate`: inconsistency; the
+  # truth's is 0; against the truth the velocity is -10..-17 / -13..-14 mm/s off while the
+  # position error drifts): modelled as a velocity offset on an exact position, it holds the
+  # x-y loop e = -b (kd / kp + 1 / w_p) off, which was 74-84 % of the flown x-y RMSE in the
+  # rates flight; attitude +2.1..2.7 / -1.0..-1.5 / -20..-24 mrad (ENU: roll, pitch, yaw)
+  vel_offset_m_s: [-0.023, -0.016, 0.0]
   att_offset_rad: [0.0024, -0.0013, -0.022]
   lag_s: 0.0                                # attitude 0; position / velocity 0-50 ms, not identified
 link:

@@ -44,20 +44,23 @@ yaw_reserve_frac: 0.2
 xy_kp_1_s2: 9.0
 xy_kd_1_s: 6.0
 
-# Translational observer (H13-H15): position corrected at 3 rad/s (EKF position noise 3-5 mm
-# white plus a slow 2-3 cm error), velocity/disturbance double pole 10 rad/s in x-y (below the
-# attitude loop's ~12-20 rad/s, so the disturbance feed-forward does not fight it) and 15 rad/s
-# in z (the s3 kinematic coupling oscillates at 3 rad/s).
-obs_pos_bw_rad_s: 3.0
+# Translational observer (H13-H15): position corrected at 5 rad/s (EKF position noise 3-5 mm
+# white plus a slow error; 3 rad/s before H15b), velocity/disturbance double pole 10 rad/s in
+# x-y (below the attitude loop's ~12-20 rad/s, so the disturbance feed-forward does not fight
+# it) and 15 rad/s in z (the s3 kinematic coupling oscillates at 3 rad/s).
+obs_pos_bw_rad_s: 5.0
 obs_vel_bw_rad_s: [10.0, 10.0, 15.0]
 obs_dist_max_m_s2: 5.0
 dist_feedforward: [1.0, 1.0, 0.0]   # x, y: fed forward (wind); z: left to the STA integral
 # (H15b) the measured velocity's slow bias, from the position: critically damped with the
 # position correction at w_b = obs_pos_bw / 2. An EKF's velocity that disagrees with its own
 # position (PX4 SIH's EKF2: 0.15-0.4 m/s over 2-6 s, 85 % of the tracking error's power below
-# 0.1 Hz; ArduCopter SITL's EKF3: a constant -2 cm/s) is then not followed below ~1 rad/s.
-# 0 is the law as flown on the real autopilots on 2026-12-24 (../shared/data/logs, section 6).
-obs_vel_bias_bw_rad_s: 1.5
+# 0.1 Hz; ArduCopter SITL's EKF3: a constant -2 cm/s) is then not followed below ~2 rad/s.
+# On px4-sih's velocity error alone (smc-sim viviani, px4-sihsim-quadx, seeds 4-6): x / y RMSE
+# 0.16-0.19 / 0.27-0.60 m without it, 0.05-0.07 / 0.07-0.09 at (3, 1.5), 0.03-0.04 / 0.045-0.05
+# at (5, 2.5), 0.03 / 0.03 at (8, 4). 0 is the law as flown on the real autopilots on 2026-12-24
+# (../shared/data/logs, section 6), with obs_pos_bw 3.
+obs_vel_bias_bw_rad_s: 2.5
 # (H13b) the vehicle file's drag (drag_linear_n_s_m, drag_quadratic_n_s2_m2) as a model term of
 # the observer and the loops: fed forward, so the observer's d holds only what the file lacks.
 drag_model: true

@@ -38,9 +38,13 @@ motor_time_constant_s: 0.0        # SIM_Frame Model.slew_max 150/s: a 0.1 comman
 # each motor subtracts momentum drag mdrag sqrt(rho A / 4) v (sqrt|T|...), linear in v, at hover
 # thrust 0.724 N s/m per axis. SIM_Motor also reduces thrust by the climb inflow 0.5 rho A_eff
 # v_in^2 (climb only: half of its 0.051 is added to z's quadratic term). Rotational damping:
-# rot_accel -= gyro radians(400) / terminal_rotation_rate (refRotRate 120): 0.0582 1/s times
-# the inertia. Checked against the section-6 DataFlash logs (IMU.Acc x m against SIM2's body
-# velocity): -0.727 v - 0.093 v|v| (x), -0.719 v - 0.122 v|v| (y), r^2 0.9996 / 0.9993.
+# rot_accel -= gyro radians(400) / terminal_rotation_rate (refRotRate 120), 0.0582 1/s times
+# the inertia, plus the momentum drag of each rotor's own velocity omega x r, whose torque
+# SIM_Motor takes after the drag: 1.9 1/s at hover (the replay of the shared flight,
+# tests/sitl/test_ardupilot_replay.py and the README's "What decided the overshoots"), 0.0444 /
+# 0.0444 / 0.0887 N m s/rad. Checked against the section-6 DataFlash logs (IMU.Acc x m against
+# SIM2's body velocity): -0.727 v - 0.093 v|v| (x), -0.719 v - 0.122 v|v| (y), r^2 0.9996 /
+# 0.9993.
 drag_linear_n_s_m: [0.724, 0.724, 0.724]
 drag_quadratic_n_s2_m2: [0.101, 0.101, 0.126]
-damping_nm_s_rad: [0.00134, 0.00134, 0.00267]
+damping_nm_s_rad: [0.0457, 0.0457, 0.0914]

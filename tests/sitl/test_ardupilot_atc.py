@@ -364,8 +364,12 @@ class SITLFrame:
         self.atc = atc
         self.inertia = (quad.ixx_kg_m2, quad.iyy_kg_m2, quad.izz_kg_m2)
         ratio = quad.ixx_kg_m2 / quad.izz_kg_m2
+        # the momentum drag and its rate damping are applied per rotor below (thrust-dependent,
+        # as SIM_Motor has them), in place of the vehicle file's hover-linearised terms
         self.plant = dataclasses.replace(quad, izz_kg_m2=quad.ixx_kg_m2,
-                                         drag_coeff_nm_s2=quad.drag_coeff_nm_s2 * ratio)
+                                         drag_coeff_nm_s2=quad.drag_coeff_nm_s2 * ratio,
+                                         drag_linear_n_s_m=(0.0, 0.0, 0.0),
+                                         damping_nm_s_rad=(0.0, 0.0, 0.0))
         self.t_max = quad.thrust_coeff_n_s2 * quad.omega_max_rad_s**2
         self.k_drag = FRAME_MDRAG_COEF * math.sqrt(air_density(HOME_ALT_M) * FRAME_DISC_AREA_M2
                                                    / 4.0)
