@@ -150,6 +150,7 @@ def test_bench_writes_its_files_and_does_not_depend_on_the_workers(tmp_path, cap
     (["--controllers", "sosmc,nosuch"], "unknown 'nosuch'"),
     (["--conditions", "ideal,stormy"], "unknown conditions 'stormy'"),
     (["--seeds", "0"], "--seeds and --workers must be >= 1"),
+    (["--conditions", "px4-sih@nosuch"], "unknown vehicle 'nosuch'"),
 ])
 def test_bench_bad_input_is_one_line_and_exit_2(tmp_path, capsys, extra, why):
     rc = main(["bench", "--out", str(tmp_path / "b"), "--quiet", *extra])
@@ -171,3 +172,19 @@ def test_vehicle_flag_flies_that_vehicle_file(tmp_path, capsys):
     assert m["vehicle"] == "px4-sihsim-quadx"
     h = np.load(out / "history.npz")
     assert float(np.mean(h["thrust_n"])) == pytest.approx(1.0 * 9.80665, rel=0.15)
+
+
+def test_bench_flies_a_condition_on_the_vehicle_it_names(tmp_path, capsys):
+    """GIVEN --conditions ideal,ideal@px4-sihsim-quadx on a hover (s2 cut to 0.5 s) THEN the
+    plain cell flies the Pelican (hover thrust m g = 1.32 g = 12.9 N) and the other SIH's
+    1 kg quad (9.8 N): each range holds its own weight, and SIH's stays below the Pelican's."""
+    rc = main(["bench", "--scenarios", str(_scenario(tmp_path)), "--controllers", "px4_cascade",
+               "--conditions", "ideal,ideal@px4-sihsim-quadx", "--quiet", "--no-figures",
+               "--workers", "1", "--out", str(tmp_path / "b"), "--json"])
+    assert rc == 0
+    cells = {c["conditions"]: c for c in json.loads(
+        capsys.readouterr().out.strip().splitlines()[-1])["cells"]}
+    for name, mass in (("ideal", 1.32), ("ideal@px4-sihsim-quadx", 1.0)):
+        t = cells[name]["thrust_n"]
+        assert t["min"] <= mass * 9.80665 <= t["max"], (name, t)
+    assert cells["ideal@px4-sihsim-quadx"]["thrust_n"]["max"] < 1.2 * 9.80665

@@ -32,6 +32,10 @@ from smc_offboard.sim import SimulationDiverged, decimation_for, simulate
 
 BASELINE = "px4_cascade"
 
+#: The default grid's conditions: the Pelican's four, and PX4 SIH's world (its EKF2, fitted to
+#: the shared logs) on SIH's airframe, whose drag is in its vehicle file.
+DEFAULT_CONDITIONS = ("ideal", "px4-ekf", "windy", "field", "px4-sih@px4-sihsim-quadx")
+
 #: The goals of ``sosmc_hw`` against the baseline in the same run (issue: 250 Hz, motors,
 #: px4-ekf and windy): RMSE ratio per axis, thrust total-variation ratio, saturated steps.
 GOALS: dict[str, Any] = {"conditions": ("px4-ekf", "windy"),
@@ -63,11 +67,19 @@ class RunKey:
     seed: int
 
 
+def split_condition(cell: str) -> tuple[str, str | None]:
+    """``px4-sih@px4-sihsim-quadx`` -> (condition, vehicle): a condition flown on the vehicle
+    whose world it is (its airframe's drag is in the vehicle file); plain ``windy`` -> (windy,
+    None), the bench's vehicle."""
+    name, _, vehicle = cell.partition("@")
+    return name, vehicle or None
+
+
 def run_keys(spec: BenchSpec) -> list[RunKey]:
     """The grid; the ideal condition is deterministic and gets one seed."""
     keys = []
     for cname in spec.conditions:
-        c = load_conditions(cname, spec.params_dir)
+        c = load_conditions(split_condition(cname)[0], spec.params_dir)
         seeds = [c.seed] if c.ideal else [1000 * c.seed + i for i in range(spec.seeds)]
         for s in spec.scenarios:
             for ctrl in spec.controllers:
@@ -78,7 +90,9 @@ def run_keys(spec: BenchSpec) -> list[RunKey]:
 def check(spec: BenchSpec) -> None:
     """Load every file the grid needs once, so that a bad one fails before any run."""
     for cname in spec.conditions:
-        load_conditions(cname, spec.params_dir)
+        name, vehicle = split_condition(cname)
+        load_conditions(name, spec.params_dir)
+        params.load_vehicle(spec.params_dir, vehicle or spec.vehicle)
     for s in spec.scenarios:
         sc = params.load_scenario(s, spec.params_dir)
         params.plant_params(params.load_vehicle(spec.params_dir, spec.vehicle), sc,
@@ -92,11 +106,13 @@ def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
     """One run's record (no history): metrics, p95 |e|, power above 20 Hz, thrust PSD."""
     d = spec.params_dir
     sc = params.load_scenario(key.scenario, d)
-    cond = load_conditions(key.condition, d)
+    cname, vehicle = split_condition(key.condition)
+    cond = load_conditions(cname, d)
     rec: dict[str, Any] = {**dataclasses.asdict(key), "scenario": sc.name}
     try:
         res = simulate(sc, key.controller, params.load_gains(key.controller, d),
-                       params.load_vehicle(d, spec.vehicle), params.load_position_loop(d),
+                       params.load_vehicle(d, vehicle or spec.vehicle),
+                       params.load_position_loop(d),
                        spec.actuator, decimation_for(sc, spec.rate_hz),
                        euler_rates=spec.euler_rates,
                        conditions=cond, seed=key.seed)

@@ -142,8 +142,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated (default: s1,s2,s3)")
     b.add_argument("--controllers", type=_list, default=list(CONTROLLERS),
                    help="comma-separated (default: all: " + ",".join(CONTROLLERS) + ")")
-    b.add_argument("--conditions", type=_list, default=["ideal", "px4-ekf", "windy", "field"],
-                   help="comma-separated (default: ideal,px4-ekf,windy,field)")
+    b.add_argument("--conditions", type=_list, default=list(bench.DEFAULT_CONDITIONS),
+                   help="comma-separated; NAME@VEHICLE flies that condition on that vehicle "
+                        "file (default: " + ",".join(bench.DEFAULT_CONDITIONS) + ")")
     b.add_argument("--seeds", type=int, default=3,
                    help="seeds per noisy condition (default: %(default)s)")
     b.add_argument("--workers", type=int, default=None,
