@@ -1,5 +1,6 @@
 """smc-log estimate: the error statistics on synthetic errors of known parameters, on the shared
-PX4 SIH ULog and ArduCopter SITL log against the raw topics, and the bad inputs."""
+PX4 SIH ULog and ArduCopter SITL log against the raw topics, the estimate's self-inconsistency
+(v_est - d(p_est)/dt) on a synthetic log and on the shared ULog, and the bad inputs."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from smclog_helpers import SHARED_LOGS
 
 from smc_offboard.cli.log import main
 from smc_offboard.logs import estimate_error as ee
-from smc_offboard.logs.estimate_logs import estimate_report, read_inputs
+from smc_offboard.logs.estimate_logs import EstimateInputs, estimate_report, read_inputs
 
 PX4_ULG = SHARED_LOGS / "px4-v1.15-sih-sosmc_hw-rates-viviani.ulg"
 AP_BIN = SHARED_LOGS / "arducopter-sitl-sosmc_hw-rates-viviani.bin"
@@ -130,6 +131,88 @@ def test_arducopter_up_error_equals_the_raw_messages() -> None:
     assert "rate" in r["not_measured"] and r["gps"]["rate_hz"] == pytest.approx(5.0, abs=0.1)
 
 
+def test_inconsistency_of_a_drifting_offset_and_a_velocity_bias_is_c_minus_the_drift_rate(
+        ) -> None:
+    # GIVEN a log-like flight: truth at 250 Hz on a circle with a climb, the estimate at 125 Hz
+    # (timestamps jittered by up to 1 ms) with p_est = truth + r t + A sin(2 pi f t) (a slow
+    # offset drift of mean rate r over the window's three periods of f) and v_est = truth + c
+    rng = np.random.default_rng(5)
+    r, c, amp, f = np.array([0.02, -0.03, 0.005]), np.array([-0.01, 0.04, 0.015]), 0.05, 0.05
+    om, w = 2 * math.pi * f, (10.0, 70.0)
+
+    def truth(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        a = 0.6 * t
+        p = np.column_stack([2 * np.cos(a), 2 * np.sin(a), 5 + 0.01 * t])
+        return p, np.column_stack([-1.2 * np.sin(a), 1.2 * np.cos(a), np.full_like(t, 0.01)])
+
+    t_tru = np.arange(0.0, 80.0, 0.004)
+    t_est = np.arange(0.0, 80.0, 0.008) + rng.uniform(-0.001, 0.001, 10_000)
+    p_tru, v_tru = truth(t_tru)
+    p0, v0 = truth(t_est)
+    drift = np.outer(t_est, r) + amp * np.sin(om * t_est)[:, None]
+    p_est, v_est = p0 + drift, v0 + c
+    inp = EstimateInputs(Path("synthetic.ulg"), "ulog", None,
+                         {"pos": (t_est, p_est, t_tru, p_tru), "vel": (t_est, v_est, t_tru, v_tru)},
+                         {"pos": "est vs truth", "vel": "est vs truth"},
+                         {"all": w, "offboard": None, "armed": None})
+    # WHEN the report is taken over the window
+    rep = estimate_report(inp, "all")
+    # THEN the mean is c - r, and the std that of -A om cos(om t) through the 0.5 s boxcar
+    assert rep["inconsistency_mean_m_s"] == pytest.approx(list(c - r), abs=2e-4)
+    wd = rep["inconsistency"]["moving_average_s"]
+    assert wd == pytest.approx(0.5, abs=0.005)
+    sd = amp * om * abs(math.sin(math.pi * f * wd) / (math.pi * f * wd)) / math.sqrt(2)
+    assert rep["inconsistency_std_m_s"] == pytest.approx([sd] * 3, rel=0.02)
+    # and the truth is consistent with itself
+    tru = ee.inconsistency(w, t_tru, p_tru, t_tru, v_tru)
+    assert tru is not None and np.allclose(tru.mean + tru.std, 0.0, atol=1e-4)
+
+
+def test_px4_sih_inconsistency_equals_the_raw_topics() -> None:
+    from pyulog import ULog
+
+    r = estimate_report(read_inputs(PX4_ULG))
+    u = ULog(str(PX4_ULG), message_name_filter_list=["vehicle_local_position"])
+    lp = _ulog_topic(u, "vehicle_local_position")
+    t = lp["timestamp"] * 1e-6 - u.start_timestamp * 1e-6
+    a, b = r["window_s"]
+    m = (t >= a) & (t <= b)
+    t = t[m]
+    # ENU from NED: (y, x, -z)
+    p = np.column_stack([lp["y"][m], lp["x"][m], -lp["z"][m]])
+    v = np.column_stack([lp["vy"][m], lp["vx"][m], -lp["vz"][m]])
+    dt = float(np.median(np.diff(t)))
+    assert np.ptp(np.diff(t)) < 1e-4  # evenly spaced: a moving average of samples is one in time
+    mean = v.mean(axis=0) - (p[-1] - p[0]) / (t[-1] - t[0])
+    assert r["inconsistency_mean_m_s"] == pytest.approx(list(mean), abs=3e-4)
+    n = int(round(0.5 / dt))
+    box = np.ones(n) / n
+    ma_v = np.column_stack([np.convolve(v[:, i], box, mode="valid") for i in range(3)])
+    ma_p = np.column_stack([np.convolve(p[:, i], box, mode="valid") for i in range(3)])
+    eps = ma_v - np.gradient(ma_p, dt, axis=0)
+    assert r["inconsistency_std_m_s"] == pytest.approx(list(eps.std(axis=0)), rel=1e-3)
+    # the estimate's velocity and position disagree by far more than the truth's (zero)
+    assert min(r["inconsistency_std_m_s"]) > 0.05
+
+
+def test_arducopter_inconsistency_mean_matches_the_hand_analysis_sign_and_size() -> None:
+    # /tmp/diag_ap vel_consistency.py: over the scored phase (boot 53.405-93.405 s) the
+    # displacement rate minus mean v_est was +0.0229 (E) / +0.0160 (N) m/s
+    inp = read_inputs(AP_BIN)
+    from smc_offboard.logs.dataflash import _Index
+
+    ix = _Index(AP_BIN, None)
+    x1 = ix.decode("XKF1")
+    ix.close()
+    assert x1 is not None
+    off = inp.pairs["pos"][0][0] - x1["TimeUS"][x1["C"] == 0][0] * 1e-6  # log t - boot
+    t_p, p = inp.pairs["pos"][:2]
+    t_v, v = inp.pairs["vel"][:2]
+    inc = ee.inconsistency((53.405 + off, 93.405 + off), t_p, p, t_v, v)
+    assert inc is not None
+    assert inc.mean[:2] == pytest.approx([-0.0229, -0.0160], abs=5e-4)
+
+
 def test_cli_prints_the_figures_and_one_json_object_last(
         capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["estimate", str(AP_BIN), "--json"]) == 0
@@ -138,6 +221,9 @@ def test_cli_prints_the_figures_and_one_json_object_last(
     est = obj["logs"][0]["conditions"]["estimate"]
     assert {"pos_sigma_m", "pos_offset_m", "bias_time_constant_s"} <= set(est)
     assert any("pos_bias_walk_m_sqrt_s" in line for line in out[:-1])
+    log = obj["logs"][0]
+    assert len(log["inconsistency_mean_m_s"]) == 3 and len(log["inconsistency_std_m_s"]) == 3
+    assert any("inconsistency v_est - d(p_est)/dt" in line for line in out[:-1])
 
 
 @pytest.mark.parametrize("name, says", [

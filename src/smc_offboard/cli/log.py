@@ -209,6 +209,13 @@ def format_estimate(r: dict[str, Any]) -> str:
                 lines.append(f"    {ax:5s} mean {a['mean'] * k:9.2f}  std {a['std'] * k:8.2f}  "
                              f"rms {a['rms'] * k:8.2f}  tau {a['tau_s']:5.2f} s  "
                              f"white {a['white'] * k:7.2f}")
+    inc = r.get("inconsistency")
+    if inc is not None:
+        lines.append(f"  inconsistency v_est - d(p_est)/dt ({inc['source']}, every "
+                     f"{inc['dt_s'] * 1e3:.1f} ms), mm/s; std after a "
+                     f"{inc['moving_average_s']:.2f} s moving average of both:")
+        for ax, mu, sd in zip("xyz", r["inconsistency_mean_m_s"], r["inconsistency_std_m_s"]):
+            lines.append(f"    {ax:5s} mean {mu * 1e3:9.2f}  std {sd * 1e3:8.2f}")
     g = r["ground"]
     if g is not None:
         lines.append(f"  z origin offset on the ground {g['z_origin_offset_m']:+.3f} m "

@@ -17,6 +17,11 @@ white parts, ``bias_time_constant_s`` the median ``tau_s`` of position, velocity
 and ``walk = sqrt(std^2 - white^2) * sqrt(2 / tau)`` with that one ``tau``: the model's total
 std then equals the measured one (``std`` alone would count the white part twice, which
 matters only for the rates, whose error is nearly all white).
+
+Apart from the truth, :func:`inconsistency` measures the estimate against itself: per ENU axis
+``eps = v_est - d(p_est)/dt``, the estimated velocity against the rate of the estimated
+position (zero on the truth). An offboard controller that feeds back both sees it as tracking
+error the estimate cannot explain.
 """
 
 from __future__ import annotations
@@ -30,6 +35,8 @@ from smc_offboard.logs.frames_np import wrap_pi
 
 #: The moving-average window (s) whose residual is the white part.
 WHITE_WINDOW_S = 0.5
+#: The moving average (s) both signals of the inconsistency pass before its std.
+INCONSISTENCY_WINDOW_S = 0.5
 #: Quantities, their axes and whether they are angles (wrapped to (-pi, pi]).
 AXES = {"pos": ("x", "y", "z"), "vel": ("x", "y", "z"), "att": ("roll", "pitch", "yaw"),
         "rate": ("p", "q", "r")}
@@ -201,3 +208,59 @@ def measure(pairs: dict[str, Pair], window: tuple[float, float],
         if len(e) * step > 2 * WHITE_WINDOW_S:
             out[q] = (quantity_error(e, step), step)
     return out
+
+
+@dataclass(frozen=True)
+class Inconsistency:
+    """The estimate's self-inconsistency ``v_est - d(p_est)/dt`` per ENU axis (m/s)."""
+
+    mean: list[float]
+    std: list[float]
+    dt_s: float
+    window_s: float
+    samples: int
+
+
+def inconsistency(window: tuple[float, float], t_p: np.ndarray, p: np.ndarray,
+                  t_v: np.ndarray, v: np.ndarray,
+                  window_s: float = INCONSISTENCY_WINDOW_S) -> Inconsistency | None:
+    """``eps = v_est - d(p_est)/dt`` of estimated positions ``p`` (n, 3) and velocities ``v``
+    over ``window``; None if it is shorter than two ``window_s``.
+
+    Both are put on a uniform grid from the window's start to its end (linear interpolation,
+    the step the position's mean sample interval in the window: its own samples when they are
+    evenly spaced), and ``V`` is the running integral of ``v`` by the trapezoid rule. Then
+
+    * ``mean`` = ``(V(end) - V(start)) / T - (p(end) - p(start)) / T``: the time mean of
+      ``v_est`` minus the net displacement over the window's length ``T``, exactly the time
+      mean of ``eps``;
+    * ``std`` = the std over the window of the same difference on every ``window_s`` span
+      ``[t, t + W]`` of the grid (``W`` = ``window_s`` rounded to whole steps):
+      ``(V(t + W) - V(t)) / W - (p(t + W) - p(t)) / W``. That is the ``W`` moving average of
+      ``v_est`` minus the derivative of the ``W`` moving average of ``p_est``, i.e. ``eps``
+      through a boxcar of ``W``: gain 1/sqrt(2) at 0.443 / W (0.89 Hz for 0.5 s), zero at
+      1 / W (2 Hz), side lobes at most 0.22 above it. No derivative of raw samples is taken, so the
+      figure holds only the slow part of ``eps`` that a position loop tracks. A full-band
+      ``eps`` (``np.gradient`` of the samples) is larger by its part above about 1 Hz: on the
+      PX4 SIH rates-viviani flight's scored phase 0.153 / 0.374 / 0.143 m/s (x / y / z, from
+      the tlog's controller state on a 4 ms grid), 0.128 / 0.363 / 0.117 through the same
+      0.5 s boxcar, which is what this gives from the ULog over that phase.
+    """
+    a = max(window[0], t_p[0], t_v[0])
+    b = min(window[1], t_p[-1], t_v[-1])
+    step = mean_interval(t_p, (a, b))
+    if not b - a >= 2 * window_s or not step > 0:
+        return None
+    n = int(round((b - a) / step))
+    grid = np.linspace(a, b, n + 1)
+    h = (b - a) / n
+    pg, vg = resample(grid, t_p, p), resample(grid, t_v, v)
+    vint = np.vstack([np.zeros((1, vg.shape[1])),
+                      np.cumsum(0.5 * (vg[1:] + vg[:-1]) * h, axis=0)])
+    span = b - a
+    mean = (vint[-1] - (pg[-1] - pg[0])) / span
+    k = max(int(round(window_s / h)), 1)
+    w = k * h
+    slow = ((vint[k:] - vint[:-k]) - (pg[k:] - pg[:-k])) / w
+    return Inconsistency([float(x) for x in mean], [float(x) for x in slow.std(axis=0)],
+                         float(h), float(w), len(grid))

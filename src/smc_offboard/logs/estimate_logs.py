@@ -14,6 +14,9 @@ ANG / ATT. The truth, converted through :mod:`smc_offboard.logs.frames_np`:
 Both are put on the log's time (the readers' ``t``) through the series' boot clock. The window
 is the longest OFFBOARD / GUIDED segment (``offboard``), the longest armed interval (``armed``)
 or the whole log (``all``), less :data:`TRIM_S` at each end.
+
+The estimate's self-inconsistency (:func:`~smc_offboard.logs.estimate_error.inconsistency`)
+takes the estimated position and velocity alone, over the same window.
 """
 
 from __future__ import annotations
@@ -219,12 +222,22 @@ def estimate_report(inputs: EstimateInputs, segment: str = "offboard") -> dict[s
         off = ee.ground_offset(span, t_est, est, t_tru, tru) if span else None
         if off is not None and span is not None:
             ground = {"span_s": list(span), "offset_enu_m": off, "z_origin_offset_m": off[2]}
+    inc = None
+    if "pos" in inputs.pairs and "vel" in inputs.pairs:
+        (t_p, p), (t_v, v) = inputs.pairs["pos"][:2], inputs.pairs["vel"][:2]
+        inc = ee.inconsistency(window, t_p, p, t_v, v)
     gps = None
     if inputs.gps_t is not None:
         n = int(np.count_nonzero((inputs.gps_t >= window[0]) & (inputs.gps_t <= window[1])))
         gps = {"source": inputs.gps_source, "rate_hz": n / (window[1] - window[0])}
     return {"log": str(inputs.path), "log_format": inputs.format, "firmware": inputs.firmware,
-            "segment": segment, "window_s": list(window), "axes": axes, "ground": ground,
+            "segment": segment, "window_s": list(window), "axes": axes,
+            "inconsistency_mean_m_s": None if inc is None else inc.mean,
+            "inconsistency_std_m_s": None if inc is None else inc.std,
+            "inconsistency": None if inc is None else {
+                "source": inputs.sources["pos"].split(" vs ")[0], "dt_s": inc.dt_s,
+                "moving_average_s": inc.window_s, "samples": inc.samples},
+            "ground": ground,
             "gps": gps, "not_measured": {q: "no ground truth or estimate of it in the log"
                                          for q in inputs.missing},
             "conditions": {"estimate": ee.schema_values({q: v[0] for q, v in
