@@ -14,8 +14,10 @@ estimate:
   vel_bias_walk_m_s_sqrt_s: [0.016, 0.006, 0.0014]  # .011-.021 / .0046-.0077 / .0010-.0017
   att_bias_walk_rad_sqrt_s: [0.0004, 0.0009, 0.0114]  # .0004 / .0006-.0011 / .0109-.0118
   # constant: EKF3's velocity disagrees with its own position, mean(v_est) minus the estimated
-  # position's displacement rate -0.023 / -0.016 m/s (`smc-log estimate`: inconsistency; the
-  # truth's is 0; against the truth the velocity is -10..-17 / -13..-14 mm/s off while the
+  # position's displacement rate -0.023 / -0.016 m/s over the scored phase of the rates flight
+  # (`smc-log estimate`'s inconsistency: -0.017 / -0.014 and -0.010 / -0.014 over the whole
+  # GUIDED windows, climb included; the truth's is 0; the velocity is -10..-17 / -13..-14 mm/s
+  # off the truth while the
   # position error drifts): modelled as a velocity offset on an exact position, it holds the
   # x-y loop e = -b (kd / kp + 1 / w_p) off, which was 74-84 % of the flown x-y RMSE in the
   # rates flight; attitude +2.1..2.7 / -1.0..-1.5 / -20..-24 mrad (ENU: roll, pitch, yaw)
