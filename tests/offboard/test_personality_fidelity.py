@@ -17,10 +17,13 @@ the autopilot's own position control's and at most 0.1 m; in s1 at most 1x.
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import math
 import os
 import shutil
+import subprocess
+import sys
 from functools import cache
 from pathlib import Path
 
@@ -29,7 +32,6 @@ import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 from smc_offboard.cli.log import main as smc_log  # noqa: E402
-from smc_offboard.cli.offboard import main  # noqa: E402
 from smc_offboard.params import PARAMS_DIR  # noqa: E402
 
 pytestmark = [pytest.mark.loopback, pytest.mark.slow]
@@ -118,26 +120,44 @@ def _params(root: Path, as_flown: bool) -> Path:
     return d
 
 
-@cache
-def _fly(root: Path, autopilot: str, controller: str, output: str, scenario: str,
-         as_flown: bool) -> dict[str, float]:
-    """``smc-offboard --sitl`` from the ground on the personality and its fitted conditions:
-    the telemetry RMSE x / y / z."""
+Flight = tuple[str, str, str, str, bool]  # autopilot, controller, output, scenario, as flown
+
+
+def _flights() -> list[Flight]:
+    """Every flight the tests below need: the table's rows with the law as flown, and the
+    shipped law and the autopilots' own position control for the goals."""
+    rows = [(*k, k[1] == "sosmc_hw") for k in REAL]
+    goals = [(a, c, o, s, False) for a in AUTOPILOT for s in ("viviani", "s1")
+             for c, o in (("px4_cascade", "position"), ("sosmc_hw", "rates"))]
+    return sorted(set(rows + goals))
+
+
+def _fly(root: Path, flight: Flight) -> dict[str, float]:
+    """``smc-offboard --sitl`` from the ground on the personality and its fitted conditions,
+    in a process of its own: the telemetry RMSE x / y / z."""
+    autopilot, controller, output, scenario, as_flown = flight
     argv, conditions = AUTOPILOT[autopilot]
-    out = root / f"{autopilot}-{controller}-{output}-{scenario}-{as_flown}"
-    rc = main(["--sitl", *argv, "--controller", controller, "--output", output,
-               "--scenario", scenario, "--conditions", conditions,
-               "--params", str(_params(root, as_flown)), "--quiet", "--no-figures",
-               "--out", str(out)])
-    assert rc == 0, out
+    out = root / "-".join(map(str, flight))
+    exe = Path(sys.executable).with_name("smc-offboard")
+    done = subprocess.run([str(exe), "--sitl", *argv, "--controller", controller, "--output",
+                           output, "--scenario", scenario, "--conditions", conditions,
+                           "--params", str(_params(root, as_flown)), "--quiet", "--no-figures",
+                           "--out", str(out)], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
     m = json.loads((out / "metrics.json").read_text())
-    assert m["completed"]
+    assert m["completed"], flight
     return m["telemetry_rmse"]
 
 
 @pytest.fixture(scope="module")
-def root(tmp_path_factory) -> Path:
-    return tmp_path_factory.mktemp("fidelity")
+def flown(tmp_path_factory) -> dict[Flight, dict[str, float]]:
+    """All of :func:`_flights`, two at a time (lockstep: the figures do not depend on it)."""
+    root = tmp_path_factory.mktemp("fidelity")
+    _params(root, True)
+    _params(root, False)
+    plan = _flights()
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        return dict(zip(plan, pool.map(lambda f: _fly(root, f), plan), strict=True))
 
 
 def _ratio(got: float, expected: float) -> float:
@@ -148,7 +168,7 @@ def _ratio(got: float, expected: float) -> float:
 
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
-def test_the_personality_flies_as_the_real_autopilot_did(autopilot, root):
+def test_the_personality_flies_as_the_real_autopilot_did(autopilot, flown):
     """Every row of the autopilot's table flown on its personality (the law as flown then):
     every axis within 2x of the real flight's, and the geometric mean of the ratios over the
     rows and axes within 1.25x. Not the issue's 1.5x per cell: two independent 20-40 s draws of
@@ -156,7 +176,7 @@ def test_the_personality_flies_as_the_real_autopilot_did(autopilot, root):
     own x: 0.12 on the Viviani path, 0.17-0.24 in s1, in the same world), README."""
     ratios = {}
     for key in sorted(k for k in REAL if k[0] == autopilot):
-        got = _fly(root, *key, as_flown=key[1] == "sosmc_hw")
+        got = flown[(*key, key[1] == "sosmc_hw")]
         for axis, r in zip(("x", "y", "z"), real(key), strict=True):
             ratios[(*key[1:], axis)] = _ratio(got[axis], r)
     outside = {k: round(v, 2) for k, v in ratios.items() if not 0.5 <= v <= 2.0}
@@ -167,9 +187,9 @@ def test_the_personality_flies_as_the_real_autopilot_did(autopilot, root):
 
 @pytest.mark.parametrize("autopilot", ["px4", "ardupilot"])
 @pytest.mark.parametrize("scenario,ratio", [("viviani", 0.5), ("s1", 1.0)])
-def test_sosmc_hw_beats_the_autopilots_own_position_control(autopilot, scenario, ratio, root):
-    base = _fly(root, autopilot, "px4_cascade", "position", scenario, as_flown=False)
-    law = _fly(root, autopilot, "sosmc_hw", "rates", scenario, as_flown=False)
+def test_sosmc_hw_beats_the_autopilots_own_position_control(autopilot, scenario, ratio, flown):
+    base = flown[(autopilot, "px4_cascade", "position", scenario, False)]
+    law = flown[(autopilot, "sosmc_hw", "rates", scenario, False)]
     worst = max(law[k] for k in ("x", "y", "z"))
     assert worst <= ratio * max(base[k] for k in ("x", "y", "z")), (law, base)
     if scenario == "viviani":
