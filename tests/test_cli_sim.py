@@ -188,3 +188,14 @@ def test_bench_flies_a_condition_on_the_vehicle_it_names(tmp_path, capsys):
         t = cells[name]["thrust_n"]
         assert t["min"] <= mass * 9.80665 <= t["max"], (name, t)
     assert cells["ideal@px4-sihsim-quadx"]["thrust_n"]["max"] < 1.2 * 9.80665
+
+
+@pytest.mark.parametrize("cmd", [[], ["bench"]])
+def test_an_out_that_is_a_file_is_one_line_and_exit_2(tmp_path, capsys, cmd):
+    f = tmp_path / "taken"
+    f.write_text("mine\n")
+    rc = main([*cmd, "--scenario" if not cmd else "--scenarios", "s2", "--out", str(f),
+               "--quiet", "--no-figures"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "exists and is not a directory" in err[0]
+    assert f.read_text() == "mine\n"

@@ -341,6 +341,10 @@ def main(argv: list[str] | None = None) -> int:
                                                                    "--version")):
         argv.insert(0, "run")
     args = build_parser().parse_args(argv)
+    out = getattr(args, "out", None)
+    if isinstance(out, Path) and out.exists() and not out.is_dir():
+        print(f"smc-sim: --out {out}: exists and is not a directory", file=sys.stderr)
+        return 2
     try:
         return {"run": _cmd_run, "compare": _cmd_compare, "table": _cmd_table,
                 "bench": _cmd_bench, "campaign": _cmd_campaign}[args.command](args)
