@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import struct
 from pathlib import Path
 from typing import Any
@@ -16,6 +17,18 @@ from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard import params  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
+
+
+def fast_ekf(root: Path, lockstep_params: Path) -> Path:
+    """``lockstep_params`` with the ArduCopter personality's EKF origin and position estimate
+    after 1.0 / 1.5 s (instead of the shared log's 20 / 41.5 s)."""
+    d = root / "params"
+    shutil.copytree(lockstep_params, d)
+    path = d / "ardupilot.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["ekf"].update(origin_s=1.0, warmup_s=1.5)
+    path.write_text(yaml.safe_dump(data))
+    return d
 
 
 def short_scenario(tmp_path: Path, name: str, duration_s: float) -> Path:

@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-from pathlib import Path
 
 import pytest
-import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import fly_s3_from_the_ground  # noqa: E402
+from offboard_helpers import fast_ekf, fly_s3_from_the_ground  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 
@@ -30,22 +27,10 @@ pytestmark = pytest.mark.loopback
 ANGLE_LOOP_RMS_RAD = 2.5 / math.hypot(3.0, 4.5) / math.sqrt(2.0)
 
 
-def _fast_ekf(root: Path, lockstep_params: Path) -> Path:
-    """``lockstep_params`` with the SITL's EKF origin and position estimate after 1.0 / 1.5 s
-    (instead of the shared log's 20 / 41.5 s)."""
-    d = root / "params"
-    shutil.copytree(lockstep_params, d)
-    path = d / "ardupilot.yaml"
-    data = yaml.safe_load(path.read_text())
-    data["ekf"].update(origin_s=1.0, warmup_s=1.5)
-    path.write_text(yaml.safe_dump(data))
-    return d
-
-
 def test_sosmc_hw_rates_fly_s3_on_arducopter_from_the_ground(capsys, tmp_path, lockstep_params):
     m, rms = fly_s3_from_the_ground(capsys, tmp_path, [
         "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad", "--set-guid-options",
-        "--params", str(_fast_ekf(tmp_path, lockstep_params)), "--controller", "sosmc_hw",
+        "--params", str(fast_ekf(tmp_path, lockstep_params)), "--controller", "sosmc_hw",
         "--output", "rates"], autopilot=3)
     assert rms < 0.3 * ANGLE_LOOP_RMS_RAD, (rms, ANGLE_LOOP_RMS_RAD)
     assert max(m["rmse"][k] for k in ("x", "y", "z")) < 0.1, m["rmse"]

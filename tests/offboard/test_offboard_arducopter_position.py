@@ -15,14 +15,11 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
-from pathlib import Path
 
 import pytest
-import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
-from offboard_helpers import fly_s3_from_the_ground  # noqa: E402
+from offboard_helpers import fast_ekf, fly_s3_from_the_ground  # noqa: E402
 
 from smc_offboard import params  # noqa: E402
 
@@ -42,19 +39,9 @@ def disturbance_rms_bound_m(g: params.PositionGains, gravity: float = 9.81) -> f
     return abs(s / den) * a / math.sqrt(2.0)
 
 
-def _fast_ekf(root: Path, lockstep_params: Path) -> Path:
-    d = root / "params"
-    shutil.copytree(lockstep_params, d)
-    path = d / "ardupilot.yaml"
-    data = yaml.safe_load(path.read_text())
-    data["ekf"].update(origin_s=1.0, warmup_s=1.5)
-    path.write_text(yaml.safe_dump(data))
-    return d
-
-
 def test_position_output_takes_off_with_nav_takeoff_and_flies_s3(capsys, tmp_path,
                                                                   lockstep_params):
-    d = _fast_ekf(tmp_path, lockstep_params)
+    d = fast_ekf(tmp_path, lockstep_params)
     m, _ = fly_s3_from_the_ground(capsys, tmp_path, [
         "--autopilot", "ardupilot", "--vehicle", "ardupilot-quad", "--set-guid-options",
         "--params", str(d), "--controller", "px4_cascade", "--output", "position"],
