@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -256,9 +257,12 @@ def bench_figures(cells: Sequence[Mapping[str, object]], records: Sequence[Mappi
                 c = index.get((s, ctrl, cond))
                 if c is None or "rmse" not in c:
                     continue
-                r = c["rmse"]
                 rng = c["rmse_xyz_range"]
-                v = float(np.sqrt(r["x"] ** 2 + r["y"] ** 2 + r["z"] ** 2))  # type: ignore[index]
+                # the seeds' mean of |(x, y, z)|, inside their range (the norm of the per-axis
+                # means can lie below every seed's norm when the seeds err on different axes)
+                runs: Sequence[Mapping[str, Any]] = c["runs"]  # type: ignore[assignment]
+                v = float(np.mean([math.sqrt(m["rmse"]["x"] ** 2 + m["rmse"]["y"] ** 2
+                                             + m["rmse"]["z"] ** 2) for m in runs]))
                 xs.append(i + (j - (len(ctrls) - 1) / 2) * width)
                 ys.append(v)
                 lo.append(v - rng[0])  # type: ignore[index]
@@ -289,11 +293,11 @@ def bench_figures(cells: Sequence[Mapping[str, object]], records: Sequence[Mappi
             for k, (name, unit) in enumerate((("thrust", "N²/Hz"), ("tau_x", "(N m)²/Hz"))):
                 ax = row[k]
                 for j, ctrl in enumerate(ctrls):
-                    r = first.get((cond, ctrl))
-                    if r is None:
+                    rec = first.get((cond, ctrl))
+                    if rec is None:
                         continue
-                    f = np.asarray(r["psd_f_hz"])
-                    p = np.asarray(r["psd"][name])  # type: ignore[index]
+                    f = np.asarray(rec["psd_f_hz"])
+                    p = np.asarray(rec["psd"][name])  # type: ignore[index]
                     ax.loglog(f[1:], p[1:] + 1e-30, lw=0.8, color=colours(j % 10), label=ctrl,
                               alpha=0.85)
                 ax.axvspan(20.0, float(f[-1]), color="k", alpha=0.06, lw=0)
