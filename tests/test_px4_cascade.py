@@ -189,7 +189,7 @@ def test_the_velocity_d_term_is_low_passed_at_mpc_veld_lp(px4_gains, vehicle):
     """GIVEN MPC_XY_VEL_D_ACC = 0.2 and MPC_VELD_LP = 5 Hz WHEN one velocity sample jumps by
     0.1 m/s at dt = 2 ms THEN the D term moves the x acceleration by kd a dv / dt with
     a = 1 - exp(-2 pi 5 dt) (PX4 filters the derivative), not by kd dv / dt."""
-    from smc_offboard.control.px4_cascade import PositionControl
+    from smc_offboard.autopilots.px4_cascade import PositionControl
 
     g = px4_gains.position
     assert g.vel_deriv_lp_hz == 5.0 and g.xy_vel_d > 0.0

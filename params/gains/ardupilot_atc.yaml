@@ -1,5 +1,5 @@
 # ardupilot_atc: ArduCopter's attitude controller as the SITL's ArduPilot personality runs it
-# (sitl/smc_sitl/ardupilot_atc.py). Keys are ArduPilot parameter names (lower case, ArduPilot
+# (src/smc_offboard/autopilots/ardupilot_atc.py). Keys are ArduPilot parameter names (lower case, ArduPilot
 # units); the personality exposes each as the MAVLink parameter named on its line.
 # Sources: "log" = PARM Value (= its Default) in ../shared/data/logs/arducopter-sitl-smc-offboard-
 # rates-s1.bin (ArduCopter V4.7.0-dev, master of 2025-05-02, SITL quad); "hdr" = the default in

@@ -8,7 +8,7 @@
 * Return, Mission, Hold after a reposition: the navigator's setpoint
   (:attr:`FlightControl.nav_out`, :mod:`smc_sitl.navigator`) through the position loop;
 * Offboard: the last setpoint -- actuator controls straight to the mixer through
-  :mod:`smc_offboard.actuator_normalisation`, attitude / rates through the attitude and rate
+  :mod:`smc_offboard.autopilots.normalisation`, attitude / rates through the attitude and rate
   loops (a yaw rate given with an attitude is a feed-forward about the vertical; thrust
   ignored = zero thrust, as PX4), position / velocity through the position loop (a yaw rate
   with no yaw turns the heading setpoint). Collective thrust 0..1 of SET_ATTITUDE_TARGET uses
@@ -30,8 +30,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
-from smc_offboard.actuator_normalisation import FullScale, denormalise
-from smc_offboard.control.px4_cascade import AttitudeControl, PositionControl, RateControl
+from smc_offboard.autopilots.normalisation import FullScale, denormalise
+from smc_offboard.autopilots.px4_cascade import AttitudeControl, PositionControl, RateControl
 from smc_offboard.frames import Quat, quat_conj, quat_from_euler, quat_rotate
 from smc_offboard.params import VehicleParams
 from smc_offboard.types import Command, Vec3, VehicleState

@@ -227,7 +227,7 @@ class PX4CascadeGains:
 
 
 # --------------------------------------------------------------------------------------------
-# ArduCopter's attitude controller (sitl/smc_sitl/ardupilot_atc.py; ArduPilot parameter names)
+# ArduCopter's attitude controller (smc_offboard/autopilots/ardupilot_atc.py; ArduPilot names)
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ArduPilotRatePID:

@@ -1,6 +1,7 @@
 """The offboard's prediction of ArduCopter's attitude target under GUIDED body rates
-(:mod:`smc_offboard.offboard.ardupilot_target`), checked against the SITL's ArduCopter attitude
-controller (``smc_sitl.ardupilot_atc``, written from ArduPilot's AC_AttitudeControl): with the
+(:mod:`smc_offboard.autopilots.ardupilot_target`), checked against ArduCopter's attitude
+controller as the SITL flies it (``smc_offboard.autopilots.ardupilot_atc``, written from
+ArduPilot's AC_AttitudeControl): with the
 compensation ArduCopter's rate target is the offboard's rate, without it its angle loop adds
 P e, while a kinematic disturbance turns the vehicle away from its integrated target."""
 
@@ -9,10 +10,10 @@ from __future__ import annotations
 import math
 
 import pytest
-from smc_sitl.ardupilot_atc import ArduCopterATC
 
 from smc_offboard import frames
-from smc_offboard.offboard.ardupilot_target import (
+from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
+from smc_offboard.autopilots.ardupilot_target import (
     ARMING_DELAY_S,
     SPOOL_TIME_DEFAULT_S,
     ArduCopterRateTarget,

@@ -13,8 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from smc_offboard import frames
-from smc_offboard.actuator_normalisation import FullScale
-from smc_offboard.control.px4_cascade import AttitudeControl
+from smc_offboard.autopilots.normalisation import FullScale
+from smc_offboard.autopilots.px4_cascade import AttitudeControl
 from smc_offboard.model.dynamics import euler_rates
 from smc_offboard.offboard.outputs import (
     IGNORE_ROLL_PITCH_RATES,

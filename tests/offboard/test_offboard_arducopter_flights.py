@@ -6,7 +6,7 @@ not ArduCopter's integrated attitude target.
 Closed form of ArduCopter's angle loop alone on that target: ATC_ANG_RLL_P = 4.5 /s against a
 2.5 rad/s kinematic disturbance at 3 rad/s leaves an attitude error of amplitude
 2.5 / |3j + 4.5| = 0.46 rad (RMS 0.33 rad), and it fights the offboard's loop (the take-off
-used to stall). With that loop cancelled (``offboard/ardupilot_target.py``) and the observed
+used to stall). With that loop cancelled (``autopilots/ardupilot_target.py``) and the observed
 disturbance fed forward the error must be under a third of it, and the flight must take off,
 track, land and disarm.
 """

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from smc_offboard import frames, link
-from smc_offboard.actuator_normalisation import FullScale
+from smc_offboard.autopilots.normalisation import FullScale
 from smc_offboard.offboard.commands import CommandQueue, CommandRefused
 from smc_offboard.offboard.flight import _measured_dt
 from smc_offboard.offboard.outputs import (

@@ -1,6 +1,7 @@
-"""ArduCopter's attitude controller (sitl/smc_sitl/ardupilot_atc.py): (a) closed forms of its pieces
-and behaviour with the plant inside the test, (b) identification against ArduCopter's own DataFlash
-log of the shared flight (../shared/data/logs/arducopter-sitl-smc-offboard-rates-s1.bin).
+"""ArduCopter's attitude controller (src/smc_offboard/autopilots/ardupilot_atc.py): (a) closed
+forms of its pieces and behaviour with the plant inside the test, (b) identification against
+ArduCopter's own DataFlash log of the shared flight
+(../shared/data/logs/arducopter-sitl-smc-offboard-rates-s1.bin).
 
 The replay (b): from the take-off (first RATE.AOut > 0, 45.335 s, where ArduCopter had just
 relaxed its controllers on the ground) the controller runs *pinned* to the log: each 400 Hz loop
@@ -40,7 +41,10 @@ from typing import Any
 
 import numpy as np
 import pytest
-from smc_sitl.ardupilot_atc import (
+from smc_sitl.plant import Plant
+
+from smc_offboard import allocation, frames
+from smc_offboard.autopilots.ardupilot_atc import (
     ArduCopterATC,
     actuator_to_thrust,
     inv_sqrt_controller,
@@ -49,9 +53,6 @@ from smc_sitl.ardupilot_atc import (
     throttle_boosted,
     thrust_to_actuator,
 )
-from smc_sitl.plant import Plant
-
-from smc_offboard import allocation, frames
 from smc_offboard.logs.dataflash import _Index
 from smc_offboard.model.dynamics import PlantInput, from_vehicle_state
 from smc_offboard.params import ArduCopterATCGains, VehicleParams, load_ardupilot_atc, load_vehicle

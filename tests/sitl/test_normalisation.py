@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from smc_offboard import allocation
-from smc_offboard.actuator_normalisation import FullScale, denormalise, normalise
+from smc_offboard.autopilots.normalisation import FullScale, denormalise, normalise
 from smc_offboard.types import Command
 
 

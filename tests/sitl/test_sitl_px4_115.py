@@ -361,7 +361,7 @@ def test_land_detector_in_a_climb_rate_mode_needs_a_descent():
 
 
 def test_yaw_weight_is_pxs_reduced_attitude():
-    from smc_offboard.control.px4_cascade import AttitudeControl
+    from smc_offboard.autopilots.px4_cascade import AttitudeControl
     from smc_offboard.frames import quat_from_euler
 
     g = load_gains("px4_cascade", PARAMS_DIR).attitude

@@ -34,10 +34,18 @@ from pathlib import Path
 from typing import Any
 
 from smc_offboard import flight_modes as fm
-from smc_offboard.control.px4_cascade import PositionControl
+from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
+from smc_offboard.autopilots.ardupilot_target import ARMING_DELAY_S
+from smc_offboard.autopilots.px4_cascade import PositionControl
 from smc_offboard.frames import Quat, quat_from_euler
-from smc_offboard.offboard.ardupilot_target import ARMING_DELAY_S
-from smc_offboard.params import PARAMS_DIR, ParamError, VehicleParams, load, px4_param
+from smc_offboard.params import (
+    PARAMS_DIR,
+    ArduCopterATCGains,
+    ParamError,
+    VehicleParams,
+    load,
+    px4_param,
+)
 from smc_offboard.types import Command, Vec3, VehicleState
 from smc_sitl import mavlink_link as ml
 from smc_sitl.autopilot import AutoSub, Commander, Event, MainMode, Result, Severity, SystemStatus
@@ -546,7 +554,7 @@ class ArduCopterCommander(Commander):
 
 class ArduCopterFlight(FlightControl):
     """The flight modes' ArduCopter rules over the shared loops; the attitude output of every
-    mode goes through ``ArduCopterATC`` (:mod:`smc_sitl.ardupilot_atc`) when it is there.
+    mode goes through ``ArduCopterATC`` (:mod:`smc_offboard.autopilots.ardupilot_atc`).
 
     * Armed on the ground: ARMING_DELAY_SEC (:data:`ARMING_DELAY_S`) at ground idle, then
       MOT_SPOOL_TIME of spool-up with zero throttle and the attitude controller relaxed
@@ -770,14 +778,9 @@ def _yaw(q: Quat) -> float:
 
 
 # ------------------------------------------------------------------------------------- SITL
-def make_atc(params_dir: Path, vehicle: VehicleParams) -> tuple[Any, Any]:
-    """``ArduCopterATC`` with ``params/gains/ardupilot_atc.yaml`` (helper module
-    :mod:`smc_sitl.ardupilot_atc`), or (None, None) while that module is not there."""
-    try:
-        from smc_offboard.params import ArduCopterATCGains  # type: ignore[attr-defined]
-        from smc_sitl.ardupilot_atc import ArduCopterATC  # type: ignore[import-not-found]
-    except ImportError:
-        return None, None
+def make_atc(params_dir: Path, vehicle: VehicleParams) -> tuple[ArduCopterATC,
+                                                                  ArduCopterATCGains]:
+    """``ArduCopterATC`` with ``params/gains/ardupilot_atc.yaml``."""
     gains = load(params_dir / "gains" / "ardupilot_atc.yaml", ArduCopterATCGains)
     return ArduCopterATC(gains, vehicle), gains
 
@@ -1109,10 +1112,9 @@ class ArduPilotSitl(Sitl):
                               a.rtl.loit_time_ms / 1000.0)
 
 
-def make_atc_from(gains: Any, vehicle: VehicleParams) -> tuple[Any, Any]:
+def make_atc_from(gains: ArduCopterATCGains, vehicle: VehicleParams) -> tuple[
+        ArduCopterATC, ArduCopterATCGains]:
     """A new ``ArduCopterATC`` from changed gains (a PARAM_SET of ATC_* / MOT_*)."""
-    from smc_sitl.ardupilot_atc import ArduCopterATC  # type: ignore[import-not-found]
-
     return ArduCopterATC(gains, vehicle), gains
 
 

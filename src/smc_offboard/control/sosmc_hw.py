@@ -100,7 +100,7 @@ Translational observer (EKF estimate noise, and the disturbance seen in the acce
        Psi' = W omega + delta follow the manifold. A rate loop behind the link (PX4 1.14+)
        then rejects the mismatched part of d4 too; its matched part (in omega') is the rate
        loop's own to reject. (On ArduCopter the offboard cancels its angle loop first,
-       :mod:`smc_offboard.offboard.ardupilot_target`; where it cannot, H19.)
+       :mod:`smc_offboard.autopilots.ardupilot_target`; where it cannot, H19.)
   (H18) attitude output: (phi_ref, theta_ref, psi_ref) with the Euler-rate feed-forward
        Psi'_ff = Psi'_ref - delta_hat, carried as the autopilot takes it
        (:func:`smc_offboard.offboard.outputs.attitude_feedforward`): the autopilot's attitude

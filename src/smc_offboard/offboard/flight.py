@@ -40,7 +40,8 @@ from typing import Any
 
 from smc_offboard import flight_modes as fm
 from smc_offboard import frames, link
-from smc_offboard.actuator_normalisation import FullScale
+from smc_offboard.autopilots.ardupilot_target import ArduCopterRateTarget, relaxed_s
+from smc_offboard.autopilots.normalisation import FullScale
 from smc_offboard.control import Controller, SlidingModeController, make_controller
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
@@ -61,7 +62,6 @@ from smc_offboard.offboard.ardupilot_actions import (
     takeoff_altitude_m,
     takeoff_params,
 )
-from smc_offboard.offboard.ardupilot_target import ArduCopterRateTarget, relaxed_s
 from smc_offboard.offboard.autopilot import (
     PX4_LAST_ACTUATOR,
     FirmwareVersion,
@@ -552,7 +552,7 @@ class OffboardFlight:
         """``rates`` on PX4 1.14+ and ArduPilot: the manifold rates' slope at zero error kept
         within what the autopilot's rate loop is tuned to follow, its attitude gain MC_*_P or
         ATC_ANG_*_P (:func:`rate_surface_delta`; on ArduCopter its own angle loop is
-        cancelled, :mod:`~smc_offboard.offboard.ardupilot_target`). PX4 <= 1.13 (the
+        cancelled, :mod:`~smc_offboard.autopilots.ardupilot_target`). PX4 <= 1.13 (the
         built-in SITL, whose rate loop follows the law's own slope) keeps the law as it is."""
         ctrl = self.ctrl
         if self.output != "rates" or not self._mode_first():
@@ -870,7 +870,7 @@ class OffboardFlight:
     def _arducopter_relaxed(self, s: VehicleState) -> bool:
         """Whether ArduCopter holds its attitude target on the vehicle now: before the
         take-off, and through its arming delay and spool-up after arming on the ground
-        (:func:`~smc_offboard.offboard.ardupilot_target.relaxed_s` from the arming)."""
+        (:func:`~smc_offboard.autopilots.ardupilot_target.relaxed_s` from the arming)."""
         if self.phase not in ("takeoff", "scenario"):
             return True
         return (self.phase == "takeoff" and not self._armed_at_start

@@ -2,7 +2,7 @@
 (no I/O).
 
 * ``actuator``: SET_ACTUATOR_CONTROL_TARGET group 0, (roll, pitch, yaw) torques in [-1, 1] and
-  throttle in [0, 1] through :mod:`smc_offboard.actuator_normalisation` (PX4 <= 1.13; the
+  throttle in [0, 1] through :mod:`smc_offboard.autopilots.normalisation` (PX4 <= 1.13; the
   built-in SITL).
 * ``rates``: SET_ATTITUDE_TARGET with FRD body rates and normalised thrust; the rates are
   ``W^-1 (Psi'_ref + e'_manifold)`` from the SOSMC attitude channels (PX4 >= 1.14, ArduPilot).
@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from smc_offboard import frames
-from smc_offboard.actuator_normalisation import FullScale, normalise
+from smc_offboard.autopilots.normalisation import FullScale, normalise
 from smc_offboard.control import attitude_solve
 from smc_offboard.offboard.calibration import limit_tilt
 from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4

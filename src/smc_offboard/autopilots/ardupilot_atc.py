@@ -51,6 +51,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from smc_offboard import allocation
+from smc_offboard.autopilots.ardupilot_target import thrust_heading_rotation
 from smc_offboard.frames import (
     Quat,
     flu_to_frd,
@@ -65,7 +66,6 @@ from smc_offboard.frames import (
     rotation_vector,
     wrap_pi,
 )
-from smc_offboard.offboard.ardupilot_target import thrust_heading_rotation
 from smc_offboard.params import ArduCopterATCGains, ArduPilotRatePID, VehicleParams
 from smc_offboard.types import Command, Vec3, VehicleState
 
