@@ -283,18 +283,24 @@ def test_latency_reaches_the_closed_loop():
     assert not np.allclose(a["thrust_n"], b["thrust_n"])
 
 
-def test_a_gauss_markov_bias_is_stationary_at_walk_sqrt_tau_over_2():
-    """GIVEN walk 0.01 m/sqrt(s) and tau 2 s THEN across 400 estimators the bias std is
-    0.01 sqrt(1) = 0.01 m at the start and still after 10 s (it does not grow)."""
-    cfg = EstimateConditions(pos_bias_walk_m_sqrt_s=(0.01, 0.0, 0.0), bias_time_constant_s=2.0)
-    start, end = [], []
+def _x_bias_runs(order: int, dt: float, steps: int) -> tuple[np.ndarray, ...]:
+    """Across 400 estimators of walk 0.01 m/sqrt(s), tau 2 s on x, estimated every ``dt``: the
+    x error at t = 0, at ``steps * dt`` and its change over the last step."""
+    cfg = EstimateConditions(pos_bias_walk_m_sqrt_s=(0.01, 0.0, 0.0), bias_time_constant_s=2.0,
+                             bias_order=order)
+    out = np.zeros((400, 3))
     for seed in range(400):
         est = EstimateModel(cfg, np.random.default_rng(seed))
         est.push(_truth(0.0))
-        start.append(est.estimate(0.0).pos_enu_m[0])
-        for k in range(1, 101):
-            s = est.estimate(k * 0.1)
-        end.append(s.pos_enu_m[0])
+        xs = [est.estimate(k * dt).pos_enu_m[0] for k in range(steps + 1)]
+        out[seed] = (xs[0], xs[-1], xs[-1] - xs[-2])
+    return out[:, 0], out[:, 1], out[:, 2]
+
+
+def test_a_gauss_markov_bias_is_stationary_at_walk_sqrt_tau_over_2():
+    """GIVEN walk 0.01 m/sqrt(s) and tau 2 s THEN across 400 estimators the bias std is
+    0.01 sqrt(1) = 0.01 m at the start and still after 10 s (it does not grow)."""
+    start, end, _ = _x_bias_runs(1, 0.1, 100)
     assert np.std(start) == pytest.approx(0.01, rel=0.12)
     assert np.std(end) == pytest.approx(0.01, rel=0.12)
 
@@ -328,25 +334,9 @@ def test_a_second_order_bias_keeps_the_std_and_is_smooth():
     is the first-order one's, 0.01 m, at the start and after 10 s; and its change over 0.01 s
     has a std of about std * 0.01 / tau / sqrt 2 ~ 0.035 mm (a first-order walk's is walk
     sqrt(0.01) = 1 mm): under a tenth of the first-order walk's."""
-    def run(order: int) -> tuple[list[float], list[float], list[float]]:
-        cfg = EstimateConditions(pos_bias_walk_m_sqrt_s=(0.01, 0.0, 0.0),
-                                 bias_time_constant_s=2.0, bias_order=order)
-        start, end, step = [], [], []
-        for seed in range(400):
-            est = EstimateModel(cfg, np.random.default_rng(seed))
-            est.push(_truth(0.0))
-            start.append(est.estimate(0.0).pos_enu_m[0])
-            for k in range(1, 1001):
-                s = est.estimate(k * 0.01)
-                if k == 999:
-                    before = s.pos_enu_m[0]
-            end.append(s.pos_enu_m[0])
-            step.append(s.pos_enu_m[0] - before)
-        return start, end, step
-
-    start, end, step = run(2)
+    start, end, step = _x_bias_runs(2, 0.01, 1000)
     assert np.std(start) == pytest.approx(0.01, rel=0.12)
     assert np.std(end) == pytest.approx(0.01, rel=0.12)
-    _, _, step1 = run(1)
+    _, _, step1 = _x_bias_runs(1, 0.01, 1000)
     assert np.std(step1) == pytest.approx(0.001, rel=0.12)
     assert np.std(step) < 0.1 * np.std(step1)
