@@ -38,6 +38,13 @@ def _scenario(tmp_path: Path, duration_s: float) -> Path:
     return p
 
 
+def _sigint_default() -> None:
+    """In the child: SIGINT as a terminal delivers it. A suite started in the background
+    (``cmd &``) inherits SIGINT ignored, and Python then installs no KeyboardInterrupt handler:
+    the child would not see the Ctrl-C this test sends."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _interrupt_in(tmp_path: Path, duration_s: float, phase: str, after_s: float,
                   *args: str) -> tuple[int, list[str], Path]:
     """Fly s1 cut to ``duration_s`` in real time; SIGINT ``after_s`` after the status line of
@@ -47,7 +54,8 @@ def _interrupt_in(tmp_path: Path, duration_s: float, phase: str, after_s: float,
                              "--realtime", "--spawn", "scenario", "--rate", "100",
                              "--scenario", str(_scenario(tmp_path, duration_s)),
                              "--out", str(out), *args],
-                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+                            stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True,
+                            preexec_fn=_sigint_default)
     assert proc.stderr is not None
     lines: list[str] = []
     try:
