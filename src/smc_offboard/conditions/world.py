@@ -21,7 +21,7 @@ from smc_offboard.conditions.delay import DelayLine
 from smc_offboard.conditions.estimate import EstimateModel
 from smc_offboard.conditions.schema import Conditions
 from smc_offboard.conditions.wind import Wind
-from smc_offboard.model.dynamics import PlantInput, State, rotation
+from smc_offboard.model.dynamics import PlantInput, State, axis_drag, rotation
 from smc_offboard.params import ParamError, VehicleParams
 
 #: One random stream per source: (seed, SOURCE) seeds numpy's generator.
@@ -77,8 +77,7 @@ class World:
         """What turns the plant's airframe drag on the ground velocity ``v`` (eqs 17-19 of
         :mod:`smc_offboard.model.dynamics`) into drag on the air-relative ``v - wind``."""
         lin, quad = self.lin_drag[axis], self.quad_drag[axis]
-        va = v - wind
-        return ((lin + quad * abs(v)) * v - (lin + quad * abs(va)) * va) / self.plant.mass_kg
+        return (axis_drag(lin, quad, v - wind) - axis_drag(lin, quad, v)) / self.plant.mass_kg
 
     @property
     def active(self) -> bool:

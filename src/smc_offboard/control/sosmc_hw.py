@@ -409,7 +409,7 @@ class HardwareSOSMC:
         v = self.vehicle
         rows = dynamics.rotation(*euler)
         vb = [rows[0][j] * vel[0] + rows[1][j] * vel[1] + rows[2][j] * vel[2] for j in range(3)]
-        f = [-(kl + kq * abs(u)) * u / v.mass_kg for kl, kq, u in
+        f = [dynamics.axis_drag(kl, kq, u) / v.mass_kg for kl, kq, u in
              zip(v.drag_linear_n_s_m, v.drag_quadratic_n_s2_m2, vb, strict=True)]
         return (rows[0][0] * f[0] + rows[0][1] * f[1] + rows[0][2] * f[2],
                 rows[1][0] * f[0] + rows[1][1] * f[1] + rows[1][2] * f[2],

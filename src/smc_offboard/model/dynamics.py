@@ -79,6 +79,12 @@ class PlantConstants(NamedTuple):
                    lx / m, ly / m, lz / m, qx / m, qy / m, qz / m, wx / ixx, wy / iyy, wz / izz)
 
 
+def axis_drag(k_lin: Any, k_quad: Any, v: Any) -> Any:
+    """Drag along one body axis at the velocity ``v`` along it, -(k_lin + k_quad |v|) v: a force
+    with the vehicle file's coefficients, an acceleration with them over the mass (17)-(19)."""
+    return -(k_lin + k_quad * abs(v)) * v
+
+
 def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
                 d: Sequence[Any] | None = None, sin: Any = math.sin, cos: Any = math.cos) -> (
         list[Any]):
@@ -101,9 +107,9 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
         ct * cp * vu + (sf_st * cp - cf * sp) * vv + (cf_st * cp + sf * sp) * vw,  # (14)
         ct * sp * vu + (sf_st * sp + cf * cp) * vv + (cf_st * sp - sf * cp) * vw,  # (15)
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
-        R * vv - Q * vw + g * st - (lin_x + quad_x * abs(vu)) * vu,  # (17)
-        P * vw - R * vu - g * sf * ct - (lin_y + quad_y * abs(vv)) * vv,  # (18)
-        Q * vu - P * vv - g * cf * ct + thrust * inv_mass - (lin_z + quad_z * abs(vw)) * vw,  # (19)
+        R * vv - Q * vw + g * st + axis_drag(lin_x, quad_x, vu),  # (17)
+        P * vw - R * vu - g * sf * ct + axis_drag(lin_y, quad_y, vv),  # (18)
+        Q * vu - P * vv - g * cf * ct + thrust * inv_mass + axis_drag(lin_z, quad_z, vw),  # (19)
         a1 * Q * R + tau_x * inv_ixx - a2 * Q * wg - damp_x * P,  # (20)
         b1 * P * R + tau_y * inv_iyy + b2 * P * wg - damp_y * Q,  # (21)
         d1 * P * Q + tau_z * inv_izz - damp_z * R,  # (22)
