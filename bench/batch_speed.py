@@ -28,9 +28,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from smc_offboard import params
 from smc_offboard.batch import SimSetup, arrays, run_batch, run_scalar
-from smc_offboard.sim import simulate
+from smc_offboard.core import params
+from smc_offboard.sim.loop import simulate
 
 GOAL = 2_000_000
 

@@ -10,8 +10,9 @@ import argparse
 import os
 import time
 
-from smc_offboard import bench, params
 from smc_offboard.control import CONTROLLERS
+from smc_offboard.core import params
+from smc_offboard.sim import bench
 
 
 def main() -> None:

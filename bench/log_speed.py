@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from smc_offboard.cli.log import main as smc_log
-from smc_offboard.history import COLUMNS
+from smc_offboard.core.history import COLUMNS
 from smc_offboard.logs import synthetic_ulog as su
 from smc_offboard.logs.reader import read_tlog
 from smc_offboard.logs.synthetic import FlightSpec, write_flight

@@ -20,12 +20,12 @@ from pathlib import Path
 
 import yaml
 
-from smc_offboard import params
 from smc_offboard.cli.offboard import main as offboard_main
 from smc_offboard.control import make_controller
+from smc_offboard.core import params
 from smc_offboard.model.dynamics import to_vehicle_state
-from smc_offboard.sim import initial_state
-from smc_offboard.trajectories import make_trajectory
+from smc_offboard.sim.loop import initial_state
+from smc_offboard.sim.trajectories import make_trajectory
 
 
 def realtime_factor(scenario: str, seconds: float, rate: float, controller: str) -> float:

@@ -18,12 +18,13 @@ import dataclasses
 import os
 import time
 
-from smc_offboard import params, sim_compiled
 from smc_offboard.control import make_controller
+from smc_offboard.core import params
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, to_vehicle_state
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.sim import initial_state, simulate
-from smc_offboard.trajectories import make_trajectory
+from smc_offboard.sim import compiled as sim_compiled
+from smc_offboard.sim.loop import initial_state, simulate
+from smc_offboard.sim.trajectories import make_trajectory
 
 
 def main() -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from smc_offboard import params
+from smc_offboard.core import params
 
 
 @pytest.fixture(scope="session")

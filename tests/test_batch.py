@@ -14,14 +14,15 @@ import math
 import numpy as np
 import pytest
 
-from smc_offboard import allocation, frames, params
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.batch import BOUND_M, SimSetup, arrays, batchable, run_batch, run_scalar
 from smc_offboard.batch.engine import Group
 from smc_offboard.conditions import IDEAL, load_conditions
+from smc_offboard.core import frames, params
+from smc_offboard.core.params import SineDisturbance
+from smc_offboard.model import allocation
 from smc_offboard.model.mixer import mix
-from smc_offboard.params import SineDisturbance
-from smc_offboard.sim import simulate
+from smc_offboard.sim.loop import simulate
 
 VEHICLE = params.load_vehicle()
 LOOP = params.load_position_loop()

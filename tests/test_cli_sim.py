@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from smc_offboard.cli.sim import main
-from smc_offboard.params import PARAMS_DIR
+from smc_offboard.core.params import PARAMS_DIR
 
 KEYS = {"scenario", "controller", "duration_s", "rmse", "iae", "settle_s", "chattering",
         "thrust_n", "saturated_fraction", "wall_s"}

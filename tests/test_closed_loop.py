@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from smc_offboard import params
 from smc_offboard.analysis.metrics import compute_metrics, tracking_errors
 from smc_offboard.control import PAPER_CONTROLLERS as CONTROLLERS
-from smc_offboard.sim import simulate
+from smc_offboard.core import params
+from smc_offboard.sim.loop import simulate
 
 pytestmark = pytest.mark.slow
 

@@ -9,7 +9,6 @@ import math
 import numpy as np
 import pytest
 
-from smc_offboard import params
 from smc_offboard.conditions import (
     IDEAL,
     Conditions,
@@ -29,9 +28,10 @@ from smc_offboard.conditions.schema import (
     TurbulenceConditions,
     WindConditions,
 )
+from smc_offboard.core import params
+from smc_offboard.core.types import VehicleState
 from smc_offboard.model.dynamics import PlantInput
-from smc_offboard.sim import simulate
-from smc_offboard.types import VehicleState
+from smc_offboard.sim.loop import simulate
 
 SHIPPED = ("ideal", "px4-ekf", "windy", "field")
 

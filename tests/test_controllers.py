@@ -16,7 +16,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smc_offboard import allocation
 from smc_offboard.control import CONTROLLERS as ALL_CONTROLLERS
 from smc_offboard.control import PAPER_CONTROLLERS as CONTROLLERS
 from smc_offboard.control import make_controller
@@ -28,6 +27,8 @@ from smc_offboard.control.surfaces import (
     sig_half,
     sig_half_slope,
 )
+from smc_offboard.core.types import Reference, VehicleState
+from smc_offboard.model import allocation
 from smc_offboard.model.dynamics import (
     PlantConstants,
     PlantInput,
@@ -35,7 +36,6 @@ from smc_offboard.model.dynamics import (
     from_vehicle_state,
     rotation,
 )
-from smc_offboard.types import Reference, VehicleState
 
 TS = 1e-3
 

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from smc_offboard import params
 from smc_offboard.conditions import Conditions, World
 from smc_offboard.conditions.schema import WindConditions
+from smc_offboard.core import params
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives
 from smc_offboard.model.integrator import rk4_step
 

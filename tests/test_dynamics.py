@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smc_offboard import allocation
-from smc_offboard.disturbances import make_disturbance
+from smc_offboard.core.params import PulseDisturbance
+from smc_offboard.model import allocation
 from smc_offboard.model.dynamics import (
     FIRST_CHANNEL_EQ,
     STATE_NAMES,
@@ -28,7 +28,7 @@ from smc_offboard.model.dynamics import (
     to_vehicle_state,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import PulseDisturbance
+from smc_offboard.sim.disturbances import make_disturbance
 
 angle = st.floats(-math.pi, math.pi, allow_nan=False)
 tilt = st.floats(-1.2, 1.2, allow_nan=False)  # |theta| < pi/2: (23)-(25) are singular there

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from smc_offboard import frames
+from smc_offboard.core import frames
 from smc_offboard.model.dynamics import rotation
 
 finite = st.floats(-1e3, 1e3, allow_nan=False)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from smc_offboard.analysis.metrics import compute_metrics, settle_time
-from smc_offboard.history import COLUMNS
+from smc_offboard.core.history import COLUMNS
 
 KEYS = {"scenario", "controller", "duration_s", "rmse", "iae", "settle_s", "chattering",
         "thrust_n", "saturated_fraction", "wall_s"}

@@ -11,10 +11,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smc_offboard import allocation
+from smc_offboard.core.types import Command
+from smc_offboard.model import allocation
 from smc_offboard.model.actuators import IdealActuator, MotorActuator, make_actuator
 from smc_offboard.model.mixer import mix
-from smc_offboard.types import Command
 
 thrust = st.floats(0.0, 50.0)
 torque = st.floats(-1.0, 1.0)

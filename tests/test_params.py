@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from smc_offboard import params
-from smc_offboard.params import (
+from smc_offboard.core import params
+from smc_offboard.core.params import (
     PARAMS_DIR,
     FOSMCGains,
     ParamError,

@@ -13,10 +13,11 @@ from smc_sitl.config import load_sitl
 from smc_sitl.flight import FlightControl
 from smc_sitl.setpoints import PositionSetpoint
 
-from smc_offboard import params
 from smc_offboard.analysis.metrics import compute_metrics, tracking_errors
 from smc_offboard.control import make_controller
 from smc_offboard.control.px4_cascade import PX4Cascade
+from smc_offboard.core import params
+from smc_offboard.core.types import Command, Reference, VehicleState
 from smc_offboard.model.dynamics import (
     PlantConstants,
     PlantInput,
@@ -25,9 +26,8 @@ from smc_offboard.model.dynamics import (
     to_vehicle_state,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.sim import simulate
-from smc_offboard.trajectories import make_trajectory
-from smc_offboard.types import Command, Reference, VehicleState
+from smc_offboard.sim.loop import simulate
+from smc_offboard.sim.trajectories import make_trajectory
 
 DT = 0.004  # 250 Hz, as simulate(..., decimation=4) at ts = 1 ms
 ZERO = (0.0, 0.0, 0.0)

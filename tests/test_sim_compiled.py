@@ -17,9 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from smc_offboard import params, sim_compiled
 from smc_offboard.conditions import IDEAL, Conditions, load_conditions
-from smc_offboard.sim import SimResult, SimulationDiverged, simulate
+from smc_offboard.core import params
+from smc_offboard.sim import compiled as sim_compiled
+from smc_offboard.sim.loop import SimResult, SimulationDiverged, simulate
 
 VEHICLE = params.load_vehicle()
 LOOP = params.load_position_loop()

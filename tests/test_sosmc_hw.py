@@ -18,7 +18,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from smc_offboard import allocation, params
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.control import make_controller
 from smc_offboard.control.flatmap import flat_attitude
@@ -29,10 +28,12 @@ from smc_offboard.control.sosmc_hw import (
     TranslationObserver,
     limit_command,
 )
-from smc_offboard.estimation import EulerRateDifferentiator
+from smc_offboard.core import params
+from smc_offboard.core.types import Reference, VehicleState
+from smc_offboard.model import allocation
 from smc_offboard.model.mixer import mix
-from smc_offboard.sim import simulate
-from smc_offboard.types import Reference, VehicleState
+from smc_offboard.sim.estimation import EulerRateDifferentiator
+from smc_offboard.sim.loop import simulate
 
 TS = 0.004  # 250 Hz
 

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from smc_offboard import params
-from smc_offboard.disturbances import make_disturbance
-from smc_offboard.trajectories import make_trajectory
+from smc_offboard.core import params
+from smc_offboard.sim.disturbances import make_disturbance
+from smc_offboard.sim.trajectories import make_trajectory
 
 
 def samples(fn, t):

@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 from enum import IntEnum
 
-from smc_offboard import flight_modes as fm
+from smc_offboard.wire import flight_modes as fm
 from smc_sitl.config import SitlConfig
 from smc_sitl.land_detector import LandDetector
 from smc_sitl.personalities import px4

@@ -19,11 +19,17 @@ import threading
 from collections.abc import Sequence
 from pathlib import Path
 
-from smc_offboard import frames
 from smc_offboard.conditions import condition_path, load_conditions
-from smc_offboard.disturbances import make_disturbance
-from smc_offboard.params import PARAMS_DIR, ParamError, load_scenario, load_vehicle, plant_params
-from smc_offboard.sim import initial_state
+from smc_offboard.core import frames
+from smc_offboard.core.params import (
+    PARAMS_DIR,
+    ParamError,
+    load_scenario,
+    load_vehicle,
+    plant_params,
+)
+from smc_offboard.sim.disturbances import make_disturbance
+from smc_offboard.sim.loop import initial_state
 from smc_sitl.clock import request_realtime_priority
 from smc_sitl.config import load_sitl
 from smc_sitl.server import LinkSpec, Sitl

@@ -28,9 +28,9 @@ import math
 from collections import deque
 
 from smc_offboard.conditions import Conditions, DelayLine, Realisation
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import VehicleState
 from smc_offboard.model.dynamics import State, from_vehicle_state, to_vehicle_state
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import VehicleState
 from smc_sitl.setpoints import Setpoint
 
 

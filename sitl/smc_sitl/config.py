@@ -1,13 +1,13 @@
 """SITL parameters: the schema of ``params/sitl.yaml`` and the MAVLink parameter table from it.
 
-Fields declared with :func:`~smc_offboard.params.px4_param` carry a PX4-style parameter name;
+Fields declared with :func:`~smc_offboard.core.params.px4_param` carry a PX4-style parameter name;
 :func:`param_entries` walks the schema and turns exactly those into the PARAM_* table, with the
 loader's own bounds, so a PARAM_SET is validated like a YAML key
-(:func:`smc_offboard.params.replace_checked`). The inner-loop gains (``attitude``: MC_*,
+(:func:`smc_offboard.core.params.replace_checked`). The inner-loop gains (``attitude``: MC_*,
 ``position``: MPC_*) are the schema of the ``px4_cascade`` controller,
-:class:`~smc_offboard.params.PX4CascadeGains`, read from ``params/gains/px4_cascade.yaml``.
+:class:`~smc_offboard.core.params.PX4CascadeGains`, read from ``params/gains/px4_cascade.yaml``.
 Vehicle constants are listed read-only (``SIM_*``), from
-:class:`~smc_offboard.params.VehicleParams`.
+:class:`~smc_offboard.core.params.VehicleParams`.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, get_type_hints
 
-from smc_offboard.params import (
+from smc_offboard.core.params import (
     PARAMS_DIR,
     AttitudeGains,
     ParamError,
@@ -199,7 +199,7 @@ class SitlConfig:
 
 def load_sitl(params_dir: Path = PARAMS_DIR) -> SitlConfig:
     """``params_dir/sitl.yaml`` plus ``params_dir/gains/px4_cascade.yaml``, each validated by
-    :func:`smc_offboard.params.load` (an error names its file and key)."""
+    :func:`smc_offboard.core.params.load` (an error names its file and key)."""
     site = load(params_dir / "sitl.yaml", SitlFile)
     gains: PX4CascadeGains = load_gains("px4_cascade", params_dir)
     return SitlConfig(**{f.name: getattr(site, f.name) for f in dataclasses.fields(SitlFile)},

@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 from smc_offboard.autopilots.normalisation import FullScale, denormalise
 from smc_offboard.autopilots.px4_cascade import AttitudeControl, PositionControl, RateControl
-from smc_offboard.frames import Quat, quat_conj, quat_from_euler, quat_rotate
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, Vec3, VehicleState
+from smc_offboard.core.frames import Quat, quat_conj, quat_from_euler, quat_rotate
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, Vec3, VehicleState
 from smc_sitl.autopilot import AutoSub, MainMode
 from smc_sitl.config import SitlConfig
 from smc_sitl.navigator import NavOutput

@@ -8,7 +8,7 @@
   (397), declared here the way pymavlink declares its own (pymavlink packs them; CRC_EXTRA from
   the XML definitions, 217 and 182) and registered with the parser.
 * Pure translation: :func:`decode` turns a parsed message into a typed inbound value (setpoints
-  in ENU/FLU via :mod:`smc_offboard.frames`) or raises :class:`BadInputError`; the ``encode_*``
+  in ENU/FLU via :mod:`smc_offboard.core.frames`) or raises :class:`BadInputError`; the ``encode_*``
   functions turn a :class:`~smc_sitl.telemetry.Telemetry` or a reply into a message object.
 """
 
@@ -26,7 +26,7 @@ from typing import TypeAlias
 from pymavlink.dialects.v20 import ardupilotmega as _apm2
 from pymavlink.dialects.v20 import common as mav2
 
-from smc_offboard import frames
+from smc_offboard.core import frames
 from smc_sitl import setpoints as sps
 from smc_sitl.mission import MissionItem, Reply, item_from_float
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, PositionSetpoint, Setpoint

@@ -12,7 +12,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field, replace
 
-from smc_offboard.types import Vec3
+from smc_offboard.core.types import Vec3
 
 NAN = math.nan
 #: Vertical acceptance (m), as PX4's NAV_MC_ALT_RAD.

@@ -23,7 +23,8 @@ import math
 from collections.abc import Sequence
 
 from smc_offboard.conditions import World
-from smc_offboard.disturbances import DisturbanceFn
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, Vec3, Vec4, VehicleState
 from smc_offboard.model.actuators import MotorActuator
 from smc_offboard.model.dynamics import (
     PlantConstants,
@@ -33,8 +34,7 @@ from smc_offboard.model.dynamics import (
     to_vehicle_state,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, Vec3, Vec4, VehicleState
+from smc_offboard.sim.disturbances import DisturbanceFn
 
 
 class Plant:

@@ -24,12 +24,12 @@ import traceback
 import zlib
 from dataclasses import dataclass, field
 
-from smc_offboard import frames
 from smc_offboard.conditions import IDEAL, Conditions
-from smc_offboard.disturbances import DisturbanceFn
+from smc_offboard.core import frames
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, VehicleState
 from smc_offboard.model.dynamics import State, from_vehicle_state, to_vehicle_state
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, VehicleState
+from smc_offboard.sim.disturbances import DisturbanceFn
 from smc_sitl import ftp
 from smc_sitl import mavlink_link as ml
 from smc_sitl import setpoints as sps

@@ -7,9 +7,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from smc_offboard import frames
-from smc_offboard.frames import Quat
-from smc_offboard.types import Vec3, Vec4
+from smc_offboard.core import frames
+from smc_offboard.core.frames import Quat
+from smc_offboard.core.types import Vec3, Vec4
 
 
 @dataclass(frozen=True, slots=True)

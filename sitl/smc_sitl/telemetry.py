@@ -1,5 +1,5 @@
 """One telemetry snapshot of the vehicle, in MAVLink's frames (NED/FRD), built through
-:mod:`smc_offboard.frames`; the codec turns it into messages. Pure values, no I/O.
+:mod:`smc_offboard.core.frames`; the codec turns it into messages. Pure values, no I/O.
 
 Derived fields are computed on first use and cached: at 1 kHz lockstep most steps send only
 ATTITUDE, which needs the Euler angles and rates alone.
@@ -11,9 +11,9 @@ import math
 from collections.abc import Callable
 from typing import Any, Generic, TypeVar
 
-from smc_offboard import frames
+from smc_offboard.core import frames
+from smc_offboard.core.types import Vec3, Vec4
 from smc_offboard.model.dynamics import State, to_vehicle_state
-from smc_offboard.types import Vec3, Vec4
 from smc_sitl.flight import AttitudeTarget, PositionTarget
 
 T = TypeVar("T")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smc_offboard.history import COLUMNS
+from smc_offboard.core.history import COLUMNS
 
 #: ``<repo>/../shared/data/logs`` (CI keeps a copy of shared/ beside the repository clone).
 SHARED_LOGS = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "logs"

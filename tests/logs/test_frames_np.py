@@ -8,7 +8,7 @@ import math
 import numpy as np
 from numpy.testing import assert_allclose
 
-from smc_offboard import frames
+from smc_offboard.core import frames
 from smc_offboard.logs import frames_np
 
 RNG = np.random.default_rng(3)

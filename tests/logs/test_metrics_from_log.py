@@ -12,9 +12,9 @@ from numpy.testing import assert_allclose
 from smclog_helpers import A_X, B_Z, C_Y, DURATION_S, E_PSI, known_history
 
 from smc_offboard.analysis.metrics import compute_metrics
-from smc_offboard.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA
 from smc_offboard.logs.evaluate import evaluate
 from smc_offboard.logs.synthetic import FlightSpec, write_flight
+from smc_offboard.wire.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA
 
 KNOWN_RMSE = {"x": A_X / math.sqrt(2), "y": C_Y, "z": B_Z / math.sqrt(3), "psi": E_PSI}
 

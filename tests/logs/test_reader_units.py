@@ -7,7 +7,6 @@ from pathlib import Path
 
 from smclog_helpers import known_history
 
-from smc_offboard import link
 from smc_offboard.logs.reader import (
     _REANCHOR_AFTER,
     MAX_JUMP_S,
@@ -16,6 +15,7 @@ from smc_offboard.logs.reader import (
     read_tlog,
 )
 from smc_offboard.logs.synthetic import write_flight
+from smc_offboard.wire import link
 
 
 def _stats(seqs: list[int]) -> SourceStats:

@@ -15,8 +15,8 @@ import yaml
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink picks its wire version
 from pymavlink import mavutil  # noqa: E402
 
-from smc_offboard import params  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
 
 
 def fast_ekf(root: Path, lockstep_params: Path) -> Path:

@@ -11,7 +11,6 @@ import math
 
 import pytest
 
-from smc_offboard import frames
 from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
 from smc_offboard.autopilots.ardupilot_target import (
     ARMING_DELAY_S,
@@ -19,9 +18,10 @@ from smc_offboard.autopilots.ardupilot_target import (
     ArduCopterRateTarget,
     relaxed_s,
 )
+from smc_offboard.core import frames
+from smc_offboard.core.params import load_ardupilot_atc, load_vehicle
+from smc_offboard.core.types import Vec3, VehicleState
 from smc_offboard.offboard.calibration import Limits, RateLimiter
-from smc_offboard.params import load_ardupilot_atc, load_vehicle
-from smc_offboard.types import Vec3, VehicleState
 
 LOOP_S = 1.0 / 400.0  # ArduCopter's fast loop
 EVERY = 4  # the offboard at 100 Hz

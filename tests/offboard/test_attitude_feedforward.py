@@ -12,17 +12,17 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from smc_offboard import frames
 from smc_offboard.autopilots.normalisation import FullScale
 from smc_offboard.autopilots.px4_cascade import AttitudeControl
+from smc_offboard.core import frames
+from smc_offboard.core.params import load_gains
+from smc_offboard.core.types import Command, ControlStatus
 from smc_offboard.model.dynamics import euler_rates
 from smc_offboard.offboard.outputs import (
     IGNORE_ROLL_PITCH_RATES,
     attitude_feedforward,
     make_setpoint,
 )
-from smc_offboard.params import load_gains
-from smc_offboard.types import Command, ControlStatus
 
 ANGLES = st.tuples(st.floats(-0.6, 0.6), st.floats(-0.6, 0.6), st.floats(-3.0, 3.0))
 RATES = st.tuples(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))

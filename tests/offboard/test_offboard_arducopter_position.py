@@ -21,7 +21,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from offboard_helpers import fast_ekf, fly_s3_from_the_ground  # noqa: E402
 
-from smc_offboard import params  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 

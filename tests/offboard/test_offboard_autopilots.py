@@ -29,9 +29,8 @@ from offboard_helpers import INT32, REAL32, param_value_args  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-from smc_offboard import flight_modes as fm  # noqa: E402
-from smc_offboard import link, params  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
 from smc_offboard.offboard.calibration import (  # noqa: E402
     Limits,
     RateLimiter,
@@ -41,6 +40,8 @@ from smc_offboard.offboard.calibration import (  # noqa: E402
     thrust_scale,
 )
 from smc_offboard.offboard.parameters import RETRIES, ParamClient  # noqa: E402
+from smc_offboard.wire import flight_modes as fm  # noqa: E402
+from smc_offboard.wire import link  # noqa: E402
 
 AP, PX4 = fm.MAV_AUTOPILOT_ARDUPILOTMEGA, fm.MAV_AUTOPILOT_PX4
 DEG = math.pi / 180.0

@@ -11,15 +11,15 @@ from pathlib import Path
 import pytest
 import yaml
 
-from smc_offboard import flight_modes as fm
-from smc_offboard import params
 from smc_offboard.cli import offboard as cli
+from smc_offboard.core import params
 from smc_offboard.offboard.autopilot import (
     FirmwareVersion,
     actuator_refusal,
     choose_output,
 )
 from smc_offboard.offboard.flight import FlightConfig, OffboardFlight
+from smc_offboard.wire import flight_modes as fm
 
 
 def _run(argv: list[str]) -> int:

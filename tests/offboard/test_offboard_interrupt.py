@@ -21,8 +21,9 @@ import yaml
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
-from smc_offboard import link, params  # noqa: E402
-from smc_offboard.log_schema import END_TEXT, START_PREFIX  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
+from smc_offboard.wire import link  # noqa: E402
+from smc_offboard.wire.log_schema import END_TEXT, START_PREFIX  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 

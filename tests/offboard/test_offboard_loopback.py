@@ -24,11 +24,11 @@ os.environ.setdefault("MAVLINK20", "1")
 from offboard_helpers import INT32, serve_params, short_scenario  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from smc_offboard import params  # noqa: E402
 from smc_offboard.analysis.metrics import compute_metrics  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
 from smc_offboard.control import PAPER_CONTROLLERS as CONTROLLERS  # noqa: E402
-from smc_offboard.sim import simulate  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
+from smc_offboard.sim.loop import simulate  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 REPO = Path(__file__).resolve().parents[2]

@@ -18,14 +18,15 @@ from pymavlink.dialects.v20 import common as mav2  # noqa: E402
 from smc_sitl import mavlink_link as sitl_codec  # noqa: E402
 from smc_sitl.setpoints import PositionSetpoint as SitlPosition  # noqa: E402
 
-from smc_offboard import link, params  # noqa: E402
 from smc_offboard.analysis.metrics import compute_metrics  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
+from smc_offboard.core.types import Reference, VehicleState  # noqa: E402
 from smc_offboard.offboard.flight import matches_truth  # noqa: E402
 from smc_offboard.offboard.outputs import IGNORE_YAW_RATE, position_setpoint  # noqa: E402
 from smc_offboard.offboard.telemetry import TruthTracker  # noqa: E402
-from smc_offboard.sim import simulate  # noqa: E402
-from smc_offboard.types import Reference, VehicleState  # noqa: E402
+from smc_offboard.sim.loop import simulate  # noqa: E402
+from smc_offboard.wire import link  # noqa: E402
 
 
 def _state(t: float, x: float = 0.0, yaw: float = 0.0) -> VehicleState:

@@ -6,8 +6,9 @@ import math
 
 import pytest
 
-from smc_offboard import frames, link
 from smc_offboard.autopilots.normalisation import FullScale
+from smc_offboard.core import frames
+from smc_offboard.core.types import Command, ControlStatus
 from smc_offboard.offboard.commands import CommandQueue, CommandRefused
 from smc_offboard.offboard.flight import _measured_dt
 from smc_offboard.offboard.outputs import (
@@ -16,7 +17,7 @@ from smc_offboard.offboard.outputs import (
     make_setpoint,
 )
 from smc_offboard.offboard.telemetry import LinkStats, TelemetryTracker
-from smc_offboard.types import Command, ControlStatus
+from smc_offboard.wire import link
 
 
 class FakeClock:
@@ -227,7 +228,7 @@ def test_in_lockstep_a_slow_simulator_is_not_lost_telemetry(vehicle, gains, posi
     1 s: a starved peer on a loaded machine must not abort a flight that is not moving."""
     import dataclasses
 
-    from smc_offboard import params
+    from smc_offboard.core import params
     from smc_offboard.offboard.flight import (
         LOCKSTEP_TELEMETRY_TIMEOUT_S,
         FlightConfig,

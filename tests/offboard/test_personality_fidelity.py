@@ -32,7 +32,7 @@ import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 from smc_offboard.cli.log import main as smc_log  # noqa: E402
-from smc_offboard.params import PARAMS_DIR  # noqa: E402
+from smc_offboard.core.params import PARAMS_DIR  # noqa: E402
 
 pytestmark = [pytest.mark.loopback, pytest.mark.slow]
 

@@ -43,7 +43,6 @@ import numpy as np
 import pytest
 from smc_sitl.plant import Plant
 
-from smc_offboard import allocation, frames
 from smc_offboard.autopilots.ardupilot_atc import (
     ArduCopterATC,
     actuator_to_thrust,
@@ -53,10 +52,17 @@ from smc_offboard.autopilots.ardupilot_atc import (
     throttle_boosted,
     thrust_to_actuator,
 )
+from smc_offboard.core import frames
+from smc_offboard.core.params import (
+    ArduCopterATCGains,
+    VehicleParams,
+    load_ardupilot_atc,
+    load_vehicle,
+)
+from smc_offboard.core.types import Vec3, VehicleState
 from smc_offboard.logs.dataflash import _Index
+from smc_offboard.model import allocation
 from smc_offboard.model.dynamics import PlantInput, from_vehicle_state
-from smc_offboard.params import ArduCopterATCGains, VehicleParams, load_ardupilot_atc, load_vehicle
-from smc_offboard.types import Vec3, VehicleState
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "logs"))
 from smclog_helpers import SHARED_LOGS  # noqa: E402  (the shared logs' one location)

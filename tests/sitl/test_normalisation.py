@@ -6,9 +6,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from smc_offboard import allocation
 from smc_offboard.autopilots.normalisation import FullScale, denormalise, normalise
-from smc_offboard.types import Command
+from smc_offboard.core.types import Command
+from smc_offboard.model import allocation
 
 
 @pytest.fixture(scope="module")

@@ -23,7 +23,7 @@ from pymavlink import mavutil  # noqa: E402
 from smc_sitl import mavlink_link as ml  # noqa: E402
 from smc_sitl.personalities.ardupilot import climb_rate  # noqa: E402
 
-from smc_offboard.params import PARAMS_DIR  # noqa: E402
+from smc_offboard.core.params import PARAMS_DIR  # noqa: E402
 
 mav = mavutil.mavlink
 GUIDED, LAND, STABILIZE = 4, 9, 0

@@ -11,9 +11,9 @@ from smc_sitl.flight import AttitudeTarget
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, PositionSetpoint
 from smc_sitl.telemetry import Telemetry
 
-from smc_offboard import frames
+from smc_offboard.core import frames
+from smc_offboard.core.types import VehicleState
 from smc_offboard.model.dynamics import from_vehicle_state
-from smc_offboard.types import VehicleState
 
 TX = mav2.MAVLink(None, 255, 190)
 RX = mav2.MAVLink(None, 1, 1)

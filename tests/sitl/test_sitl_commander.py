@@ -17,7 +17,7 @@ from smc_sitl.autopilot import (
 )
 from smc_sitl.config import load_sitl
 
-from smc_offboard.flight_modes import px4_custom_mode, px4_split
+from smc_offboard.wire.flight_modes import px4_custom_mode, px4_split
 
 
 @pytest.fixture

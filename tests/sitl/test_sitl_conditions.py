@@ -22,10 +22,11 @@ from smc_sitl.server import Sitl
 from smc_sitl.setpoints import ActuatorSetpoint
 from smc_sitl.telemetry import Telemetry
 
-from smc_offboard import frames, link
 from smc_offboard.conditions import IDEAL, load_conditions
-from smc_offboard.disturbances import make_disturbance
+from smc_offboard.core import frames
 from smc_offboard.model.dynamics import to_vehicle_state
+from smc_offboard.sim.disturbances import make_disturbance
+from smc_offboard.wire import link
 
 STEPS = 10  # 100 Hz ticks, 1 kHz plant
 TICK_US = STEPS * 1000

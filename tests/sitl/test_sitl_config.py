@@ -7,7 +7,7 @@ import dataclasses
 import pytest
 from smc_sitl.config import ParamTable, load_sitl, param_entries
 
-from smc_offboard.params import PARAMS_DIR, ParamError, load_gains, load_vehicle
+from smc_offboard.core.params import PARAMS_DIR, ParamError, load_gains, load_vehicle
 
 
 @pytest.fixture
@@ -88,7 +88,7 @@ def test_inner_loop_gains_come_from_the_px4_cascade_gains_file(tmp_path):
 
 def test_table_order_is_unchanged():
     # GIVEN the schema  THEN the MC_* and MPC_* rows sit between SIM_SPAWN_YAW and SIM_BAT_V,
-    # in declaration order, as before the gains moved to smc_offboard.params
+    # in declaration order, as before the gains moved to smc_offboard.core.params
     names = [e.name for e in param_entries()]
     i, j = names.index("SIM_SPAWN_YAW"), names.index("SIM_BAT_V")
     assert names[i + 1:j] == [

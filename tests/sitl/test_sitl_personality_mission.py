@@ -34,8 +34,8 @@ from smc_sitl.personalities.px4 import (
 )
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, PositionSetpoint
 
-from smc_offboard import frames
-from smc_offboard.types import VehicleState
+from smc_offboard.core import frames
+from smc_offboard.core.types import VehicleState
 
 NAN = math.nan
 

@@ -12,15 +12,15 @@ from smc_sitl.flight import FlightControl
 from smc_sitl.plant import Plant
 from smc_sitl.setpoints import AttitudeSetpoint, PositionSetpoint
 
-from smc_offboard import frames
 from smc_offboard.autopilots.px4_cascade import (
     AttitudeControl,
     RateControl,
     attitude_from_thrust_dir,
 )
-from smc_offboard.disturbances import make_disturbance
-from smc_offboard.params import load_scenario
-from smc_offboard.types import Command
+from smc_offboard.core import frames
+from smc_offboard.core.params import load_scenario
+from smc_offboard.core.types import Command
+from smc_offboard.sim.disturbances import make_disturbance
 
 DT = 0.001
 NAN = math.nan

@@ -19,9 +19,9 @@ from sitl_client import HOVER_THROTTLE, SYSID, Client, attitude_sp, mav, positio
 from smc_sitl.land_detector import LandDetector, LandInputs
 from smc_sitl.personalities.px4 import allocate_airmode_off
 
-from smc_offboard.frames import geodetic_to_ned
-from smc_offboard.params import PARAMS_DIR, load_gains, load_vehicle
-from smc_offboard.types import Command
+from smc_offboard.core.frames import geodetic_to_ned
+from smc_offboard.core.params import PARAMS_DIR, load_gains, load_vehicle
+from smc_offboard.core.types import Command
 
 pytestmark = pytest.mark.loopback
 
@@ -362,7 +362,7 @@ def test_land_detector_in_a_climb_rate_mode_needs_a_descent():
 
 def test_yaw_weight_is_pxs_reduced_attitude():
     from smc_offboard.autopilots.px4_cascade import AttitudeControl
-    from smc_offboard.frames import quat_from_euler
+    from smc_offboard.core.frames import quat_from_euler
 
     g = load_gains("px4_cascade", PARAMS_DIR).attitude
     full, weighted = AttitudeControl(g), AttitudeControl(g, 0.4)
@@ -378,7 +378,7 @@ def test_yaw_weight_is_pxs_reduced_attitude():
     # tilt + yaw, weight ~0: roll-pitch rates are the P of the shortest tilt alone,
     # K 2 sin(a / 2) about z x z_d (a the angle between the body z axes); the full
     # quaternion error mixes the yaw into them
-    from smc_offboard.frames import quat_rotate
+    from smc_offboard.core.frames import quat_rotate
 
     both = quat_from_euler((0.3, 0.0, 1.5))
     zd = quat_rotate(both, (0.0, 0.0, 1.0))

@@ -2,7 +2,7 @@
 2025-05-02 ("ArduCopter V4.7.0-dev (bab1606c)", the firmware of the shared log
 ``arducopter-sitl-smc-offboard-rates-s1``) behind the same plant.
 
-Sources (ArduPilot): ``ArduCopter/mode.h`` (mode numbers, :data:`smc_offboard.flight_modes.
+Sources (ArduPilot): ``ArduCopter/mode.h`` (mode numbers, :data:`smc_offboard.wire.flight_modes.
 ARDUCOPTER`), ``GCS_MAVLink_Copter.cpp`` (``base_mode``: GUIDED_ENABLED while the horizontal
 position controller runs; ``vehicle_system_status``; ``handle_message_set_attitude_target``:
 :func:`smc_sitl.mavlink_link.decode_ardupilot`; ``capabilities``), ``mode_guided.cpp``
@@ -33,12 +33,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from smc_offboard import flight_modes as fm
 from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
 from smc_offboard.autopilots.ardupilot_target import ARMING_DELAY_S
 from smc_offboard.autopilots.px4_cascade import PositionControl
-from smc_offboard.frames import Quat, quat_from_euler
-from smc_offboard.params import (
+from smc_offboard.core.frames import Quat, quat_from_euler
+from smc_offboard.core.params import (
     PARAMS_DIR,
     ArduCopterATCGains,
     ParamError,
@@ -46,7 +45,8 @@ from smc_offboard.params import (
     load,
     px4_param,
 )
-from smc_offboard.types import Command, Vec3, VehicleState
+from smc_offboard.core.types import Command, Vec3, VehicleState
+from smc_offboard.wire import flight_modes as fm
 from smc_sitl import mavlink_link as ml
 from smc_sitl.autopilot import AutoSub, Commander, Event, MainMode, Result, Severity, SystemStatus
 from smc_sitl.clock import Pacer

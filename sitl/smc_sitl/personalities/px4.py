@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from smc_offboard import allocation
-from smc_offboard import flight_modes as fm
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, Vec4
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, Vec4
+from smc_offboard.model import allocation
+from smc_offboard.wire import flight_modes as fm
 from smc_sitl.mission import (
     ACCEPTED,
     FENCE,

@@ -57,7 +57,7 @@ def total_variation_rate(t: np.ndarray, u: np.ndarray) -> float:
 
 def compute_metrics(h: Mapping[str, np.ndarray], scenario: str, controller: str,
                     wall_s: float | None = None) -> dict[str, Any]:
-    """The metrics JSON object of a time history with :mod:`smc_offboard.history` columns."""
+    """The metrics JSON object of a time history with :mod:`smc_offboard.core.history` columns."""
     t = np.asarray(h["t_s"], dtype=float)
     if len(t) < 2:
         raise ValueError("a time history needs at least two samples")

@@ -41,7 +41,7 @@ uses), so it must not be filtered again: a second 20 Hz Butterworth delays it by
 delay sqrt(2) / (2 pi 20 Hz) = 11 ms, and held on the shared log the roll output RATE.ROut is
 then missed by 0.24 rms instead of 0.011.
 
-Frames: the interface is ENU/FLU (:mod:`smc_offboard.frames`); inside, NED/FRD as ArduPilot.
+Frames: the interface is ENU/FLU (:mod:`smc_offboard.core.frames`); inside, NED/FRD as ArduPilot.
 """
 
 from __future__ import annotations
@@ -50,9 +50,8 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from smc_offboard import allocation
 from smc_offboard.autopilots.ardupilot_target import thrust_heading_rotation
-from smc_offboard.frames import (
+from smc_offboard.core.frames import (
     Quat,
     flu_to_frd,
     frd_to_flu,
@@ -66,8 +65,9 @@ from smc_offboard.frames import (
     rotation_vector,
     wrap_pi,
 )
-from smc_offboard.params import ArduCopterATCGains, ArduPilotRatePID, VehicleParams
-from smc_offboard.types import Command, Vec3, VehicleState
+from smc_offboard.core.params import ArduCopterATCGains, ArduPilotRatePID, VehicleParams
+from smc_offboard.core.types import Command, Vec3, VehicleState
+from smc_offboard.model import allocation
 
 #: AC_AttitudeControl.h limits on the angle controller's sqrt-controller acceleration (rad/s^2).
 ACCEL_RP_CONTROLLER_MIN = math.radians(40.0)

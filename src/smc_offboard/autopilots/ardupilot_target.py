@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 
-from smc_offboard.frames import (
+from smc_offboard.core.frames import (
     Quat,
     Vec3,
     quat_conj,

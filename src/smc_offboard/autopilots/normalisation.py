@@ -9,7 +9,7 @@ body axes in [-1, 1] and collective thrust in [0, 1]. Full scale comes from the 
 * yaw        ``tau_z_fs = 2 d Omega_max^2`` (both rotors of one spin direction at full speed).
 
 So ``throttle = T / T_fs`` and ``(roll, pitch, yaw) = tau_frd / fs``, with ``tau_frd`` the FLU
-torque through :func:`smc_offboard.frames.flu_to_frd`. Values are clipped to their ranges; a
+torque through :func:`smc_offboard.core.frames.flu_to_frd`. Values are clipped to their ranges; a
 demand beyond full scale is then shaped by the mixer's saturation like any other.
 """
 
@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from smc_offboard.frames import flu_to_frd, frd_to_flu
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, Vec4
+from smc_offboard.core.frames import flu_to_frd, frd_to_flu
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, Vec4
 
 
 @dataclass(frozen=True, slots=True)

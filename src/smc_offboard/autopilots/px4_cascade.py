@@ -3,7 +3,7 @@
 One implementation for two users: the in-process controller
 :class:`smc_offboard.control.px4_cascade.PX4Cascade` (``smc-sim --controller px4_cascade``), a
 thin wrapper, and the SITL's inner loops (``smc_sitl.flight.FlightControl``), both with the
-gains of ``params/gains/px4_cascade.yaml`` (:class:`~smc_offboard.params.PX4CascadeGains`).
+gains of ``params/gains/px4_cascade.yaml`` (:class:`~smc_offboard.core.params.PX4CascadeGains`).
 
 * :class:`AttitudeControl`: quaternion attitude error -> body-rate setpoint (P, as PX4's
   ``AttitudeControl``; its reduced-attitude yaw de-prioritisation ``MC_YAW_WEIGHT`` when asked
@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from smc_offboard.frames import (
+from smc_offboard.core.frames import (
     Quat,
     quat_conj,
     quat_from_matrix,
@@ -29,8 +29,8 @@ from smc_offboard.frames import (
     quat_normalise,
     quat_rotate,
 )
-from smc_offboard.params import AttitudeGains, PositionGains, VehicleParams
-from smc_offboard.types import Vec3
+from smc_offboard.core.params import AttitudeGains, PositionGains, VehicleParams
+from smc_offboard.core.types import Vec3
 
 
 def _clip(v: float, lim: float) -> float:

@@ -1,5 +1,5 @@
 """Robustness campaigns' simulator: many samples (vehicle, gains, disturbances, control rate)
-of :func:`smc_offboard.sim.simulate` at once.
+of :func:`smc_offboard.sim.loop.simulate` at once.
 
 :func:`run_scalar` is the reference (the scalar simulator, one sample); :func:`run_batch`
 steps every batchable sample together on numpy arrays of shape (N,) and gives the same

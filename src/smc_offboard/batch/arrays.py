@@ -2,7 +2,7 @@
 
 Everything else the batch engine computes calls the scalar code itself with numpy arrays
 (:func:`smc_offboard.model.dynamics.derivatives`, :func:`~smc_offboard.model.integrator.rk4_step`,
-:mod:`smc_offboard.allocation`, :mod:`smc_offboard.control.attitude_solve`). The functions
+:mod:`smc_offboard.model.allocation`, :mod:`smc_offboard.control.attitude_solve`). The functions
 here repeat their scalar originals operation for operation (same order, same rounding), with
 ``np.where`` for the branches, so that each sample's value is the scalar one bit for bit
 (``tests/test_batch.py`` checks each against its original). Only sin, cos, sqrt, fmod, the
@@ -21,9 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard import allocation
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.model import allocation
 from smc_offboard.model.mixer import _MAX_FULL_SCALES, YAW_THRUST_SHARE
-from smc_offboard.params import VehicleParams
 
 Arr = np.ndarray
 Arr4 = tuple[Arr, Arr, Arr, Arr]
@@ -34,9 +34,10 @@ forward: Any = allocation.forward
 
 
 class VehicleArrays:
-    """A :class:`~smc_offboard.params.VehicleParams` per sample: the same attribute names,
+    """A :class:`~smc_offboard.core.params.VehicleParams` per sample: the same attribute names,
     each an array of shape (N,), so scalar code that reads a vehicle's attributes
-    (:mod:`smc_offboard.allocation`, :mod:`smc_offboard.control.attitude_solve`) runs on it."""
+    (:mod:`smc_offboard.model.allocation`, :mod:`smc_offboard.control.attitude_solve`) runs
+    on it."""
 
     def __init__(self, vehicles: Sequence[VehicleParams]) -> None:
         for f in dataclasses.fields(VehicleParams):
@@ -106,14 +107,14 @@ def atan2(y: Arr, x: Arr) -> Arr:
 
 
 def wrap_pi(a: Arr) -> Arr:
-    """:func:`smc_offboard.frames.wrap_pi` elementwise."""
+    """:func:`smc_offboard.core.frames.wrap_pi` elementwise."""
     w = np.fmod(a + math.pi, 2.0 * math.pi)
     w = np.where(w <= 0.0, w + 2.0 * math.pi, w)
     return w - math.pi
 
 
 def rotor_speed_sum(omega_sq: Arr4) -> Arr:
-    """:func:`smc_offboard.allocation.rotor_speed_sum` elementwise."""
+    """:func:`smc_offboard.model.allocation.rotor_speed_sum` elementwise."""
     r1, r2, r3, r4 = (np.where(s > 0.0, np.sqrt(np.maximum(s, 0.0)), 0.0) for s in omega_sq)
     return r2 + r4 - r1 - r3
 

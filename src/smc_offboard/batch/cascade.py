@@ -2,7 +2,7 @@
 
 The same operations in the same order as the scalar PositionControl -> AttitudeControl ->
 RateControl (airborne, ``MC_YAW_WEIGHT`` 1 as ``smc-sim`` flies it), the quaternion algebra
-being :mod:`smc_offboard.frames` itself called with arrays. Two functions are numpy's rather
+being :mod:`smc_offboard.core.frames` itself called with arrays. Two functions are numpy's rather
 than Python's ``math``: ``hypot`` (CPython has its own algorithm) and ``asin`` (for the
 reported pitch reference only); both differ from ``math`` by at most an ulp now and then,
 and the cascade is a smooth law (no switching), so a sample's numbers stay within rounding of
@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard import frames
 from smc_offboard.batch.arrays import Arr, atan2
 from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.setup import SimSetup
-from smc_offboard.params import PX4CascadeGains, VehicleParams
+from smc_offboard.core import frames
+from smc_offboard.core.params import PX4CascadeGains, VehicleParams
 
 _quat_mul: Any = frames.quat_mul
 _quat_conj: Any = frames.quat_conj
@@ -33,7 +33,7 @@ def _clip(v: Arr, lim: Any) -> Arr:
 
 
 def quat_from_euler(phi: Arr, theta: Arr, psi: Arr, sin: Any, cos: Any) -> tuple[Arr, ...]:
-    """:func:`smc_offboard.frames.quat_from_euler` elementwise."""
+    """:func:`smc_offboard.core.frames.quat_from_euler` elementwise."""
     hr, hp, hy = 0.5 * phi, 0.5 * theta, 0.5 * psi
     cr, sr = cos(hr), sin(hr)
     cp, sp = cos(hp), sin(hp)
@@ -43,7 +43,7 @@ def quat_from_euler(phi: Arr, theta: Arr, psi: Arr, sin: Any, cos: Any) -> tuple
 
 
 def quat_from_matrix(m: tuple[tuple[Arr, Arr, Arr], ...]) -> tuple[Arr, ...]:
-    """:func:`smc_offboard.frames.quat_from_matrix` elementwise (Shepperd's four branches)."""
+    """:func:`smc_offboard.core.frames.quat_from_matrix` elementwise (Shepperd's four branches)."""
     (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = m
     tr = m00 + m11 + m22
     s1 = 2.0 * np.sqrt(tr + 1.0)

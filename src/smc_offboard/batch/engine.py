@@ -1,4 +1,4 @@
-"""The batch engine: :func:`smc_offboard.sim.simulate` for N samples at once, one numpy
+"""The batch engine: :func:`smc_offboard.sim.loop.simulate` for N samples at once, one numpy
 operation per quantity for all of them (state arrays of shape (N,)).
 
 Samples are grouped (:class:`Group`) by what their plant loop shares: trajectory, step,
@@ -51,6 +51,13 @@ from smc_offboard.control import attitude_solve
 from smc_offboard.control.filters import CommandFilter, LowPass
 from smc_offboard.control.sliding import PAPER_CONTROLLERS, make_sliding
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
+from smc_offboard.core.params import (
+    PulseDisturbance,
+    PX4CascadeGains,
+    SOSMCHGAGains,
+    VehicleParams,
+    plant_params,
+)
 from smc_offboard.model.dynamics import (
     FIRST_CHANNEL_EQ,
     PlantConstants,
@@ -60,15 +67,8 @@ from smc_offboard.model.dynamics import (
     rotation,
 )
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import (
-    PulseDisturbance,
-    PX4CascadeGains,
-    SOSMCHGAGains,
-    VehicleParams,
-    plant_params,
-)
-from smc_offboard.sim import EULER_RATE_SOURCES, initial_state
-from smc_offboard.trajectories import make_trajectory
+from smc_offboard.sim.loop import EULER_RATE_SOURCES, initial_state
+from smc_offboard.sim.trajectories import make_trajectory
 
 RowHook = Callable[[int, list[Arr]], None]
 #: Samples stepped together at most: numpy's arrays stay in cache (fastest near 2-4 thousand).
@@ -211,7 +211,7 @@ class _Disturbance:
         return out
 
     def value(self, t: float) -> Arr:
-        """:func:`smc_offboard.disturbances.make_disturbance`'s value per sample."""
+        """:func:`smc_offboard.sim.disturbances.make_disturbance`'s value per sample."""
         if self.pulse:
             return np.where((self.start <= t) & (t < self.stop), self.amplitude, 0.0)
         return self.amplitude * np.sin(self.omega * t + self.phase)

@@ -1,5 +1,5 @@
 """One sample of a robustness campaign: its inputs (:class:`SimSetup`, exactly
-:func:`smc_offboard.sim.simulate`'s) and its outcome (:class:`Outcome`), with the reference
+:func:`smc_offboard.sim.loop.simulate`'s) and its outcome (:class:`Outcome`), with the reference
 evaluation :func:`run_scalar` through the scalar simulator.
 
 The outcome's tracking errors are taken on the plant's true state: ``x, y, z`` against the
@@ -22,8 +22,8 @@ import numpy as np
 
 from smc_offboard.analysis.metrics import tracking_errors
 from smc_offboard.conditions import IDEAL, Conditions
-from smc_offboard.params import PositionLoopParams, Scenario, VehicleParams
-from smc_offboard.sim import SimulationDiverged, simulate
+from smc_offboard.core.params import PositionLoopParams, Scenario, VehicleParams
+from smc_offboard.sim.loop import SimulationDiverged, simulate
 
 #: A flight whose position error leaves this radius (m) counts as diverged.
 BOUND_M = 10.0
@@ -33,7 +33,7 @@ AXES = ("x", "y", "z", "phi", "theta", "psi")
 
 @dataclass(frozen=True)
 class SimSetup:
-    """Exactly :func:`smc_offboard.sim.simulate`'s inputs."""
+    """Exactly :func:`smc_offboard.sim.loop.simulate`'s inputs."""
 
     scenario: Scenario
     controller: str
@@ -102,7 +102,7 @@ def outcome_of_history(h: Mapping[str, np.ndarray]) -> Outcome:
 
 
 def run_scalar(setup: SimSetup) -> Outcome:
-    """The reference outcome: :func:`smc_offboard.sim.simulate` on ``setup``."""
+    """The reference outcome: :func:`smc_offboard.sim.loop.simulate` on ``setup``."""
     s = setup
     try:
         r = simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop, s.actuator,

@@ -13,9 +13,9 @@ import json
 from pathlib import Path
 from typing import Any
 
-from smc_offboard import params
-from smc_offboard.bench import json_safe
 from smc_offboard.campaign.spec import Plan, load_plan
+from smc_offboard.core import params
+from smc_offboard.sim.bench import json_safe
 
 
 def run_campaign(spec_path: str | Path, out: Path, workers: int | None = None,

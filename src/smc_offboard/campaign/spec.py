@@ -38,11 +38,11 @@ from typing import Any, Literal, get_args, get_type_hints
 
 import numpy as np
 
-from smc_offboard import params
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
-from smc_offboard.params import ParamError, _build, _convert, _read_yaml, _Where, num
-from smc_offboard.sim import EULER_RATE_SOURCES, decimation_for
+from smc_offboard.core import params
+from smc_offboard.core.params import ParamError, _build, _convert, _read_yaml, _Where, num
+from smc_offboard.sim.loop import EULER_RATE_SOURCES, decimation_for
 
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")
 ROOTS = ("plant", "vehicle", "scenario", "conditions", "gains", "position_loop",

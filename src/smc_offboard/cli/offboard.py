@@ -20,13 +20,13 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, NoReturn
 
-from smc_offboard import link, params
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.analysis.plots import run_figures
 from smc_offboard.cli.sim import package_version
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
-from smc_offboard.history import save_npz
+from smc_offboard.core import params
+from smc_offboard.core.history import save_npz
 from smc_offboard.logs.evaluate import nan_to_none
 from smc_offboard.offboard.commands import CommandRefused
 from smc_offboard.offboard.flight import (
@@ -41,7 +41,8 @@ from smc_offboard.offboard.flight import (
     OffboardFlight,
 )
 from smc_offboard.offboard.outputs import OUTPUT_MODES
-from smc_offboard.sim import EULER_RATE_SOURCES
+from smc_offboard.sim.loop import EULER_RATE_SOURCES
+from smc_offboard.wire import link
 
 AUTOPILOTS = ("px4", "ardupilot")
 PX4_VERSIONS = ("1.13", "1.14", "1.15")

@@ -19,14 +19,15 @@ from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any
 
-from smc_offboard import bench, params
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.analysis.plots import bench_figures, comparison_figures, run_figures
 from smc_offboard.analysis.report import metrics_table
 from smc_offboard.conditions import known_conditions, load_conditions
 from smc_offboard.control import CONTROLLERS, PAPER_CONTROLLERS
-from smc_offboard.history import save_npz
-from smc_offboard.sim import (
+from smc_offboard.core import params
+from smc_offboard.core.history import save_npz
+from smc_offboard.sim import bench
+from smc_offboard.sim.loop import (
     EULER_RATE_SOURCES,
     SimResult,
     SimulationDiverged,

@@ -21,8 +21,8 @@ from collections import deque
 import numpy as np
 
 from smc_offboard.conditions.schema import EstimateConditions
-from smc_offboard.frames import wrap_pi
-from smc_offboard.types import VehicleState
+from smc_offboard.core.frames import wrap_pi
+from smc_offboard.core.types import VehicleState
 
 
 class EstimateModel:

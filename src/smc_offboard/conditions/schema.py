@@ -2,9 +2,10 @@
 does not, as data (conventions: "conditions are data, applied at the edges").
 
 A condition file may start from another with ``base: NAME``: the base file is read first and the
-keys given here replace its keys (mapping by mapping). Every number is checked by the one loader
-(:func:`smc_offboard.params.load`'s rules): a negative sigma or latency, a loss fraction of 1 or
-a mismatch that makes the plant impossible (mass factor <= 0) names the file and the key.
+keys given here replace its keys (mapping by mapping). Every number is checked by the one
+loader (:func:`smc_offboard.core.params.load`'s rules): a negative sigma or latency, a loss
+fraction of 1 or a mismatch that makes the plant impossible (mass factor <= 0) names the file
+and the key.
 All fields default to zero, so ``ideal.yaml`` is the paper's exact, instantaneous world.
 """
 
@@ -15,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from smc_offboard.params import PARAMS_DIR, ParamError, Vec3, _build, _read_yaml, _Where, num
+from smc_offboard.core.params import PARAMS_DIR, ParamError, Vec3, _build, _read_yaml, _Where, num
 
 _ZERO3 = (0.0, 0.0, 0.0)
 

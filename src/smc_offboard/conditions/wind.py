@@ -25,7 +25,7 @@ import math
 import numpy as np
 
 from smc_offboard.conditions.schema import TurbulenceConditions, WindConditions
-from smc_offboard.types import Vec3
+from smc_offboard.core.types import Vec3
 
 FT = 0.3048
 V_MIN_M_S = 1.0

@@ -21,8 +21,8 @@ from smc_offboard.conditions.delay import DelayLine
 from smc_offboard.conditions.estimate import EstimateModel
 from smc_offboard.conditions.schema import Conditions
 from smc_offboard.conditions.wind import Wind
+from smc_offboard.core.params import ParamError, VehicleParams
 from smc_offboard.model.dynamics import PlantInput, State, axis_drag, rotation
-from smc_offboard.params import ParamError, VehicleParams
 
 #: One random stream per source: (seed, SOURCE) seeds numpy's generator.
 SOURCES = {"estimate": 1, "telemetry": 2, "setpoints": 3, "wind": 4}

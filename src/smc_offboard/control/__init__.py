@@ -11,8 +11,8 @@ from __future__ import annotations
 from typing import Any, Protocol
 
 from smc_offboard.control.sliding import PAPER_CONTROLLERS, SlidingModeController, make_sliding
-from smc_offboard.params import PositionLoopParams, VehicleParams
-from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.core.params import PositionLoopParams, VehicleParams
+from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 
 #: Every controller, as named on the command line, in files and in the metrics JSON.
 CONTROLLERS = (*PAPER_CONTROLLERS, "sosmc_hw", "px4_cascade")

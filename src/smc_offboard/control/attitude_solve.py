@@ -14,8 +14,8 @@ already has (``sf, cf, st, ct`` of phi and theta).
 
 from __future__ import annotations
 
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Vec3
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Vec3
 
 Trig = tuple[float, float, float, float]  # sin phi, cos phi, sin theta, cos theta
 

@@ -16,8 +16,8 @@ from __future__ import annotations
 import math
 
 from smc_offboard.control.filters import CommandFilter
-from smc_offboard.params import PositionLoopParams
-from smc_offboard.types import Reference, VehicleState
+from smc_offboard.core.params import PositionLoopParams
+from smc_offboard.core.types import Reference, VehicleState
 
 
 def flat_attitude(ax: float, ay: float, az: float, psi: float, g: float) -> tuple[float, float]:

@@ -1,6 +1,6 @@
 """``px4_cascade`` as a controller: PX4's own loops (:mod:`smc_offboard.autopilots.px4_cascade`,
 the code the SITL's PX4 personality flies) in series at the call rate, fed a
-:class:`~smc_offboard.types.Reference` as a SET_POSITION_TARGET_LOCAL_NED stream feeds PX4.
+:class:`~smc_offboard.core.types.Reference` as a SET_POSITION_TARGET_LOCAL_NED stream feeds PX4.
 """
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from __future__ import annotations
 import math
 
 from smc_offboard.autopilots.px4_cascade import AttitudeControl, PositionControl, RateControl
-from smc_offboard.frames import euler_from_quat, quat_from_euler, wrap_pi
-from smc_offboard.params import PX4CascadeGains, VehicleParams
-from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.core.frames import euler_from_quat, quat_from_euler, wrap_pi
+from smc_offboard.core.params import PX4CascadeGains, VehicleParams
+from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 
 
 class PX4Cascade:

@@ -32,7 +32,6 @@ import math
 from collections.abc import Iterable
 from typing import NamedTuple, TypeVar
 
-from smc_offboard import allocation
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.filters import (
     CommandFilter,
@@ -49,8 +48,8 @@ from smc_offboard.control.surfaces import (
     sgn,
     surface_terms,
 )
-from smc_offboard.frames import wrap_pi
-from smc_offboard.params import (
+from smc_offboard.core.frames import wrap_pi
+from smc_offboard.core.params import (
     FOSMCGains,
     HGAParams,
     PositionLoopParams,
@@ -58,7 +57,8 @@ from smc_offboard.params import (
     SOSMCHGAGains,
     VehicleParams,
 )
-from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4, VehicleState
+from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, Vec4, VehicleState
+from smc_offboard.model import allocation
 
 _T = TypeVar("_T")
 
@@ -68,7 +68,7 @@ PAPER_CONTROLLERS = ("sosmc", "fosmc", "sosmc_hga")
 
 class SlidingLaw(NamedTuple):
     """The constants of :func:`law_step` for one control period (numbers, tuples and
-    attribute holders only, so that :mod:`smc_offboard.sim_compiled` can take it as it is)."""
+    attribute holders only, so that :mod:`smc_offboard.sim.compiled` can take it as it is)."""
 
     linear: tuple[bool, bool, bool, bool]  # per channel: FOSMC's linear surface, else (27)
     c: Vec4  # c of (27), or FOSMC's lambda

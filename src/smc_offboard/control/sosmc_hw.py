@@ -63,7 +63,7 @@ Euler rates: gyro plus a robust exact differentiator of the kinematic disturbanc
        4 (|w| - h^2 k2))) / 2 and z_k+1 = z_k - h k2 sgn(w). Stable for every h (the explicit
        form's chattering grows with h), exact on a noise-free signal once converged. With
        attitude noise eps_f its error is O(sqrt(L eps_f)), against eps_f sqrt 2 / h for the
-       backward difference (``smc_offboard.estimation``) that the paper's laws use.
+       backward difference (``smc_offboard.sim.estimation``) that the paper's laws use.
 
 Delay floor of the near-zero gains (one rule for both regularisations)
   (H12) h* = max(dt, (dt/2 + tau_d) / rho): delta_i >= (c_i h*)^2 and eps_i >= (k1 h*)^2, so
@@ -124,14 +124,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
-from smc_offboard import allocation
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.flatmap import PositionLoop
 from smc_offboard.control.surfaces import SecondOrderSurface
-from smc_offboard.frames import wrap_pi
-from smc_offboard.model import dynamics
-from smc_offboard.params import PositionLoopParams, SOSMCHWGains, VehicleParams
-from smc_offboard.types import Command, ControlStatus, Reference, Vec3, VehicleState
+from smc_offboard.core.frames import wrap_pi
+from smc_offboard.core.params import PositionLoopParams, SOSMCHWGains, VehicleParams
+from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
+from smc_offboard.model import allocation, dynamics
 
 #: Relative floating-point margin kept inside the motor envelope (the mixer's test is exact).
 _INSIDE = 1e-9

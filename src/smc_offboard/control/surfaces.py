@@ -35,7 +35,7 @@ def surface_terms(linear: bool, c: float, delta: float, e: float, e_dot: float) 
     lambda) or ``sigma = e' + c sig(e)`` (27) regularised by ``delta``; ``e''_eq`` holds
     sigma' = 0 (``-c sig'(e) e'``, eqs 34, 41) and ``e'_manifold`` is e' on sigma = 0
     (``-c sig(e)``). :func:`sig_half` and :func:`sig_half_slope` with the power computed once;
-    plain arithmetic, so the compiled loop (:mod:`smc_offboard.sim_compiled`) runs it too."""
+    plain arithmetic, so the compiled loop (:mod:`smc_offboard.sim.compiled`) runs it too."""
     if linear:
         return e_dot + c * e, -c * e_dot, -c * e
     d2 = delta * delta

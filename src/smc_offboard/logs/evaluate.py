@@ -24,7 +24,6 @@ from typing import Any
 import numpy as np
 
 from smc_offboard.analysis.metrics import OUTPUTS, compute_metrics
-from smc_offboard.log_schema import START_PREFIX
 from smc_offboard.logs import formats, segments, tracks
 from smc_offboard.logs.dataflash import NotDataFlash, read_dataflash
 from smc_offboard.logs.progress import Progress
@@ -33,6 +32,7 @@ from smc_offboard.logs.summary import Structure, structure, summarize
 from smc_offboard.logs.tlog_batch import read_tlog_batch
 from smc_offboard.logs.tracks import History, SmcRun, Telemetry
 from smc_offboard.logs.ulog import NotAULog, read_ulog
+from smc_offboard.wire.log_schema import START_PREFIX
 
 NO_OFFBOARD = ("no OFFBOARD segment: tracking metrics need smc-offboard's SMC arrays or "
                "an OFFBOARD / GUIDED segment with position setpoints")

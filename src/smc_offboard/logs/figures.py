@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from smc_offboard.analysis import plots
-from smc_offboard.history import save_npz
+from smc_offboard.core.history import save_npz
 from smc_offboard.logs import quality_figures, tracks
 from smc_offboard.logs.evaluate import Evaluation, result
 from smc_offboard.logs.quality import Quality, analyse

@@ -1,7 +1,7 @@
-""":mod:`smc_offboard.frames` on numpy columns, for logs of 10^5-10^7 samples.
+""":mod:`smc_offboard.core.frames` on numpy columns, for logs of 10^5-10^7 samples.
 
 The maps that are plain permutations and sign changes (world NED <-> ENU, body FRD <-> FLU) and
-the quaternion frame change are :mod:`smc_offboard.frames`' own functions applied to tuples of
+the quaternion frame change are :mod:`smc_offboard.core.frames`' own functions applied to tuples of
 arrays; only what ``frames`` writes with scalar ``math`` (wrapping, normalising, quaternion ->
 Euler) is restated here with numpy, and ``tests/logs/test_frames_np.py`` pins every function to
 its scalar original sample by sample.
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from smc_offboard import frames
+from smc_offboard.core import frames
 
 Cols3 = tuple[np.ndarray, np.ndarray, np.ndarray]
 Cols4 = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]

@@ -21,10 +21,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from smc_offboard.log_schema import PHASES
 from smc_offboard.logs import tracks
 from smc_offboard.logs.reader import MOTOR_COLUMNS, RawLog, Series
 from smc_offboard.logs.segments import Vehicle
+from smc_offboard.wire.log_schema import PHASES
 
 #: Loop -> (axes, unit, whether the axes are angles).
 LOOPS: dict[str, tuple[tuple[str, ...], str, bool]] = {

@@ -1,5 +1,5 @@
 """One pass over a ``.tlog``: message counts, sequence statistics and time series in the paper's
-frames (decoded by :mod:`smc_offboard.link`), plus where and why reading stopped.
+frames (decoded by :mod:`smc_offboard.wire.link`), plus where and why reading stopped.
 
 Times: ``t`` is the tlog timestamp in seconds from the first message; ``boot_s`` is the sender's
 own clock (``time_boot_ms`` / ``time_usec``), used to line telemetry up with the SMC arrays.
@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from smc_offboard import frames, link
-from smc_offboard.log_schema import SMC_FIELDS
+from smc_offboard.core import frames
+from smc_offboard.wire import link
+from smc_offboard.wire.log_schema import SMC_FIELDS
 
 MOTOR_COLUMNS = tuple(f"m{i}" for i in range(1, 9))
 

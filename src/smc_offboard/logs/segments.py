@@ -11,9 +11,9 @@ from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from smc_offboard import flight_modes, link
-from smc_offboard.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 from smc_offboard.logs.reader import Heartbeat, RawLog
+from smc_offboard.wire import flight_modes, link
+from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 
 #: MAV_TYPE values of multicopters (quad, coaxial, hexa, octo, tri, dodeca, deca).
 MULTICOPTER_TYPES = frozenset({2, 3, 13, 14, 15, 29, 35})

@@ -5,15 +5,15 @@ segments in every format.
 A log records the state as samples (PX4 ``vehicle_status``) or as events (ArduPilot MODE, ARM,
 EV); either is held from one record to the next and written out as one HEARTBEAT per second
 plus one at each change, from the vehicle's system/component ids, with PX4's or ArduPilot's
-``custom_mode`` encoding (:mod:`smc_offboard.flight_modes`).
+``custom_mode`` encoding (:mod:`smc_offboard.wire.flight_modes`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from smc_offboard import flight_modes
 from smc_offboard.logs.reader import Heartbeat
+from smc_offboard.wire import flight_modes
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 #: A synthetic HEARTBEAT per second: well inside segments.HEARTBEAT_GAP_S.

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard import flight_modes
 from smc_offboard.logs import segments
 from smc_offboard.logs.reader import RawLog
 from smc_offboard.logs.segments import Span, Vehicle
+from smc_offboard.wire import flight_modes
 
 #: A vehicle clock running this much faster or slower than the log's is worth saying.
 CLOCK_RATIO_TOL = 0.05

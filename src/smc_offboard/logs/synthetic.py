@@ -3,7 +3,7 @@
 :func:`write_flight` writes a ``.tlog`` as smc-offboard would record a flight: the vehicle's
 HEARTBEAT (1 Hz; disarmed, then armed in OFFBOARD or GUIDED over the history, then disarmed),
 its ATTITUDE / ATTITUDE_QUATERNION / LOCAL_POSITION_NED per sample (converted to NED/FRD by
-:mod:`smc_offboard.frames`), and optionally the SMC arrays with their start/end markers and a
+:mod:`smc_offboard.core.frames`), and optionally the SMC arrays with their start/end markers and a
 POSITION_TARGET_LOCAL_NED of the references.
 """
 
@@ -15,8 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from smc_offboard import flight_modes, frames, link
-from smc_offboard.log_schema import ABORT_PREFIX, END_TEXT, PHASES, SMC_FIELDS, START_PREFIX
+from smc_offboard.core import frames
+from smc_offboard.wire import flight_modes, link
+from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, PHASES, SMC_FIELDS, START_PREFIX
 
 MAV_SEVERITY_INFO = 6
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
@@ -60,7 +61,7 @@ def _row(h: Mapping[str, np.ndarray], k: int) -> dict[str, float]:
 
 def write_flight(path: str | Path, h: Mapping[str, np.ndarray],
                  spec: FlightSpec = FlightSpec()) -> int:
-    """Write the flight of history ``h`` (:mod:`smc_offboard.history` columns) to ``path``;
+    """Write the flight of history ``h`` (:mod:`smc_offboard.core.history` columns) to ``path``;
     returns the number of messages written."""
     out = link.TlogWriter(path)
     veh = link.packer(1, 1)

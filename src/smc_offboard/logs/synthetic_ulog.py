@@ -11,7 +11,7 @@ from typing import IO
 
 import numpy as np
 
-from smc_offboard import frames
+from smc_offboard.core import frames
 
 MAGIC = b"ULog\x01\x12\x35"
 SYNC = bytes([0x2F, 0x73, 0x13, 0x20, 0x25, 0x0C, 0xBB, 0x12])

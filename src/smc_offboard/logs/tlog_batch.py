@@ -26,8 +26,6 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard import link
-from smc_offboard.log_schema import SMC_ARRAY_ID, SMC_ARRAY_NAME, SMC_FIELDS
 from smc_offboard.logs import frames_np
 from smc_offboard.logs.reader import (
     _ANCHOR_SAMPLES,
@@ -42,6 +40,8 @@ from smc_offboard.logs.reader import (
     _Clock,
     _StatusTexts,
 )
+from smc_offboard.wire import link
+from smc_offboard.wire.log_schema import SMC_ARRAY_ID, SMC_ARRAY_NAME, SMC_FIELDS
 
 V1, V2 = 0xFE, 0xFD
 _TOKEN = re.compile(r"(\d*)([a-zA-Z?])")

@@ -1,4 +1,4 @@
-"""Time histories with the :data:`smc_offboard.history.COLUMNS` columns, rebuilt from a log.
+"""Time histories with the :data:`smc_offboard.core.history.COLUMNS` columns, rebuilt from a log.
 
 * :func:`smc_history`: the scored phase straight from smc-offboard's SMC arrays (the
   controller's own samples), so that metrics from the log equal the live ones.
@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from smc_offboard.analysis.metrics import wrap_pi
-from smc_offboard.history import COLUMNS
-from smc_offboard.log_schema import PHASES
+from smc_offboard.core.history import COLUMNS
 from smc_offboard.logs.reader import RawLog, Series
 from smc_offboard.logs.segments import Vehicle
+from smc_offboard.wire.log_schema import PHASES
 
 History = dict[str, np.ndarray]
 ANGLES = frozenset({"phi", "theta", "psi", "psi_ref"})

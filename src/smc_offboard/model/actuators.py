@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import math
 
-from smc_offboard import allocation
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Command, Vec4
+from smc_offboard.model import allocation
 from smc_offboard.model.dynamics import PlantInput
 from smc_offboard.model.mixer import mix_finite, require_finite
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Command, Vec4
 
 
 def ideal_input(thrust_n: float, tx: float, ty: float, tz: float, vehicle: VehicleParams,

@@ -23,8 +23,8 @@ import math
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Vec3, VehicleState
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Vec3, VehicleState
 
 State = Sequence[float]
 

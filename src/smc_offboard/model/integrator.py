@@ -3,7 +3,7 @@
 The 12-state plant takes an unrolled path (the same operations as the general one, written
 out: no per-element loop), which is most of a simulator step's cost. Plain arithmetic, so the
 states may also be numpy arrays of shape (N,) (:mod:`smc_offboard.batch`), and ``args`` are
-passed on to ``f`` (so that ``f`` needs no closure: :mod:`smc_offboard.sim_compiled` compiles
+passed on to ``f`` (so that ``f`` needs no closure: :mod:`smc_offboard.sim.compiled` compiles
 this function with a compiled ``f``).
 """
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from smc_offboard import allocation
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Vec4
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Vec4
+from smc_offboard.model import allocation
 
 YAW_THRUST_SHARE = 0.15
 #: Demands beyond this many full scales saturate anyway; clamping them avoids inf * 0.
@@ -64,7 +64,7 @@ def require_finite(thrust_n: float, tx: float, ty: float, tz: float) -> None:
 def mix_finite(thrust_n: float, tx: float, ty: float, tz: float, p: VehicleParams) -> (
         MixerOutput):
     """:func:`mix` of a finite demand (plain arithmetic on ``p``'s fields: the compiled
-    simulator, :mod:`smc_offboard.sim_compiled`, runs it too)."""
+    simulator, :mod:`smc_offboard.sim.compiled`, runs it too)."""
     top = p.omega_max_rad_s * p.omega_max_rad_s
     ideal = allocation.inverse((thrust_n, tx, ty, tz), p)
     if min(ideal) >= 0.0 and max(ideal) <= top:

@@ -32,8 +32,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from smc_offboard import flight_modes as fm
 from smc_offboard.offboard.outputs import IGNORE_YAW_RATE
+from smc_offboard.wire import flight_modes as fm
 
 #: MAVLink common.xml MAV_CMD_NAV_TAKEOFF (param7: altitude; ArduCopter: m above home).
 MAV_CMD_NAV_TAKEOFF = 22

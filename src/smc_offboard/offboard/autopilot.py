@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from smc_offboard import flight_modes as fm
+from smc_offboard.wire import flight_modes as fm
 
 #: FIRMWARE_VERSION_TYPE -> suffix; OFFICIAL (255) has none.
 _TYPES = {0: "dev", 64: "alpha", 128: "beta", 192: "rc", 255: ""}

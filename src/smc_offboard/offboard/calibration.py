@@ -37,9 +37,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from smc_offboard import flight_modes as fm
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Vec3
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Vec3
+from smc_offboard.wire import flight_modes as fm
 
 PX4_PARAMS = ("MPC_THR_HOVER", "MC_ROLLRATE_MAX", "MC_PITCHRATE_MAX", "MC_YAWRATE_MAX",
               "MPC_TILTMAX_AIR", "MPC_THR_MIN", "MPC_THR_MAX", "MC_AIRMODE", "MC_ROLL_P",

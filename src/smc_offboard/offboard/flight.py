@@ -38,22 +38,15 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-from smc_offboard import flight_modes as fm
-from smc_offboard import frames, link
 from smc_offboard.autopilots.ardupilot_target import ArduCopterRateTarget, relaxed_s
 from smc_offboard.autopilots.normalisation import FullScale
 from smc_offboard.control import Controller, SlidingModeController, make_controller
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
-from smc_offboard.estimation import EulerRateDifferentiator
-from smc_offboard.history import Recorder
-from smc_offboard.log_schema import (
-    ABORT_PREFIX,
-    END_TEXT,
-    PHASE_BEFORE_TAKEOFF,
-    PHASES,
-    START_PREFIX,
-)
+from smc_offboard.core import frames
+from smc_offboard.core.history import Recorder
+from smc_offboard.core.params import PositionLoopParams, Scenario, VehicleParams
+from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
 from smc_offboard.offboard.ardupilot_actions import (
     MAV_CMD_NAV_TAKEOFF,
     NavTakeoff,
@@ -94,10 +87,18 @@ from smc_offboard.offboard.parameters import RETRIES as PARAM_RETRIES
 from smc_offboard.offboard.parameters import TIMEOUT_S as PARAM_TIMEOUT_S
 from smc_offboard.offboard.parameters import ParamClient
 from smc_offboard.offboard.telemetry import TelemetryTracker, TruthTracker
-from smc_offboard.params import PositionLoopParams, Scenario, VehicleParams
-from smc_offboard.sim import initial_state
-from smc_offboard.trajectories import TrajectoryFn, make_trajectory, transition
-from smc_offboard.types import Command, ControlStatus, Reference, Vec3, VehicleState
+from smc_offboard.sim.estimation import EulerRateDifferentiator
+from smc_offboard.sim.loop import initial_state
+from smc_offboard.sim.trajectories import TrajectoryFn, make_trajectory, transition
+from smc_offboard.wire import flight_modes as fm
+from smc_offboard.wire import link
+from smc_offboard.wire.log_schema import (
+    ABORT_PREFIX,
+    END_TEXT,
+    PHASE_BEFORE_TAKEOFF,
+    PHASES,
+    START_PREFIX,
+)
 
 #: In lockstep the simulator's clock stands still while it waits for a setpoint, so a peer
 #: starved of CPU costs wall time, not safety: telemetry counts as lost only after this long

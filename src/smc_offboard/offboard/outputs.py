@@ -23,11 +23,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from smc_offboard import frames
 from smc_offboard.autopilots.normalisation import FullScale, normalise
 from smc_offboard.control import attitude_solve
+from smc_offboard.core import frames
+from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, Vec4
 from smc_offboard.offboard.calibration import limit_tilt
-from smc_offboard.types import Command, ControlStatus, Reference, Vec3, Vec4
 
 OUTPUT_MODES = ("actuator", "rates", "attitude", "position")
 

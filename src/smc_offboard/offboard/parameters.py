@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
 
-from smc_offboard import link
+from smc_offboard.wire import link
 
 TIMEOUT_S = 0.5
 RETRIES = 3

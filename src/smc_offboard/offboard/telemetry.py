@@ -1,7 +1,7 @@
 """Vehicle state from telemetry, with freshness and message-loss accounting (no I/O).
 
 Attitude comes from ATTITUDE or ATTITUDE_QUATERNION, position and velocity from
-LOCAL_POSITION_NED, already converted to the paper's frames by :mod:`smc_offboard.link`.
+LOCAL_POSITION_NED, already converted to the paper's frames by :mod:`smc_offboard.wire.link`.
 A control step is due when both have been updated since the last step (so that in lockstep the
 controller sees the state of one instant); a state older than ``stale_after_s`` of wall time, or
 non-finite, never reaches the control law.
@@ -16,8 +16,8 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
-from smc_offboard.frames import wrap_pi
-from smc_offboard.types import Vec3, VehicleState
+from smc_offboard.core.frames import wrap_pi
+from smc_offboard.core.types import Vec3, VehicleState
 
 
 @dataclass

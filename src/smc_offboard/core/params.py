@@ -21,7 +21,7 @@ import yaml
 T = TypeVar("T")
 
 #: Root of the shipped parameter files (repo checkout or installed data files).
-PARAMS_DIR = Path(__file__).resolve().parents[2] / "params"
+PARAMS_DIR = Path(__file__).resolve().parents[3] / "params"
 
 
 class ParamError(ValueError):

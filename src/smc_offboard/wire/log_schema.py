@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-from smc_offboard.history import COMMAND_COLUMNS, INTERNAL_COLUMNS
+from smc_offboard.core.history import COMMAND_COLUMNS, INTERNAL_COLUMNS
 
 SMC_ARRAY_NAME = "SMC"
 SMC_ARRAY_ID = 1

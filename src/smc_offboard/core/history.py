@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard.types import CHANNELS
+from smc_offboard.core.types import CHANNELS
 
 STATE_COLUMNS = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
 REFERENCE_COLUMNS = ("x_ref", "y_ref", "z_ref", "psi_ref", "phi_ref", "theta_ref")

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 
-from smc_offboard.params import VehicleParams
-from smc_offboard.types import Vec4
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Vec4
 
 
 def allocation_matrix(p: VehicleParams) -> list[list[float]]:

@@ -1,9 +1,9 @@
-"""The closed loop of :func:`smc_offboard.sim.simulate`, compiled by numba, where it can be.
+"""The closed loop of :func:`smc_offboard.sim.loop.simulate`, compiled by numba, where it can be.
 
 The paper's laws: ``sosmc``, ``fosmc`` or ``sosmc_hga``, with either actuator (ideal, or the
 mixer with motor lag), ``measured`` or ``rebuilt`` Euler rates, conditions that change only the
 plant (no estimate error, instant links, no wind or other extra terms). Everything else runs
-in :func:`~smc_offboard.sim.simulate`'s Python loop.
+in :func:`~smc_offboard.sim.loop.simulate`'s Python loop.
 
 Nothing here restates an equation: numba compiles the very functions the Python loop calls
 (the plant :func:`~smc_offboard.model.dynamics.derivatives`, the RK4 step, the control law
@@ -35,15 +35,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from smc_offboard import allocation, frames
 from smc_offboard.control import attitude_solve, filters, flatmap, sliding, surfaces
 from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
-from smc_offboard.model import actuators, dynamics, integrator, mixer
+from smc_offboard.core import frames
+from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.model import actuators, allocation, dynamics, integrator, mixer
 from smc_offboard.model.actuators import IdealActuator, MotorActuator, ideal_input, motor_input
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, euler_rates
 from smc_offboard.model.integrator import rk4_step12
-from smc_offboard.trajectories import TrajectoryFn
-from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.sim.trajectories import TrajectoryFn
 
 #: The modules the loop draws from: numba may compile every function in them (where the loop
 #: calls it), and their sources key the cache.
@@ -58,7 +58,7 @@ DONE, BAD_COMMAND, BAD_STATE = 0, 1, 2
 
 
 class _Vehicle(NamedTuple):
-    """The fields of :class:`~smc_offboard.params.VehicleParams` that the loop reads."""
+    """The fields of :class:`~smc_offboard.core.params.VehicleParams` that the loop reads."""
 
     mass_kg: float
     gravity_m_s2: float
@@ -74,7 +74,7 @@ class _Vehicle(NamedTuple):
 
 
 class _Loop(NamedTuple):
-    """The fields of :class:`~smc_offboard.params.PositionLoopParams` that the loop reads."""
+    """The fields of :class:`~smc_offboard.core.params.PositionLoopParams` that the loop reads."""
 
     kp_xy_1_s2: float
     kd_xy_1_s: float
@@ -275,7 +275,7 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         disturbed: tuple[int, ...], consts: PlantConstants, law: SlidingLaw,
         act: IdealActuator | MotorActuator,
         progress: Callable[[float], None] | None = None) -> Outcome:
-    """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.simulate` records them.
+    """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.loop.simulate` records them.
 
     ``law`` is the controller's :class:`SlidingLaw` for the control period ``h * decimation``,
     ``act`` the actuator as reset for the flight (its vehicles, its rotors' state).

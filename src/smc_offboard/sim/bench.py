@@ -1,6 +1,6 @@
 """``smc-sim bench``: every scenario x controller x condition, several seeds per noisy cell.
 
-A run is one :func:`smc_offboard.sim.simulate` call; its record is the metrics object plus the
+A run is one :func:`smc_offboard.sim.loop.simulate` call; its record is the metrics object plus the
 95th percentile of |e| per output and the command power above 20 Hz (Welch PSD of the commands,
 :mod:`smc_offboard.analysis.spectra`), on the plant's true state. A cell aggregates its seeds
 (mean, and min..max of the position RMSE). The same seeds are used for every controller of a
@@ -23,12 +23,12 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard import params
 from smc_offboard.analysis.metrics import OUTPUTS, compute_metrics, tracking_errors
 from smc_offboard.analysis.spectra import CHATTER_BAND_HZ, band_power, welch_psd
 from smc_offboard.conditions import load_conditions
-from smc_offboard.history import COMMAND_COLUMNS
-from smc_offboard.sim import SimulationDiverged, decimation_for, simulate
+from smc_offboard.core import params
+from smc_offboard.core.history import COMMAND_COLUMNS
+from smc_offboard.sim.loop import SimulationDiverged, decimation_for, simulate
 
 BASELINE = "px4_cascade"
 

@@ -8,8 +8,8 @@ simulator and the offboard process use this same estimator, so their results can
 
 from __future__ import annotations
 
-from smc_offboard.frames import wrap_pi
-from smc_offboard.types import Vec3
+from smc_offboard.core.frames import wrap_pi
+from smc_offboard.core.types import Vec3
 
 
 class EulerRateDifferentiator:

@@ -6,7 +6,7 @@
 * :class:`TlogWriter` writes a MAVProxy-compatible ``.tlog`` (8-byte big-endian microseconds
   since the Unix epoch, then the raw frame), flushed by its owner once per loop iteration.
 * The codec functions translate messages to and from the paper's frames through
-  :mod:`smc_offboard.frames` and are pure (no sockets): they are tested without a link.
+  :mod:`smc_offboard.core.frames` and are pure (no sockets): they are tested without a link.
 """
 
 from __future__ import annotations
@@ -25,9 +25,9 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-from smc_offboard import frames  # noqa: E402
-from smc_offboard.log_schema import SMC_ARRAY_ID, SMC_ARRAY_NAME, SMC_FIELDS  # noqa: E402
-from smc_offboard.types import Vec3  # noqa: E402
+from smc_offboard.core import frames  # noqa: E402
+from smc_offboard.core.types import Vec3  # noqa: E402
+from smc_offboard.wire.log_schema import SMC_ARRAY_ID, SMC_ARRAY_NAME, SMC_FIELDS  # noqa: E402
 
 Message = Any  # a pymavlink MAVLink_message (pymavlink ships no type information)
 MAVLink = Any  # a pymavlink MAVLink encoder/decoder

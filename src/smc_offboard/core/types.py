@@ -1,10 +1,10 @@
 """Typed value objects passed between trajectories, controllers, plant adapters and logs.
 
 Named tuples (immutable; ``._replace`` for a changed copy): the simulator builds several per
-step, and numba takes and builds them in the compiled loop (:mod:`smc_offboard.sim_compiled`).
+step, and numba takes and builds them in the compiled loop (:mod:`smc_offboard.sim.compiled`).
 
 All of them are in the paper's frames: ENU world, FLU body, ZYX Euler angles (phi, theta, psi),
-SI units. MAVLink's NED/FRD appears only in :mod:`smc_offboard.frames` and the link adapters.
+SI units. MAVLink's NED/FRD appears only in :mod:`smc_offboard.core.frames` and the link adapters.
 """
 
 from __future__ import annotations

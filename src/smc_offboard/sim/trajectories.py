@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from smc_offboard.params import HelixTrajectory, HoverTrajectory, Trajectory, VivianiTrajectory
-from smc_offboard.types import Reference
+from smc_offboard.core.params import HelixTrajectory, HoverTrajectory, Trajectory, VivianiTrajectory
+from smc_offboard.core.types import Reference
 
 TrajectoryFn = Callable[[float], Reference]
 

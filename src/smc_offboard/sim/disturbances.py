@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 
+from smc_offboard.core.params import Disturbance, PulseDisturbance
 from smc_offboard.model.dynamics import FIRST_CHANNEL_EQ
-from smc_offboard.params import Disturbance, PulseDisturbance
 
 DisturbanceFn = Callable[[float], tuple[float, ...] | None]
 

@@ -3,7 +3,7 @@
 The control is evaluated once per step of ``scenario.ts_s`` (or every ``decimation`` steps)
 and held over it; the plant integrates with RK4 at ``ts_s``; disturbances are evaluated at the
 RK4 stage times. Where numba is installed and the setting allows, the same loop runs compiled
-(:mod:`smc_offboard.sim_compiled`), with the same history bit for bit.
+(:mod:`smc_offboard.sim.compiled`), with the same history bit for bit.
 """
 
 from __future__ import annotations
@@ -17,12 +17,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from smc_offboard import sim_compiled
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
 from smc_offboard.control import SlidingModeController, make_controller
-from smc_offboard.disturbances import disturbed_states, make_disturbance
-from smc_offboard.estimation import EulerRateDifferentiator
-from smc_offboard.history import COLUMNS, Recorder
+from smc_offboard.core.history import COLUMNS, Recorder
+from smc_offboard.core.params import (
+    ParamError,
+    PositionLoopParams,
+    Scenario,
+    VehicleParams,
+    plant_params,
+)
+from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 from smc_offboard.model.actuators import Actuator, make_actuator
 from smc_offboard.model.dynamics import (
     PlantConstants,
@@ -34,15 +39,10 @@ from smc_offboard.model.dynamics import (
 )
 from smc_offboard.model.dynamics import euler_rates as euler_rates_of
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.params import (
-    ParamError,
-    PositionLoopParams,
-    Scenario,
-    VehicleParams,
-    plant_params,
-)
-from smc_offboard.trajectories import make_trajectory
-from smc_offboard.types import Command, ControlStatus, Reference, VehicleState
+from smc_offboard.sim import compiled as sim_compiled
+from smc_offboard.sim.disturbances import disturbed_states, make_disturbance
+from smc_offboard.sim.estimation import EulerRateDifferentiator
+from smc_offboard.sim.trajectories import make_trajectory
 
 
 class SimulationDiverged(RuntimeError):
@@ -106,7 +106,7 @@ def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: Act
                        disturbed: tuple[int, ...], consts: PlantConstants,
                        progress: Callable[[float], None] | None, started: float,
                        real: Realisation, conditions: Conditions) -> SimResult:
-    """:func:`simulate`'s loop by :func:`smc_offboard.sim_compiled.run`, its result alike."""
+    """:func:`simulate`'s loop by :func:`smc_offboard.sim.compiled.run`, its result alike."""
     period = h * decimation
     out = sim_compiled.run(x0, n, h, decimation, measured, traj, dist, disturbed, consts,
                            ctrl.law_for(period), act, progress)
@@ -153,7 +153,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
     one (``px4_cascade``) runs at the control rate on the estimate and receives the reference
     over the setpoint link. The history (and every metric) holds the plant's true state.
 
-    ``compiled``: run the loop compiled by numba (:mod:`smc_offboard.sim_compiled`: the same
+    ``compiled``: run the loop compiled by numba (:mod:`smc_offboard.sim.compiled`: the same
     functions, the same history bit for bit) where it applies; None (default) does so when
     numba is installed (and warns and runs the Python loop if numba cannot compile it), True
     requires it, False keeps the Python loop.
