@@ -1,4 +1,4 @@
-"""Markdown tables of metrics objects (the README's reproduction table, ``compare`` outputs)."""
+"""Markdown tables of metrics objects (docs/results.md's reproduction tables, compare)."""
 
 from __future__ import annotations
 

@@ -127,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(cmp_)
     tab = sub.add_parser("table", help="metrics table for scenarios x controllers",
                          description="Scenarios x controllers: table.md and metrics.json (the "
-                                     "README's reproduction tables).", epilog=EPILOG)
+                                     "reproduction tables of docs/results.md).", epilog=EPILOG)
     tab.add_argument("--scenarios", nargs="+", default=["s1", "s2", "s3"])
     tab.add_argument("--controllers", nargs="+", choices=CONTROLLERS,
                      default=list(PAPER_CONTROLLERS), help="(default: the paper's three)")
