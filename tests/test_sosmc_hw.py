@@ -21,13 +21,10 @@ from numpy.testing import assert_allclose
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.control import make_controller
 from smc_offboard.control.flatmap import flat_attitude
-from smc_offboard.control.sosmc_hw import (
-    HardwareSOSMC,
-    RobustDifferentiator,
-    SuperTwisting,
-    TranslationObserver,
-    limit_command,
-)
+from smc_offboard.control.observers import RobustDifferentiator, TranslationObserver
+from smc_offboard.control.saturation import limit_command
+from smc_offboard.control.sosmc_hw import HardwareSOSMC
+from smc_offboard.control.super_twisting import SuperTwisting
 from smc_offboard.core import params
 from smc_offboard.core.types import Reference, VehicleState
 from smc_offboard.model import allocation

@@ -126,204 +126,16 @@ import math
 
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.flatmap import PositionLoop
+from smc_offboard.control.observers import RobustDifferentiator, TranslationObserver
+from smc_offboard.control.saturation import clamp, limit_command
+from smc_offboard.control.super_twisting import SuperTwisting
 from smc_offboard.control.surfaces import SecondOrderSurface
 from smc_offboard.core.frames import wrap_pi
 from smc_offboard.core.params import PositionLoopParams, SOSMCHWGains, VehicleParams
 from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
 from smc_offboard.model import allocation, dynamics
 
-#: Relative floating-point margin kept inside the motor envelope (the mixer's test is exact).
-_INSIDE = 1e-9
 
-
-def _clamp(v: float, lo: float, hi: float) -> float:
-    return lo if v < lo else hi if v > hi else v
-
-
-def _sig(x: float, eps: float) -> float:
-    """|x|^1/2 sgn x, regularised as x (x^2 + eps^2)^(-1/4) (exact for eps = 0)."""
-    return x * (x * x + eps * eps) ** -0.25 if (x != 0.0 or eps != 0.0) else 0.0
-
-
-def _sgn(x: float, eps: float) -> float:
-    """sgn x, regularised as x (x^2 + eps^2)^(-1/2) (exact for eps = 0, sgn 0 = 0)."""
-    if eps == 0.0:
-        return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-    return x / math.sqrt(x * x + eps * eps)
-
-
-# ------------------------------------------------------------------------------------------
-# Robust exact differentiator with a known input (Levant 1998), implicit Euler
-# ------------------------------------------------------------------------------------------
-class RobustDifferentiator:
-    """Estimate f' from samples of f, where f' = u + delta with u known and |delta'| <= L.
-
-    Levant's first-order robust exact differentiator (RED) on the residual ``e = x - f``
-    (eq H9) with Levant's gains (H10), discretised by implicit Euler, solved in closed form
-    (H11): stable for any step, exact (e = 0, z = delta) once converged without noise.
-    ``periodic`` wraps the residual to (-pi, pi] (yaw).
-    """
-
-    def __init__(self, lipschitz: float, lam1: float = 1.5, lam0: float = 1.1,
-                 periodic: bool = False) -> None:
-        self.k1 = lam1 * math.sqrt(lipschitz)
-        self.k2 = lam0 * lipschitz
-        self.periodic = periodic
-        self.reset()
-
-    def reset(self) -> None:
-        self._x: float | None = None
-        self.z = 0.0
-        self._u = 0.0
-
-    def update(self, f: float, u: float, dt: float) -> float:
-        """One sample of f and of the known part u of f'; returns the estimate u + z of f'."""
-        if self._x is None or not dt > 0.0:
-            self._x, self._u = f, u
-            return u + self.z
-        w = self._x + dt * (0.5 * (self._u + u) + self.z) - f
-        if self.periodic:
-            w = wrap_pi(w)
-        band = dt * dt * self.k2
-        if abs(w) <= band:  # the set-valued sgn at e = 0: exact sliding
-            e = 0.0
-            self.z -= w / dt
-        else:
-            s = 1.0 if w > 0.0 else -1.0
-            hk1 = dt * self.k1
-            r = 0.5 * (-hk1 + math.sqrt(hk1 * hk1 + 4.0 * (abs(w) - band)))
-            e = s * r * r
-            self.z -= dt * self.k2 * s
-        self._x = f + e
-        self._u = u
-        return u + self.z
-
-
-# ------------------------------------------------------------------------------------------
-# Translational observer: position, velocity and an acceleration disturbance per axis
-# ------------------------------------------------------------------------------------------
-#: Bound on the observed bias of the measured velocity (H15b): EKF2 on PX4 SIH 0.1-0.4 m/s.
-VEL_BIAS_MAX_M_S = 2.0
-
-
-class TranslationObserver:
-    """p' = v, v' = a + d, d' = 0 per ENU axis, with the known acceleration ``a`` of the last
-    command; corrected by the measured position and velocity (eqs H13-H15).
-
-    The velocity and the disturbance come from the measured velocity through a double pole at
-    ``exp(-w_v dt)``, the position from the measured position through ``1 - exp(-w_p dt)``:
-    at any step the error dynamics are those poles (stable for every dt > 0). With
-    ``vel_bias_bw_rad_s`` = w_b > 0 the measured velocity's slow bias ``b`` is a state too
-    (H15b), so that below ~w_b the velocity is the estimated position's derivative.
-    """
-
-    def __init__(self, pos_bw_rad_s: float, vel_bw_rad_s: Vec3, dist_max_m_s2: float,
-                 vel_bias_bw_rad_s: float = 0.0) -> None:
-        self.pos_bw, self.vel_bw, self.dist_max = pos_bw_rad_s, vel_bw_rad_s, dist_max_m_s2
-        self.bias_gain = vel_bias_bw_rad_s**2  # k_b of H15b (1/s^2)
-        self._dt = -1.0
-        self._k: tuple[tuple[float, float, float], ...] = ()
-        self.reset()
-
-    def reset(self) -> None:
-        self.p: list[float] | None = None
-        self.v = [0.0, 0.0, 0.0]
-        self.d = [0.0, 0.0, 0.0]
-        self.b = [0.0, 0.0, 0.0]  # slow bias of the measured velocity (H15b)
-
-    def _gains(self, dt: float) -> tuple[tuple[float, float, float], ...]:
-        """Per axis (k_p, k_v, k_d) of eqs H14-H15 for this step."""
-        if dt != self._dt:
-            kp = 1.0 - math.exp(-self.pos_bw * dt)
-            pv = [math.exp(-w * dt) for w in self.vel_bw]
-            self._k = tuple((kp, 1.0 - q * q, (1.0 - q) ** 2 / dt) for q in pv)
-            self._dt = dt
-        return self._k
-
-    def update(self, pos: Vec3, vel: Vec3, acc: Vec3, dt: float) -> tuple[Vec3, Vec3]:
-        """One measurement; ``acc`` is the known acceleration held since the last one."""
-        if self.p is None or not dt > 0.0:
-            self.p, self.v = list(pos), list(vel)
-            return pos, vel
-        gains = self._gains(dt)
-        kb = self.bias_gain * dt
-        for i in range(3):
-            kp, kv, kd = gains[i]
-            a = acc[i] + self.d[i]
-            p_pred = self.p[i] + dt * self.v[i] + 0.5 * dt * dt * a
-            v_pred = self.v[i] + dt * a
-            innov = vel[i] - self.b[i] - v_pred
-            self.v[i] = v_pred + kv * innov
-            self.d[i] = _clamp(self.d[i] + kd * innov, -self.dist_max, self.dist_max)
-            self.p[i] = p_pred + kp * (pos[i] - p_pred)
-            if kb:
-                self.b[i] = _clamp(self.b[i] - kb * (pos[i] - p_pred), -VEL_BIAS_MAX_M_S,
-                                   VEL_BIAS_MAX_M_S)
-        p, v = self.p, self.v
-        return (p[0], p[1], p[2]), (v[0], v[1], v[2])
-
-
-# ------------------------------------------------------------------------------------------
-# Super-twisting reaching law with a boundary layer and conditional integration
-# ------------------------------------------------------------------------------------------
-class SuperTwisting:
-    """u = -k1 sig(sigma) + v, v' = -k2 sgn(sigma), |v| <= v_max (eqs H4-H6)."""
-
-    def __init__(self, lipschitz: float, k1_factor: float, k2_factor: float, layer: float,
-                 v_max: float) -> None:
-        self.k1 = k1_factor * math.sqrt(lipschitz)
-        self.k2 = k2_factor * lipschitz
-        self.layer = layer
-        self.v_max = v_max
-        self.v = 0.0
-
-    def reset(self) -> None:
-        self.v = 0.0
-
-    def layer_for(self, dt: float) -> float:
-        """eps >= (k1 dt)^2: the linear gain k1 / sqrt(eps) inside the layer stays <= 1/dt."""
-        return max(self.layer, (self.k1 * dt) ** 2)
-
-    def control(self, sigma: float, eps: float) -> float:
-        return -self.k1 * _sig(sigma, eps) + self.v
-
-    def integrate(self, sigma: float, eps: float, dt: float, blocked: float) -> None:
-        """v += -k2 sgn(sigma) dt unless the step pushes further into a limit: ``blocked`` is
-        +1 (output at its upper limit), -1 (lower) or 0."""
-        if self.k1 * abs(_sig(sigma, eps)) > self.v_max:
-            return  # reaching: the proportional term alone exceeds any disturbance v may hold
-        dv = -self.k2 * _sgn(sigma, eps) * dt
-        if dv * blocked > 0.0:
-            return
-        self.v = _clamp(self.v + dv, -self.v_max, self.v_max)
-
-
-# ------------------------------------------------------------------------------------------
-# Actuator envelope of the "+" mixer
-# ------------------------------------------------------------------------------------------
-def limit_command(thrust_n: float, tau: Vec3, p: VehicleParams, yaw_reserve: float) -> Command:
-    """The command nearest to (T, tau) inside 0 <= Omega_i^2 <= Omega_max^2, axis by axis:
-    T as given (the caller keeps it in [0, T_max]), roll and pitch each within (1 - yaw_reserve)
-    of the room left at that T, yaw within what remains (eqs H7-H8)."""
-    b, d, arm = p.thrust_coeff_n_s2, p.drag_coeff_nm_s2, p.arm_length_m
-    top = p.omega_max_rad_s * p.omega_max_rad_s
-    margin = _INSIDE * top
-    ct = thrust_n / (4.0 * b)
-    room = max(min(ct, top - ct) - margin, 0.0)
-    cr = 1.0 / (2.0 * b * arm)
-    lim_rp = (1.0 - yaw_reserve) * room / cr
-    tx = _clamp(tau[0], -lim_rp, lim_rp)
-    ty = _clamp(tau[1], -lim_rp, lim_rp)
-    a, q = abs(tx) * cr, abs(ty) * cr
-    lo = max(a + ct - top, q - ct) + margin
-    hi = min(ct - a, top - ct - q) - margin
-    cz = _clamp(tau[2] / (4.0 * d), min(lo, 0.0), max(hi, 0.0))
-    return Command(thrust_n, (tx, ty, 4.0 * d * cz))
-
-
-# ------------------------------------------------------------------------------------------
-# The controller
-# ------------------------------------------------------------------------------------------
 class HardwareSOSMC:
     """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside."""
 
@@ -371,7 +183,7 @@ class HardwareSOSMC:
         self._acc: Vec3 = (0.0, 0.0, 0.0)  # known acceleration of the command held
         self._wg = 0.0
         v = self.vehicle
-        self._last = Command(_clamp(v.mass_kg * v.gravity_m_s2, *self.thrust_range),
+        self._last = Command(clamp(v.mass_kg * v.gravity_m_s2, *self.thrust_range),
                              (0.0, 0.0, 0.0))
         #: channels whose command was limited at the last update (z, phi, theta, psi)
         self.limited: tuple[bool, bool, bool, bool] = (False, False, False, False)
@@ -417,44 +229,17 @@ class HardwareSOSMC:
     # ------------------------------------------------------------------------------ update
     def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
             Command, ControlStatus]:
-        v, g = self.vehicle, self.gains
+        v = self.vehicle
         if not (dt > 0.0 and math.isfinite(dt) and all(map(math.isfinite, (
                 *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s)))):
             return self._hold(r)  # the wrapper should reject these; never let one in
         if dt != self._dt:
-            h = self.linear_horizon(dt)
-            self._active = tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
-                                 zip(self.surfaces, (math.inf, *self._slope_max), strict=True))
-            self._eps = tuple(sta.layer_for(h) for sta in self.sta)  # type: ignore[assignment]
-            self._dt = dt
-        # translation: observed position and velocity, disturbance fed forward (H13-H16)
-        pos, vel = self.observer.update(s.pos_enu_m, s.vel_enu_m_s, self._acc, dt)
+            self._retune(dt)
+        pos, vel, drag, dist, refs = self._translation(s, r, dt)
+        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = refs
         phi, th, psi = s.euler_rad
-        drag = self._drag_acc(vel, s.euler_rad) if self._drag else (0.0, 0.0, 0.0)
-        ff = g.dist_feedforward
-        d_obs = self.observer.d
-        dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1],
-                ff[2] * d_obs[2] + drag[2])
-        acc_ref = r.acc_enu_m_s2
-        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - dist[0], acc_ref[1] - dist[1], acc_ref[2]))
-        if self._fresh:  # bumpless start: the attitude references leave from the attitude
-            self.loop.phi_filter.reset(phi)
-            self.loop.theta_filter.reset(th)
-            self._fresh = False
-        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self.loop.update(
-            s._replace(pos_enu_m=pos, vel_enu_m_s=vel), r_xy, dt)
-        P, Q, R = s.rates_flu_rad_s
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(th), math.cos(th)
-        ct = math.copysign(max(abs(ct), 1e-6), ct)
-        tt = st / ct
-        qs_rc = Q * sf + R * cf
-        qc_rs = Q * cf - R * sf
-        # Euler rates: W omega from the gyro plus the observed kinematic disturbance (H9-H11)
-        w_omega = (P + qs_rc * tt, qc_rs, qs_rc / ct)
-        phi_d, th_d, psi_d = (o.update(a, u, dt) for o, a, u in
-                              zip(self.observers, s.euler_rad, w_omega, strict=True))
-
+        trig, tt, euler_d = self._euler_rates(s, dt)
+        phi_d, th_d, psi_d = euler_d
         e = (pos[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
         ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,
               psi_d - r.yaw_rate_rad_s)
@@ -466,27 +251,88 @@ class HardwareSOSMC:
             usw[i] = self.sta[i].control(sigma[i], self._eps[i])  # (H4)
 
         # altitude (H3): T = m (g + z''_ref + u_eq + u_sta) / (c_phi c_theta), in its range
-        cc = max(cf * ct, self.min_tilt_cos)
-        acc_z = acc_ref[2] - dist[2] + ueq[0] + usw[0]
+        cc = max(trig[1] * trig[3], self.min_tilt_cos)
+        acc_z = r.acc_enu_m_s2[2] - dist[2] + ueq[0] + usw[0]
         t_lo, t_hi = self.thrust_range
         thrust_des = v.mass_kg * (v.gravity_m_s2 + acc_z) / cc
-        thrust = _clamp(thrust_des, t_lo, t_hi)
+        thrust = clamp(thrust_des, t_lo, t_hi)
 
         # attitude (H3): desired Euler accelerations -> omega' -> tau (errata: joint solve)
-        a_phi = phr_dd + ueq[1] + usw[1]
-        a_th = thr_dd + ueq[2] + usw[2]
-        a_psi = r.yaw_acc_rad_s2 + ueq[3] + usw[3]
-        trig = (sf, cf, st, ct)
-        rates = (P, Q, R)
-        (b0, b1, _), omega_dot = attitude_solve.body_acceleration(
-            trig, rates, (phi_d, th_d, psi_d), (a_phi, a_th, a_psi))
+        demand = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
+                  r.yaw_acc_rad_s2 + ueq[3] + usw[3])
+        limited = self._torque_command(thrust, trig, s.rates_flu_rad_s, euler_d, demand)
+        if limited is None:
+            return self._hold(r)
+        cmd, tau_dem = limited
+        self._anti_windup(thrust_des, cmd, tau_dem, trig, tt, demand, sigma, dt)
+        rates_des = self._rate_output(trig, e, phr_d, thr_d, r)
+        self._acc = self._acceleration(cmd, trig, psi, drag)
+        self._wg = allocation.rotor_speed_sum(allocation.inverse(
+            (cmd.thrust_n, *cmd.torque_flu_nm), v))
+        status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
+                               (phr, thr, r.yaw_rad), rates_des)
+        self._last = cmd
+        return cmd, status
+
+    def _retune(self, dt: float) -> None:
+        """The surfaces and boundary layers for a new control period (H12, H19)."""
+        h = self.linear_horizon(dt)
+        self._active = tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
+                             zip(self.surfaces, (math.inf, *self._slope_max), strict=True))
+        self._eps = tuple(sta.layer_for(h) for sta in self.sta)  # type: ignore[assignment]
+        self._dt = dt
+
+    def _translation(self, s: VehicleState, r: Reference, dt: float) -> tuple[
+            Vec3, Vec3, Vec3, Vec3, list[tuple[float, float, float]]]:
+        """(H13-H16) Observed position and velocity, the drag, the disturbance fed forward
+        and the attitude references (phi, theta: value, rate, acceleration) of the x-y loop."""
+        pos, vel = self.observer.update(s.pos_enu_m, s.vel_enu_m_s, self._acc, dt)
+        phi, th, _ = s.euler_rad
+        drag = self._drag_acc(vel, s.euler_rad) if self._drag else (0.0, 0.0, 0.0)
+        ff = self.gains.dist_feedforward
+        d_obs = self.observer.d
+        dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1],
+                ff[2] * d_obs[2] + drag[2])
+        acc_ref = r.acc_enu_m_s2
+        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - dist[0], acc_ref[1] - dist[1], acc_ref[2]))
+        if self._fresh:  # bumpless start: the attitude references leave from the attitude
+            self.loop.phi_filter.reset(phi)
+            self.loop.theta_filter.reset(th)
+            self._fresh = False
+        refs = self.loop.update(s._replace(pos_enu_m=pos, vel_enu_m_s=vel), r_xy, dt)
+        return pos, vel, drag, dist, refs
+
+    def _euler_rates(self, s: VehicleState, dt: float) -> tuple[
+            tuple[float, float, float, float], float, Vec3]:
+        """(H9-H11) (sin phi, cos phi, sin theta, cos theta), tan theta and the Euler rates:
+        W omega from the gyro plus the observed kinematic disturbance."""
+        phi, th, _ = s.euler_rad
+        P, Q, R = s.rates_flu_rad_s
+        sf, cf = math.sin(phi), math.cos(phi)
+        st, ct = math.sin(th), math.cos(th)
+        ct = math.copysign(max(abs(ct), 1e-6), ct)
+        tt = st / ct
+        qs_rc = Q * sf + R * cf
+        qc_rs = Q * cf - R * sf
+        w_omega = (P + qs_rc * tt, qc_rs, qs_rc / ct)
+        phi_d, th_d, psi_d = (o.update(a, u, dt) for o, a, u in
+                              zip(self.observers, s.euler_rad, w_omega, strict=True))
+        return (sf, cf, st, ct), tt, (phi_d, th_d, psi_d)
+
+    def _torque_command(self, thrust: float, trig: tuple[float, float, float, float],
+                        rates: Vec3, euler_d: Vec3, demand: Vec3) -> tuple[Command, Vec3] | None:
+        """(H3, H7-H8) The command inside the motor envelope for the demanded Euler
+        accelerations, and the torques demanded; None when they are not finite."""
+        v = self.vehicle
+        sf, cf, _, ct = trig
+        (b0, b1, _), omega_dot = attitude_solve.body_acceleration(trig, rates, euler_d, demand)
         ixx, iyy, izz = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2
         gyro = attitude_solve.gyroscopic(v, rates, self._wg)
         tau_des = attitude_solve.torques(v, rates, omega_dot, self._wg)
         if not all(map(math.isfinite, (thrust, *tau_des))):
-            return self._hold(r)
+            return None
         tau_dem = tau_des
-        cmd = limit_command(thrust, tau_des, v, g.yaw_reserve_frac)
+        cmd = limit_command(thrust, tau_des, v, self.gains.yaw_reserve_frac)
         tz = cmd.torque_flu_nm[2]
         if tz != tau_des[2] and abs(cf * ct) > 1e-3:
             # yaw limited (H8): keep omega'_z at its limit and solve phi'', theta'' for
@@ -495,20 +341,26 @@ class HardwareSOSMC:
             b2 = (dR + sf * b1) / (cf * ct)
             dP, dQ, _ = attitude_solve.body_rates(trig, (b0, b1, b2))
             tau_des = (ixx * dP + gyro[0], iyy * dQ + gyro[1], tau_des[2])
-            cmd = limit_command(thrust, tau_des, v, g.yaw_reserve_frac)
+            cmd = limit_command(thrust, tau_des, v, self.gains.yaw_reserve_frac)
+        return cmd, tau_dem
 
-        # anti-windup (H6): which way each channel is held by its limit
+    def _anti_windup(self, thrust_des: float, cmd: Command, tau_dem: Vec3,
+                     trig: tuple[float, float, float, float], tt: float, demand: Vec3,
+                     sigma: list[float], dt: float) -> None:
+        """(H6) Integrate each super-twisting channel unless its limit holds it that way."""
+        v = self.vehicle
+        sf, cf, _, ct = trig
+        t_lo, t_hi = self.thrust_range
         blocked = [0.0] * 4
         if thrust_des > t_hi:
             blocked[0] = 1.0
         elif thrust_des < t_lo:
             blocked[0] = -1.0
         # Euler-acceleration shortfall W J^-1 (tau - tau_demanded) of the limited torques
-        dx = (cmd.torque_flu_nm[0] - tau_dem[0]) / ixx
-        dy = (cmd.torque_flu_nm[1] - tau_dem[1]) / iyy
-        dz = (cmd.torque_flu_nm[2] - tau_dem[2]) / izz
+        dx = (cmd.torque_flu_nm[0] - tau_dem[0]) / v.ixx_kg_m2
+        dy = (cmd.torque_flu_nm[1] - tau_dem[1]) / v.iyy_kg_m2
+        dz = (cmd.torque_flu_nm[2] - tau_dem[2]) / v.izz_kg_m2
         short = (dx + sf * tt * dy + cf * tt * dz, cf * dy - sf * dz, (sf * dy + cf * dz) / ct)
-        demand = (a_phi, a_th, a_psi)
         for i in range(3):  # a channel is held when it lost a share of its own demand
             tol = 1e-3 * abs(demand[i]) + 1e-9
             if short[i] < -tol:
@@ -519,25 +371,27 @@ class HardwareSOSMC:
             self.sta[i].integrate(sigma[i], self._eps[i], dt, blocked[i])
         self.limited = tuple(b != 0.0 for b in blocked)  # type: ignore[assignment]
 
-        # rate output (H17): the manifold rates less the observed kinematic disturbance
+    def _rate_output(self, trig: tuple[float, float, float, float],
+                     e: tuple[float, float, float, float], phr_d: float, thr_d: float,
+                     r: Reference) -> Vec3:
+        """(H17) The manifold rates less the observed kinematic disturbance, as body rates;
+        (H18) the attitude output's Euler-rate feed-forward."""
         obs, kd = self.observers, self._rates_less_delta
         rp = phr_d + self._active[1].manifold_rate(e[1]) - kd * obs[0].z
         rt = thr_d + self._active[2].manifold_rate(e[2]) - kd * obs[1].z
         ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3]) - kd * obs[2].z
-        rates_des = attitude_solve.body_rates(trig, (rp, rt, ry))
         self.euler_rate_ff = (phr_d - obs[0].z, thr_d - obs[1].z, r.yaw_rate_rad_s - obs[2].z)
-        # the acceleration this command gives at this attitude, for the next observer step
+        return attitude_solve.body_rates(trig, (rp, rt, ry))
+
+    def _acceleration(self, cmd: Command, trig: tuple[float, float, float, float], psi: float,
+                      drag: Vec3) -> Vec3:
+        """The acceleration ``cmd`` gives at this attitude, for the next observer step."""
+        v = self.vehicle
+        sf, cf, st, ct = trig
         sp, cp = math.sin(psi), math.cos(psi)
         f = cmd.thrust_n / v.mass_kg
-        self._acc = (f * (cf * st * cp + sf * sp) + drag[0], f * (cf * st * sp - sf * cp)
-                     + drag[1], f * cf * ct - v.gravity_m_s2 + drag[2])
-        self._wg = allocation.rotor_speed_sum(allocation.inverse(
-            (cmd.thrust_n, *cmd.torque_flu_nm), v))
-        status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
-                               (phr, thr, r.yaw_rad), rates_des)
-        self._last = cmd
-        return cmd, status
+        return (f * (cf * st * cp + sf * sp) + drag[0], f * (cf * st * sp - sf * cp)
+                + drag[1], f * cf * ct - v.gravity_m_s2 + drag[2])
 
 
-__all__ = ["HardwareSOSMC", "RobustDifferentiator", "SuperTwisting", "TranslationObserver",
-           "limit_command"]
+__all__ = ["HardwareSOSMC"]
