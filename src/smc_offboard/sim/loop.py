@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
-from smc_offboard.control import SlidingModeController, make_controller
+from smc_offboard.control import Controller, SlidingModeController, make_controller
 from smc_offboard.core.history import COLUMNS, Recorder
 from smc_offboard.core.params import (
     ParamError,
@@ -99,37 +99,134 @@ def decimation_for(sc: Scenario, rate_hz: float) -> int:
     return int(round(dec))
 
 
-def _simulate_compiled(scenario: Scenario, ctrl: SlidingModeController, act: Actuator,
-                       controller: str, x0: State, n: int, h: float, decimation: int,
-                       measured: bool, traj: Callable[[float], Reference],
-                       dist: Callable[[float], tuple[float, ...] | None],
-                       disturbed: tuple[int, ...], consts: PlantConstants,
-                       progress: Callable[[float], None] | None, started: float,
-                       real: Realisation, conditions: Conditions) -> SimResult:
+@dataclass
+class _Flight:
+    """One flight's closed loop, built by :func:`_prepare` for either loop."""
+
+    scenario: Scenario
+    controller: str
+    actuator: str
+    euler_rates: str
+    conditions: Conditions
+    ctrl: Controller
+    act: Actuator
+    real: Realisation
+    consts: PlantConstants
+    traj: Callable[[float], Reference]
+    dist: Callable[[float], tuple[float, ...] | None]
+    disturbed: tuple[int, ...]
+    x0: State
+    n: int
+    h: float
+    decimation: int
+    hover: Command
+    differentiator: EulerRateDifferentiator | None
+    progress: Callable[[float], None] | None
+    started: float = 0.0
+
+    @property
+    def period(self) -> float:
+        return self.h * self.decimation
+
+    @property
+    def measured(self) -> bool:
+        return self.euler_rates == "measured"
+
+    @property
+    def transparent(self) -> bool:
+        """No estimate error and instant links: the controller gets the truth and the mixer
+        its command on the same step (what EstimateModel and DelayLine would give)."""
+        est, real = self.real.estimate, self.real
+        return (est.lag_s == 0.0 and not est.noisy and real.telemetry.instant
+                and real.setpoints.instant)
+
+    def link_counts(self) -> dict[str, int]:
+        tel, sp = self.real.telemetry, self.real.setpoints
+        return {"telemetry_sent": tel.sent, "telemetry_lost": tel.lost,
+                "setpoints_sent": sp.sent, "setpoints_lost": sp.lost}
+
+
+def _memoised(dist: Callable[[float], tuple[float, ...] | None]) -> Callable[
+        [float], tuple[float, ...] | None]:
+    """``dist`` remembering its last few values: d(t) at the row and the four RK4 stages are
+    three distinct times, each evaluated once."""
+    memo: dict[float, tuple[float, ...] | None] = {}
+
+    def memo_dist(t: float) -> tuple[float, ...] | None:
+        v = memo.get(t, memo)
+        if v is memo:
+            if len(memo) > 8:
+                memo.clear()
+            v = memo[t] = dist(t)
+        return v  # type: ignore[return-value]
+    return memo_dist
+
+
+def _prepare(scenario: Scenario, controller: str, gains: object, vehicle: VehicleParams,
+             position_loop: PositionLoopParams, actuator: str, decimation: int,
+             progress: Callable[[float], None] | None, euler_rates: str,
+             conditions: Conditions) -> _Flight:
+    """The controller, actuator, plant, conditions, trajectory and disturbance of a flight."""
+    differentiator = EulerRateDifferentiator() if euler_rates == "differentiated" else None
+    model_plant = plant_params(vehicle, scenario)
+    h = scenario.ts_s
+    real = Realisation.build(conditions, model_plant, h)
+    consts = PlantConstants.of(real.world.plant)
+    ctrl = make_controller(controller, gains, vehicle, position_loop)
+    act = make_actuator(actuator, model_plant, real.world.plant)
+    act.reset((model_plant.hover_omega_sq,) * 4)
+    traj = make_trajectory(scenario.trajectory)
+    dist = make_disturbance(scenario.disturbances)
+    return _Flight(scenario, controller, actuator, euler_rates, conditions, ctrl, act, real,
+                   consts, traj, _memoised(dist) if scenario.disturbances else dist,
+                   disturbed_states(scenario.disturbances), initial_state(scenario),
+                   int(round(scenario.duration_s / h)), h, decimation,
+                   Command(vehicle.mass_kg * vehicle.gravity_m_s2, (0.0, 0.0, 0.0)),
+                   differentiator, progress)
+
+
+def _simulate_compiled(fl: _Flight) -> SimResult:
     """:func:`simulate`'s loop by :func:`smc_offboard.sim.compiled.run`, its result alike."""
+    h, n, decimation, real = fl.h, fl.n, fl.decimation, fl.real
     period = h * decimation
-    out = sim_compiled.run(x0, n, h, decimation, measured, traj, dist, disturbed, consts,
-                           ctrl.law_for(period), act, progress)
+    assert isinstance(fl.ctrl, SlidingModeController)
+    out = sim_compiled.run(fl.x0, n, h, decimation, fl.measured, fl.traj, fl.dist, fl.disturbed,
+                           fl.consts, fl.ctrl.law_for(period), fl.act, fl.progress)
     columns = (*COLUMNS, "thrust_applied_n")
     history = {c: out.rows[:, i].copy() for i, c in enumerate(columns)}
     k = len(out.rows)
     if out.result == sim_compiled.BAD_COMMAND:
-        raise SimulationDiverged(f"{controller}: non-finite command at t = {k * h:.3f} s", k,
+        raise SimulationDiverged(f"{fl.controller}: non-finite command at t = {k * h:.3f} s", k,
                                  history)
     if out.result == sim_compiled.BAD_STATE:
-        raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
+        raise SimulationDiverged(f"{fl.controller}: the plant state became non-finite at "
                                  f"t = {(k - 1) * h:.3f} s", k, history)
     controls = n // decimation + 1  # each counted as sent, as the transparent loop does
     real.telemetry.sent += controls
     real.setpoints.sent += controls
-    wall = time.perf_counter() - started
-    return SimResult(history, wall, scenario.name, controller, act.name, 1.0 / period,
-                     "measured" if measured else "rebuilt", conditions.name, conditions.seed,
-                     {"telemetry_sent": real.telemetry.sent,
-                      "telemetry_lost": real.telemetry.lost,
-                      "setpoints_sent": real.setpoints.sent,
-                      "setpoints_lost": real.setpoints.lost},
-                     real.world.plant.max_thrust_n)
+    wall = time.perf_counter() - fl.started
+    return SimResult(history, wall, fl.scenario.name, fl.controller, fl.act.name, 1.0 / period,
+                     "measured" if fl.measured else "rebuilt", fl.conditions.name,
+                     fl.conditions.seed, fl.link_counts(), real.world.plant.max_thrust_n)
+
+
+def _try_compiled(fl: _Flight, compiled: bool | None) -> SimResult | None:
+    """The compiled loop's result where it covers ``fl`` (None: the Python loop's turn)."""
+    covered = fl.transparent and not fl.real.world.active and fl.differentiator is None
+    if covered and isinstance(fl.ctrl, SlidingModeController) and sim_compiled.available():
+        try:
+            return _simulate_compiled(fl)
+        except sim_compiled.NotCompiled as exc:
+            if compiled:
+                raise
+            warnings.warn(f"{exc}; the Python loop runs instead", RuntimeWarning,
+                          stacklevel=3)
+    elif compiled:
+        raise ValueError(f"{fl.controller} with actuator {fl.actuator}, Euler rates "
+                         f"{fl.euler_rates} and conditions {fl.conditions.name!r} has no "
+                         "compiled loop" + ("" if sim_compiled.available()
+                                            else " (numba is missing)"))
+    return None
 
 
 def simulate(scenario: Scenario, controller: str, gains: object, vehicle: VehicleParams,
@@ -162,171 +259,186 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         raise ValueError(f"euler_rates must be one of {EULER_RATE_SOURCES}")
     if seed is not None:
         conditions = dataclasses.replace(conditions, seed=seed)
-    measured = euler_rates == "measured"
-    differentiator = EulerRateDifferentiator() if euler_rates == "differentiated" else None
-    model_plant = plant_params(vehicle, scenario)
-    h = scenario.ts_s
-    real = Realisation.build(conditions, model_plant, h)
-    world, est, telemetry, setpoints = real.world, real.estimate, real.telemetry, real.setpoints
-    consts = PlantConstants.of(world.plant)
-    ctrl = make_controller(controller, gains, vehicle, position_loop)
-    act = make_actuator(actuator, model_plant, world.plant)
-    act.reset((model_plant.hover_omega_sq,) * 4)
-    traj = make_trajectory(scenario.trajectory)
-    dist = make_disturbance(scenario.disturbances)
-    n = int(round(scenario.duration_s / h))
-    period = h * decimation
-    x = initial_state(scenario)
-    rec = Recorder((*COLUMNS, "thrust_applied_n"))
-    started = time.perf_counter()
-    u: PlantInput | None = None
-    extra: tuple[float, ...] | None = None
-    applied = Command(vehicle.mass_kg * vehicle.gravity_m_s2, (0.0, 0.0, 0.0))
-    cmd, status = applied, ControlStatus((0.0,) * 4, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4,
-                                         (0.0,) * 4, (0.0, 0.0, 0.0))
-    held_ref = traj(0.0)
-    last_sample_t: float | None = None
-    report_every = max(1, n // 50)
-    # a memoryless actuator gives the same input for the same command: applied once per command
-    memoryless = actuator == "ideal" or world.plant.motor_time_constant_s == 0.0
-    # no estimate error and instant links: the controller gets the truth and the mixer its
-    # command on the same step (what EstimateModel and DelayLine would give), counted as sent
-    transparent = (est.lag_s == 0.0 and not est.noisy and telemetry.instant
-                   and setpoints.instant)
-    world_active = world.active
-    acted: tuple[Command, PlantInput] | None = None
-    checked: Command | None = None
-    if scenario.disturbances:
-        # d(t) at the row and the four RK4 stages: three distinct times, each evaluated once
-        memo: dict[float, tuple[float, ...] | None] = {}
-        evaluate = dist
+    fl = _prepare(scenario, controller, gains, vehicle, position_loop, actuator, decimation,
+                  progress, euler_rates, conditions)
+    fl.started = time.perf_counter()
+    if compiled is not False:
+        result = _try_compiled(fl, compiled)
+        if result is not None:
+            return result
+    return _PythonLoop(fl).run()
 
-        def dist(t: float) -> tuple[float, ...] | None:
-            v = memo.get(t, memo)
-            if v is memo:
-                if len(memo) > 8:
-                    memo.clear()
-                v = memo[t] = evaluate(t)
-            return v  # type: ignore[return-value]
 
-    def f(t: float, xs: State) -> State:
-        d = dist(t)
+class _PythonLoop:
+    """:func:`simulate`'s loop in Python, for every setting: per plant step the truth, the
+    control (through the estimate and the links unless they are transparent), the actuator,
+    the history row and one RK4 step."""
+
+    def __init__(self, fl: _Flight) -> None:
+        self.fl = fl
+        self.x = fl.x0
+        self.rec = Recorder((*COLUMNS, "thrust_applied_n"))
+        self.u: PlantInput | None = None
+        self.extra: tuple[float, ...] | None = None
+        self.applied = self.cmd = fl.hover
+        self.status = ControlStatus((0.0,) * 4, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4, (0.0,) * 4,
+                                    (0.0, 0.0, 0.0))
+        self.held_ref = fl.traj(0.0)
+        self.last_sample_t: float | None = None
+        self.acted: tuple[Command, PlantInput] | None = None
+        self.checked: Command | None = None
+        # a memoryless actuator gives the same input for the same command: applied once each
+        self.memoryless = (fl.actuator == "ideal"
+                           or fl.real.world.plant.motor_time_constant_s == 0.0)
+        self.transparent = fl.transparent
+        self.world_active = fl.real.world.active
+
+    def run(self) -> SimResult:
+        fl = self.fl
+        n, h, traj, progress = fl.n, fl.h, fl.traj, fl.progress
+        f = self._rhs if self.world_active else self._rhs_plain
+        report_every = max(1, n // 50)
+        for k in range(n + 1):
+            t = k * h
+            ref = traj(t)
+            truth = self._truth(t)
+            control_step = k % fl.decimation == 0
+            if self.transparent:
+                if control_step:
+                    self._control_transparent(t, truth, ref)
+            elif fl.ctrl.onboard:
+                self._control_onboard(t, truth, ref, control_step)
+            else:
+                self._control_offboard(t, truth, ref, control_step)
+            self._actuate(k, t)
+            self._record(t, truth, ref)
+            if k == n:
+                break
+            self._step(f, k, t)
+            if progress is not None and k % report_every == 0:
+                progress(k / n)
+        wall = time.perf_counter() - fl.started
+        if progress is not None:
+            progress(1.0)
+        return SimResult(self.rec.arrays(), wall, fl.scenario.name, fl.controller, fl.actuator,
+                         1.0 / fl.period, fl.euler_rates, fl.conditions.name, fl.conditions.seed,
+                         fl.link_counts(), fl.real.world.plant.max_thrust_n)
+
+    def _rhs(self, t: float, xs: State) -> State:
+        """The plant's derivatives with the disturbance and the world's extra terms."""
+        d = self.fl.dist(t)
+        extra = self.extra
         if extra is not None:
             d = extra if d is None else tuple(a + b for a, b in zip(d, extra, strict=True))
-        return derivatives(xs, u, consts, d)  # type: ignore[arg-type]
+        return derivatives(xs, self.u, self.fl.consts, d)  # type: ignore[arg-type]
 
-    disturbed = disturbed_states(scenario.disturbances)
-    if not world_active:  # no extra terms ever: the disturbance added where it enters
+    def _rhs_plain(self, t: float, xs: State) -> State:
+        """No extra terms ever: the disturbance added where it enters."""
+        dx = derivatives(xs, self.u, self.fl.consts)  # type: ignore[arg-type]
+        disturbed = self.fl.disturbed
+        if disturbed:
+            d = self.fl.dist(t)
+            for i in disturbed:
+                dx[i] = dx[i] + d[i]  # type: ignore[index]
+        return dx
 
-        def f(t: float, xs: State) -> State:
-            dx = derivatives(xs, u, consts)  # type: ignore[arg-type]
-            if disturbed:
-                d = dist(t)
-                for i in disturbed:
-                    dx[i] = dx[i] + d[i]  # type: ignore[index]
-            return dx
-
-    if compiled is not False:
-        covered = transparent and not world_active and differentiator is None
-        if (covered and isinstance(ctrl, SlidingModeController)
-                and sim_compiled.available()):
-            try:
-                return _simulate_compiled(scenario, ctrl, act, controller, x, n, h,
-                                          decimation, measured, traj, dist, disturbed, consts,
-                                          progress, started, real, conditions)
-            except sim_compiled.NotCompiled as exc:
-                if compiled:
-                    raise
-                warnings.warn(f"{exc}; the Python loop runs instead", RuntimeWarning,
-                              stacklevel=2)
-        elif compiled:
-            raise ValueError(f"{controller} with actuator {actuator}, Euler rates {euler_rates} "
-                             f"and conditions {conditions.name!r} has no compiled loop"
-                             + ("" if sim_compiled.available() else " (numba is missing)"))
-    record = rec.rows.append
-    s: VehicleState | None = None
-
-    for k in range(n + 1):
-        t = k * h
-        ref = traj(t)
+    def _truth(self, t: float) -> VehicleState:
+        """The plant's state at t, with its true Euler rates (disturbance included) when the
+        controller is given them."""
+        x = self.x
         true_rates = None
-        if measured:
+        if self.fl.measured:
             true_rates = euler_rates_of((x[9], x[10], x[11]), (x[6], x[7], x[8]))
-            d = dist(t)
+            d = self.fl.dist(t)
             if d is not None:
                 true_rates = (true_rates[0] + d[9], true_rates[1] + d[10],
                               true_rates[2] + d[11])
-        truth = to_vehicle_state(t, x, true_rates)
-        control_step = k % decimation == 0
-        if transparent:
-            if control_step:
-                if ctrl.onboard:
-                    setpoints.sent += 1  # the offboard side streams the reference
-                    cmd, status = ctrl.update(t, truth, ref, period)
-                else:
-                    telemetry.sent += 1
-                    s = truth
-                    steps = 1 if last_sample_t is None else max(1, round((t - last_sample_t)
-                                                                         / period))
-                    last_sample_t = t
-                    if differentiator is not None:
-                        s = s._replace(euler_rates_rad_s=differentiator.update(t, s.euler_rad))
-                    cmd, status = ctrl.update(t, s, ref, period * steps)
-                    setpoints.sent += 1
-                applied = cmd
-        elif ctrl.onboard:
-            est.push(truth)
-            if control_step:
-                setpoints.send(t, ref)  # the offboard side streams the reference
-                held_ref = setpoints.receive(t) or held_ref
-                cmd, status = ctrl.update(t, est.estimate(t), held_ref, period)
-                applied = cmd
+        return to_vehicle_state(t, x, true_rates)
+
+    def _steps_since(self, t: float) -> int:
+        """Control periods since the last sample the controller got (1 at the first)."""
+        last, self.last_sample_t = self.last_sample_t, t
+        return 1 if last is None else max(1, round((t - last) / self.fl.period))
+
+    def _control_transparent(self, t: float, truth: VehicleState, ref: Reference) -> None:
+        """A control step on the truth, its command applied at once; each message counted
+        as sent."""
+        fl, setpoints = self.fl, self.fl.real.setpoints
+        if fl.ctrl.onboard:
+            setpoints.sent += 1  # the offboard side streams the reference
+            self.cmd, self.status = fl.ctrl.update(t, truth, ref, fl.period)
         else:
-            est.push(truth)
-            if control_step:
-                telemetry.send(t, est.estimate(t))
-            s = telemetry.receive(t)
-            if s is not None:
-                steps = 1 if last_sample_t is None else max(1, round((s.t_s - last_sample_t)
-                                                                     / period))
-                last_sample_t = s.t_s
-                if differentiator is not None:
-                    s = s._replace(euler_rates_rad_s=differentiator.update(s.t_s, s.euler_rad))
-                cmd, status = ctrl.update(s.t_s, s, ref if s.t_s == t else traj(s.t_s),
-                                          period * steps)
-                setpoints.send(t, cmd)
-            applied = setpoints.receive(t) or applied
-        if cmd is not checked:
+            fl.real.telemetry.sent += 1
+            s = truth
+            steps = self._steps_since(t)
+            if fl.differentiator is not None:
+                s = s._replace(euler_rates_rad_s=fl.differentiator.update(t, s.euler_rad))
+            self.cmd, self.status = fl.ctrl.update(t, s, ref, fl.period * steps)
+            setpoints.sent += 1
+        self.applied = self.cmd
+
+    def _control_onboard(self, t: float, truth: VehicleState, ref: Reference,
+                         control_step: bool) -> None:
+        """An onboard controller on the estimate, the reference over the setpoint link."""
+        fl, est, setpoints = self.fl, self.fl.real.estimate, self.fl.real.setpoints
+        est.push(truth)
+        if control_step:
+            setpoints.send(t, ref)  # the offboard side streams the reference
+            self.held_ref = setpoints.receive(t) or self.held_ref
+            self.cmd, self.status = fl.ctrl.update(t, est.estimate(t), self.held_ref, fl.period)
+            self.applied = self.cmd
+
+    def _control_offboard(self, t: float, truth: VehicleState, ref: Reference,
+                          control_step: bool) -> None:
+        """An offboard controller on each estimate the telemetry link delivers, its command
+        over the setpoint link."""
+        fl, est, real = self.fl, self.fl.real.estimate, self.fl.real
+        est.push(truth)
+        if control_step:
+            real.telemetry.send(t, est.estimate(t))
+        s = real.telemetry.receive(t)
+        if s is not None:
+            steps = self._steps_since(s.t_s)
+            if fl.differentiator is not None:
+                s = s._replace(euler_rates_rad_s=fl.differentiator.update(s.t_s, s.euler_rad))
+            self.cmd, self.status = fl.ctrl.update(s.t_s, s, ref if s.t_s == t else fl.traj(
+                s.t_s), fl.period * steps)
+            real.setpoints.send(t, self.cmd)
+        self.applied = real.setpoints.receive(t) or self.applied
+
+    def _actuate(self, k: int, t: float) -> None:
+        """Check a new command, apply the one held through the actuator and the world."""
+        cmd = self.cmd
+        if cmd is not self.checked:
             if not all(map(math.isfinite, (cmd.thrust_n, *cmd.torque_flu_nm))):
-                raise SimulationDiverged(f"{controller}: non-finite command at t = {t:.3f} s",
-                                         k, rec.arrays())
-            checked = cmd
-        if acted is None or acted[0] is not applied or not memoryless:
-            acted = (applied, act.apply(applied, h))
-        u = world.begin_step(t, x, acted[1]) if world_active else acted[1]
-        extra = world.extra
-        record((t, *truth.pos_enu_m, *truth.vel_enu_m_s, *truth.euler_rad,
-                *truth.rates_flu_rad_s, *ref.pos_enu_m, ref.yaw_rad,
-                status.attitude_ref_rad[0], status.attitude_ref_rad[1], cmd.thrust_n,
-                *cmd.torque_flu_nm, 1.0 if act.saturated else 0.0, *status.sigma,
-                *status.error, *status.error_rate, *status.u_eq, *status.u_sw, u.thrust_n))
-        if k == n:
-            break
+                raise SimulationDiverged(f"{self.fl.controller}: non-finite command at "
+                                         f"t = {t:.3f} s", k, self.rec.arrays())
+            self.checked = cmd
+        acted, applied = self.acted, self.applied
+        if acted is None or acted[0] is not applied or not self.memoryless:
+            acted = self.acted = (applied, self.fl.act.apply(applied, self.fl.h))
+        world = self.fl.real.world
+        self.u = world.begin_step(t, self.x, acted[1]) if self.world_active else acted[1]
+        self.extra = world.extra
+
+    def _record(self, t: float, truth: VehicleState, ref: Reference) -> None:
+        cmd, status = self.cmd, self.status
+        self.rec.rows.append((
+            t, *truth.pos_enu_m, *truth.vel_enu_m_s, *truth.euler_rad, *truth.rates_flu_rad_s,
+            *ref.pos_enu_m, ref.yaw_rad, status.attitude_ref_rad[0], status.attitude_ref_rad[1],
+            cmd.thrust_n, *cmd.torque_flu_nm, 1.0 if self.fl.act.saturated else 0.0,
+            *status.sigma, *status.error, *status.error_rate, *status.u_eq, *status.u_sw,
+            self.u.thrust_n))  # type: ignore[union-attr]
+
+    def _step(self, f: Callable[[float, State], State], k: int, t: float) -> None:
+        """One RK4 step of the plant; a non-finite state ends the flight."""
+        name = self.fl.controller
         try:
-            x = rk4_step(f, t, x, h)
+            self.x = rk4_step(f, t, self.x, self.fl.h)
         except (ValueError, OverflowError) as exc:  # math.sin(inf) of an RK4 stage's state
-            raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
-                                     f"t = {t:.3f} s ({exc})", k + 1, rec.arrays()) from exc
+            raise SimulationDiverged(f"{name}: the plant state became non-finite at "
+                                     f"t = {t:.3f} s ({exc})", k + 1, self.rec.arrays()) from exc
+        x = self.x
         if not math.isfinite(sum(x)) and not all(map(math.isfinite, x)):  # sum: the quick test
-            raise SimulationDiverged(f"{controller}: the plant state became non-finite at "
-                                     f"t = {t:.3f} s", k + 1, rec.arrays())
-        if progress is not None and k % report_every == 0:
-            progress(k / n)
-    wall = time.perf_counter() - started
-    if progress is not None:
-        progress(1.0)
-    return SimResult(rec.arrays(), wall, scenario.name, controller, actuator,
-                     1.0 / period, euler_rates, conditions.name, conditions.seed,
-                     {"telemetry_sent": telemetry.sent, "telemetry_lost": telemetry.lost,
-                      "setpoints_sent": setpoints.sent, "setpoints_lost": setpoints.lost},
-                     world.plant.max_thrust_n)
+            raise SimulationDiverged(f"{name}: the plant state became non-finite at "
+                                     f"t = {t:.3f} s", k + 1, self.rec.arrays())
