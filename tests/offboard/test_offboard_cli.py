@@ -18,7 +18,8 @@ from smc_offboard.offboard.autopilot import (
     actuator_refusal,
     choose_output,
 )
-from smc_offboard.offboard.flight import FlightConfig, OffboardFlight
+from smc_offboard.offboard.config import FlightConfig
+from smc_offboard.offboard.flight import OffboardFlight
 from smc_offboard.wire import flight_modes as fm
 
 

@@ -22,7 +22,7 @@ from smc_offboard.analysis.metrics import compute_metrics  # noqa: E402
 from smc_offboard.cli.offboard import main  # noqa: E402
 from smc_offboard.core import params  # noqa: E402
 from smc_offboard.core.types import Reference, VehicleState  # noqa: E402
-from smc_offboard.offboard.flight import matches_truth  # noqa: E402
+from smc_offboard.offboard.flight_record import matches_truth  # noqa: E402
 from smc_offboard.offboard.outputs import IGNORE_YAW_RATE, position_setpoint  # noqa: E402
 from smc_offboard.offboard.telemetry import TruthTracker  # noqa: E402
 from smc_offboard.sim.loop import simulate  # noqa: E402

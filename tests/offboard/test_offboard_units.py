@@ -229,11 +229,9 @@ def test_in_lockstep_a_slow_simulator_is_not_lost_telemetry(vehicle, gains, posi
     import dataclasses
 
     from smc_offboard.core import params
-    from smc_offboard.offboard.flight import (
-        LOCKSTEP_TELEMETRY_TIMEOUT_S,
-        FlightConfig,
-        OffboardFlight,
-    )
+    from smc_offboard.offboard.config import FlightConfig
+    from smc_offboard.offboard.flight import OffboardFlight
+    from smc_offboard.offboard.session import LOCKSTEP_TELEMETRY_TIMEOUT_S
 
     class _NoPort:
         tlog = None

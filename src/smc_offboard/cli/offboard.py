@@ -29,18 +29,17 @@ from smc_offboard.core import params
 from smc_offboard.core.history import save_npz
 from smc_offboard.logs.evaluate import nan_to_none
 from smc_offboard.offboard.commands import CommandRefused
-from smc_offboard.offboard.flight import (
+from smc_offboard.offboard.config import (
     EXIT_ABORTED,
     EXIT_OK,
     EXIT_USAGE,
-    TRUTH_HIL,
     FlightAborted,
     FlightConfig,
-    FlightResult,
-    MavlinkPort,
-    OffboardFlight,
 )
+from smc_offboard.offboard.flight import OffboardFlight
+from smc_offboard.offboard.flight_record import TRUTH_HIL, FlightResult
 from smc_offboard.offboard.outputs import OUTPUT_MODES
+from smc_offboard.offboard.port import MavlinkPort
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
 from smc_offboard.wire import link
 

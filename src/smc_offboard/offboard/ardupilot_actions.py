@@ -1,5 +1,11 @@
-"""ArduCopter's take-off for the ``position`` output (no I/O): MAV_CMD_NAV_TAKEOFF in GUIDED,
-then position, velocity and acceleration targets.
+"""ArduCopter's side of mode switches, take-off and landing for the offboard (no I/O).
+
+MAV_CMD_DO_SET_MODE carries ArduCopter's mode number (param2) with
+MAV_MODE_FLAG_CUSTOM_MODE_ENABLED: GUIDED for the flight (ArduCopter arms in it), LAND to land,
+BRAKE to hold.
+
+The take-off for the ``position`` output: MAV_CMD_NAV_TAKEOFF in GUIDED, then position,
+velocity and acceleration targets.
 
 ArduCopter in GUIDED does not leave the ground on position targets: every GUIDED sub-mode's
 run function (``ModeGuided::posvelaccel_control_run``, ``pos_control_run``,
@@ -35,6 +41,9 @@ from typing import Any
 from smc_offboard.offboard.outputs import IGNORE_YAW_RATE
 from smc_offboard.wire import flight_modes as fm
 
+#: What the offboard asks for (offboard, land, hold) as ArduCopter's mode.
+MODES = {"offboard": "GUIDED", "land": "LAND", "hold": "BRAKE"}
+
 #: MAVLink common.xml MAV_CMD_NAV_TAKEOFF (param7: altitude; ArduCopter: m above home).
 MAV_CMD_NAV_TAKEOFF = 22
 
@@ -47,6 +56,16 @@ REACHED_M = 0.1
 CLIMB_RATE_SHARE = 0.1
 #: WPNAV_SPEED_UP's default (m/s) when it is not read.
 WPNAV_SPEED_UP_M_S = 2.5
+
+
+def set_mode_params(which: str) -> tuple[float, ...]:
+    """MAV_CMD_DO_SET_MODE's params for ``which`` (offboard, land, hold)."""
+    return (float(fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), float(fm.ARDUCOPTER[MODES[which]]))
+
+
+def custom_mode_set(p: tuple[float, ...]) -> int:
+    """The HEARTBEAT custom_mode an accepted MAV_CMD_DO_SET_MODE with params ``p`` gives."""
+    return int(p[1])
 
 
 def takeoff_params(alt_above_home_m: float) -> tuple[float, ...]:
@@ -102,5 +121,6 @@ def needs_nav_takeoff(autopilot: int, output: str | None, takeoff: bool,
             and not armed_at_start)
 
 
-__all__ = ["MAV_CMD_NAV_TAKEOFF", "POS_VEL_ACC_YAW", "NavTakeoff", "lockstep_tick",
-           "needs_nav_takeoff", "takeoff_altitude_m", "takeoff_params"]
+__all__ = ["MAV_CMD_NAV_TAKEOFF", "MODES", "POS_VEL_ACC_YAW", "NavTakeoff", "custom_mode_set",
+           "lockstep_tick", "needs_nav_takeoff", "set_mode_params", "takeoff_altitude_m",
+           "takeoff_params"]

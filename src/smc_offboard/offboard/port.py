@@ -1,0 +1,39 @@
+"""The flight's link: a pymavlink connection and the ``.tlog`` that records it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from smc_offboard.wire import link
+
+
+class MavlinkPort:
+    """A pymavlink connection and the ``.tlog`` that records everything crossing it."""
+
+    def __init__(self, conn: Any, tlog: link.TlogWriter | None, address: str) -> None:
+        self.conn = conn
+        self.tlog = tlog
+        self.address = address
+        self.packer = link.packer()
+
+    def send(self, msg: Any) -> None:
+        self.conn.mav.send(msg)
+        if self.tlog is not None:
+            self.tlog.write(msg)
+
+    def log_only(self, msg: Any) -> None:
+        """Record a message in the log without sending it (controller internals)."""
+        if self.tlog is not None:
+            self.tlog.write(link.pack(self.packer, msg))
+
+    def receive(self, timeout_s: float, spin_s: float = 0.0) -> list[Any]:
+        """Every message that arrives within ``timeout_s`` and all queued after it, logged."""
+        msgs = link.receive(self.conn, timeout_s, spin_s)
+        if self.tlog is not None:
+            for msg in msgs:
+                if msg.get_type() != "BAD_DATA":
+                    self.tlog.write(msg)
+        return msgs
+
+
+__all__ = ["MavlinkPort"]

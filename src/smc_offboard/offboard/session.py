@@ -1,0 +1,296 @@
+"""The MAVLink session of an offboard flight: the autopilot's HEARTBEAT, its version and the
+output path chosen from them, the telemetry streams asked for, the receive spin and the
+dispatch of every message to what it updates, and the wait for the position estimate.
+
+The output path: ``FlightConfig.output``, or when it is None the lowest-level one the autopilot
+accepts, chosen from its HEARTBEAT and AUTOPILOT_VERSION (:mod:`smc_offboard.offboard.autopilot`)
+before any setpoint leaves.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+from smc_offboard.core.types import VehicleState
+from smc_offboard.offboard import ardupilot_actions, px4_actions
+from smc_offboard.offboard.autopilot import FirmwareVersion, actuator_refusal, choose_output
+from smc_offboard.offboard.commands import CommandQueue
+from smc_offboard.offboard.config import EXIT_LINK, EXIT_USAGE, FlightAborted, FlightConfig
+from smc_offboard.offboard.flight_record import FlightRecord
+from smc_offboard.offboard.parameters import ParamClient
+from smc_offboard.offboard.port import MavlinkPort
+from smc_offboard.offboard.telemetry import TelemetryTracker, TruthTracker
+from smc_offboard.wire import flight_modes as fm
+from smc_offboard.wire import link
+
+#: In lockstep the simulator's clock stands still while it waits for a setpoint, so a peer
+#: starved of CPU costs wall time, not safety: telemetry counts as lost only after this long
+#: (or ``--telemetry-timeout`` if longer), i.e. when the simulator is really gone.
+LOCKSTEP_TELEMETRY_TIMEOUT_S = 10.0
+
+#: In lockstep, poll this long for the simulator's answer before sleeping: it comes within a
+#: fraction of a millisecond, and a wake-up from sleep costs about as much on a small VM.
+LOCKSTEP_SPIN_S = 0.002
+
+#: Say that the position estimate is awaited once it has not come for this long.
+ESTIMATE_NOTE_S = 2.0
+
+
+class Session:
+    """The link to one autopilot and what it said: target, autopilot kind and version, armed
+    state and mode, home, telemetry (``tracker``) and a simulator's truth (``truth``)."""
+
+    def __init__(self, cfg: FlightConfig, port: MavlinkPort, clock: Callable[[], float],
+                 record: FlightRecord) -> None:
+        self.cfg = cfg
+        self.port = port
+        self.clock = clock
+        self.record = record
+        self.commands = CommandQueue(port.send, clock)
+        self.tracker = TelemetryTracker(max(cfg.telemetry_timeout_s, LOCKSTEP_TELEMETRY_TIMEOUT_S)
+                                        if cfg.lockstep else cfg.telemetry_timeout_s)
+        self.truth = TruthTracker()
+        #: The parameter client, once the calibration reads parameters.
+        self.params: ParamClient | None = None
+        #: The output path (None until chosen, when cfg.output is None) and why.
+        self.output: str | None = cfg.output
+        self.output_reason = "--output" if cfg.output is not None else ""
+        if cfg.controller == "px4_cascade" and cfg.output == "position":
+            self.output_reason = "--controller px4_cascade: the autopilot's cascade flies it"
+        self.autopilot_version: FirmwareVersion | None = None
+        self.target: tuple[int, int] | None = None
+        self.autopilot = fm.MAV_AUTOPILOT_PX4
+        self.armed = False
+        self.armed_at_start = False  # already flying: the take-off point is home
+        self.custom_mode = 0
+        self.home: link.Home | None = None
+        self.origin_seen = False
+        self.last_statustext = ""
+        self._next_heartbeat = -math.inf  # wall clock
+        self._estimate_noted = False
+        self._estimate_since: float | None = None
+        self._first_attitude_t: float | None = None
+        self._next_origin_request = -math.inf
+
+    # ------------------------------------------------------------------ connection
+    def wait_heartbeat(self) -> None:
+        """The autopilot's first HEARTBEAT (not a GCS's or a companion's): its address."""
+        deadline = self.clock() + self.cfg.heartbeat_timeout_s
+        while self.clock() < deadline:
+            self.heartbeat_out()
+            found = [m for m in self.port.receive(0.1) if m.get_type() == "HEARTBEAT"
+                     and m.autopilot != 8 and m.type not in (6, 18)]  # not a GCS, companion
+            if not found:
+                continue
+            msg = found[0]
+            self.target = (msg.get_srcSystem(), msg.get_srcComponent())
+            self.autopilot = msg.autopilot
+            self.commands.target = self.target
+            self.on_message(msg)
+            self.armed_at_start = self.armed
+            return
+        raise FlightAborted(f"no autopilot heartbeat on {self.port.address} within "
+                            f"{self.cfg.heartbeat_timeout_s:g} s", EXIT_LINK)
+
+    def choose_output(self) -> None:
+        """Ask a PX4 for its version; take the output the autopilot accepts (when --output was
+        not given) and say why; refuse an --output actuator it cannot take (exit 2)."""
+        if self.autopilot == fm.MAV_AUTOPILOT_PX4 and self.output != "position":
+            self._query_version()
+        if self.output is None:
+            choice = choose_output(self.autopilot, self.autopilot_version,
+                                   self.cfg.version_timeout_s)
+            self.output, self.output_reason = choice.mode, choice.reason
+            if self.record.notify is not None:
+                self.record.notify(f"output {choice.mode}: {choice.reason}")
+        elif self.output == "actuator":
+            refusal = actuator_refusal(self.autopilot, self.autopilot_version)
+            if refusal is not None:
+                raise FlightAborted(refusal, EXIT_USAGE)
+
+    def _query_version(self) -> None:
+        """AUTOPILOT_VERSION by MAV_CMD_REQUEST_MESSAGE; if that is refused, or nothing came
+        within half the wait, by link.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES; at most
+        ``version_timeout_s`` in all. Optional: a refusal or silence is no error."""
+        request = link.MAV_CMD_REQUEST_MESSAGE
+        t0 = self.clock()
+        deadline, fallback_at = t0 + self.cfg.version_timeout_s, t0 + 0.5 * (
+            self.cfg.version_timeout_s)
+        self.commands.submit(request, (float(link.MESSAGE_IDS["AUTOPILOT_VERSION"]),),
+                             optional=True)
+        fell_back = False
+        while self.autopilot_version is None and self.clock() < deadline:
+            self.heartbeat_out()
+            for msg in self.port.receive(0.01):
+                self.on_message(msg)
+            self.commands.poll()
+            refused = self.commands.result_of(request) not in (None, link.MAV_RESULT_ACCEPTED,
+                                                               link.MAV_RESULT_IN_PROGRESS)
+            if not fell_back and (refused or self.clock() >= fallback_at):
+                self.commands.cancel(request)
+                self.commands.submit(link.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, (1.0,),
+                                     optional=True)
+                fell_back = True
+        self.commands.cancel(request)
+        self.commands.cancel(link.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES)
+
+    def request_streams(self) -> None:
+        """The telemetry at the control rate, home, and the landed state."""
+        interval_us = 1e6 / self.cfg.rate_hz
+        # ATTITUDE_QUATERNION: used if sent; HIL_STATE_QUATERNION: a simulator's ground truth,
+        # for the metrics (with HOME_POSITION, the origin of its lat / lon)
+        for name in ("ATTITUDE", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION"):
+            self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 (link.MESSAGE_IDS[name], interval_us), optional=True)
+        self.commands.submit(link.MAV_CMD_REQUEST_MESSAGE, (link.MESSAGE_IDS["HOME_POSITION"],),
+                             optional=True)
+        self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                             (link.MESSAGE_IDS["EXTENDED_SYS_STATE"], 2e5), optional=True)
+
+    def exchange(self, until: Callable[[], bool], budget_s: float) -> None:
+        """Serve the link (heartbeat, messages, parameter retries) until ``until()`` or
+        ``budget_s`` has passed."""
+        assert self.params is not None
+        deadline = self.clock() + budget_s
+        while not until() and self.clock() < deadline:
+            self.heartbeat_out()
+            for msg in self.port.receive(0.01):
+                self.on_message(msg)
+            self.params.poll()
+            self.commands.poll()
+
+    # ------------------------------------------------------------------ spin
+    def heartbeat_out(self) -> None:
+        now = self.clock()
+        if now >= self._next_heartbeat:
+            self.port.send(link.heartbeat_onboard())
+            self._next_heartbeat = now + 1.0
+
+    def serve(self) -> float:
+        """One turn of the spin's receiving half: our heartbeat, all that has arrived (then one
+        decision, the caller's), the commands' retries; the time of the decision."""
+        self.heartbeat_out()
+        wait, spin = (0.002, LOCKSTEP_SPIN_S) if self.cfg.lockstep else (0.0005, 0.0)
+        self.tracker.not_newer = False
+        for msg in self.port.receive(wait, spin):
+            self.on_message(msg)
+        now = self.clock()
+        self.commands.poll()
+        return now
+
+    def check_link(self, now: float) -> None:
+        """Telemetry that stopped ends the flight; before the estimate, wait for it."""
+        if self.tracker.has_state():
+            reason = self.tracker.stale(now)
+            if reason is not None:
+                raise FlightAborted(f"telemetry lost: {reason}", EXIT_LINK)
+        if not self.estimate_ready():
+            self._wait_for_estimate(now)
+
+    def estimate_ready(self) -> bool:
+        """The autopilot has a position estimate: LOCAL_POSITION_NED (which PX4 and ArduPilot
+        send only once their estimator has an origin), on ArduPilot also its EKF origin or
+        home (GPS_GLOBAL_ORIGIN / HOME_POSITION; arming is refused before)."""
+        if not self.tracker.has_state():
+            return False
+        if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            return self.origin_seen or self.home is not None
+        return True
+
+    def _wait_for_estimate(self, now: float) -> None:
+        """Before the estimate: say so once, ask again for the origin and home every 2 s, give
+        up after ``ekf_timeout_s`` (after ``heartbeat_timeout_s + 5`` when not even ATTITUDE
+        comes, i.e. no telemetry at all)."""
+        waited = now - self.commands.created
+        if self.cfg.lockstep and self.tracker.has_attitude():  # the simulator's time counts
+            if self._first_attitude_t is None:
+                self._first_attitude_t = self.tracker.attitude_time()
+            waited = self.tracker.attitude_time() - self._first_attitude_t
+        if not self.tracker.has_attitude() and self.autopilot != fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+            if waited > self.cfg.heartbeat_timeout_s + 5.0:
+                raise FlightAborted("no ATTITUDE and LOCAL_POSITION_NED telemetry", EXIT_LINK)
+            return
+        if self._estimate_since is None:
+            self._estimate_since = now
+        quick = self.autopilot != fm.MAV_AUTOPILOT_ARDUPILOTMEGA  # ArduPilot's takes 20-40 s
+        if not self._estimate_noted and (not quick or now - self._estimate_since
+                                         > ESTIMATE_NOTE_S):
+            self._estimate_noted = True
+            self.record.say(f"waiting for the autopilot's position estimate (EKF origin and "
+                            f"home, LOCAL_POSITION_NED) up to {self.cfg.ekf_timeout_s:g} s")
+        if waited > self.cfg.ekf_timeout_s:
+            missing = ("LOCAL_POSITION_NED" if not self.tracker.has_state()
+                       else "its EKF origin or home (GPS_GLOBAL_ORIGIN / HOME_POSITION)")
+            raise FlightAborted(f"no position estimate within {self.cfg.ekf_timeout_s:g} s: "
+                                f"the autopilot sent no {missing} (--ekf-timeout)", EXIT_LINK)
+        if now >= self._next_origin_request and not self.commands.busy():
+            self._next_origin_request = now + 2.0
+            for name in ("GPS_GLOBAL_ORIGIN", "HOME_POSITION"):
+                self.commands.submit(link.MAV_CMD_REQUEST_MESSAGE, (link.MESSAGE_IDS[name],),
+                                     optional=True)
+
+    # ------------------------------------------------------------------ dispatch
+    def on_message(self, msg: Any) -> None:
+        """Count a message of the autopilot's and update what it says."""
+        mtype = msg.get_type()
+        if mtype == "BAD_DATA":
+            self.tracker.stats.count("BAD_DATA")
+            return
+        if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
+            return
+        self.tracker.stats.count(mtype)
+        self.tracker.stats.sequence(msg.get_seq())
+        if mtype in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"):
+            self._on_telemetry(mtype, msg)
+        elif mtype == "HIL_STATE_QUATERNION":
+            truth = None if self.home is None else link.hil_state_enu(msg, self.home)
+            if truth is not None:
+                t, pos, vel, euler, rates = truth
+                self.truth.add(VehicleState(t, pos, vel, euler, rates))
+        elif mtype == "AUTOPILOT_VERSION":
+            self.autopilot_version = (FirmwareVersion.decode(msg.flight_sw_version)
+                                      or self.autopilot_version)
+        elif mtype == "HOME_POSITION":
+            self.home = link.home_position(msg) or self.home
+        elif mtype == "GPS_GLOBAL_ORIGIN":
+            self.origin_seen = True
+        elif mtype == "PARAM_VALUE":
+            if self.params is not None:
+                self.params.on_param_value(msg)
+        elif mtype == "STATUSTEXT":
+            self.last_statustext = link.statustext_str(msg)
+        elif mtype == "HEARTBEAT":
+            self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.custom_mode = msg.custom_mode
+        elif mtype == "COMMAND_ACK":
+            accepted = self.commands.on_ack(msg.command, msg.result)
+            if accepted is not None:  # take effect now; the next HEARTBEAT confirms
+                self._accepted(msg.command, accepted)
+
+    def _on_telemetry(self, mtype: str, msg: Any) -> None:
+        now = self.clock()
+        if mtype == "LOCAL_POSITION_NED":
+            dec = link.local_position_enu(msg)
+        else:
+            dec = (link.attitude_enu(msg) if mtype == "ATTITUDE"
+                   else link.attitude_quaternion_enu(msg))
+        if dec is None:
+            self.tracker.stats.rejected += 1
+        elif mtype == "LOCAL_POSITION_NED":
+            self.tracker.position(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+        else:
+            self.tracker.attitude(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+
+    def _accepted(self, command: int, p: tuple[float, ...]) -> None:
+        if command == link.MAV_CMD_COMPONENT_ARM_DISARM:
+            self.armed = p[0] == 1.0
+        elif command == link.MAV_CMD_DO_SET_MODE:
+            if self.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA:
+                self.custom_mode = ardupilot_actions.custom_mode_set(p)
+            else:
+                self.custom_mode = px4_actions.custom_mode_set(p)
+
+
+__all__ = ["ESTIMATE_NOTE_S", "LOCKSTEP_SPIN_S", "LOCKSTEP_TELEMETRY_TIMEOUT_S", "Session"]
