@@ -16,7 +16,7 @@ import pytest
 
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.batch import BOUND_M, SimSetup, arrays, batchable, run_batch, run_scalar
-from smc_offboard.batch.engine import Group
+from smc_offboard.batch.group import Group
 from smc_offboard.conditions import IDEAL, load_conditions
 from smc_offboard.core import frames, params
 from smc_offboard.core.params import SineDisturbance

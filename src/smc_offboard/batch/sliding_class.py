@@ -1,0 +1,248 @@
+"""The paper's sliding-mode laws as a control class of a batch group: each sample's
+:class:`~smc_offboard.control.sliding.SlidingModeController` on arrays, the same operations in
+the same order (its attitude solve :mod:`smc_offboard.control.attitude_solve` itself)."""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from smc_offboard.batch import arrays
+from smc_offboard.batch.arrays import Arr
+from smc_offboard.batch.arrays import col as _col
+from smc_offboard.batch.control_class import ControlClass
+from smc_offboard.batch.setup import SimSetup
+from smc_offboard.batch.trig import Trig
+from smc_offboard.control import attitude_solve
+from smc_offboard.control.filters import CommandFilter, LowPass
+from smc_offboard.control.sliding import make_sliding
+from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
+from smc_offboard.core.params import SOSMCHGAGains, VehicleParams
+from smc_offboard.model.dynamics import euler_rates, rotation
+
+# The scalar code, called with arrays of shape (N,) (its hints say float).
+_rotation: Any = rotation
+_euler_rates: Any = euler_rates
+_body_acceleration: Any = attitude_solve.body_acceleration
+_torques: Any = attitude_solve.torques
+
+
+_LAWS: dict[tuple[str, Any], tuple[tuple[Any, ...], tuple[float, ...]] | None] = {}
+
+
+def sliding_law(s: SimSetup) -> tuple[tuple[Any, ...], tuple[float, ...]] | None:
+    """(surfaces, beta) of ``s``'s controller (they depend on the name and the gains only), or
+    None if the gains do not fit it; remembered per (name, gains)."""
+    key = (s.controller, s.gains)
+    try:
+        return _LAWS[key]
+    except KeyError:
+        pass
+    except TypeError:  # unhashable gains: not remembered
+        key = None  # type: ignore[assignment]
+    try:
+        c = make_sliding(s.controller, s.gains, s.vehicle, s.position_loop)  # type: ignore[arg-type]
+        law: tuple[tuple[Any, ...], tuple[float, ...]] | None = (c.surfaces, c.beta)
+    except ValueError:
+        law = None
+    if key is not None:
+        if len(_LAWS) > 256:
+            _LAWS.clear()
+        _LAWS[key] = law
+    return law
+
+
+@functools.lru_cache(maxsize=256)
+def _filter_coefficients(omega: float, zeta: float, dt: float) -> tuple[Any, Any]:
+    return CommandFilter(omega, zeta).coefficients(dt)
+
+
+@functools.lru_cache(maxsize=1024)
+def _pole(gain: float, time_constant_s: float, dt: float) -> tuple[float, float]:
+    """(a, K (1 - a)) of LowPass(K, T) stepped over dt."""
+    a = LowPass(gain, time_constant_s).pole(dt)
+    return a, gain * (1.0 - a)
+
+
+class SlidingClass(ControlClass):
+    """The paper's sliding-mode laws (:class:`~smc_offboard.control.sliding.
+    SlidingModeController`) for a control class."""
+
+    def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
+                 models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
+        super().__init__(setups, idx, models, plants)
+        s0 = setups[0]
+        # controller: surfaces for each sample's control period, reaching law, HGA, position
+        # loop (the period h * decimation as sim.simulate computes it)
+        periods = [self.h * s.decimation for s in setups]
+        laws = [sliding_law(s) for s in setups]
+        surfs: list[list[Any]] = [[surf.for_period(dt) for surf in law[0]]
+                                  for law, dt in zip(laws, periods, strict=True)
+                                  if law is not None]
+        self.second = isinstance(surfs[0][0], SecondOrderSurface)
+        if self.second:
+            # per channel (z, phi, theta, psi) x sample: the four channels in one operation
+            self.c = np.array([[s[i].c for s in surfs] for i in range(4)], dtype=float)
+            self.delta = np.array([[s[i].delta for s in surfs] for i in range(4)], dtype=float)
+            self.d2 = self.delta * self.delta
+        else:
+            assert all(isinstance(s[0], LinearSurface) for s in surfs)
+            self.lam = np.array([[s[i].lam for s in surfs] for i in range(4)], dtype=float)
+        self.neg_beta = -np.array([[law[1][i] for law in laws if law is not None]
+                                   for i in range(4)], dtype=float)
+        self.hga = s0.controller == "sosmc_hga"
+        if self.hga:
+            hgas = [s.gains.hga for s in setups if isinstance(s.gains, SOSMCHGAGains)]
+            self.sigma_d = _col([g.sigma_d for g in hgas])
+            poles = [[_pole(k, tc, dt) for k, tc in zip(
+                g.gain.as_tuple(), g.time_constant_s.as_tuple(), strict=True)]
+                for g, dt in zip(hgas, periods, strict=True)]
+            self.hga_a = np.array([[f[i][0] for f in poles] for i in range(4)], dtype=float)
+            self.hga_ka = np.array([[f[i][1] for f in poles] for i in range(4)], dtype=float)
+        loops = [s.position_loop for s in setups]
+        self.kp = _col([p.kp_xy_1_s2 for p in loops])
+        self.kd = _col([p.kd_xy_1_s for p in loops])
+        self.max_tilt = _col([p.max_tilt_rad for p in loops])
+        self.min_tilt_cos = _col([p.min_tilt_cos for p in loops])
+        coeffs = [_filter_coefficients(p.filter_omega_rad_s, p.filter_zeta, dt)
+                  for p, dt in zip(loops, periods, strict=True)]
+        self.f_ad = [[_col([c[0][i][j] for c in coeffs]) for j in range(2)] for i in range(2)]
+        self.f_bd = [_col([c[1][i] for c in coeffs]) for i in range(2)]
+        self.f_w2 = _col([p.filter_omega_rad_s * p.filter_omega_rad_s for p in loops])
+        self.f_2zw = _col([2.0 * p.filter_zeta * p.filter_omega_rad_s for p in loops])
+        # the loop's state (set by run)
+        self._fx: list[Any] = [None, None]
+        self._fv: list[Any] = [None, None]
+        self._hga_y: Any = None
+        self._wg: Any = 0.0
+        self._diff_t: Any = None  # the last control time per sample (differentiated)
+        self._diff_e: tuple[Any, ...] = ()
+        self.reset()
+
+    def reset(self) -> None:
+        super().reset()
+        N = self.n_samples
+        self._fx, self._fv = [None, None], [None, None]
+        self._hga_y = np.zeros((4, N))
+        self._wg = 0.0
+        self._diff_t, self._diff_e = None, ()
+
+    def load_state(self, whole: ControlClass, pos: Arr) -> None:
+        assert isinstance(whole, SlidingClass)  # every sample was controlled at row 0: arrays
+        self._fx = [a[pos] for a in whole._fx]
+        self._fv = [a[pos] for a in whole._fv]
+        self._hga_y = whole._hga_y[:, pos]
+        self._wg = whole._wg[pos]
+        if whole._diff_t is not None:
+            self._diff_t = whole._diff_t[pos]
+            self._diff_e = tuple(a[pos] for a in whole._diff_e)
+
+    def store_state(self, whole: ControlClass, pos: Arr) -> None:
+        assert isinstance(whole, SlidingClass)
+        for mine, theirs in ((self._fx, whole._fx), (self._fv, whole._fv)):
+            for a, b in zip(mine, theirs, strict=True):
+                b[pos] = a
+        whole._hga_y[:, pos] = self._hga_y
+        whole._wg[pos] = self._wg
+        if self._diff_t is not None:
+            whole._diff_t[pos] = self._diff_t
+            for a, b in zip(self._diff_e, whole._diff_e, strict=True):
+                b[pos] = a
+
+    # ------------------------------------------------------------------------------ control
+    def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
+        """Both command filters of the position loop (CommandFilter.update)."""
+        out = []
+        for i in range(2):
+            if self._fx[i] is None:
+                self._fx[i], self._fv[i] = u[i], np.zeros_like(u[i])
+                out.append((u[i], np.zeros_like(u[i]), np.zeros_like(u[i])))
+                continue
+            (a00, a01), (a10, a11) = self.f_ad
+            x, v = self._fx[i], self._fv[i]
+            nx = a00 * x + a01 * v + self.f_bd[0] * u[i]
+            nv = a10 * x + a11 * v + self.f_bd[1] * u[i]
+            self._fx[i], self._fv[i] = nx, nv
+            out.append((nx, nv, self.f_w2 * (u[i] - nx) - self.f_2zw * nv))
+        return out
+
+    def control(self, t: float, x: list[Arr], trig: Trig, d: dict[int, Arr]) -> tuple[
+            Arr, Arr, Arr, Arr]:
+        """SlidingModeController.update on the truth at row time t: (T, tau_x, tau_y, tau_z)."""
+        v = self.vehicle
+        r = self.ref if self.ref is not None else self.traj(t)
+        phi, th, psi = x[9], x[10], x[11]
+        P, Q, R = x[6], x[7], x[8]
+        sin, cos = trig.sin, trig.cos
+        rows = _rotation(phi, th, psi, sin, cos)
+        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
+        rates: tuple[Arr, Arr, Arr] | None = None
+        if self.euler_rates == "measured":
+            er = _euler_rates((phi, th, psi), (P, Q, R), sin, cos)
+            rates = tuple(er[i] + d[9 + i] if 9 + i in d else er[i]
+                          for i in range(3))
+        elif self.euler_rates == "differentiated":
+            if self._diff_t is not None:  # each sample's control times increase
+                dt = t - self._diff_t
+                pe = self._diff_e
+                rates = ((phi - pe[0]) / dt, (th - pe[1]) / dt, arrays.wrap_pi(psi - pe[2]) / dt)
+            self._diff_t, self._diff_e = np.full(len(phi), t), (phi, th, psi)
+        # position loop and flat mapping (control.flatmap)
+        ax = r.acc_enu_m_s2[0] - self.kd * (vel[0] - r.vel_enu_m_s[0]) - self.kp * (
+            x[0] - r.pos_enu_m[0])
+        ay = r.acc_enu_m_s2[1] - self.kd * (vel[1] - r.vel_enu_m_s[1]) - self.kp * (
+            x[1] - r.pos_enu_m[1])
+        az_g = r.acc_enu_m_s2[2] + v.gravity_m_s2
+        sp, cp = sin(psi), cos(psi)
+        theta_c = arrays.atan2(ax * cp + ay * sp, az_g)
+        phi_c = arrays.atan2((ax * sp - ay * cp) * np.cos(theta_c), az_g)
+        lim = self.max_tilt
+        phi_c = np.minimum(np.maximum(phi_c, -lim), lim)
+        theta_c = np.minimum(np.maximum(theta_c, -lim), lim)
+        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = self._filters((phi_c, theta_c))
+        self.phi_ref, self.theta_ref = phr, thr
+        # sliding laws (control.sliding, control.surfaces)
+        sf, cf = sin(phi), cos(phi)
+        st, ct = sin(th), cos(th)
+        qs_rc = Q * sf + R * cf
+        if rates is None:
+            rates = (P + qs_rc * (st / ct), Q * cf - R * sf, qs_rc / ct)
+        phi_d, th_d, psi_d = rates
+        E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
+        sub = np.subtract
+        sub(x[2], r.pos_enu_m[2], out=E[0])
+        sub(phi, phr, out=E[1])
+        sub(th, thr, out=E[2])
+        E[3] = arrays.wrap_pi(psi - r.yaw_rad)
+        sub(vel[2], r.vel_enu_m_s[2], out=ED[0])
+        sub(phi_d, phr_d, out=ED[1])
+        sub(th_d, thr_d, out=ED[2])
+        sub(psi_d, r.yaw_rate_rad_s, out=ED[3])
+        if self.second:  # SecondOrderSurface.evaluate
+            c, d2 = self.c, self.d2
+            rr = E * E + d2
+            q = np.float_power(rr, -0.25)
+            sg = ED + c * E * q
+            ueq = -c * (0.5 * E * E + d2) * (q / rr) * ED
+        else:  # LinearSurface.evaluate
+            sg = ED + self.lam * E
+            ueq = -self.lam * ED
+        usw = self.neg_beta * np.sign(sg)
+        if self.hga:  # LowPass.update on every step, used inside the band
+            y = self.hga_a * self._hga_y + self.hga_ka * usw
+            self._hga_y = y
+            usw = np.where(np.abs(sg) <= self.sigma_d, y, usw)
+        cc = np.maximum(cf * ct, self.min_tilt_cos)
+        thrust = v.mass_kg * (v.gravity_m_s2 + r.acc_enu_m_s2[2] + ueq[0] + usw[0]) / cc
+        acc = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
+               r.yaw_acc_rad_s2 + ueq[3] + usw[3])
+        _, omega_dot = _body_acceleration(
+            (sf, cf, st, ct), (P, Q, R), (phi_d, th_d, psi_d), acc)
+        tx, ty, tz = _torques(v, (P, Q, R), omega_dot,
+                                            self._wg)
+        self._wg = arrays.rotor_speed_sum(arrays.inverse(
+            (thrust, tx, ty, tz), v))
+        return thrust, tx, ty, tz
