@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 from types import FrameType
-from typing import Any, NoReturn
+from typing import Any, NamedTuple, NoReturn
 
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.analysis.plots import run_figures
@@ -44,6 +44,8 @@ from smc_offboard.sim.loop import EULER_RATE_SOURCES
 from smc_offboard.wire import link
 
 AUTOPILOTS = ("px4", "ardupilot")
+#: The law flown without --controller.
+DEFAULT_CONTROLLER = "sosmc"
 PX4_VERSIONS = ("1.13", "1.14", "1.15")
 
 
@@ -105,9 +107,17 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--sitl", action="store_true",
                        help="start the built-in SITL on loopback (lockstep unless --realtime), "
                             "fly, stop it")
+    _add_flight_options(p)
+    _add_sitl_options(p)
+    _add_link_options(p)
+    return p
+
+
+def _add_flight_options(p: argparse.ArgumentParser) -> None:
+    """What is flown, how, and where its results go."""
     p.add_argument("--scenario", default="s1",
                    help="s1, s2, s3 or a YAML path (default: %(default)s)")
-    p.add_argument("--controller", choices=CONTROLLERS, default="sosmc",
+    p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
                    help="the law flown from here (default: %(default)s); px4_cascade: the "
                         "autopilot's own PX4-style cascade flies the reference (--output "
                         "position)")
@@ -124,6 +134,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where flight.tlog, metrics.json, history.npz and the figures go "
                         "(default: %(default)s)")
     p.add_argument("--json", action="store_true", help="print the metrics JSON last on stdout")
+
+
+def _add_sitl_options(p: argparse.ArgumentParser) -> None:
+    """The built-in SITL's, and how the flight starts and ends."""
     p.add_argument("--realtime", action="store_true",
                    help="with --sitl: run the SITL in real time instead of lockstep")
     p.add_argument("--conditions", metavar="NAME|FILE.yaml",
@@ -144,6 +158,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Euler rates for the laws: differentiated, a backward difference of the "
                         "attitude, or rebuilt, W omega from the body rates "
                         "(default: %(default)s)")
+
+
+def _add_link_options(p: argparse.ArgumentParser) -> None:
+    """Timeouts, parameters, the vehicle and autopilot, the status line."""
     p.add_argument("--heartbeat-timeout", type=float, default=10.0, metavar="S",
                    help="give up (exit 3) when no autopilot HEARTBEAT came within S seconds "
                         "(default: %(default)g)")
@@ -174,7 +192,6 @@ def build_parser() -> argparse.ArgumentParser:
                         "thrust): set it for the flight and restore it afterwards, also after "
                         "an abort (default: refuse to fly, naming the parameter)")
     p.add_argument("--quiet", action="store_true", help="no live status line on stderr")
-    return p
 
 
 def _sitl_plant_hz(params_dir: Path) -> float:
@@ -388,25 +405,41 @@ def _url_problem(url: str) -> str | None:
     return None
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    problem = _usage_problem(args)
-    if problem is not None:
-        print(f"smc-offboard: {problem}", file=sys.stderr)
-        return EXIT_USAGE
-    try:
-        conditions = (load_conditions(args.conditions or "ideal", args.params) if args.sitl
-                      else None)
-        scenario = params.load_scenario(args.scenario, args.params)
-        vehicle = params.load_vehicle(args.params, args.vehicle)
-        loop = params.load_position_loop(args.params)
-        gains = params.load_gains(args.controller, args.params)
-        plant_hz = _sitl_plant_hz(args.params) if args.sitl else None
-    except params.ParamError as exc:
-        print(f"smc-offboard: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    sitl_tcp = args.sitl and args.autopilot == "ardupilot"
-    if sitl_tcp:
+class _Inputs(NamedTuple):
+    """What the parameter directory gives a flight (loaded before the link opens)."""
+
+    conditions: Conditions | None
+    scenario: params.Scenario
+    vehicle: params.VehicleParams
+    loop: params.PositionLoopParams
+    gains: Any
+    plant_hz: float | None
+
+
+def _load(args: argparse.Namespace) -> _Inputs:
+    """The scenario, vehicle, gains (and with --sitl its conditions and plant rate); raises
+    ParamError."""
+    conditions = (load_conditions(args.conditions or "ideal", args.params) if args.sitl
+                  else None)
+    scenario = params.load_scenario(args.scenario, args.params)
+    vehicle = params.load_vehicle(args.params, args.vehicle)
+    loop = params.load_position_loop(args.params)
+    gains = params.load_gains(args.controller, args.params)
+    plant_hz = _sitl_plant_hz(args.params) if args.sitl else None
+    return _Inputs(conditions, scenario, vehicle, loop, gains, plant_hz)
+
+
+def _sitl_tcp(args: argparse.Namespace) -> bool:
+    """The built-in SITL plays ArduPilot: it serves TCP."""
+    return bool(args.sitl and args.autopilot == "ardupilot")
+
+
+def _open_link(args: argparse.Namespace, plant_hz: float | None) -> tuple[
+        Any, str, subprocess.Popen[bytes] | None] | None:
+    """The connection, its address and the SITL child started for it (ArduPilot's, which
+    serves TCP; PX4's starts once our UDP port is bound); None after a one-line error."""
+    tcp_port = 0
+    if _sitl_tcp(args):
         tcp_port = _free_tcp_port()  # ArduPilot's SITL serves TCP (5760 may be taken)
         url = f"tcp:127.0.0.1:{tcp_port}"
     elif args.sitl:
@@ -417,46 +450,79 @@ def main(argv: list[str] | None = None) -> int:
         url = f"udpin:0.0.0.0:{args.udp if args.udp is not None else 14540}"
     child = None
     try:  # nothing is written before the link is open
-        if sitl_tcp:
+        if _sitl_tcp(args):
             child = _start_sitl(args, tcp_port, plant_hz)
             _wait_listening(tcp_port, child)
-        conn = link.connect(url)
+        return link.connect(url), url, child
     except (OSError, ValueError, OverflowError) as exc:
         _stop_child(child)
         print(f"smc-offboard: cannot open {url}: {exc}", file=sys.stderr)
-        return EXIT_USAGE
     except ImportError as exc:  # pymavlink's serial link imports pyserial when it opens one
         print(f"smc-offboard: cannot open {url}: {exc} (pip install pyserial)", file=sys.stderr)
+    return None
+
+
+def _open_out(args: argparse.Namespace) -> link.TlogWriter:
+    """--out made, a previous flight's outputs removed, flight.tlog opened; raises OSError."""
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name in OUTPUT_FILES:  # a previous flight's: not this one's
+        (args.out / name).unlink(missing_ok=True)
+    return link.TlogWriter(args.out / "flight.tlog")
+
+
+def _flight_config(args: argparse.Namespace, scenario: params.Scenario) -> FlightConfig:
+    return FlightConfig(scenario, args.controller, args.output, args.rate,
+                        takeoff=not (args.no_takeoff or args.spawn == "scenario"),
+                        land=not args.no_land,
+                        lockstep=args.lockstep or (args.sitl and not args.realtime),
+                        euler_rates=args.euler_rates, heartbeat_timeout_s=args.heartbeat_timeout,
+                        telemetry_timeout_s=args.telemetry_timeout,
+                        ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    problem = _usage_problem(args)
+    if problem is not None:
+        print(f"smc-offboard: {problem}", file=sys.stderr)
         return EXIT_USAGE
     try:
-        args.out.mkdir(parents=True, exist_ok=True)
-        for name in OUTPUT_FILES:  # a previous flight's: not this one's
-            (args.out / name).unlink(missing_ok=True)
-        tlog = link.TlogWriter(args.out / "flight.tlog")
+        inputs = _load(args)
+    except params.ParamError as exc:
+        print(f"smc-offboard: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    opened = _open_link(args, inputs.plant_hz)
+    if opened is None:
+        return EXIT_USAGE
+    conn, url, child = opened
+    try:
+        tlog = _open_out(args)
     except OSError as exc:
         conn.close()
         _stop_child(child)
         print(f"smc-offboard: cannot write into --out {args.out}: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    return _fly(args, inputs, conn, url, child, tlog)
+
+
+def _fly(args: argparse.Namespace, inputs: _Inputs, conn: Any, url: str,
+         child: subprocess.Popen[bytes] | None, tlog: link.TlogWriter) -> int:
+    """The flight over the open link, then land / hold after a fault, the results, and the
+    link, the log and the SITL child closed whatever happens."""
     status = _StatusLine(args.quiet)
-    cfg = FlightConfig(scenario, args.controller, args.output, args.rate,
-                       takeoff=not (args.no_takeoff or args.spawn == "scenario"),
-                       land=not args.no_land, lockstep=args.lockstep or (args.sitl and
-                                                                         not args.realtime),
-                       euler_rates=args.euler_rates, heartbeat_timeout_s=args.heartbeat_timeout,
-                       telemetry_timeout_s=args.telemetry_timeout,
-                       ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options)
+    cfg = _flight_config(args, inputs.scenario)
     flight = None
     code, reason = EXIT_OK, ""
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         try:
-            if args.sitl and not sitl_tcp:
+            if args.sitl and not _sitl_tcp(args):
                 bound = link.local_port(conn)
                 url = f"udpin:127.0.0.1:{bound}"
-                child = _start_sitl(args, bound, plant_hz)
+                child = _start_sitl(args, bound, inputs.plant_hz)
             port = MavlinkPort(conn, tlog, url)
-            flight = OffboardFlight(cfg, port, vehicle, gains, loop, status, notify=status.note)
+            flight = OffboardFlight(cfg, port, inputs.vehicle, inputs.gains, inputs.loop,
+                                    status, notify=status.note)
             flight.run()
             status.end()
         except (FlightAborted, CommandRefused) as exc:
@@ -476,7 +542,7 @@ def main(argv: list[str] | None = None) -> int:
         tlog.close()
         _stop_child(child)
         child = None
-        return _results(args, flight, scenario, conditions, code)
+        return _results(args, flight, inputs.scenario, inputs.conditions, code)
     except KeyboardInterrupt:
         print("smc-offboard: interrupted while stopping or writing the results",
               file=sys.stderr)
