@@ -1,7 +1,8 @@
 """The commander: modes, arming checks, offboard rules, failsafes.
 
 A pure state machine driven by simulated time; no sockets, no clock. Results are MAV_RESULT
-numbers and events are (severity, text) pairs the server turns into COMMAND_ACK / STATUSTEXT.
+numbers and events are (severity, text) pairs (:mod:`smc_sitl.status`) the MAVLink service
+turns into COMMAND_ACK / STATUSTEXT.
 What is the autopilot's own (the mode table and names, HEARTBEAT flags, when OFFBOARD is
 available, the offboard-loss action) comes from the personality
 (:mod:`smc_sitl.personalities.px4`).
@@ -26,50 +27,17 @@ last one chosen that neither prevents arming nor is Takeoff (``UserModeIntention
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from enum import IntEnum
 
 from smc_offboard.wire import flight_modes as fm
 from smc_sitl.config import SitlConfig
 from smc_sitl.land_detector import LandDetector
 from smc_sitl.personalities import px4
 from smc_sitl.setpoints import Setpoint
-
-#: COMPONENT_ARM_DISARM param2 magic that skips the checks.
-FORCE_MAGIC = 21196
-
+from smc_sitl.status import Event, Result, Severity, SystemStatus
 
 #: PX4 main modes and AUTO sub modes: the one definition both sides use.
 MainMode = fm.PX4Main
 AutoSub = fm.PX4AutoSub
-
-
-class Result(IntEnum):
-    """MAV_RESULT."""
-
-    ACCEPTED = 0
-    TEMPORARILY_REJECTED = 1
-    DENIED = 2
-    UNSUPPORTED = 3
-    FAILED = 4
-
-
-class Severity(IntEnum):
-    """MAV_SEVERITY."""
-
-    EMERGENCY = 0
-    CRITICAL = 2
-    WARNING = 4
-    NOTICE = 5
-    INFO = 6
-
-
-class SystemStatus(IntEnum):
-    """MAV_STATE."""
-
-    STANDBY = 3
-    ACTIVE = 4
-    CRITICAL = 5
 
 
 #: HEARTBEAT base_mode flags.
@@ -77,12 +45,6 @@ BASE_CUSTOM_MODE_ENABLED = fm.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 BASE_SAFETY_ARMED = fm.MAV_MODE_FLAG_SAFETY_ARMED
 
 MODE_NAMES = px4.MODE_NAMES
-
-
-@dataclass(frozen=True, slots=True)
-class Event:
-    severity: Severity
-    text: str
 
 
 class Commander:

@@ -32,7 +32,8 @@ from smc_offboard.sim.disturbances import make_disturbance
 from smc_offboard.sim.loop import initial_state
 from smc_sitl.clock import request_realtime_priority
 from smc_sitl.config import load_sitl
-from smc_sitl.server import LinkSpec, Sitl
+from smc_sitl.server import Sitl
+from smc_sitl.streams import LinkSpec
 
 
 def _host_port(text: str) -> tuple[str, int]:
@@ -160,7 +161,8 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
                   conditions=conditions,
                   conditions_source=str(condition_path(args.conditions, args.params)))
     if autopilot == "ardupilot":
-        from smc_sitl.personalities.ardupilot import ArduPilotSitl, load_ardupilot
+        from smc_sitl.personalities.ardupilot.params import load_ardupilot
+        from smc_sitl.personalities.ardupilot.sitl import ArduPilotSitl
 
         if len(args.out) > 2:
             raise ParamError("--autopilot ardupilot: at most two --out links (MAV2_, MAV3_)")

@@ -6,7 +6,7 @@ polls it (spinning) for the last ``spin_s``, and records how late each step star
 (``errors_s``). Waking from a sleep can take a millisecond on a virtual machine: a ``spin_s`` of
 one period never sleeps, at the price of a busy core. If it falls more than ``max_lag_s`` behind
 (a stopped process, an overloaded machine) it re-anchors instead of bursting to catch up.
-Lockstep needs no pacer: the server advances :class:`SimClock` per setpoint.
+Lockstep needs no pacer: the MAVLink service advances :class:`SimClock` per setpoint.
 """
 
 from __future__ import annotations

@@ -21,7 +21,7 @@ import pytest
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from smc_sitl import mavlink_link as ml  # noqa: E402
-from smc_sitl.personalities.ardupilot import climb_rate  # noqa: E402
+from smc_sitl.personalities.ardupilot.flight import climb_rate  # noqa: E402
 
 from smc_offboard.core.params import PARAMS_DIR  # noqa: E402
 

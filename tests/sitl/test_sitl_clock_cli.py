@@ -10,7 +10,7 @@ import time
 import pytest
 from smc_sitl import cli
 from smc_sitl.clock import Pacer, SimClock
-from smc_sitl.server import _Streams
+from smc_sitl.streams import StreamSchedule as _Streams
 
 
 class FakeTime:

@@ -6,16 +6,9 @@ import dataclasses
 
 import pytest
 from pymavlink.dialects.v20 import common as mav2
-from smc_sitl.autopilot import (
-    FORCE_MAGIC,
-    AutoSub,
-    Commander,
-    MainMode,
-    Result,
-    Severity,
-    SystemStatus,
-)
+from smc_sitl.autopilot import AutoSub, Commander, MainMode
 from smc_sitl.config import load_sitl
+from smc_sitl.status import FORCE_MAGIC, Result, Severity, SystemStatus
 
 from smc_offboard.wire.flight_modes import px4_custom_mode, px4_split
 

@@ -8,33 +8,6 @@ mission items are understood. PX4 is :mod:`smc_sitl.personalities.px4`, ArduCopt
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True, slots=True)
-class ExtraParam:
-    """A parameter the personality adds to the table (not in ``params/sitl.yaml``): its name,
-    default, type, bounds, and whether a PARAM_SET may change it."""
-
-    name: str
-    default: float
-    is_int: bool = False
-    lo: float | None = None
-    hi: float | None = None
-    writable: bool = True
-    doc: str = ""
-
-
-@dataclass(frozen=True, slots=True)
-class Identity:
-    """AUTOPILOT_VERSION of the personality: flight_sw_version encoded as the autopilot does,
-    the protocol capability bits, and its MAV_AUTOPILOT number."""
-
-    autopilot: int
-    flight_sw_version: int
-    capabilities: int
-    name: str
-
 
 def make_personality(autopilot: str = "px4", version: str | None = None):  # noqa: ANN201
     """The personality object for ``autopilot`` (``px4`` at ``version``, e.g. ``1.13``;
@@ -44,7 +17,7 @@ def make_personality(autopilot: str = "px4", version: str | None = None):  # noq
 
         return PX4(version or DEFAULT_VERSION)
     if autopilot == "ardupilot":
-        from smc_sitl.personalities.ardupilot import ArduCopter
+        from smc_sitl.personalities.ardupilot.personality import ArduCopter
 
         return ArduCopter()
     raise ValueError(f"unknown autopilot personality {autopilot!r}")

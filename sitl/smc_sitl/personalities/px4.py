@@ -31,8 +31,9 @@ from smc_sitl.mission import (
     MissionItem,
 )
 from smc_sitl.navigator import Leg
-from smc_sitl.personalities import ExtraParam, Identity
+from smc_sitl.personalities.traits import ExtraParam, Identity
 from smc_sitl.setpoints import ActuatorSetpoint, AttitudeSetpoint, Setpoint
+from smc_sitl.status import FORCE_MAGIC, Event, Result, Severity
 
 MainMode = fm.PX4Main
 AutoSub = fm.PX4AutoSub
@@ -471,21 +472,20 @@ def _finite(*v: float) -> bool:
     return all(math.isfinite(x) for x in v)
 
 
-def handle_command(sitl, m):  # noqa: ANN001, ANN201, C901 - one table of PX4's commands
+def handle_command(vehicle, m):  # noqa: ANN001, ANN201, C901 - one table of PX4's commands
     """PX4's answer to the flight commands (commander / navigator semantics); None for a
-    command that is not one of them (the server answers the protocol ones). ``sitl`` is the
-    :class:`smc_sitl.server.Sitl`; ``m`` a :class:`smc_sitl.mavlink_link.CommandIn`."""
-    from smc_sitl.autopilot import FORCE_MAGIC, Result
-
+    command that is not one of them (the MAVLink service answers the protocol ones).
+    ``vehicle`` is the :class:`smc_sitl.vehicle.Vehicle`; ``m`` a
+    :class:`smc_sitl.mavlink_link.CommandIn`."""
     p = m.params
-    c = sitl.commander
-    t = sitl.clock.t_s
+    c = vehicle.commander
+    t = vehicle.clock.t_s
     cmd = m.command
     if cmd == 400:  # COMPONENT_ARM_DISARM
         if not math.isfinite(p[0]) or p[0] not in (0.0, 1.0):
             return Result.DENIED
         force = math.isfinite(p[1]) and int(p[1]) == FORCE_MAGIC
-        return c.arm(t, p[0] == 1.0, force, sitl.plant.on_ground, sitl._tilt())
+        return c.arm(t, p[0] == 1.0, force, vehicle.plant.on_ground, vehicle.tilt())
     if cmd == 176:  # DO_SET_MODE: param1 base mode (custom bit), param2 main, param3 sub
         if not (math.isfinite(p[0]) and int(p[0]) & CUSTOM_MODE_ENABLED
                 and math.isfinite(p[1])):
@@ -502,16 +502,16 @@ def handle_command(sitl, m):  # noqa: ANN001, ANN201, C901 - one table of PX4's 
         # (navigator Takeoff: an altitude below here + MIS_TAKEOFF_ALT is raised to that)
         alt = None
         if math.isfinite(p[6]):
-            here = sitl.cond.estimate(t, sitl.plant.x).pos_enu_m[2]
-            least = here + sitl.cfg.commander.takeoff_alt_m
-            alt = p[6] - sitl.home.alt_m
+            here = vehicle.cond.estimate(t, vehicle.plant.x).pos_enu_m[2]
+            least = here + vehicle.cfg.commander.takeoff_alt_m
+            alt = p[6] - vehicle.home.alt_m
             if alt < least:
                 if alt < least - 0.1:
                     c.events.append(_event(f"Using minimum takeoff altitude: {least:.2f} m"))
                 alt = least
         r = c.set_mode(t, MainMode.AUTO, AutoSub.TAKEOFF)
         if r == Result.ACCEPTED:
-            sitl.flight.takeoff_alt_m = alt
+            vehicle.flight.takeoff_alt_m = alt
         return r
     if cmd == 192:  # DO_REPOSITION
         flags = int(p[1]) if math.isfinite(p[1]) else 0
@@ -520,41 +520,39 @@ def handle_command(sitl, m):  # noqa: ANN001, ANN201, C901 - one table of PX4's 
         r = c.set_mode(t, MainMode.AUTO, AutoSub.LOITER)
         if r != Result.ACCEPTED:
             return r
-        if c.armed and not sitl.plant.on_ground:
-            sitl.start_legs([reposition_leg(sitl, m)])
+        if c.armed and not vehicle.plant.on_ground:
+            vehicle.start_legs([reposition_leg(vehicle, m)])
         return r
     if cmd == DO_CHANGE_SPEED:
         kind = int(p[0]) if math.isfinite(p[0]) else 1
         if kind in (0, 1) and math.isfinite(p[1]):
             if p[1] > 0.0:
-                sitl.set_cruise_speed(float(p[1]))
+                vehicle.set_cruise_speed(float(p[1]))
             elif p[1] == -2.0:
-                sitl.set_cruise_speed(None)
+                vehicle.set_cruise_speed(None)
         return Result.ACCEPTED
     if cmd == 300:  # MISSION_START: param1 first item
         if not c.mission_available:
             c.events.append(_event("Mission start denied! No valid mission"))
             return Result.DENIED
         first = int(p[0]) if math.isfinite(p[0]) else -1
-        if 0 <= first < len(sitl.mission.mission):
-            sitl.mission.current = first
+        if 0 <= first < len(vehicle.mission.mission):
+            vehicle.mission.current = first
         return c.set_mode(t, MainMode.AUTO, AutoSub.MISSION)
     if cmd == 224:  # DO_SET_MISSION_CURRENT
         seq = int(p[0]) if math.isfinite(p[0]) else -1
-        if not 0 <= seq < len(sitl.mission.mission):
+        if not 0 <= seq < len(vehicle.mission.mission):
             return Result.DENIED
-        sitl.mission_set_current(seq)
+        vehicle.mission_set_current(seq)
         return Result.ACCEPTED
     return None
 
 
-def _event(text: str):  # noqa: ANN202
-    from smc_sitl.autopilot import Event, Severity
-
+def _event(text: str) -> Event:
     return Event(Severity.CRITICAL, text)
 
 
-def reposition_leg(sitl, m) -> Leg:  # noqa: ANN001
+def reposition_leg(vehicle, m) -> Leg:  # noqa: ANN001
     """DO_REPOSITION's target as a leg: lat / lon (COMMAND_INT degE7 x, y; COMMAND_LONG
     degrees; 0 or NaN: stay), altitude AMSL (or above home in a relative frame), ground speed
     param1 (-1: cruise), yaw param4 (NaN: keep)."""
@@ -565,15 +563,15 @@ def reposition_leg(sitl, m) -> Leg:  # noqa: ANN001
     else:
         lat, lon = p[4], p[5]
         frame = FRAME_GLOBAL
-    home = sitl.home
-    s = sitl.cond.estimate(sitl.clock.t_s, sitl.plant.x)
+    home = vehicle.home
+    s = vehicle.cond.estimate(vehicle.clock.t_s, vehicle.plant.x)
     x, y, z = s.pos_enu_m
     if _finite(lat, lon) and not (lat == 0.0 and lon == 0.0):
-        x, y, _ = sitl._enu_of(lat, lon, home.alt_m)
+        x, y, _ = vehicle.enu_of(lat, lon, home.alt_m)
     if math.isfinite(p[6]):
         z = p[6] - home.alt_m if frame in AMSL_FRAMES else p[6]
     yaw = math.pi / 2 - p[3] if math.isfinite(p[3]) else s.euler_rad[2]
-    sp = sitl.nav_speeds()
+    sp = vehicle.nav_speeds()
     speed = p[0] if math.isfinite(p[0]) and p[0] > 0.0 else sp.cruise
     return Leg("goto", (x, y, z), speed, yaw, accept_m=sp.accept, climb_m_s=sp.up,
                sink_m_s=sp.down)

@@ -1,0 +1,132 @@
+"""The SITL as ArduCopter, composed of its parts: link 0 a TCP server (SERIAL0, MAV1_*), the
+``--out`` UDP links MAV2_, MAV3_; the clock starts when the first TCP client connects
+(ArduPilot SITL waits for it); the EKF's timeline (SIM_BOOT_S, SIM_EKF_ORIGIN_S,
+SIM_EKF_WARMUP_S) decides what is sent and what may arm."""
+
+from __future__ import annotations
+
+import select
+from collections.abc import Sequence
+from pathlib import Path
+
+from smc_offboard.conditions import IDEAL, Conditions
+from smc_offboard.core.params import PARAMS_DIR, VehicleParams
+from smc_offboard.model.dynamics import State
+from smc_offboard.sim.disturbances import DisturbanceFn
+from smc_sitl import mavlink_link as ml
+from smc_sitl.clock import Pacer
+from smc_sitl.config import SitlConfig
+from smc_sitl.loops import Loops
+from smc_sitl.personalities.ardupilot.commander import ArduCopterCommander
+from smc_sitl.personalities.ardupilot.ekf import EkfTimeline
+from smc_sitl.personalities.ardupilot.flight import ArduCopterFlight, make_atc
+from smc_sitl.personalities.ardupilot.params import ArduCopterParams, ArduParamTable, sitl_config
+from smc_sitl.personalities.ardupilot.personality import ArduCopter
+from smc_sitl.personalities.ardupilot.service import ArduService
+from smc_sitl.personalities.px4 import NavSpeeds
+from smc_sitl.server import Sitl, make_plant
+from smc_sitl.service import COUNTERS
+from smc_sitl.vehicle import Vehicle
+
+
+class ArduVehicle(Vehicle):
+    """The shared vehicle with ArduCopter's navigator speeds; its parameters act through
+    :class:`ArduParamTable` and the loops' configuration, not PX4's extra parameters."""
+
+    params: ArduParamTable
+
+    def apply_extra_params(self) -> None:
+        """ArduCopter has none of PX4's (no MPC_THR_HOVER, CAL_*_ID, board rotation)."""
+
+    def nav_speeds(self) -> NavSpeeds:
+        a = self.params.ap
+        cruise = (a.rtl.speed_cm_s or a.wpnav.speed_cm_s) / 100.0
+        return NavSpeeds(cruise, a.wpnav.speed_up_cm_s / 100.0, a.wpnav.speed_dn_cm_s / 100.0,
+                         a.wpnav.speed_up_cm_s / 100.0, a.land.speed_cm_s / 100.0,
+                         a.wpnav.radius_cm / 100.0, a.rtl.alt_cm / 100.0,
+                         a.rtl.alt_final_cm / 100.0, a.rtl.loit_time_ms / 1000.0)
+
+
+class ArduLoops(Loops):
+    """The clock as ArduPilot SITL's: nothing runs before the TCP client connects."""
+
+    service: ArduService
+
+    def wait_for_client(self) -> bool:
+        """Block until the TCP client connects ("Waiting for connection", as ArduPilot SITL
+        before it boots); False if stopped meanwhile."""
+        tcp = self.service.tcp
+        while not self.stop and tcp.client is None:
+            try:
+                select.select([tcp.server], [], [], 0.2)
+            except InterruptedError:
+                continue
+            tcp._accept()
+        return not self.stop
+
+    def run_realtime(self, speed: float = 1.0, duration_s: float | None = None,
+                     spin_us: float | None = None) -> Pacer | None:
+        if not self.wait_for_client():
+            return None
+        return super().run_realtime(speed, duration_s, spin_us)
+
+    def run_lockstep(self, duration_s: float | None = None) -> None:
+        """Lockstep with the offboard client once its first target has come; before that the
+        vehicle boots and its EKF warms up in real time (ArduPilot's clock is its own: the
+        client waits for the EKF before it arms and sends targets)."""
+        if not self.wait_for_client():
+            return
+        svc, v = self.service, self.vehicle
+        pacer = Pacer(v.cfg.rates.dt_s, 1.0, spin_s=0.0)
+        svc.heartbeat()
+        svc.flush()
+        pacer.start()
+        end_us = None if duration_s is None else int(duration_s * 1e6)
+        while not self.stop and svc.setpoints_received == 0 and (
+                end_us is None or v.clock.t_us < end_us):
+            pacer.wait(self.wait_io, v.cfg.rates.idle_pace_s)
+            if svc.setpoints_received == 0:
+                self.step()
+        if not self.stop:
+            super().run_lockstep(duration_s)
+
+
+class ArduPilotSitl(Sitl):
+    """The SITL as ArduCopter (see the module); guided targets, modes, commands and parameters
+    by ArduCopter's rules (:class:`ArduService`)."""
+
+    service: ArduService
+
+    def __init__(self, cfg: SitlConfig, vehicle: VehicleParams, plant_vehicle: VehicleParams,
+                 disturbance: DisturbanceFn, tcp_bind: tuple[str, int],
+                 outs: Sequence[tuple[str, int]], x0: State, *, ap: ArduCopterParams,
+                 params_dir: Path = PARAMS_DIR, signing_key: bytes | None = None,
+                 airborne: bool = False, lockstep: bool = False,
+                 lockstep_steps: int | None = None, conditions: Conditions = IDEAL,
+                 conditions_source: str = "") -> None:
+        pers = ArduCopter()
+        cfg = sitl_config(cfg, ap)
+        clock, cond, plant = make_plant(cfg, plant_vehicle, disturbance, x0, airborne,
+                                        conditions, conditions_source)
+        counters = dict.fromkeys(COUNTERS, 0)
+        atc, gains = make_atc(params_dir, vehicle)
+        table = ArduParamTable(ap, vehicle, counters, gains)
+        #: --spawn scenario: the vehicle is flying already, its EKF long warm
+        ekf = EkfTimeline(warm=airborne)
+        commander = ArduCopterCommander(cfg, pers, clock, table, ekf, armed=airborne)
+        flight = ArduCopterFlight(cfg, vehicle, table, clock, commander, atc)
+        v = ArduVehicle(cfg, vehicle, pers, clock, cond, plant, commander, flight,  # type: ignore[arg-type]
+                        table)  # type: ignore[arg-type]
+        sysid, compid = cfg.link.system_id, cfg.link.component_id
+        udp = [ml.Link(f"mav{i + 2}", (tcp_bind[0], 0), out, sysid, compid, signing_key,
+                       link_id=i) for i, out in enumerate(outs)]
+        tcp = ml.TcpLink("mav1", tcp_bind, sysid, compid, signing_key)
+        service = ArduService(v, tcp, udp, counters, ekf, lockstep=lockstep,
+                              lockstep_steps=lockstep_steps)
+        commander.on_armed = service.on_armed
+        self.assemble(service, ArduLoops)
+        self.tcp = tcp
+
+    def step(self) -> None:
+        self.service.timeline()
+        super().step()
