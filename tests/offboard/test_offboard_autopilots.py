@@ -206,7 +206,7 @@ def _fly(tmp_path: Path, kind: str, *args: str, **fake) -> tuple[int, FakeAutopi
     try:
         rc = main(["--connect", f"udpin:127.0.0.1:{port}", "--rate", "50",
                    "--telemetry-timeout", "0.5", "--quiet", "--no-figures",
-                   "--out", str(tmp_path), *args])
+                   "--controller", "sosmc", "--out", str(tmp_path), *args])
     finally:
         ap.stop = True
         ap.join(5)

@@ -116,7 +116,7 @@ def test_help_every_option_has_help_and_shows_its_default():
     text = _help()
     assert "``" not in text
     for shown in ("(default: runs/offboard)", "(default: 250)", "(default: 10)",
-                  "(default: 1)", "(default: s1)", "(default: sosmc)",
+                  "(default: 1)", "(default: s1)", "(default: sosmc_hw)",
                   f"(default: {params.PARAMS_DIR})"):
         assert shown in text, shown
 

@@ -18,6 +18,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -29,6 +30,7 @@ from smc_offboard.cli.offboard import main  # noqa: E402
 from smc_offboard.control import PAPER_CONTROLLERS as CONTROLLERS  # noqa: E402
 from smc_offboard.core import params  # noqa: E402
 from smc_offboard.sim.loop import simulate  # noqa: E402
+from smc_offboard.wire import link  # noqa: E402
 
 pytestmark = pytest.mark.loopback
 REPO = Path(__file__).resolve().parents[2]
@@ -37,12 +39,14 @@ REPO = Path(__file__).resolve().parents[2]
 @pytest.fixture
 def fly(capsys, tmp_path: Path, lockstep_params: Path) -> Callable[..., dict]:
     """``fly(*args)``: a lockstep flight from the scenario's initial state (parameters:
-    ``lockstep_params``), its ``--json`` metrics."""
+    ``lockstep_params``) of the paper's SOSMC unless ``--controller`` is given, its ``--json``
+    metrics."""
 
     def run(*args: str) -> dict:
         out = tmp_path / "flight"
         rc = main(["--sitl", "--spawn", "scenario", "--no-land", "--json", "--quiet",
-                   "--no-figures", "--params", str(lockstep_params), "--out", str(out), *args])
+                   "--no-figures", "--params", str(lockstep_params), "--controller", "sosmc",
+                   "--out", str(out), *args])
         captured = capsys.readouterr()
         assert rc == 0, captured.err
         assert (out / "flight.tlog").stat().st_size > 0
@@ -109,8 +113,8 @@ def test_attitude_output_flies(fly, tmp_path):
 
 
 def test_from_the_ground_takeoff_fly_and_land(capsys, tmp_path, lockstep_params):
-    """The embedded default: from the ground, take off (not scored), fly, land, disarm; the
-    figures are written."""
+    """The embedded default: from the ground, take off (not scored), fly sosmc_hw, land,
+    disarm; the figures are written."""
     sc = short_scenario(tmp_path, "s1", 4.0)
     out = tmp_path / "ground"
     rc = main(["--sitl", "--scenario", str(sc), "--rate", "100", "--json", "--quiet",
@@ -119,8 +123,37 @@ def test_from_the_ground_takeoff_fly_and_land(capsys, tmp_path, lockstep_params)
     assert rc == 0, captured.err
     m = json.loads(captured.out.strip().splitlines()[-1])
     assert m["completed"] and m["duration_s"] == pytest.approx(4.0, abs=0.011)
+    assert m["controller"] == "sosmc_hw"
     for name in ("trajectory_3d", "errors", "controls", "sliding"):
         assert (out / f"{name}.png").stat().st_size > 10_000
+
+
+def test_without_controller_it_flies_sosmc_hw_and_help_says_so(capsys, tmp_path,
+                                                               lockstep_params):
+    """GIVEN no --controller WHEN a flight is flown THEN the law is sosmc_hw: the log's
+    "SMC start" line, metrics.json and history.npz name it; --help shows it as the default."""
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    assert "(default: sosmc_hw)" in " ".join(capsys.readouterr().out.split())
+    sc = short_scenario(tmp_path, "s1", 2.0)
+    out = tmp_path / "default"
+    rc = main(["--sitl", "--spawn", "scenario", "--no-land", "--scenario", str(sc), "--json",
+               "--quiet", "--no-figures", "--params", str(lockstep_params), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc == 0, captured.err
+    assert json.loads(captured.out.strip().splitlines()[-1])["controller"] == "sosmc_hw"
+    assert " sosmc_hw: RMSE x/y/z " in captured.err
+    texts: list[str] = []
+    for _, msg in link.LogStream(out / "flight.tlog"):
+        if msg.get_type() == "STATUSTEXT":
+            if msg.id and msg.chunk_seq:
+                texts[-1] += link.statustext_str(msg)
+            else:
+                texts.append(link.statustext_str(msg))
+    start = [t for t in texts if t.startswith("SMC start")]
+    assert len(start) == 1 and " controller=sosmc_hw " in start[0], texts
+    with np.load(out / "history.npz") as h:
+        assert str(h["meta_controller"]) == "sosmc_hw"
 
 
 # ---------------------------------------------------------------------------- safety paths
@@ -196,7 +229,7 @@ def _ardupilot_flight(tmp_path: Path, output: str) -> tuple[int, FakeArduCopter]
     fake.start()
     try:
         rc = main(["--connect", f"udpin:127.0.0.1:{port}", "--output", output, "--rate", "50",
-                   "--telemetry-timeout", "1", "--quiet", "--no-figures",
+                   "--telemetry-timeout", "1", "--quiet", "--no-figures", "--controller", "sosmc",
                    "--out", str(tmp_path)])
     finally:
         fake.stop = True

@@ -106,7 +106,7 @@ def _fly(tmp_path: Path, autopilot: int, version: FirmwareVersion | None,
     try:
         rc = main(["--connect", f"udpin:127.0.0.1:{port}", "--rate", "50",
                    "--telemetry-timeout", "0.5", "--quiet", "--no-figures",
-                   "--out", str(tmp_path), *args])
+                   "--controller", "sosmc", "--out", str(tmp_path), *args])
     finally:
         fake.stop = True
         fake.join(5)

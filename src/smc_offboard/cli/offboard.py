@@ -44,8 +44,8 @@ from smc_offboard.sim.loop import EULER_RATE_SOURCES
 from smc_offboard.wire import link
 
 AUTOPILOTS = ("px4", "ardupilot")
-#: The law flown without --controller.
-DEFAULT_CONTROLLER = "sosmc"
+#: The law flown without --controller: the paper's SOSMC made fit for hardware.
+DEFAULT_CONTROLLER = "sosmc_hw"
 PX4_VERSIONS = ("1.13", "1.14", "1.15")
 
 
@@ -118,9 +118,10 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="s1",
                    help="s1, s2, s3 or a YAML path (default: %(default)s)")
     p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
-                   help="the law flown from here (default: %(default)s); px4_cascade: the "
-                        "autopilot's own PX4-style cascade flies the reference (--output "
-                        "position)")
+                   help="the law flown from here (default: %(default)s); sosmc_hw: the "
+                        "paper's SOSMC made fit for real motors, sosmc: the paper's law as "
+                        "written; px4_cascade: the autopilot's own PX4-style cascade flies "
+                        "the reference (--output position)")
     p.add_argument("--output", choices=OUTPUT_MODES,
                    help="actuator: SET_ACTUATOR_CONTROL_TARGET (PX4 <= 1.13, built-in SITL); "
                         "rates / attitude: SET_ATTITUDE_TARGET (PX4, ArduPilot); position: "
