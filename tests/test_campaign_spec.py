@@ -14,7 +14,8 @@ from smc_offboard.batch import run_batch
 from smc_offboard.campaign.spec import CAMPAIGNS_DIR, conditions_seed, draw, load_plan, setups
 from smc_offboard.cli.sim import main
 from smc_offboard.control import CONTROLLERS
-from smc_offboard.core.params import ParamError, load_vehicle
+from smc_offboard.core.params import load_vehicle
+from smc_offboard.core.params_check import ParamError
 
 BASE = {"name": "t", "scenarios": ["s2", "s3"], "controllers": ["sosmc"], "samples": 4,
         "seed": 7, "duration_s": 0.2, "chunk_size": 2}

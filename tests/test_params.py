@@ -14,7 +14,6 @@ from smc_offboard.core import params
 from smc_offboard.core.params import (
     PARAMS_DIR,
     FOSMCGains,
-    ParamError,
     PositionLoopParams,
     Scenario,
     SOSMCGains,
@@ -23,6 +22,7 @@ from smc_offboard.core.params import (
     load,
     plant_params,
 )
+from smc_offboard.core.params_check import ParamError
 
 
 def shipped(rel: str) -> dict:

@@ -23,7 +23,6 @@ from typing import Any, Literal, get_type_hints
 from smc_offboard.core.params import (
     PARAMS_DIR,
     AttitudeGains,
-    ParamError,
     PositionGains,
     PX4CascadeGains,
     VehicleParams,
@@ -31,8 +30,8 @@ from smc_offboard.core.params import (
     load_gains,
     px4_param,
     replace_checked,
-    spec,
 )
+from smc_offboard.core.params_check import ParamError, spec
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ import dataclasses
 import pytest
 from smc_sitl.config import ParamTable, load_sitl, param_entries
 
-from smc_offboard.core.params import PARAMS_DIR, ParamError, load_gains, load_vehicle
+from smc_offboard.core.params import PARAMS_DIR, load_gains, load_vehicle
+from smc_offboard.core.params_check import ParamError
 
 
 @pytest.fixture

@@ -32,7 +32,7 @@ from typing import Any
 from smc_offboard.batch import run_batch
 from smc_offboard.batch.setup import AXES
 from smc_offboard.campaign.spec import Plan, setups
-from smc_offboard.core.params import ParamError
+from smc_offboard.core.params_check import ParamError
 
 #: Per-row metric columns after the parameters.
 METRIC_COLUMNS = ("bounded", "success", "steps", *(f"rmse_{a}" for a in AXES),

@@ -41,7 +41,7 @@ import numpy as np
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
 from smc_offboard.core import params
-from smc_offboard.core.params import ParamError, _build, _convert, _read_yaml, _Where, num
+from smc_offboard.core.params_check import ParamError, _build, _convert, _read_yaml, _Where, num
 from smc_offboard.sim.loop import EULER_RATE_SOURCES, decimation_for
 
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")

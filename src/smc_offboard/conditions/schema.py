@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from smc_offboard.core.params import PARAMS_DIR, ParamError, Vec3, _build, _read_yaml, _Where, num
+from smc_offboard.core.params import PARAMS_DIR, Vec3
+from smc_offboard.core.params_check import ParamError, _build, _read_yaml, _Where, num
 
 _ZERO3 = (0.0, 0.0, 0.0)
 

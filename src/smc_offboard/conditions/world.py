@@ -21,7 +21,8 @@ from smc_offboard.conditions.delay import DelayLine
 from smc_offboard.conditions.estimate import EstimateModel
 from smc_offboard.conditions.schema import Conditions
 from smc_offboard.conditions.wind import Wind
-from smc_offboard.core.params import ParamError, VehicleParams
+from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.params_check import ParamError
 from smc_offboard.model.dynamics import PlantInput, State, axis_drag, rotation
 
 #: One random stream per source: (seed, SOURCE) seeds numpy's generator.

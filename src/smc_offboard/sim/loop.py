@@ -20,13 +20,8 @@ import numpy as np
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
 from smc_offboard.control import Controller, SlidingModeController, make_controller
 from smc_offboard.core.history import COLUMNS, Recorder
-from smc_offboard.core.params import (
-    ParamError,
-    PositionLoopParams,
-    Scenario,
-    VehicleParams,
-    plant_params,
-)
+from smc_offboard.core.params import PositionLoopParams, Scenario, VehicleParams, plant_params
+from smc_offboard.core.params_check import ParamError
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 from smc_offboard.model.actuators import Actuator, make_actuator
 from smc_offboard.model.dynamics import (
