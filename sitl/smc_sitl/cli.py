@@ -21,13 +21,8 @@ from pathlib import Path
 
 from smc_offboard.conditions import condition_path, load_conditions
 from smc_offboard.core import frames
-from smc_offboard.core.params import (
-    PARAMS_DIR,
-    ParamError,
-    load_scenario,
-    load_vehicle,
-    plant_params,
-)
+from smc_offboard.core.params import PARAMS_DIR, load_scenario, load_vehicle, plant_params
+from smc_offboard.core.params_check import ParamError
 from smc_offboard.sim.disturbances import make_disturbance
 from smc_offboard.sim.loop import initial_state
 from smc_sitl.clock import request_realtime_priority

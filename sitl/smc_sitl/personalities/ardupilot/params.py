@@ -12,7 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from smc_offboard.core.params import PARAMS_DIR, ParamError, VehicleParams, load, px4_param
+from smc_offboard.core.params import PARAMS_DIR, VehicleParams, load, px4_param
+from smc_offboard.core.params_check import ParamError
 from smc_sitl.config import VEHICLE_PARAM_NAMES, SitlConfig, _set_path, param_entries
 
 # MAV_PARAM_TYPE ArduPilot declares (AP_Int8 / AP_Int16 / AP_Int32 / AP_Float)
