@@ -283,7 +283,7 @@ class HardwareSOSMC:
         self._dt = dt
 
     def _translation(self, s: VehicleState, r: Reference, dt: float) -> tuple[
-            Vec3, Vec3, Vec3, Vec3, list[tuple[float, float, float]]]:
+            Vec3, Vec3, Vec3, Vec3, tuple[Vec3, Vec3]]:
         """(H13-H16) Observed position and velocity, the drag, the disturbance fed forward
         and the attitude references (phi, theta: value, rate, acceleration) of the x-y loop."""
         pos, vel = self.observer.update(s.pos_enu_m, s.vel_enu_m_s, self._acc, dt)
