@@ -121,6 +121,7 @@ class _Flight:
 
     @property
     def period(self) -> float:
+        """The control period h * decimation (s)."""
         return self.h * self.decimation
 
     @property
@@ -136,6 +137,7 @@ class _Flight:
                 and real.setpoints.instant)
 
     def link_counts(self) -> dict[str, int]:
+        """The messages sent and lost on each link (:attr:`SimResult.link`)."""
         tel, sp = self.real.telemetry, self.real.setpoints
         return {"telemetry_sent": tel.sent, "telemetry_lost": tel.lost,
                 "setpoints_sent": sp.sent, "setpoints_lost": sp.lost}
