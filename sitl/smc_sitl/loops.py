@@ -7,8 +7,8 @@ import select
 import time
 from collections.abc import Callable
 
-from smc_sitl import mavlink_link as ml
 from smc_sitl.clock import Pacer
+from smc_sitl.mavlink_link import Link
 from smc_sitl.service import MavlinkService
 from smc_sitl.status import Event, Severity
 
@@ -45,7 +45,7 @@ class Loops:
         if ready:
             self.service.flush()
 
-    def _poll_links(self, spin_s: float) -> list[ml.Link]:
+    def _poll_links(self, spin_s: float) -> list[Link]:
         """Links with input, polled without sleeping for up to ``spin_s``."""
         end = time.perf_counter() + spin_s
         while True:

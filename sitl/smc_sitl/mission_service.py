@@ -5,7 +5,9 @@ from __future__ import annotations
 
 import time
 
-from smc_sitl import mavlink_link as ml
+from smc_sitl.mavlink_encode import encode_mission
+from smc_sitl.mavlink_inbound import MissionIn
+from smc_sitl.mavlink_link import Link
 from smc_sitl.mission import Reply
 from smc_sitl.vehicle import Vehicle
 
@@ -13,12 +15,12 @@ from smc_sitl.vehicle import Vehicle
 class MissionService:
     """MISSION_* of one vehicle over its links (an upload's replies go where it came from)."""
 
-    def __init__(self, vehicle: Vehicle, links: list[ml.Link]) -> None:
+    def __init__(self, vehicle: Vehicle, links: list[Link]) -> None:
         self.vehicle = vehicle
         self.links = links
-        self._upload_link: ml.Link | None = None
+        self._upload_link: Link | None = None
 
-    def handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.MissionIn) -> None:
+    def handle(self, link: Link, src_sys: int, src_comp: int, m: MissionIn) -> None:
         mp = self.vehicle.mission
         now = time.monotonic()
         replies: list[Reply]
@@ -41,14 +43,14 @@ class MissionService:
         for r in replies:
             self._reply(r, link, (src_sys, src_comp))
 
-    def _reply(self, r: Reply, link: ml.Link | None = None,
+    def _reply(self, r: Reply, link: Link | None = None,
                to: tuple[int, int] | None = None) -> None:
         link = link or self._upload_link or self.links[0]
         tsys, tcomp = to or self.vehicle.mission.partner
         if r.kind == "CURRENT":
             self.vehicle.send_mission_current()
             return
-        link.send(ml.encode_mission(r, tsys, tcomp))
+        link.send(encode_mission(r, tsys, tcomp))
 
     def tick(self) -> None:
         """MISSION_CURRENT once a second (PX4 streams it), retries of an upload."""

@@ -18,13 +18,14 @@ from smc_offboard.conditions import IDEAL, Conditions
 from smc_offboard.core.params import VehicleParams
 from smc_offboard.model.dynamics import State
 from smc_offboard.sim.disturbances import DisturbanceFn
-from smc_sitl import mavlink_link as ml
 from smc_sitl.autopilot import Commander
 from smc_sitl.clock import Pacer, SimClock
 from smc_sitl.conditions import SitlConditions
 from smc_sitl.config import ParamTable, SitlConfig
 from smc_sitl.flight import FlightControl
 from smc_sitl.loops import Loops
+from smc_sitl.mavlink_inbound import Inbound
+from smc_sitl.mavlink_link import Link
 from smc_sitl.personalities.px4 import PX4
 from smc_sitl.plant import Plant
 from smc_sitl.service import COUNTERS, MavlinkService
@@ -65,8 +66,8 @@ class Sitl:
         params = ParamTable(cfg, vehicle, counters,
                             pers.extra_params(hover_throttle(plant.vehicle)), hidden)
         sysid, compid = cfg.link.system_id, cfg.link.component_id
-        wire = [ml.Link(spec.name, spec.bind, spec.remote, sysid, compid, signing_key,
-                        link_id=i) for i, spec in enumerate(links)]
+        wire = [Link(spec.name, spec.bind, spec.remote, sysid, compid, signing_key,
+                     link_id=i) for i, spec in enumerate(links)]
         v = Vehicle(cfg, vehicle, pers, clock, cond, plant, commander, flight, params)
         self.assemble(MavlinkService(v, wire, [spec.profile for spec in links], counters,
                                      lockstep=lockstep, lockstep_steps=lockstep_steps))
@@ -116,7 +117,7 @@ class Sitl:
         """This step's true state."""
         return self.service.snapshots.truth()
 
-    def _handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound,
+    def _handle(self, link: Link, src_sys: int, src_comp: int, m: Inbound,
                 target_system: int = -1) -> None:
         """One inbound message, as if read from ``link``."""
         self.service.handle(link, src_sys, src_comp, m, target_system)

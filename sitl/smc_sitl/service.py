@@ -19,8 +19,46 @@ import traceback
 import zlib
 from collections.abc import Callable
 
-from smc_sitl import ftp
-from smc_sitl import mavlink_link as ml
+from smc_sitl import ftp, mavlink_decode
+from smc_sitl.mavlink_decode import target_system_of
+from smc_sitl.mavlink_dialect import (
+    MSG_ID_AUTOPILOT_VERSION,
+    MSG_ID_COMPONENT_METADATA,
+    MSG_ID_HEARTBEAT,
+    MSG_ID_MISSION_CURRENT,
+    MSG_ID_PROTOCOL_VERSION,
+    Message,
+    mav2,
+)
+from smc_sitl.mavlink_encode import (
+    encode_autopilot_version,
+    encode_command_ack,
+    encode_component_metadata,
+    encode_ftp,
+    encode_heartbeat,
+    encode_message_interval,
+    encode_param_value,
+    encode_ping,
+    encode_protocol_version,
+    encode_statustext,
+    encode_timesync,
+)
+from smc_sitl.mavlink_inbound import (
+    BadInputError,
+    CommandIn,
+    FtpIn,
+    Inbound,
+    MissionIn,
+    ParamListIn,
+    ParamReadIn,
+    ParamSetIn,
+    PingIn,
+    SetModeIn,
+    SetpointIn,
+    TimesyncIn,
+)
+from smc_sitl.mavlink_link import Link
+from smc_sitl.mavlink_streams import ENCODERS, STREAM_IDS, TRUTH_ENCODERS
 from smc_sitl.mission_service import MissionService
 from smc_sitl.personalities import px4
 from smc_sitl.snapshots import Snapshots
@@ -51,10 +89,10 @@ class MavlinkService:
     """The links of one vehicle: inbound dispatch, commands, streams, events."""
 
     #: Parsed message -> inbound value (a personality's SITL may read its setpoints by its
-    #: own rules, :func:`smc_sitl.mavlink_link.decode_ardupilot`).
-    decode = staticmethod(ml.decode)
+    #: own rules, :func:`smc_sitl.mavlink_decode.decode_ardupilot`).
+    decode = staticmethod(mavlink_decode.decode)
 
-    def __init__(self, vehicle: Vehicle, links: list[ml.Link], profiles: list[str],
+    def __init__(self, vehicle: Vehicle, links: list[Link], profiles: list[str],
                  counters: dict[str, int], *, lockstep: bool = False,
                  lockstep_steps: int | None = None) -> None:
         self.vehicle = vehicle
@@ -69,9 +107,9 @@ class MavlinkService:
         #: One plant period of the whole vehicle (the scheduler's step), for lockstep.
         self.advance: Callable[[], None] = lambda: None
         #: The link whose setpoints step the clock in lockstep.
-        self.stepper: ml.Link | None = None
+        self.stepper: Link | None = None
         self.setpoints_received = 0
-        self.after_ack: list[ml.Message] = []
+        self.after_ack: list[Message] = []
         self._next_heartbeat_us = 0
         self._reported_drops = 0
         self._last_report_wall = 0.0
@@ -83,8 +121,8 @@ class MavlinkService:
     def defaults(self, profile: str) -> dict[int, int]:
         """The default stream intervals of a link profile (microseconds, 0 off)."""
         rates = getattr(self.vehicle.cfg.streams, profile).as_dict()
-        out = {ml.STREAM_IDS[k]: hz_to_us(v) for k, v in rates.items()}
-        out.update(dict.fromkeys(ml.TRUTH_ENCODERS, 0))  # ground truth: off until asked for
+        out = {STREAM_IDS[k]: hz_to_us(v) for k, v in rates.items()}
+        out.update(dict.fromkeys(TRUTH_ENCODERS, 0))  # ground truth: off until asked for
         return out
 
     def apply_stream_defaults(self) -> None:
@@ -106,14 +144,14 @@ class MavlinkService:
         for link in self.links:
             link.flush()
 
-    def broadcast(self, msg: ml.Message) -> None:
+    def broadcast(self, msg: Message) -> None:
         for link in self.links:
             link.send(msg)
 
     def heartbeat(self) -> None:
         c = self.vehicle.commander
-        self.broadcast(ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status),
-                                           self.vehicle.personality.autopilot))
+        self.broadcast(encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status),
+                                        self.vehicle.personality.autopilot))
         self._next_heartbeat_us = self.vehicle.clock.t_us + 1_000_000
 
     def after_step(self) -> None:
@@ -130,13 +168,13 @@ class MavlinkService:
             for mid in st.due(now_us):
                 if not self.stream_ready(mid):
                     continue
-                truth = ml.TRUTH_ENCODERS.get(mid)
+                truth = TRUTH_ENCODERS.get(mid)
                 if truth is not None:
                     link.send(truth(self.snapshots.truth()))
                 elif lossy and v.cond.lose():
                     link.lose()
                 else:
-                    link.send(ml.ENCODERS[mid](self.snapshots.telemetry()))
+                    link.send(ENCODERS[mid](self.snapshots.telemetry()))
         self.flush_events()
         self.flush()
 
@@ -162,7 +200,7 @@ class MavlinkService:
             return
         for e in ev:
             self._statustext_id += 1
-            for msg in ml.encode_statustext(int(e.severity), e.text, self._statustext_id):
+            for msg in encode_statustext(int(e.severity), e.text, self._statustext_id):
                 self.broadcast(msg)
         ev.clear()
 
@@ -180,16 +218,16 @@ class MavlinkService:
         return total
 
     # ----------------------------------------------------------------------------- inbound
-    def serve(self, link: ml.Link, until: float | None = None) -> None:
+    def serve(self, link: Link, until: float | None = None) -> None:
         """Handle what ``link`` has read (until wall time ``until``, None: all of it)."""
         for m in link.poll(until):
-            tgt = ml.target_system_of(m)
+            tgt = target_system_of(m)
             if tgt not in (None, 0, self.sysid):
                 self.counters["SIM_RX_OTHERSYS"] += 1
                 continue
             try:
                 inbound = self.decode(m)
-            except ml.BadInputError as exc:
+            except BadInputError as exc:
                 self.counters["SIM_RX_REJECTED"] += 1
                 self.last_reject = str(exc)[:34]
                 continue
@@ -205,46 +243,46 @@ class MavlinkService:
                 self.counters["SIM_INT_ERRORS"] += 1
                 traceback.print_exc(file=sys.stderr)
 
-    def handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound,
+    def handle(self, link: Link, src_sys: int, src_comp: int, m: Inbound,
                target_system: int = -1) -> None:
         """One inbound message from ``src_sys``/``src_comp`` on ``link``."""
-        if isinstance(m, ml.SetpointIn):
+        if isinstance(m, SetpointIn):
             self._setpoint(link, m)
-        elif isinstance(m, ml.CommandIn):
+        elif isinstance(m, CommandIn):
             self._command_in(link, src_sys, src_comp, m)
-        elif isinstance(m, ml.SetModeIn):
+        elif isinstance(m, SetModeIn):
             # PX4 handles SET_MODE as DO_SET_MODE and acknowledges it as one
             if target_system != self.sysid:
                 return
             main, sub = (m.custom_mode >> 16) & 0xFF, (m.custom_mode >> 24) & 0xFF
-            cmd = ml.CommandIn(CMD_DO_SET_MODE, (float(m.base_mode), float(main), float(sub),
-                                                 0.0, 0.0, 0.0, 0.0), self.compid, False,
-                               self.sysid)
+            cmd = CommandIn(CMD_DO_SET_MODE, (float(m.base_mode), float(main), float(sub),
+                                              0.0, 0.0, 0.0, 0.0), self.compid, False,
+                            self.sysid)
             self.after_ack = []
             result = self.command(link, cmd)
-            link.send(ml.encode_command_ack(CMD_DO_SET_MODE, int(result), src_sys, src_comp))
+            link.send(encode_command_ack(CMD_DO_SET_MODE, int(result), src_sys, src_comp))
             self.flush_events()
-        elif isinstance(m, ml.MissionIn):
+        elif isinstance(m, MissionIn):
             self.missions.handle(link, src_sys, src_comp, m)
-        elif isinstance(m, ml.FtpIn):
+        elif isinstance(m, FtpIn):
             if target_system == self.sysid:
                 out = ftp.reply(m.payload)
                 if out is not None:
-                    link.send(ml.encode_ftp(out, src_sys))
-        elif isinstance(m, ml.ParamListIn):
+                    link.send(encode_ftp(out, src_sys))
+        elif isinstance(m, ParamListIn):
             self.param_list(link)
-        elif isinstance(m, ml.ParamReadIn):
+        elif isinstance(m, ParamReadIn):
             self.param_read(link, m)
-        elif isinstance(m, ml.ParamSetIn):
+        elif isinstance(m, ParamSetIn):
             if m.name != HASH_PARAM:  # (its PARAM_SET: "stop sending", the list is out whole)
                 self.param_set(m)
-        elif isinstance(m, ml.TimesyncIn):
+        elif isinstance(m, TimesyncIn):
             if m.tc1 == 0:
-                link.send(ml.encode_timesync(self.vehicle.clock.t_us * 1000, m.ts1))
-        elif isinstance(m, ml.PingIn):
-            link.send(ml.encode_ping(m.time_usec, m.seq, m.source_system, m.source_component))
+                link.send(encode_timesync(self.vehicle.clock.t_us * 1000, m.ts1))
+        elif isinstance(m, PingIn):
+            link.send(encode_ping(m.time_usec, m.seq, m.source_system, m.source_component))
 
-    def _setpoint(self, link: ml.Link, m: ml.SetpointIn) -> None:
+    def _setpoint(self, link: Link, m: SetpointIn) -> None:
         v = self.vehicle
         if not v.personality.accepts(m.setpoint):
             self.counters["SIM_RX_IGNORED"] += 1  # PX4 1.14+: no such input
@@ -261,8 +299,8 @@ class MavlinkService:
             for _ in range(self.lockstep_steps):
                 self.advance()
 
-    def _command_in(self, link: ml.Link, src_sys: int, src_comp: int,
-                    m: ml.CommandIn) -> None:
+    def _command_in(self, link: Link, src_sys: int, src_comp: int,
+                    m: CommandIn) -> None:
         if not self.vehicle.personality.command_for_us(m.command, m.target_system,
                                                        m.target_component, self.sysid,
                                                        self.compid):
@@ -271,7 +309,7 @@ class MavlinkService:
         result = self.command(link, m)
         if self.vehicle.home_on_arming():
             self.snapshots.clear()  # this step's snapshot had the old home
-        link.send(ml.encode_command_ack(m.command, int(result), src_sys, src_comp))
+        link.send(encode_command_ack(m.command, int(result), src_sys, src_comp))
         for reply in self.after_ack:
             link.send(reply)
         self.flush_events()
@@ -281,7 +319,7 @@ class MavlinkService:
         self.missions.tick()
 
     # ---------------------------------------------------------------------------- commands
-    def command(self, link: ml.Link, m: ml.CommandIn) -> Result:
+    def command(self, link: Link, m: CommandIn) -> Result:
         """A COMMAND_LONG / COMMAND_INT's result (replies to go after the ACK in
         :attr:`after_ack`)."""
         pers = px4.handle_command(self.vehicle, m)
@@ -296,21 +334,21 @@ class MavlinkService:
             st = self.streams[self.links.index(link)]
             mid = int(p[0])
             iv = st.interval_us.get(mid)
-            self.after_ack.append(ml.encode_message_interval(mid, -1 if not iv else iv))
+            self.after_ack.append(encode_message_interval(mid, -1 if not iv else iv))
             return Result.ACCEPTED
         if m.command == CMD_REQUEST_MESSAGE:
             if not math.isfinite(p[0]):
                 return Result.DENIED
             return self.request_message(link, int(p[0]))
         if m.command == CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            return self.request_message(link, ml.MSG_ID_AUTOPILOT_VERSION)
+            return self.request_message(link, MSG_ID_AUTOPILOT_VERSION)
         if m.command == CMD_REQUEST_PROTOCOL_VERSION:
-            return self.request_message(link, ml.MSG_ID_PROTOCOL_VERSION)
+            return self.request_message(link, MSG_ID_PROTOCOL_VERSION)
         if m.command == CMD_GET_HOME_POSITION:
-            return self.request_message(link, ml.STREAM_IDS["home_position"])
+            return self.request_message(link, STREAM_IDS["home_position"])
         return Result.UNSUPPORTED
 
-    def _set_interval(self, link: ml.Link, msg_id: float, interval: float) -> Result:
+    def _set_interval(self, link: Link, msg_id: float, interval: float) -> Result:
         if not (math.isfinite(msg_id) and math.isfinite(interval)):
             return Result.DENIED
         st = self.streams[self.links.index(link)]
@@ -325,34 +363,34 @@ class MavlinkService:
         st.set(mid, iv, self.vehicle.clock.t_us)
         return Result.ACCEPTED
 
-    def request_message(self, link: ml.Link, mid: int) -> Result:
+    def request_message(self, link: Link, mid: int) -> Result:
         """REQUEST_MESSAGE: the message, after the ACK."""
         out = self.after_ack
         v = self.vehicle
-        if mid == ml.MSG_ID_AUTOPILOT_VERSION:
+        if mid == MSG_ID_AUTOPILOT_VERSION:
             ident = v.personality.identity
-            out.append(ml.encode_autopilot_version(self._uid, ident.capabilities,
-                                                   ident.flight_sw_version))
-        elif mid == ml.MSG_ID_PROTOCOL_VERSION:
-            out.append(ml.encode_protocol_version())
-        elif mid == ml.MSG_ID_COMPONENT_METADATA:
-            out.append(ml.encode_component_metadata((v.clock.t_us // 1000) & 0xFFFFFFFF))
-        elif mid == ml.MSG_ID_HEARTBEAT:
+            out.append(encode_autopilot_version(self._uid, ident.capabilities,
+                                                ident.flight_sw_version))
+        elif mid == MSG_ID_PROTOCOL_VERSION:
+            out.append(encode_protocol_version())
+        elif mid == MSG_ID_COMPONENT_METADATA:
+            out.append(encode_component_metadata((v.clock.t_us // 1000) & 0xFFFFFFFF))
+        elif mid == MSG_ID_HEARTBEAT:
             c = v.commander
-            out.append(ml.encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status),
-                                           v.personality.autopilot))
-        elif mid == ml.MSG_ID_MISSION_CURRENT:
+            out.append(encode_heartbeat(c.base_mode, c.custom_mode, int(c.system_status),
+                                        v.personality.autopilot))
+        elif mid == MSG_ID_MISSION_CURRENT:
             out.append(v.mission_current())
-        elif mid in ml.TRUTH_ENCODERS:
-            out.append(ml.TRUTH_ENCODERS[mid](self.snapshots.truth()))
-        elif mid in ml.ENCODERS:
-            out.append(ml.ENCODERS[mid](self.snapshots.telemetry()))
+        elif mid in TRUTH_ENCODERS:
+            out.append(TRUTH_ENCODERS[mid](self.snapshots.truth()))
+        elif mid in ENCODERS:
+            out.append(ENCODERS[mid](self.snapshots.telemetry()))
         else:
             return Result.DENIED
         return Result.ACCEPTED
 
     # ------------------------------------------------------------------------------ params
-    def param_list(self, link: ml.Link) -> None:
+    def param_list(self, link: Link) -> None:
         """PARAM_REQUEST_LIST: the ``_HASH_CHECK`` value, then every parameter."""
         names = self.vehicle.params.names()
         self.drops()
@@ -360,7 +398,7 @@ class MavlinkService:
         for i, name in enumerate(names):
             link.send(self.param_value(name, len(names), i))
 
-    def param_read(self, link: ml.Link, m: ml.ParamReadIn) -> None:
+    def param_read(self, link: Link, m: ParamReadIn) -> None:
         names = self.vehicle.params.names()
         self.drops()
         if m.index < 0 and m.name == HASH_PARAM:
@@ -370,21 +408,21 @@ class MavlinkService:
         if name in names:
             link.send(self.param_value(name, len(names), names.index(name)))
 
-    def _hash_value(self, count: int) -> ml.Message:
+    def _hash_value(self, count: int) -> Message:
         """PARAM_VALUE ``_HASH_CHECK``: index -1 (65535 on the wire), UINT32 hash carried
         bytewise (PX4)."""
         wire = struct.unpack("<f", struct.pack("<I", self.vehicle.params.hash()))[0]
-        return ml.mav2.MAVLink_param_value_message(HASH_PARAM.encode(), wire,
-                                                    ml.mav2.MAV_PARAM_TYPE_UINT32, count, 65535)
+        return mav2.MAVLink_param_value_message(HASH_PARAM.encode(), wire,
+                                                    mav2.MAV_PARAM_TYPE_UINT32, count, 65535)
 
-    def param_value(self, name: str, count: int, index: int) -> ml.Message:
+    def param_value(self, name: str, count: int, index: int) -> Message:
         """PARAM_VALUE of ``name``."""
         table = self.vehicle.params
         value = table.get(name)
-        return ml.encode_param_value(name, value if value is not None else 0.0,
-                                     table.is_int(name), count, index)
+        return encode_param_value(name, value if value is not None else 0.0,
+                                  table.is_int(name), count, index)
 
-    def param_set(self, m: ml.ParamSetIn) -> None:
+    def param_set(self, m: ParamSetIn) -> None:
         """PARAM_SET: what the new value changes; the value broadcast on every link."""
         v = self.vehicle
         table = v.params

@@ -1,5 +1,5 @@
 """Offboard setpoints as typed values in the paper's frames (ENU/FLU), decoded from MAVLink by
-:mod:`smc_sitl.mavlink_link`. NaN marks a component the sender asked to ignore (PX4's
+:mod:`smc_sitl.mavlink_decode`. NaN marks a component the sender asked to ignore (PX4's
 convention); every component that is not ignored is finite (the codec rejects the rest)."""
 
 from __future__ import annotations

@@ -17,7 +17,6 @@ from collections.abc import Callable
 from smc_offboard.core import frames
 from smc_offboard.core.params import VehicleParams
 from smc_offboard.core.types import Command, VehicleState
-from smc_sitl import mavlink_link as ml
 from smc_sitl import setpoints as sps
 from smc_sitl.autopilot import Commander, MainMode
 from smc_sitl.clock import SimClock
@@ -25,6 +24,8 @@ from smc_sitl.conditions import SitlConditions
 from smc_sitl.config import ParamTable, SitlConfig
 from smc_sitl.flight import FlightControl
 from smc_sitl.land_detector import LandDetectorParams, LandInputs
+from smc_sitl.mavlink_dialect import Message
+from smc_sitl.mavlink_encode import encode_mission_current, encode_mission_item_reached
 from smc_sitl.mission import MissionProtocol
 from smc_sitl.navigator import Leg, Navigator
 from smc_sitl.personalities import px4
@@ -62,7 +63,7 @@ class Vehicle:
         self.commander, self.flight, self.params = commander, flight, params
         self.hover_default = hover_throttle(plant.vehicle)
         #: Where mission progress goes out (MISSION_CURRENT, MISSION_ITEM_REACHED).
-        self.publish: Callable[[ml.Message], None] = lambda _msg: None
+        self.publish: Callable[[Message], None] = lambda _msg: None
         self.nav = Navigator()
         self._nav_mode: tuple[MainMode, px4.AutoSub] | None = None
         self._nav_active = False
@@ -225,7 +226,7 @@ class Vehicle:
             return
         if self.commander.mode == px4.MISSION_MODE:
             for seq in reached:
-                self.publish(ml.encode_mission_item_reached(seq))
+                self.publish(encode_mission_item_reached(seq))
             if started:
                 self.mission.current = started[-1]
             if self.nav.finished and self.mission_state == MISSION_STATE_ACTIVE:
@@ -243,11 +244,11 @@ class Vehicle:
         if mission_type == -1 and self.commander.mode == px4.MISSION_MODE:
             self._nav_mode = None
 
-    def mission_current(self) -> ml.Message:
+    def mission_current(self) -> Message:
         """MISSION_CURRENT: the current item, the count, the mission state."""
         n = len(self.mission.mission)
-        return ml.encode_mission_current(self.mission.current if n else 0, n,
-                                         self.mission_state)
+        return encode_mission_current(self.mission.current if n else 0, n,
+                                      self.mission_state)
 
     def send_mission_current(self) -> None:
         self.publish(self.mission_current())

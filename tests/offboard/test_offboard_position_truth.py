@@ -15,7 +15,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from offboard_helpers import short_scenario  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import common as mav2  # noqa: E402
-from smc_sitl import mavlink_link as sitl_codec  # noqa: E402
+from smc_sitl import mavlink_decode as sitl_codec  # noqa: E402
 from smc_sitl.setpoints import PositionSetpoint as SitlPosition  # noqa: E402
 
 from smc_offboard.analysis.metrics import compute_metrics  # noqa: E402

@@ -13,7 +13,7 @@ import time
 import pytest
 from sitl_client import HOVER_THROTTLE, SYSID, Client, Lockstep, actuator_sp, attitude_sp, mav
 from smc_sitl import ftp
-from smc_sitl import mavlink_link as ml
+from smc_sitl import mavlink_dialect as ml
 
 pytestmark = pytest.mark.loopback
 

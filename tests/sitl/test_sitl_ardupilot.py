@@ -20,7 +20,8 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
-from smc_sitl import mavlink_link as ml  # noqa: E402
+from smc_sitl.mavlink_decode import decode, decode_ardupilot  # noqa: E402
+from smc_sitl.mavlink_inbound import GuidedStopIn, SetpointIn  # noqa: E402
 from smc_sitl.personalities.ardupilot.flight import climb_rate  # noqa: E402
 
 from smc_offboard.core.params import PARAMS_DIR  # noqa: E402
@@ -149,21 +150,21 @@ def test_attitude_target_rules_as_handle_message_set_attitude_target() -> None:
     (``mode_guided.init(true)``); all rates ignored = zero rates; the quaternion ignored = a
     body-rate target."""
     level = [1.0, 0.0, 0.0, 0.0]
-    assert isinstance(ml.decode_ardupilot(_att(64 | 7, level)), ml.GuidedStopIn)
-    assert isinstance(ml.decode_ardupilot(_att(7, [1.002, 0, 0, 0])), ml.GuidedStopIn)
-    assert isinstance(ml.decode_ardupilot(_att(1 | 2, level)), ml.GuidedStopIn)
-    ok = ml.decode_ardupilot(_att(7, [1.0005, 0, 0, 0]))
-    assert isinstance(ok, ml.SetpointIn) and ok.setpoint.rates_flu_rad_s == (0.0, 0.0, 0.0)
-    rates = ml.decode_ardupilot(_att(128, level, (0.1, 0.2, 0.3), 0.7))
-    assert isinstance(rates, ml.SetpointIn)
+    assert isinstance(decode_ardupilot(_att(64 | 7, level)), GuidedStopIn)
+    assert isinstance(decode_ardupilot(_att(7, [1.002, 0, 0, 0])), GuidedStopIn)
+    assert isinstance(decode_ardupilot(_att(1 | 2, level)), GuidedStopIn)
+    ok = decode_ardupilot(_att(7, [1.0005, 0, 0, 0]))
+    assert isinstance(ok, SetpointIn) and ok.setpoint.rates_flu_rad_s == (0.0, 0.0, 0.0)
+    rates = decode_ardupilot(_att(128, level, (0.1, 0.2, 0.3), 0.7))
+    assert isinstance(rates, SetpointIn)
     assert rates.setpoint.q_enu_flu is None
     assert rates.setpoint.rates_flu_rad_s == pytest.approx((0.1, -0.2, -0.3))  # FRD -> FLU
     assert rates.setpoint.thrust == pytest.approx(0.7)
     # PX4's decoder takes |q| 1.002 (it normalises within 0.1): the rule is ArduPilot's own
-    assert isinstance(ml.decode(_att(7, [1.002, 0, 0, 0])), ml.SetpointIn)
+    assert isinstance(decode(_att(7, [1.002, 0, 0, 0])), SetpointIn)
     # actuator controls are not an ArduCopter input
     act = mav.MAVLink_set_actuator_control_target_message(0, 0, 1, 1, [0.0] * 8)
-    assert ml.decode_ardupilot(act) is None
+    assert decode_ardupilot(act) is None
 
 
 # ------------------------------------------------------------------------------ protocol

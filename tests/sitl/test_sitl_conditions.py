@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 from sitl_client import HOVER_THROTTLE, Client, actuator_sp, mav
 from smc_sitl import cli
-from smc_sitl import mavlink_link as ml
+from smc_sitl import mavlink_streams as ml
 from smc_sitl.config import load_sitl
 from smc_sitl.flight import AttitudeTarget
-from smc_sitl.mavlink_link import SetpointIn
+from smc_sitl.mavlink_inbound import SetpointIn
 from smc_sitl.server import Sitl
 from smc_sitl.setpoints import ActuatorSetpoint
 from smc_sitl.telemetry import Telemetry

@@ -476,7 +476,7 @@ def handle_command(vehicle, m):  # noqa: ANN001, ANN201, C901 - one table of PX4
     """PX4's answer to the flight commands (commander / navigator semantics); None for a
     command that is not one of them (the MAVLink service answers the protocol ones).
     ``vehicle`` is the :class:`smc_sitl.vehicle.Vehicle`; ``m`` a
-    :class:`smc_sitl.mavlink_link.CommandIn`."""
+    :class:`smc_sitl.mavlink_inbound.CommandIn`."""
     p = m.params
     c = vehicle.commander
     t = vehicle.clock.t_s

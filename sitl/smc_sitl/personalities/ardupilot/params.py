@@ -138,7 +138,7 @@ class ArduParamTable:
     """ArduCopter's parameter table: ``params/ardupilot.yaml`` (:class:`ArduCopterParams`),
     the attitude controller's ATC_* / MOT_* (when its gains carry parameter names), the
     vehicle constants ``SIM_*`` (read-only) and the counters. Values go out as floats of the
-    declared type (:func:`smc_sitl.mavlink_link.encode_param_value_cast`)."""
+    declared type (:func:`smc_sitl.mavlink_encode.encode_param_value_cast`)."""
 
     def __init__(self, ap: ArduCopterParams, vehicle: VehicleParams, counters: dict[str, int],
                  atc_gains: Any = None) -> None:

@@ -3,7 +3,7 @@ rules, stream groups (REQUEST_DATA_STREAM, the MAVn_ parameters), and what the E
 withholds.
 
 Sources (ArduPilot): ``GCS_MAVLink_Copter.cpp`` (``vehicle_system_status``;
-``handle_message_set_attitude_target``: :func:`smc_sitl.mavlink_link.decode_ardupilot`),
+``handle_message_set_attitude_target``: :func:`smc_sitl.mavlink_decode.decode_ardupilot`),
 ``GCS_Common.cpp`` (REQUEST_DATA_STREAM, SET_MESSAGE_INTERVAL, ``handle_timesync``),
 ``GCS_Param.cpp`` (PARAM_VALUE: the value as a float of the declared type, no hash),
 ``Mode::do_user_takeoff``. Defaults and the EKF timeline are the shared log's (its PARM
@@ -16,7 +16,33 @@ import math
 from typing import Any, cast
 
 from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
-from smc_sitl import mavlink_link as ml
+from smc_sitl.mavlink_decode import decode_ardupilot
+from smc_sitl.mavlink_dialect import (
+    MSG_ID_AUTOPILOT_VERSION,
+    MSG_ID_COMPONENT_METADATA,
+    Message,
+    mav2,
+)
+from smc_sitl.mavlink_encode import (
+    encode_autopilot_version,
+    encode_command_ack,
+    encode_gps_global_origin,
+    encode_param_value_cast,
+    encode_statustext,
+)
+from smc_sitl.mavlink_inbound import (
+    CommandIn,
+    DataStreamIn,
+    GuidedStopIn,
+    Inbound,
+    ParamReadIn,
+    ParamSetIn,
+    SetModeIn,
+    SetpointIn,
+    TimesyncIn,
+)
+from smc_sitl.mavlink_link import Link, TcpLink
+from smc_sitl.mavlink_streams import ENCODERS, STREAM_IDS, TRUTH_ENCODERS
 from smc_sitl.personalities.ardupilot.commander import ArduCopterCommander
 from smc_sitl.personalities.ardupilot.ekf import EkfTimeline
 from smc_sitl.personalities.ardupilot.flight import ArduCopterFlight
@@ -56,21 +82,21 @@ GROUP_MESSAGES: dict[str, tuple[str, ...]] = {
     "extra3": ("system_time", "battery_status"),
 }
 #: Withheld until the EKF has a position estimate ("EKF3 IMU0 is using GPS").
-NEED_POSITION = frozenset({ml.STREAM_IDS["local_position_ned"],
-                           ml.STREAM_IDS["global_position_int"],
-                           ml.STREAM_IDS["position_target_local_ned"]})
+NEED_POSITION = frozenset({STREAM_IDS["local_position_ned"],
+                           STREAM_IDS["global_position_int"],
+                           STREAM_IDS["position_target_local_ned"]})
 #: Withheld until the EKF has an origin ("EKF3 IMU0 origin set").
-MSG_ID_GPS_GLOBAL_ORIGIN = ml.mav2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
-NEED_ORIGIN = frozenset({ml.STREAM_IDS["home_position"], MSG_ID_GPS_GLOBAL_ORIGIN})
+MSG_ID_GPS_GLOBAL_ORIGIN = mav2.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN
+NEED_ORIGIN = frozenset({STREAM_IDS["home_position"], MSG_ID_GPS_GLOBAL_ORIGIN})
 
 
 class ArduService(MavlinkService):
     """The links as ArduCopter serves them: link 0 the TCP server (SERIAL0, MAV1_*), then the
     ``--out`` UDP links (MAV2_, MAV3_)."""
 
-    decode = staticmethod(ml.decode_ardupilot)
+    decode = staticmethod(decode_ardupilot)
 
-    def __init__(self, vehicle: Vehicle, tcp: ml.TcpLink, outs: list[ml.Link],
+    def __init__(self, vehicle: Vehicle, tcp: TcpLink, outs: list[Link],
                  counters: dict[str, int], ekf: EkfTimeline, **kw: Any) -> None:
         self.table = cast(ArduParamTable, vehicle.params)
         self.commander = cast(ArduCopterCommander, vehicle.commander)
@@ -101,18 +127,18 @@ class ArduService(MavlinkService):
         tel = self.snapshots.telemetry()
         v = self.vehicle
         h = v.home
-        for msg in (ml.encode_gps_global_origin(h.lat_deg, h.lon_deg, h.alt_m, v.clock.t_us),
-                    ml.ENCODERS[ml.STREAM_IDS["home_position"]](tel)):
+        for msg in (encode_gps_global_origin(h.lat_deg, h.lon_deg, h.alt_m, v.clock.t_us),
+                    ENCODERS[STREAM_IDS["home_position"]](tel)):
             self.broadcast(msg)
 
     def on_armed(self) -> None:
         """Arming sets home where the vehicle is: HOME_POSITION and GPS_GLOBAL_ORIGIN again."""
         if self.ekf.origin_set:
             v = self.vehicle
-            self.after_ack.append(ml.encode_gps_global_origin(
+            self.after_ack.append(encode_gps_global_origin(
                 v.home.lat_deg, v.home.lon_deg, v.home.alt_m, v.clock.t_us))
             self.after_ack.append(
-                ml.ENCODERS[ml.STREAM_IDS["home_position"]](self.snapshots.telemetry()))
+                ENCODERS[STREAM_IDS["home_position"]](self.snapshots.telemetry()))
 
     def mission_tick(self) -> None:
         """Upload retries only (MISSION_CURRENT is an EXT_STAT stream in ArduPilot)."""
@@ -121,17 +147,17 @@ class ArduService(MavlinkService):
     # ---------------------------------------------------------------------------- streams
     def defaults(self, profile: str) -> dict[int, int]:
         groups: StreamGroups = getattr(self.ap.streams, profile)
-        out = dict.fromkeys(ml.ENCODERS, 0)
-        out.update(dict.fromkeys(ml.TRUTH_ENCODERS, 0))
+        out = dict.fromkeys(ENCODERS, 0)
+        out.update(dict.fromkeys(TRUTH_ENCODERS, 0))
         out[MSG_ID_GPS_GLOBAL_ORIGIN] = 0
         for group, names in GROUP_MESSAGES.items():
             iv = hz_to_us(float(getattr(groups, group)))
             for n in names:
-                mid = ml.STREAM_IDS[n]
+                mid = STREAM_IDS[n]
                 out[mid] = iv if not out[mid] else min(out[mid], iv) if iv else out[mid]
         return out
 
-    def _data_stream(self, link: ml.Link, m: ml.DataStreamIn) -> None:
+    def _data_stream(self, link: Link, m: DataStreamIn) -> None:
         """REQUEST_DATA_STREAM: start (at req_message_rate; 0 = no change) or stop a group,
         or all (MAV_DATA_STREAM_ALL, PARAMS excepted); the MAVn_ parameter takes the rate."""
         if m.start and m.rate_hz == 0:
@@ -145,31 +171,31 @@ class ArduService(MavlinkService):
             self.table.set(f"{profile.upper()}_{suffix}", float(min(rate, 50)))
         self.apply_stream_defaults()
 
-    def request_message(self, link: ml.Link, mid: int) -> Result:
+    def request_message(self, link: Link, mid: int) -> Result:
         out = self.after_ack
         v = self.vehicle
-        if mid == ml.MSG_ID_AUTOPILOT_VERSION:
+        if mid == MSG_ID_AUTOPILOT_VERSION:
             ident = v.personality.identity
-            out.append(ml.encode_autopilot_version(self._uid, ident.capabilities,
-                                                   ident.flight_sw_version, GIT_HASH))
+            out.append(encode_autopilot_version(self._uid, ident.capabilities,
+                                                ident.flight_sw_version, GIT_HASH))
             return Result.ACCEPTED
         if mid == MSG_ID_GPS_GLOBAL_ORIGIN:
             if self.ekf.origin_set:
                 h = v.home
-                out.append(ml.encode_gps_global_origin(h.lat_deg, h.lon_deg, h.alt_m,
-                                                       v.clock.t_us))
+                out.append(encode_gps_global_origin(h.lat_deg, h.lon_deg, h.alt_m,
+                                                    v.clock.t_us))
             return Result.ACCEPTED
-        if mid == ml.MSG_ID_COMPONENT_METADATA:
+        if mid == MSG_ID_COMPONENT_METADATA:
             return Result.DENIED
         if not self.stream_ready(mid):
             return Result.ACCEPTED  # (ArduPilot sends nothing it does not have)
         return super().request_message(link, mid)
 
     # ---------------------------------------------------------------------------- inbound
-    def handle(self, link: ml.Link, src_sys: int, src_comp: int, m: ml.Inbound,
+    def handle(self, link: Link, src_sys: int, src_comp: int, m: Inbound,
                target_system: int = -1) -> None:
         c = self.commander
-        if isinstance(m, ml.SetpointIn):
+        if isinstance(m, SetpointIn):
             sp = m.setpoint
             if c.mode not in GUIDED_MODES or (c.mode == GUIDED_NOGPS
                                               and not isinstance(sp, AttitudeSetpoint)):
@@ -179,26 +205,26 @@ class ArduService(MavlinkService):
             if c.mode == GUIDED_TAKEOFF:
                 c.enter(GUIDED)  # a target ends the take-off (ModeGuided submode change)
             self.flight.sp_t = self.vehicle.clock.t_s
-        elif isinstance(m, ml.GuidedStopIn):
+        elif isinstance(m, GuidedStopIn):
             if c.mode in GUIDED_MODES:  # mode_guided.init(true): hold where it is
                 self.vehicle.setpoint = None
                 c.setpoint = None
                 self.flight._prev = None
             self._lockstep_tick(link)
             return
-        elif isinstance(m, ml.SetModeIn):
+        elif isinstance(m, SetModeIn):
             if target_system not in (0, self.sysid):
                 return
             result = (c.set_ap_mode(self.vehicle.clock.t_s, m.custom_mode)
                       if m.base_mode & CUSTOM_MODE_ENABLED else Result.FAILED)
-            link.send(ml.encode_command_ack(ml.mav2.MAVLINK_MSG_ID_SET_MODE, int(result),
-                                            src_sys, src_comp))
+            link.send(encode_command_ack(mav2.MAVLINK_MSG_ID_SET_MODE, int(result),
+                                         src_sys, src_comp))
             self.flush_events()
             return
-        elif isinstance(m, ml.DataStreamIn):
+        elif isinstance(m, DataStreamIn):
             self._data_stream(link, m)
             return
-        elif isinstance(m, ml.TimesyncIn) and m.tc1 == 0 and link is self.stepper:
+        elif isinstance(m, TimesyncIn) and m.tc1 == 0 and link is self.stepper:
             # answered as ArduPilot does (GCS_MAVLINK::handle_timesync), nothing else changes;
             # in lockstep it also steps the clock: a client must send no target during
             # GUIDED's NAV_TAKEOFF climb (any target ends it, ModeGuided's set_* switch the
@@ -208,7 +234,7 @@ class ArduService(MavlinkService):
             return
         super().handle(link, src_sys, src_comp, m, target_system)
 
-    def _lockstep_tick(self, link: ml.Link) -> None:
+    def _lockstep_tick(self, link: Link) -> None:
         """In lockstep an ignored or refused target still advances the clock (the client
         steps it with every target it sends)."""
         if self.lockstep:
@@ -218,29 +244,29 @@ class ArduService(MavlinkService):
                 self.advance()
 
     # ----------------------------------------------------------------------------- params
-    def param_list(self, link: ml.Link) -> None:
+    def param_list(self, link: Link) -> None:
         """The firmware and frame STATUSTEXTs, then every parameter (no hash)."""
         for text in (FIRMWARE_STRING, "Frame: QUAD/PLUS"):
-            for msg in ml.encode_statustext(int(Severity.INFO), text):
+            for msg in encode_statustext(int(Severity.INFO), text):
                 link.send(msg)
         names = self.table.names()
         self.drops()
         for i, name in enumerate(names):
             link.send(self.param_value(name, len(names), i))
 
-    def param_read(self, link: ml.Link, m: ml.ParamReadIn) -> None:
+    def param_read(self, link: Link, m: ParamReadIn) -> None:
         names = self.table.names()
         self.drops()
         name = names[m.index] if 0 <= m.index < len(names) else m.name
         if name in names:
             link.send(self.param_value(name, len(names), names.index(name)))
 
-    def param_value(self, name: str, count: int, index: int) -> ml.Message:
+    def param_value(self, name: str, count: int, index: int) -> Message:
         value = self.table.get(name)
-        return ml.encode_param_value_cast(name, float(value if value is not None else 0.0),
-                                          self.table.param_type(name), count, index)
+        return encode_param_value_cast(name, float(value if value is not None else 0.0),
+                                       self.table.param_type(name), count, index)
 
-    def param_set(self, m: ml.ParamSetIn) -> None:
+    def param_set(self, m: ParamSetIn) -> None:
         names = self.table.names()
         if m.name not in names:
             return  # ArduPilot: no such parameter, no answer
@@ -258,7 +284,7 @@ class ArduService(MavlinkService):
         self.flush_events()
 
     # --------------------------------------------------------------------------- commands
-    def command(self, link: ml.Link, m: ml.CommandIn) -> Result:
+    def command(self, link: Link, m: CommandIn) -> Result:
         v = self.vehicle
         c, p, t = self.commander, m.params, v.clock.t_s
         cmd = m.command
@@ -284,7 +310,7 @@ class ArduService(MavlinkService):
             return Result.FAILED
         return super().command(link, m)
 
-    def _takeoff(self, alt: float, m: ml.CommandIn) -> Result:
+    def _takeoff(self, alt: float, m: CommandIn) -> Result:
         """``Mode::do_user_takeoff``: GUIDED, armed, on the ground, a height above where it
         is; climbs at WPNAV_SPEED_UP (COMMAND_INT needs MAV_FRAME_GLOBAL_RELATIVE_ALT)."""
         c, v = self.commander, self.vehicle

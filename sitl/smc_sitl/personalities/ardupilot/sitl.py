@@ -13,10 +13,10 @@ from smc_offboard.conditions import IDEAL, Conditions
 from smc_offboard.core.params import PARAMS_DIR, VehicleParams
 from smc_offboard.model.dynamics import State
 from smc_offboard.sim.disturbances import DisturbanceFn
-from smc_sitl import mavlink_link as ml
 from smc_sitl.clock import Pacer
 from smc_sitl.config import SitlConfig
 from smc_sitl.loops import Loops
+from smc_sitl.mavlink_link import Link, TcpLink
 from smc_sitl.personalities.ardupilot.commander import ArduCopterCommander
 from smc_sitl.personalities.ardupilot.ekf import EkfTimeline
 from smc_sitl.personalities.ardupilot.flight import ArduCopterFlight, make_atc
@@ -118,9 +118,9 @@ class ArduPilotSitl(Sitl):
         v = ArduVehicle(cfg, vehicle, pers, clock, cond, plant, commander, flight,  # type: ignore[arg-type]
                         table)  # type: ignore[arg-type]
         sysid, compid = cfg.link.system_id, cfg.link.component_id
-        udp = [ml.Link(f"mav{i + 2}", (tcp_bind[0], 0), out, sysid, compid, signing_key,
-                       link_id=i) for i, out in enumerate(outs)]
-        tcp = ml.TcpLink("mav1", tcp_bind, sysid, compid, signing_key)
+        udp = [Link(f"mav{i + 2}", (tcp_bind[0], 0), out, sysid, compid, signing_key,
+                    link_id=i) for i, out in enumerate(outs)]
+        tcp = TcpLink("mav1", tcp_bind, sysid, compid, signing_key)
         service = ArduService(v, tcp, udp, counters, ekf, lockstep=lockstep,
                               lockstep_steps=lockstep_steps)
         commander.on_armed = service.on_armed
