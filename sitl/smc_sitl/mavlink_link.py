@@ -1,16 +1,11 @@
-"""The SITL's MAVLink links; with the ``mavlink_*`` modules it re-exports, the only SITL code
-that imports pymavlink.
+"""The SITL's MAVLink links (the ``mavlink_*`` modules are the only SITL code that imports
+pymavlink).
 
 * :class:`Link`: one UDP socket with a MAVLink ``common`` parser/packer (pymavlink does all
   packing, CRC -- through ``fastcrc`` -- and parsing; MAVLink 1 frames are read too, as PX4
   reads them, replies are MAVLink 2), PX4's partner rule (speak first to a default remote, then
   to the first peer that sent valid MAVLink, and keep it), optional signing
   (:mod:`smc_sitl.mavlink_endpoint`). :class:`TcpLink`: the same over a TCP server.
-* Re-exported for the server, the personalities and the tests: the dialect
-  (:mod:`smc_sitl.mavlink_dialect`), the inbound values and their decoders
-  (:mod:`smc_sitl.mavlink_inbound`, :mod:`smc_sitl.mavlink_decode`), parameter wire values
-  (:mod:`smc_sitl.mavlink_params`), the replies (:mod:`smc_sitl.mavlink_encode`) and the
-  telemetry streams (:mod:`smc_sitl.mavlink_streams`).
 """
 
 from __future__ import annotations
@@ -20,70 +15,8 @@ import socket
 import sys
 import time
 
-from smc_sitl.mavlink_decode import decode, decode_ardupilot, target_system_of
-from smc_sitl.mavlink_dialect import (
-    FAST_CRC,
-    MSG_ID_AUTOPILOT_VERSION,
-    MSG_ID_COMPONENT_METADATA,
-    MSG_ID_HEARTBEAT,
-    MSG_ID_MISSION_CURRENT,
-    MSG_ID_PROTOCOL_VERSION,
-    MAVLinkComponentMetadataMessage,
-    MAVLinkProtocolVersionMessage,
-    Message,
-    mav2,
-)
-from smc_sitl.mavlink_encode import (
-    encode_autopilot_version,
-    encode_command_ack,
-    encode_component_metadata,
-    encode_ftp,
-    encode_gps_global_origin,
-    encode_heartbeat,
-    encode_message_interval,
-    encode_mission,
-    encode_mission_current,
-    encode_mission_item_reached,
-    encode_param_value,
-    encode_param_value_cast,
-    encode_ping,
-    encode_protocol_version,
-    encode_statustext,
-    encode_timesync,
-)
+from smc_sitl.mavlink_dialect import Message, mav2
 from smc_sitl.mavlink_endpoint import RxStats, endpoint, read_frames
-from smc_sitl.mavlink_inbound import (
-    BadInputError,
-    CommandIn,
-    DataStreamIn,
-    FtpIn,
-    GuidedStopIn,
-    Inbound,
-    MissionIn,
-    ParamListIn,
-    ParamReadIn,
-    ParamSetIn,
-    PingIn,
-    SetModeIn,
-    SetpointIn,
-    TimesyncIn,
-)
-from smc_sitl.mavlink_params import param_from_wire, param_to_wire
-from smc_sitl.mavlink_streams import ENCODERS, STREAM_IDS, TRUTH_ENCODERS
-
-__all__ = [
-    "ENCODERS", "FAST_CRC", "MSG_ID_AUTOPILOT_VERSION", "MSG_ID_COMPONENT_METADATA",
-    "MSG_ID_HEARTBEAT", "MSG_ID_MISSION_CURRENT", "MSG_ID_PROTOCOL_VERSION", "STREAM_IDS",
-    "TRUTH_ENCODERS", "BadInputError", "CommandIn", "DataStreamIn", "FtpIn", "GuidedStopIn",
-    "Inbound", "Link", "MAVLinkComponentMetadataMessage", "MAVLinkProtocolVersionMessage",
-    "Message", "MissionIn", "ParamListIn", "ParamReadIn", "ParamSetIn", "PingIn", "RxStats",
-    "SetModeIn", "SetpointIn", "TcpLink", "TimesyncIn", "decode", "decode_ardupilot",
-    "encode_autopilot_version", "encode_command_ack", "encode_component_metadata", "encode_ftp",
-    "encode_gps_global_origin", "encode_heartbeat", "encode_message_interval", "encode_mission",
-    "encode_mission_current", "encode_mission_item_reached", "encode_param_value",
-    "encode_param_value_cast", "encode_ping", "encode_protocol_version", "encode_statustext",
-    "encode_timesync", "mav2", "param_from_wire", "param_to_wire", "target_system_of",
-]
 
 #: Linux ``IP_RECVERR`` (not in Python's socket module).
 IP_RECVERR = 11
