@@ -370,7 +370,7 @@ class MavlinkService:
         if mid == MSG_ID_AUTOPILOT_VERSION:
             ident = v.personality.identity
             out.append(encode_autopilot_version(self._uid, ident.capabilities,
-                                                ident.flight_sw_version))
+                                                ident.flight_sw_version, ident.git_hash))
         elif mid == MSG_ID_PROTOCOL_VERSION:
             out.append(encode_protocol_version())
         elif mid == MSG_ID_COMPONENT_METADATA:

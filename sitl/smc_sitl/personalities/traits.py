@@ -23,9 +23,11 @@ class ExtraParam:
 @dataclass(frozen=True, slots=True)
 class Identity:
     """AUTOPILOT_VERSION of the personality: flight_sw_version encoded as the autopilot does,
-    the protocol capability bits, and its MAV_AUTOPILOT number."""
+    the protocol capability bits, its MAV_AUTOPILOT number and the git hash it reports
+    (flight_custom_version; PX4's SITL sends none)."""
 
     autopilot: int
     flight_sw_version: int
     capabilities: int
     name: str
+    git_hash: bytes = b""

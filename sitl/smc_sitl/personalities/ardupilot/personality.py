@@ -94,7 +94,7 @@ class ArduCopter:
         major, minor, patch = VERSION
         return Identity(self.autopilot, _px4.encode_version(major, minor, patch,
                                                             FIRMWARE_VERSION_TYPE_DEV),
-                        CAPABILITIES, FIRMWARE_STRING)
+                        CAPABILITIES, FIRMWARE_STRING, GIT_HASH)
 
     def mode_name(self, mode: Mode) -> str:
         n = NUMBERS.get(mode)

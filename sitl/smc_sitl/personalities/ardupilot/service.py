@@ -18,13 +18,11 @@ from typing import Any, cast
 from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
 from smc_sitl.mavlink_decode import decode_ardupilot
 from smc_sitl.mavlink_dialect import (
-    MSG_ID_AUTOPILOT_VERSION,
     MSG_ID_COMPONENT_METADATA,
     Message,
     mav2,
 )
 from smc_sitl.mavlink_encode import (
-    encode_autopilot_version,
     encode_command_ack,
     encode_gps_global_origin,
     encode_param_value_cast,
@@ -55,7 +53,6 @@ from smc_sitl.personalities.ardupilot.params import (
 from smc_sitl.personalities.ardupilot.personality import (
     CUSTOM_MODE_ENABLED,
     FIRMWARE_STRING,
-    GIT_HASH,
     GUIDED,
     GUIDED_MODES,
     GUIDED_NOGPS,
@@ -174,11 +171,6 @@ class ArduService(MavlinkService):
     def request_message(self, link: Link, mid: int) -> Result:
         out = self.after_ack
         v = self.vehicle
-        if mid == MSG_ID_AUTOPILOT_VERSION:
-            ident = v.personality.identity
-            out.append(encode_autopilot_version(self._uid, ident.capabilities,
-                                                ident.flight_sw_version, GIT_HASH))
-            return Result.ACCEPTED
         if mid == MSG_ID_GPS_GLOBAL_ORIGIN:
             if self.ekf.origin_set:
                 h = v.home
