@@ -41,7 +41,7 @@ import numpy as np
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
 from smc_offboard.core import params
-from smc_offboard.core.params_check import ParamError, _build, _convert, _read_yaml, _Where, num
+from smc_offboard.core.params_check import ParamError, Where, build, convert, num, read_yaml
 from smc_offboard.sim.loop import EULER_RATE_SOURCES, decimation_for
 
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")
@@ -151,7 +151,7 @@ class Plan:
 # --------------------------------------------------------------------------------------------
 # Paths into frozen parameter objects
 # --------------------------------------------------------------------------------------------
-def _tokens(path: str, where: _Where) -> tuple[_Token, ...]:
+def _tokens(path: str, where: Where) -> tuple[_Token, ...]:
     out: list[_Token] = []
     for part in path.split("."):
         m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[(?:\d+|\*)\])*)", part)
@@ -170,11 +170,11 @@ def _show(tokens: tuple[_Token, ...]) -> str:
     return s.lstrip(".")
 
 
-Leaf = Callable[[float, Any, Mapping[str, Any], _Where], float]
+Leaf = Callable[[float, Any, Mapping[str, Any], Where], float]
 
 
 def _update(obj: Any, tokens: tuple[_Token, ...], leaf: Leaf, tp: Any,
-            meta: Mapping[str, Any], where: _Where, done: tuple[_Token, ...] = (),
+            meta: Mapping[str, Any], where: Where, done: tuple[_Token, ...] = (),
             loose: bool = False) -> Any:
     """``obj`` with the leaves at ``tokens`` replaced by ``leaf(old, type, meta, where)``;
     ``loose`` (below a ``[*]``): an element without the field is left alone (a pulse has no
@@ -213,19 +213,19 @@ def _update(obj: Any, tokens: tuple[_Token, ...], leaf: Leaf, tp: Any,
 
 
 def _setter(p: Param, value: float, count: list[int]) -> Leaf:
-    def leaf(old: float, tp: Any, meta: Mapping[str, Any], where: _Where) -> float:
+    def leaf(old: float, tp: Any, meta: Mapping[str, Any], where: Where) -> float:
         count[0] += 1
         new = old * value if p.relative else value
         if tp is int and float(new).is_integer():
             new = int(new)
         try:
-            return float(_convert(tp, new, meta, _Where("")))
+            return float(convert(tp, new, meta, Where("")))
         except ParamError as exc:
             raise where.error(f"{new:g} for {p.name}: {str(exc).split(': ', 1)[-1]}") from None
     return leaf
 
 
-def _apply(obj: Any, p: Param, value: float, where: _Where) -> tuple[Any, int]:
+def _apply(obj: Any, p: Param, value: float, where: Where) -> tuple[Any, int]:
     """``obj`` with ``p`` set to ``value`` and the number of leaves it set (0: a ``[*]`` over
     an empty list)."""
     count = [0]
@@ -233,7 +233,7 @@ def _apply(obj: Any, p: Param, value: float, where: _Where) -> tuple[Any, int]:
 
 
 def _apply_plant(sc: params.Scenario, vehicle: params.VehicleParams, p: Param, value: float,
-                 where: _Where) -> params.Scenario:
+                 where: Where) -> params.Scenario:
     """``plant.FIELD``: the scenario's ``plant:`` override, relative to its nominal value."""
     name = str(p.tokens[0])
     nominal = dataclasses.replace(vehicle, **{k: v for k, v in sc.plant.items()})
@@ -244,7 +244,7 @@ def _apply_plant(sc: params.Scenario, vehicle: params.VehicleParams, p: Param, v
 # --------------------------------------------------------------------------------------------
 # Parsing
 # --------------------------------------------------------------------------------------------
-def _numbers(raw: Any, where: _Where) -> tuple[float, ...]:
+def _numbers(raw: Any, where: Where) -> tuple[float, ...]:
     if not isinstance(raw, list) or not raw or not all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
             for v in raw):
@@ -252,7 +252,7 @@ def _numbers(raw: Any, where: _Where) -> tuple[float, ...]:
     return tuple(float(v) for v in raw)
 
 
-def _distribution(raw: Any, where: _Where) -> tuple[str, tuple[float, ...], bool]:
+def _distribution(raw: Any, where: Where) -> tuple[str, tuple[float, ...], bool]:
     if not isinstance(raw, dict) or len(raw) != 1 or next(iter(raw)) not in DISTRIBUTIONS:
         raise where.error(f"expected one of {', '.join(DISTRIBUTIONS)} (e.g. {{uniform: [0.8, "
                           f"1.2]}} or {{uniform: '±20 %'}}), got {raw!r}")
@@ -282,7 +282,7 @@ def _distribution(raw: Any, where: _Where) -> tuple[str, tuple[float, ...], bool
     return dist, args, False
 
 
-def _param(name: str, raw: Any, spec: CampaignSpec, where: _Where) -> Param:
+def _param(name: str, raw: Any, spec: CampaignSpec, where: Where) -> Param:
     dist, args, relative = _distribution(raw, where)
     tokens = _tokens(name, where)
     root, rest = str(tokens[0]), tokens[1:]
@@ -313,7 +313,7 @@ def snapped_decimation(sc: params.Scenario, rate_hz: float) -> int:
     return max(1, round(_plant_hz(sc) / rate_hz))
 
 
-def _check_param(plan: Plan, p: Param, value: float, where: _Where) -> None:
+def _check_param(plan: Plan, p: Param, value: float, where: Where) -> None:
     """Apply ``value`` to every nominal target of ``p``: the path exists, the value is valid."""
     if p.root == "control_rate_hz":
         for sc in plan.scenarios:
@@ -333,7 +333,7 @@ def _check_param(plan: Plan, p: Param, value: float, where: _Where) -> None:
     set_ = 0
     for t in targets:
         label = getattr(t, "name", "") if p.root in ("scenario", "conditions") else ""
-        w = _Where(where.file, where.path + (f" ({p.root} {label})" if label else ""))
+        w = Where(where.file, where.path + (f" ({p.root} {label})" if label else ""))
         set_ += _apply(t, p, value, w)[1]
     if not set_:
         raise where.error(f"sets nothing: {_show(p.tokens)} is empty in every {p.root}")
@@ -345,11 +345,11 @@ def load_plan(path: str | Path, params_dir: Path = params.PARAMS_DIR) -> Plan:
     p = Path(path)
     if not p.suffix and not p.exists() and (CAMPAIGNS_DIR / f"{p}.yaml").is_file():
         p = CAMPAIGNS_DIR / f"{p}.yaml"
-    raw = _read_yaml(p)
+    raw = read_yaml(p)
     if raw is None:
         raise ParamError(f"{p}: file is empty")
-    where = _Where(str(p))
-    spec = _build(CampaignSpec, raw, where)
+    where = Where(str(p))
+    spec = build(CampaignSpec, raw, where)
     for key, values in (("scenarios", spec.scenarios), ("controllers", spec.controllers),
                         ("conditions", spec.conditions)):
         if not values:
@@ -418,7 +418,7 @@ def draw(plan: Plan, index: int) -> dict[str, float]:
         for _ in range(1000):
             v = p.draw(rng)
             try:
-                _check_param(plan, p, v, _Where(plan.source, p.name))
+                _check_param(plan, p, v, Where(plan.source, p.name))
                 break
             except ParamError:
                 if p.dist != "normal":
@@ -455,7 +455,7 @@ def setups(plan: Plan, index: int) -> list[Flight]:
     values = draw(plan, index)
     sc = scenario_of(plan, index)
     vehicle, loop = plan.vehicle, plan.position_loop
-    w = _Where(plan.source, "parameters")
+    w = Where(plan.source, "parameters")
     dec = (decimation_for(sc, plan.spec.control_rate_hz) if plan.spec.control_rate_hz else 1)
     by_root: dict[str, list[tuple[Param, float]]] = {}
     for p in plan.parameters:
@@ -472,7 +472,7 @@ def setups(plan: Plan, index: int) -> list[Flight]:
         loop = _apply(loop, p, v, w.key(p.name))[0]
     for _p, v in by_root.get("control_rate_hz", []):
         dec = snapped_decimation(sc, v)
-    params._check_scenario(sc, _Where(plan.source, f"sample {index}"))
+    params._check_scenario(sc, Where(plan.source, f"sample {index}"))
     params.plant_params(vehicle, sc, f"{plan.source}: sample {index}")
     seed = conditions_seed(plan, index)
     out = []

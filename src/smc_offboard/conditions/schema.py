@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from smc_offboard.core.params import PARAMS_DIR, Vec3
-from smc_offboard.core.params_check import ParamError, _build, _read_yaml, _Where, num
+from smc_offboard.core.params_check import ParamError, Where, build, num, read_yaml
 
 _ZERO3 = (0.0, 0.0, 0.0)
 
@@ -167,7 +167,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
 
 
 def _raw(path: Path, params_dir: Path, seen: tuple[Path, ...]) -> dict[str, Any]:
-    raw = _read_yaml(path)
+    raw = read_yaml(path)
     if raw is None:
         raise ParamError(f"{path}: file is empty")
     if not isinstance(raw, dict):
@@ -193,4 +193,4 @@ def load_conditions(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Conditi
     path = condition_path(name_or_path, params_dir)
     raw = _raw(path, params_dir, (path.resolve(),))
     raw.setdefault("name", path.stem)
-    return _build(Conditions, raw, _Where(str(path)))
+    return build(Conditions, raw, Where(str(path)))

@@ -17,11 +17,11 @@ from typing import Any, Literal, TypeVar
 
 from smc_offboard.core.params_check import (
     ParamError,
-    _build,
-    _check_overrides,
-    _read_yaml,
-    _Where,
+    Where,
+    build,
+    check_overrides,
     num,
+    read_yaml,
     spec,
 )
 
@@ -422,23 +422,23 @@ class Scenario:
 def load(path: str | Path, cls: type[T]) -> T:
     """Load and validate ``path`` into the frozen dataclass ``cls``."""
     p = Path(path)
-    raw = _read_yaml(p)
+    raw = read_yaml(p)
     if raw is None:
         raise ParamError(f"{p}: file is empty")
-    obj = _build(cls, raw, _Where(str(p)))
+    obj = build(cls, raw, Where(str(p)))
     if isinstance(obj, Scenario):
-        _check_scenario(obj, _Where(str(p)))
+        _check_scenario(obj, Where(str(p)))
     return obj
 
 
-def _check_scenario(sc: Scenario, where: _Where) -> None:
+def _check_scenario(sc: Scenario, where: Where) -> None:
     for i, d in enumerate(sc.disturbances):
         w = where.key("disturbances").item(i)
         if isinstance(d, PulseDisturbance) and d.stop_s < d.start_s:
             raise w.key("stop_s").error("must be >= start_s")
         if not d.channels:
             raise w.key("channels").error("must not be empty")
-    _check_overrides(VehicleParams, sc.plant, where.key("plant"))
+    check_overrides(VehicleParams, sc.plant, where.key("plant"))
 
 
 def plant_params(vehicle: VehicleParams, scenario: Scenario, source: str | Path = "") -> (
@@ -446,8 +446,8 @@ def plant_params(vehicle: VehicleParams, scenario: Scenario, source: str | Path 
     """The plant's vehicle: ``vehicle`` with the scenario's ``plant:`` overrides applied."""
     if not scenario.plant:
         return vehicle
-    where = _Where(str(source or scenario.name), "plant")
-    return dataclasses.replace(vehicle, **_check_overrides(VehicleParams, scenario.plant, where))
+    where = Where(str(source or scenario.name), "plant")
+    return dataclasses.replace(vehicle, **check_overrides(VehicleParams, scenario.plant, where))
 
 
 # --------------------------------------------------------------------------------------------
@@ -512,5 +512,5 @@ def load_gains(controller: str, params_dir: Path = PARAMS_DIR) -> Any:
 def replace_checked(obj: T, changes: dict[str, Any], source: str = "") -> T:
     """``obj`` (a frozen params dataclass) with ``changes`` applied, each key checked as the
     loader checks a file key (known, type, bounds); e.g. the SITL's PARAM_SET."""
-    where = _Where(source or type(obj).__name__)
-    return dataclasses.replace(obj, **_check_overrides(type(obj), changes, where))  # type: ignore[type-var]
+    where = Where(source or type(obj).__name__)
+    return dataclasses.replace(obj, **check_overrides(type(obj), changes, where))  # type: ignore[type-var]

@@ -1,8 +1,8 @@
 """Field metadata and validation of the parameter files (:mod:`smc_offboard.core.params`).
 
-:func:`spec` and :func:`num` declare a field's unit and bounds; :func:`_build` turns a YAML
+:func:`spec` and :func:`num` declare a field's unit and bounds; :func:`build` turns a YAML
 mapping into a frozen dataclass, checking every key (known, present, typed, in bounds) and
-raising one :class:`ParamError` that names the file and the key path (:class:`_Where`).
+raising one :class:`ParamError` that names the file and the key path (:class:`Where`).
 """
 
 from __future__ import annotations
@@ -48,17 +48,17 @@ def _type_name(tp: Any) -> str:
     return getattr(tp, "__name__", str(tp))
 
 
-class _Where:
+class Where:
     """A file and a key path inside it, for error messages."""
 
     def __init__(self, file: str, path: str = "") -> None:
         self.file, self.path = file, path
 
-    def key(self, name: str) -> _Where:
-        return _Where(self.file, f"{self.path}.{name}" if self.path else name)
+    def key(self, name: str) -> Where:
+        return Where(self.file, f"{self.path}.{name}" if self.path else name)
 
-    def item(self, i: int) -> _Where:
-        return _Where(self.file, f"{self.path}[{i}]")
+    def item(self, i: int) -> Where:
+        return Where(self.file, f"{self.path}[{i}]")
 
     def error(self, msg: str) -> ParamError:
         where = f"{self.file}: {self.path}" if self.path else self.file
@@ -69,7 +69,7 @@ def _kind(cls: Any) -> str:
     return str(get_args(get_type_hints(cls)["kind"])[0])
 
 
-def _check_bounds(value: float, meta: typing.Mapping[str, Any], where: _Where) -> None:
+def _check_bounds(value: float, meta: typing.Mapping[str, Any], where: Where) -> None:
     lo, hi = meta.get("lo"), meta.get("hi")
     if lo is not None:
         if meta.get("lo_open") and not value > lo:
@@ -80,7 +80,7 @@ def _check_bounds(value: float, meta: typing.Mapping[str, Any], where: _Where) -
         raise where.error(f"must be <= {hi}, got {value}")
 
 
-def _convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: _Where) -> Any:
+def convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: Where) -> Any:
     origin = get_origin(tp)
     if origin in (Union, types.UnionType):  # tagged union of dataclasses, tag "kind"
         members = get_args(tp)
@@ -89,7 +89,7 @@ def _convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: _Where) -
             raise where.error(f"expected a mapping with 'kind' (one of {kinds})")
         for m in members:
             if raw["kind"] == _kind(m):
-                return _build(m, raw, where)
+                return build(m, raw, where)
         raise where.key("kind").error(f"unknown kind {raw['kind']!r} (one of {kinds})")
     if origin is Literal:
         if raw not in get_args(tp):
@@ -100,17 +100,17 @@ def _convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: _Where) -
         if not isinstance(raw, list | tuple):
             raise where.error(f"expected a list, got {raw!r}")
         if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(args[0], r, meta, where.item(i)) for i, r in enumerate(raw))
+            return tuple(convert(args[0], r, meta, where.item(i)) for i, r in enumerate(raw))
         if len(raw) != len(args):
             raise where.error(f"expected a list of {len(args)}, got {len(raw)} items")
-        return tuple(_convert(a, r, meta, where.item(i))
+        return tuple(convert(a, r, meta, where.item(i))
                      for i, (a, r) in enumerate(zip(args, raw, strict=True)))
     if origin is dict:
         if not isinstance(raw, dict):
             raise where.error(f"expected a mapping, got {raw!r}")
         return dict(raw)
     if dataclasses.is_dataclass(tp):
-        return _build(tp, raw, where)  # type: ignore[arg-type]
+        return build(tp, raw, where)  # type: ignore[arg-type]
     if tp is bool:
         if not isinstance(raw, bool):
             raise where.error(f"expected true or false, got {raw!r}")
@@ -131,7 +131,7 @@ def _convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: _Where) -
     raise TypeError(f"unsupported parameter type {tp}")
 
 
-def _build(cls: type[T], raw: Any, where: _Where) -> T:
+def build(cls: type[T], raw: Any, where: Where) -> T:
     if not isinstance(raw, dict):
         raise where.error(f"expected a mapping, got {raw!r}")
     hints = get_type_hints(cls)
@@ -145,11 +145,11 @@ def _build(cls: type[T], raw: Any, where: _Where) -> T:
             if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise where.key(name).error("missing key")
             continue
-        values[name] = _convert(hints[name], raw[name], f.metadata, where.key(name))
+        values[name] = convert(hints[name], raw[name], f.metadata, where.key(name))
     return cls(**values)
 
 
-def _read_yaml(path: Path) -> Any:
+def read_yaml(path: Path) -> Any:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
@@ -162,7 +162,7 @@ def _read_yaml(path: Path) -> Any:
         raise ParamError(f"{path}: not valid YAML{at}: {getattr(exc, 'problem', exc)}") from exc
 
 
-def _check_overrides(cls: type, overrides: dict[str, Any], where: _Where) -> dict[str, Any]:
+def check_overrides(cls: type, overrides: dict[str, Any], where: Where) -> dict[str, Any]:
     """Validate a partial mapping of ``cls`` fields (type and bounds of each key)."""
     hints = get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -170,5 +170,5 @@ def _check_overrides(cls: type, overrides: dict[str, Any], where: _Where) -> dic
     for key, raw in overrides.items():
         if key not in fields:
             raise where.key(str(key)).error(f"unknown key (known: {', '.join(fields)})")
-        out[key] = _convert(hints[key], raw, fields[key].metadata, where.key(key))
+        out[key] = convert(hints[key], raw, fields[key].metadata, where.key(key))
     return out
