@@ -33,7 +33,7 @@ class ArduVehicle(Vehicle):
     """The shared vehicle with ArduCopter's navigator speeds; its parameters act through
     :class:`ArduParamTable` and the loops' configuration, not PX4's extra parameters."""
 
-    params: ArduParamTable
+    params: ArduParamTable  # type: ignore[assignment]  # the same get/set/names, not a subclass
 
     def apply_extra_params(self) -> None:
         """ArduCopter has none of PX4's (no MPC_THR_HOVER, CAL_*_ID, board rotation)."""
