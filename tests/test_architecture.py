@@ -209,5 +209,8 @@ def test_the_size_checker_counts_lines_as_the_limits_mean() -> None:
 
 @pytest.mark.parametrize("kind", ["class", "function", "module"])
 def test_sizes_within_the_house_limits(kind: str) -> None:
-    assert [f"{m}: {f}" for m, (path, _) in MODULES.items()
+    """The project's modules, its tests and its benchmarks."""
+    files = [path for path, _ in MODULES.values()]
+    files += sorted((ROOT / "tests").rglob("*.py")) + sorted((ROOT / "bench").rglob("*.py"))
+    assert [f"{path.relative_to(ROOT)}: {f}" for path in files
             for f in _over(path.read_text(), kind)] == []

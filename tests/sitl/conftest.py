@@ -10,6 +10,25 @@ from pathlib import Path
 import pytest
 from sitl_client import Client, SitlProcess
 
+from smc_offboard.core.params import (
+    ArduCopterATCGains,
+    VehicleParams,
+    load_ardupilot_atc,
+    load_vehicle,
+)
+
+
+@pytest.fixture(scope="module")
+def gains() -> ArduCopterATCGains:
+    """ArduCopter's attitude-controller gains (params/ardupilot.yaml)."""
+    return load_ardupilot_atc()
+
+
+@pytest.fixture(scope="module")
+def quad() -> VehicleParams:
+    """ArduPilot SITL's quad (params/vehicles/ardupilot-quad.yaml)."""
+    return load_vehicle(vehicle="ardupilot-quad")
+
 
 @pytest.fixture
 def start_sitl(lockstep_params: Path) -> Iterator[Callable[..., SitlProcess]]:
