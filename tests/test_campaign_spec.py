@@ -59,6 +59,22 @@ def _spec(tmp_path: Path, **changes) -> Path:
     ({"parameters": {"control_rate_hz": {"uniform": [50, 2000]}}},
      "parameters.control_rate_hz", "must be in (0, 1000]"),
     ({"control_rate_hz": 300.0}, "control_rate_hz", "must divide the plant rate"),
+    ({"parameters": {"conditions.link.telemetry_latency_s": {"uniform": "×3-×0.5"}}},
+     "parameters.conditions.link.telemetry_latency_s.uniform", "×3 > ×0.5"),
+    ({"parameters": {"conditions.link.telemetry_latency_s": {"log_uniform": "x0-x3"}}},
+     "parameters.conditions.link.telemetry_latency_s.log_uniform",
+     "a log-uniform factor must be > 0"),
+    ({"parameters": {"conditions.link.telemetry_latency_s": {"normal": "×0.5-×3"}}},
+     "parameters.conditions.link.telemetry_latency_s.normal", "'×LOW-×HIGH' for uniform or"),
+    ({"parameters": {"conditions.wind.mean_enu_m_s.from_deg": {"uniform": "±20 %"}}},
+     "parameters.conditions.wind.mean_enu_m_s.from_deg", "takes an absolute distribution"),
+    ({"parameters": {"conditions.wind.mean_enu_m_s.speed": {"uniform": [-1.0, 5.0]}}},
+     "parameters.conditions.wind.mean_enu_m_s.speed", "-1 for conditions.wind.mean_enu_m_s"
+     ".speed: must be >= 0"),
+    ({"parameters": {"conditions.wind.mean_enu_m_s.speed": {"uniform": [0.0, 80.0]}}},
+     "parameters.conditions.wind.mean_enu_m_s.speed", "wind.mean_enu_m_s = [80, "),
+    ({"parameters": {"conditions.link.loss_fraction.speed": {"uniform": [0.0, 0.1]}}},
+     "parameters.conditions.link.loss_fraction.speed", "has no field 'speed'"),
 ])
 def test_a_bad_spec_is_one_line_naming_the_file_and_the_key(tmp_path, capsys, changes, key,
                                                             words):
@@ -175,3 +191,91 @@ def test_the_shipped_campaigns_load():
     names = {p.name for p in paper.parameters}
     assert {"plant.mass_kg", "plant.ixx_kg_m2", "scenario.disturbances[*].amplitude",
             "control_rate_hz"} <= names
+
+
+def _bearing(x: float, y: float) -> float:
+    """The compass bearing an ENU horizontal vector comes from (0 north, 90 east)."""
+    return math.degrees(math.atan2(-x, -y)) % 360.0
+
+
+@pytest.mark.parametrize("order", ["speed first", "bearing first"])
+def test_a_polar_wind_sets_speed_and_bearing_and_keeps_the_rest(tmp_path, order):
+    polar = {"conditions.wind.mean_enu_m_s.speed": {"uniform": [0.0, 10.0]},
+             "conditions.wind.mean_enu_m_s.from_deg": {"uniform": [0.0, 360.0]}}
+    if order == "bearing first":  # over ideal's zero wind: the bearing must not be lost
+        polar = dict(reversed(polar.items()))
+    plan = load_plan(_spec(tmp_path, samples=50, conditions=["ideal", "windy"],
+                           parameters=polar))
+    windy = load_plan(_spec(tmp_path, conditions=["windy"])).conditions[0]
+    for i in range(50):
+        for f in setups(plan, i):
+            v, w = f.values, f.setup.conditions.wind
+            speed, frm = (v[f"conditions.wind.mean_enu_m_s.{k}"] for k in ("speed", "from_deg"))
+            assert 0.0 <= speed <= 10.0 and 0.0 <= frm <= 360.0
+            x, y, z = w.mean_enu_m_s
+            assert math.hypot(x, y) == pytest.approx(speed, abs=1e-12)
+            assert _bearing(x, y) == pytest.approx(frm % 360.0, abs=1e-6)
+            assert z == 0.0
+            if f.condition == "windy":
+                assert w.turbulence == windy.wind.turbulence
+    # named as a wind is: from the west blows towards +x (east), from the north towards -y
+    west = load_plan(_spec(tmp_path, parameters={
+        "conditions.wind.mean_enu_m_s.speed": {"choice": [4.0]},
+        "conditions.wind.mean_enu_m_s.from_deg": {"choice": [270.0]}}))
+    assert setups(west, 0)[0].setup.conditions.wind.mean_enu_m_s == pytest.approx(
+        (4.0, 0.0, 0.0), abs=1e-12)
+    north = load_plan(_spec(tmp_path, conditions=["windy"], parameters={
+        "conditions.wind.mean_enu_m_s.from_deg": {"choice": [0.0]}}))  # windy's 5 m/s kept
+    assert setups(north, 0)[0].setup.conditions.wind.mean_enu_m_s == pytest.approx(
+        (0.0, -5.0, 0.0), abs=1e-12)
+
+
+def test_a_factor_range_is_a_factor_of_each_targets_nominal_value(tmp_path):
+    plan = load_plan(_spec(tmp_path, samples=300, conditions=["px4-ekf"], parameters={
+        "conditions.link.telemetry_latency_s": {"log_uniform": "×0.5-×3"},
+        "conditions.link.setpoint_latency_s": {"uniform": "x0.5..x3"}}))
+    nominal = plan.conditions[0].link
+    tel, sp = [], []
+    for i in range(300):
+        f = setups(plan, i)[0]
+        a = f.values["conditions.link.telemetry_latency_s"]
+        b = f.values["conditions.link.setpoint_latency_s"]
+        link = f.setup.conditions.link
+        assert link.telemetry_latency_s == pytest.approx(nominal.telemetry_latency_s * a)
+        assert link.setpoint_latency_s == pytest.approx(nominal.setpoint_latency_s * b)
+        assert link.telemetry_jitter_s == nominal.telemetry_jitter_s
+        tel.append(a)
+        sp.append(b)
+    assert 0.5 <= min(tel) and max(tel) <= 3.0 and 0.5 <= min(sp) and max(sp) <= 3.0
+    # log-uniform: median at the geometric mean sqrt(1.5); uniform: at the mean 1.75
+    assert abs(np.median(tel) - math.sqrt(1.5)) < 0.12 and abs(np.median(sp) - 1.75) < 0.2
+
+
+def test_the_field_campaign_is_paired_on_per_sample_draws_and_seeds():
+    plan = load_plan(CAMPAIGNS_DIR / "field.yaml")
+    spec = plan.spec
+    assert spec.samples == 10_000 and spec.controllers == ("sosmc_hw", "px4_cascade")
+    assert [s.name for s in plan.scenarios] == ["s1", "s2", "s3"]
+    assert [c.name for c in plan.conditions] == ["field"]
+    field = plan.conditions[0]
+    kt = 0.514444  # m/s
+    seeds = set()
+    for i in range(60):
+        a, b = setups(plan, i)
+        assert (a.controller, b.controller) == spec.controllers and a.values == b.values
+        assert a.setup.seed == b.setup.seed == conditions_seed(plan, i)  # paired noise
+        assert a.setup.conditions == b.setup.conditions and a.setup.scenario == b.setup.scenario
+        seeds.add(a.setup.seed)
+        v, c = a.values, a.setup.conditions
+        for k in ("mass_kg", "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2"):
+            assert 0.8 <= v[f"plant.{k}"] <= 1.2
+        assert math.hypot(*c.wind.mean_enu_m_s[:2]) <= 10.0 + 1e-12
+        assert 15 * kt - 1e-3 <= c.wind.turbulence.w20_m_s <= 45 * kt + 1e-3
+        assert c.wind.turbulence.model == "dryden"
+        for k in ("telemetry_latency_s", "setpoint_latency_s"):
+            factor = getattr(c.link, k) / getattr(field.link, k)
+            assert 0.5 - 1e-12 <= factor <= 3.0 + 1e-12
+        assert 1000 / a.setup.decimation in (50, 100, 125, 200, 250, 500)
+        assert c.mismatch == field.mismatch and c.battery == field.battery  # field's own
+    assert len(seeds) == 60  # the condition's noise seeded per sample
+    assert draw(load_plan(CAMPAIGNS_DIR / "field.yaml"), 17) == draw(plan, 17)

@@ -10,13 +10,18 @@ the objects a flight is built from:
 * ``scenario.PATH``: e.g. ``scenario.initial.pos_offset_enu_m[2]``,
   ``scenario.disturbances[*].amplitude`` (``[*]``: every element, none if empty);
 * ``conditions.PATH``: e.g. ``conditions.wind.mean_enu_m_s[0]``, ``conditions.link.loss_fraction``;
+  a three-vector in ENU also takes the polar components of its horizontal part,
+  ``conditions.wind.mean_enu_m_s.speed`` and ``.from_deg`` (the compass bearing the wind comes
+  from; :mod:`.targets`): a speed and a direction drawn, z kept;
 * ``gains.CONTROLLER.PATH``, ``position_loop.FIELD``;
 * ``control_rate_hz``: snapped to the nearest divisor of the plant rate, 1 / (Ts round(r Ts)).
 
 Distributions (one key each): ``uniform: [low, high]``, ``normal: [mean, sigma]`` (redrawn
 until the value is within the target's bounds), ``log_uniform: [low, high]`` (0 < low),
-``choice: [v, ...]``. ``uniform: "±20 %"`` and ``normal: "±20 %"`` are relative: the drawn
-number is a factor of each target's nominal value (U(0.8, 1.2), N(1, 0.2)).
+``choice: [v, ...]``. ``uniform: "±20 %"``, ``normal: "±20 %"``, ``uniform: "×0.5-×3"`` and
+``log_uniform: "×0.5-×3"`` are relative: the drawn number is a factor of each target's nominal
+value (U(0.8, 1.2), N(1, 0.2), U(0.5, 3), log-U(0.5, 3); ``x`` for ``×``, ``..`` for ``-``).
+A bearing (``.from_deg``) takes an absolute distribution only.
 
 A sample is fully determined by (seed, index): parameter ``p`` is drawn from numpy's Philox
 keyed by ``SeedSequence([seed, index, crc32(p)])``, the conditions' noise seed from
@@ -31,24 +36,27 @@ import dataclasses
 import math
 import re
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal, get_args, get_type_hints
+from typing import Any, Literal
 
 import numpy as np
 
+from smc_offboard.campaign.targets import Token, apply, apply_plant, show, tokens_of
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
 from smc_offboard.core import params
-from smc_offboard.core.params_check import ParamError, Where, build, convert, num, read_yaml
+from smc_offboard.core.params_check import ParamError, Where, build, num, read_yaml
 from smc_offboard.sim.loop import EULER_RATE_SOURCES, decimation_for
 
 DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")
 ROOTS = ("plant", "vehicle", "scenario", "conditions", "gains", "position_loop",
          "control_rate_hz")
 CAMPAIGNS_DIR = params.PARAMS_DIR / "campaigns"
-_PERCENT = re.compile(r"^\s*(?:±|\+-|\+/-)\s*(\d+(?:\.\d*)?|\.\d+)\s*%\s*$")
+_NUMBER = r"(\d+(?:\.\d*)?|\.\d+)"
+_PERCENT = re.compile(rf"^\s*(?:±|\+-|\+/-)\s*{_NUMBER}\s*%\s*$")
+_FACTORS = re.compile(rf"^\s*[×x]\s*{_NUMBER}\s*(?:-|–|\.\.)\s*[×x]\s*{_NUMBER}\s*$")
 
 
 def _tol(unit: str) -> Any:
@@ -91,9 +99,6 @@ class CampaignSpec:
     parameters: dict[str, Any] = field(default_factory=dict)
 
 
-_Token = str | int | None  # field name, index, or None for [*]
-
-
 @dataclass(frozen=True)
 class Param:
     """One sampled parameter: its spec key, where it goes and how it is drawn."""
@@ -101,7 +106,7 @@ class Param:
     name: str
     root: str
     controller: str
-    tokens: tuple[_Token, ...]
+    tokens: tuple[Token, ...]
     dist: str
     args: tuple[float, ...]
     relative: bool = False
@@ -149,99 +154,6 @@ class Plan:
 
 
 # --------------------------------------------------------------------------------------------
-# Paths into frozen parameter objects
-# --------------------------------------------------------------------------------------------
-def _tokens(path: str, where: Where) -> tuple[_Token, ...]:
-    out: list[_Token] = []
-    for part in path.split("."):
-        m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[(?:\d+|\*)\])*)", part)
-        if not m:
-            raise where.error(f"not a parameter path ({part!r})")
-        out.append(m.group(1))
-        for idx in re.findall(r"\[(\d+|\*)\]", m.group(2)):
-            out.append(None if idx == "*" else int(idx))
-    return tuple(out)
-
-
-def _show(tokens: tuple[_Token, ...]) -> str:
-    s = ""
-    for t in tokens:
-        s += f".{t}" if isinstance(t, str) else ("[*]" if t is None else f"[{t}]")
-    return s.lstrip(".")
-
-
-Leaf = Callable[[float, Any, Mapping[str, Any], Where], float]
-
-
-def _update(obj: Any, tokens: tuple[_Token, ...], leaf: Leaf, tp: Any,
-            meta: Mapping[str, Any], where: Where, done: tuple[_Token, ...] = (),
-            loose: bool = False) -> Any:
-    """``obj`` with the leaves at ``tokens`` replaced by ``leaf(old, type, meta, where)``;
-    ``loose`` (below a ``[*]``): an element without the field is left alone (a pulse has no
-    ``omega_rad_s``)."""
-    if not tokens:
-        if isinstance(obj, bool) or not isinstance(obj, int | float):
-            raise where.error(f"{_show(done)} is not a number")
-        return leaf(obj, tp, meta, where)
-    tok, rest = tokens[0], tokens[1:]
-    if isinstance(tok, str):
-        if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-            raise where.error(f"{_show(done) or 'it'} has no field {tok!r}")
-        fields = {f.name: f for f in dataclasses.fields(obj)}
-        if tok not in fields and loose:
-            return obj
-        if tok not in fields:
-            kind = getattr(obj, "kind", type(obj).__name__)
-            raise where.error(f"{_show((*done, tok))} does not exist ({kind}: "
-                              f"{', '.join(fields)})")
-        f = fields[tok]
-        new = _update(getattr(obj, tok), rest, leaf, get_type_hints(type(obj))[tok],
-                      f.metadata, where, (*done, tok), loose)
-        return dataclasses.replace(obj, **{tok: new})
-    if not isinstance(obj, tuple):
-        raise where.error(f"{_show(done)} is not a list")
-    args = get_args(tp)
-    items = list(obj)
-    if tok is not None and not 0 <= tok < len(items):
-        raise where.error(f"{_show((*done, tok))} does not exist ({_show(done)} has "
-                          f"{len(items)} items)")
-    for i in range(len(items)) if tok is None else (tok,):
-        etp = args[0] if len(args) == 2 and args[1] is Ellipsis else args[i]
-        items[i] = _update(items[i], rest, leaf, etp, meta, where, (*done, i),
-                           loose or tok is None)
-    return tuple(items)
-
-
-def _setter(p: Param, value: float, count: list[int]) -> Leaf:
-    def leaf(old: float, tp: Any, meta: Mapping[str, Any], where: Where) -> float:
-        count[0] += 1
-        new = old * value if p.relative else value
-        if tp is int and float(new).is_integer():
-            new = int(new)
-        try:
-            return float(convert(tp, new, meta, Where("")))
-        except ParamError as exc:
-            raise where.error(f"{new:g} for {p.name}: {str(exc).split(': ', 1)[-1]}") from None
-    return leaf
-
-
-def _apply(obj: Any, p: Param, value: float, where: Where) -> tuple[Any, int]:
-    """``obj`` with ``p`` set to ``value`` and the number of leaves it set (0: a ``[*]`` over
-    an empty list)."""
-    count = [0]
-    return _update(obj, p.tokens, _setter(p, value, count), float, {}, where), count[0]
-
-
-def _apply_plant(sc: params.Scenario, vehicle: params.VehicleParams, p: Param, value: float,
-                 where: Where) -> params.Scenario:
-    """``plant.FIELD``: the scenario's ``plant:`` override, relative to its nominal value."""
-    name = str(p.tokens[0])
-    nominal = dataclasses.replace(vehicle, **{k: v for k, v in sc.plant.items()})
-    new, _ = _apply(nominal, p, value, where)
-    return dataclasses.replace(sc, plant={**sc.plant, name: getattr(new, name)})
-
-
-# --------------------------------------------------------------------------------------------
 # Parsing
 # --------------------------------------------------------------------------------------------
 def _numbers(raw: Any, where: Where) -> tuple[float, ...]:
@@ -252,6 +164,25 @@ def _numbers(raw: Any, where: Where) -> tuple[float, ...]:
     return tuple(float(v) for v in raw)
 
 
+def _relative(dist: str, arg: str, w: Where) -> tuple[float, ...]:
+    """The factor distribution's arguments of a relative form: '±P %' or '×LOW-×HIGH'."""
+    pct, rng = _PERCENT.match(arg), _FACTORS.match(arg)
+    if pct and dist in ("uniform", "normal"):
+        p = float(pct.group(1)) / 100.0
+        if not 0.0 < p < 1.0 and dist == "uniform":
+            raise w.error(f"±{100 * p:g} %: must be in (0, 100) %")
+        return (1.0 - p, 1.0 + p) if dist == "uniform" else (1.0, p)
+    if rng and dist in ("uniform", "log_uniform"):
+        lo, hi = float(rng.group(1)), float(rng.group(2))
+        if lo > hi:
+            raise w.error(f"×{lo:g} > ×{hi:g}")
+        if dist == "log_uniform" and lo <= 0:
+            raise w.error(f"×{lo:g}: a log-uniform factor must be > 0")
+        return (lo, hi)
+    raise w.error(f"a relative form is '±P %' for uniform or normal, or '×LOW-×HIGH' for "
+                  f"uniform or log_uniform, got {arg!r}")
+
+
 def _distribution(raw: Any, where: Where) -> tuple[str, tuple[float, ...], bool]:
     if not isinstance(raw, dict) or len(raw) != 1 or next(iter(raw)) not in DISTRIBUTIONS:
         raise where.error(f"expected one of {', '.join(DISTRIBUTIONS)} (e.g. {{uniform: [0.8, "
@@ -259,13 +190,7 @@ def _distribution(raw: Any, where: Where) -> tuple[str, tuple[float, ...], bool]
     dist, arg = next(iter(raw.items()))
     w = where.key(dist)
     if isinstance(arg, str):
-        m = _PERCENT.match(arg)
-        if dist not in ("uniform", "normal") or not m:
-            raise w.error(f"a relative form is '±P %' for uniform or normal, got {arg!r}")
-        p = float(m.group(1)) / 100.0
-        if not 0.0 < p < 1.0 and dist == "uniform":
-            raise w.error(f"±{100 * p:g} %: must be in (0, 100) %")
-        return dist, ((1.0 - p, 1.0 + p) if dist == "uniform" else (1.0, p)), True
+        return dist, _relative(dist, arg, w), True
     args = _numbers(arg, w)
     if dist == "choice":
         return dist, args, False
@@ -284,7 +209,7 @@ def _distribution(raw: Any, where: Where) -> tuple[str, tuple[float, ...], bool]
 
 def _param(name: str, raw: Any, spec: CampaignSpec, where: Where) -> Param:
     dist, args, relative = _distribution(raw, where)
-    tokens = _tokens(name, where)
+    tokens = tokens_of(name, where)
     root, rest = str(tokens[0]), tokens[1:]
     if root not in ROOTS:
         raise where.error(f"unknown target {root!r} (one of {', '.join(ROOTS)})")
@@ -301,6 +226,8 @@ def _param(name: str, raw: Any, spec: CampaignSpec, where: Where) -> Param:
         raise where.error(f"{root}: which field? ({root}.FIELD)")
     if root == "plant" and len(rest) != 1:
         raise where.error("plant.FIELD with a vehicle field (no index)")
+    if rest and rest[-1] == "from_deg" and relative:
+        raise where.error("a bearing (.from_deg) takes an absolute distribution")
     return Param(name, root, controller, rest, dist, args, relative)
 
 
@@ -323,7 +250,7 @@ def _check_param(plan: Plan, p: Param, value: float, where: Where) -> None:
         return
     if p.root == "plant":
         for sc in plan.scenarios:
-            _apply_plant(sc, plan.vehicle, p, value, where)
+            apply_plant(sc, plan.vehicle, p, value, where)
         return
     by_root: dict[str, list[Any]] = {
         "vehicle": [plan.vehicle], "scenario": list(plan.scenarios),
@@ -334,9 +261,9 @@ def _check_param(plan: Plan, p: Param, value: float, where: Where) -> None:
     for t in targets:
         label = getattr(t, "name", "") if p.root in ("scenario", "conditions") else ""
         w = Where(where.file, where.path + (f" ({p.root} {label})" if label else ""))
-        set_ += _apply(t, p, value, w)[1]
+        set_ += apply(t, p, value, w)[1]
     if not set_:
-        raise where.error(f"sets nothing: {_show(p.tokens)} is empty in every {p.root}")
+        raise where.error(f"sets nothing: {show(p.tokens)} is empty in every {p.root}")
 
 
 def load_plan(path: str | Path, params_dir: Path = params.PARAMS_DIR) -> Plan:
@@ -458,18 +385,18 @@ def setups(plan: Plan, index: int) -> list[Flight]:
     w = Where(plan.source, "parameters")
     dec = (decimation_for(sc, plan.spec.control_rate_hz) if plan.spec.control_rate_hz else 1)
     by_root: dict[str, list[tuple[Param, float]]] = {}
-    for p in plan.parameters:
+    for p in sorted(plan.parameters, key=lambda p: p.tokens[-1:] == ("from_deg",)):
         by_root.setdefault(p.root, []).append((p, values[p.name]))
     for p, v in by_root.get("scenario", []):
-        sc, n = _apply(sc, p, v, w.key(p.name))
+        sc, n = apply(sc, p, v, w.key(p.name))
         if not n:  # e.g. disturbances[*] of a scenario without any: not a parameter here
             values = {**values, p.name: math.nan}
     for p, v in by_root.get("plant", []):
-        sc = _apply_plant(sc, plan.vehicle, p, v, w.key(p.name))
+        sc = apply_plant(sc, plan.vehicle, p, v, w.key(p.name))
     for p, v in by_root.get("vehicle", []):
-        vehicle = _apply(vehicle, p, v, w.key(p.name))[0]
+        vehicle = apply(vehicle, p, v, w.key(p.name))[0]
     for p, v in by_root.get("position_loop", []):
-        loop = _apply(loop, p, v, w.key(p.name))[0]
+        loop = apply(loop, p, v, w.key(p.name))[0]
     for _p, v in by_root.get("control_rate_hz", []):
         dec = snapped_decimation(sc, v)
     params._check_scenario(sc, Where(plan.source, f"sample {index}"))
@@ -479,10 +406,10 @@ def setups(plan: Plan, index: int) -> list[Flight]:
     for controller, gains in plan.gains:
         for p, v in by_root.get("gains", []):
             if p.controller == controller:
-                gains = _apply(gains, p, v, w.key(p.name))[0]
+                gains = apply(gains, p, v, w.key(p.name))[0]
         for cond in plan.conditions:
             for p, v in by_root.get("conditions", []):
-                cond = _apply(cond, p, v, w.key(p.name))[0]
+                cond = apply(cond, p, v, w.key(p.name))[0]
             setup = SimSetup(sc, controller, gains, vehicle, loop, plan.spec.actuator, dec,
                              plan.spec.euler_rates, cond, seed)
             out.append(Flight(index, sc.name, controller, cond.name, values, setup))
