@@ -85,6 +85,11 @@ def test_two_workers_give_the_rows_of_one_and_the_json_contract(reference, tmp_p
     assert printed["cells"] == _cells_without_timing(ref)
     report = (out / "report.md").read_text()
     assert "## Success rate" in report and "Wilson" in report and "## Worst samples" in report
+    assert f"```sh\nsmc-sim campaign {spec} --out {out} --workers 2\n```" in report
+    for answer in ("### Success rate per controller and scenario", "### Worst case per "
+                   "controller", "### What breaks each controller",
+                   "### Paired: sosmc against sosmc_hga on the same draws"):
+        assert answer in report
     for f in ("rmse_violins.png", "scatter_ideal.png", "success_s3_px4-ekf.png"):
         assert (out / f).stat().st_size > 0
 
@@ -128,6 +133,8 @@ def test_a_partial_directory_is_resumed_flying_only_what_is_missing(reference, t
     assert rc == 0, err
     assert "resuming: 1 of 4 chunks" in err
     assert kept.stat().st_mtime_ns == kept_mtime
+    assert (f"smc-sim campaign {spec} --out {out} --workers 1 --no-figures\n# 1 of 4 chunks "
+            "were already in") in (out / "report.md").read_text()
     _same_rows(ref, out)
     assert _cells_without_timing(out) == _cells_without_timing(ref)
 

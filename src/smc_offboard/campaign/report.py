@@ -40,7 +40,7 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     return (lo, hi)
 
 
-def _q(v: np.ndarray, q: float) -> float:
+def quantile(v: np.ndarray, q: float) -> float:
     return float(np.quantile(v, q, method="inverted_cdf")) if len(v) else math.nan
 
 
@@ -99,6 +99,15 @@ def position_rmse(rows: Mapping[str, np.ndarray]) -> np.ndarray:
     return np.where(rows["bounded"] & np.isfinite(r), r, math.inf)
 
 
+def worst_order(rows: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Row indices worst first: unbounded first, the earliest to leave the bound first; then
+    the largest position RMSE; ties by sample."""
+    pos = position_rmse(rows)
+    bounded = rows["bounded"].astype(bool)
+    return np.lexsort((rows["sample"], np.where(bounded, -np.nan_to_num(pos), rows["steps"]),
+                       bounded))
+
+
 def cell_keys(plan: Plan) -> list[tuple[str, str, str]]:
     return [(sc.name, c, cond.name) for sc in plan.scenarios for c in plan.spec.controllers
             for cond in plan.conditions]
@@ -119,16 +128,13 @@ def cells(plan: Plan, rows: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
                                 "bounded_rate": float(r["bounded"].mean()) if n else None}
         for key, col in (("rmse", "rmse_"), ("max_abs", "max_abs_")):
             vals = {a: np.where(r["bounded"], r[col + a], math.inf) for a in AXES}
-            cell[f"{key}_p50"] = {a: _q(v, 0.5) for a, v in vals.items()}
-            cell[f"{key}_p95"] = {a: _q(v, 0.95) for a, v in vals.items()}
+            cell[f"{key}_p50"] = {a: quantile(v, 0.5) for a, v in vals.items()}
+            cell[f"{key}_p95"] = {a: quantile(v, 0.95) for a, v in vals.items()}
         cell["max_abs_max"] = {a: float(np.max(np.where(r["bounded"], r["max_abs_" + a],
                                                         math.inf))) if n else None
                                for a in AXES}
         pos = position_rmse(r)
-        bounded = r["bounded"].astype(bool)
-        # unbounded first, the earliest to leave the bound first; then the largest RMSE
-        order = np.lexsort((r["sample"], np.where(bounded, -np.nan_to_num(pos), r["steps"]),
-                            bounded))[:WORST]
+        order = worst_order(r)[:WORST]
         cell["worst"] = [{"sample": int(r["sample"][i]), "bounded": bool(r["bounded"][i]),
                           "success": bool(ok[i]), "rmse_xyz": float(pos[i]),
                           "steps": int(r["steps"][i]),
@@ -145,13 +151,18 @@ def summary(plan: Plan, rows: Mapping[str, np.ndarray], wall_s: float,
             "wall_s": wall_s, "workers": workers, "cells": cells(plan, rows)}
 
 
-def _m(v: float | None) -> str:
+def length(v: float | None) -> str:
     if v is None or not math.isfinite(v):
         return "∞"
     return f"{1e3 * v:.3g} mm" if abs(v) < 1 else f"{v:.3g} m"
 
 
-def _pct(v: float | None) -> str:
+def xyz(v: Mapping[str, float | None]) -> str:
+    """x / y / z lengths."""
+    return " / ".join(length(v[a]) for a in "xyz")
+
+
+def percent(v: float | None) -> str:
     return "—" if v is None else f"{100 * v:.1f} %"
 
 
@@ -164,8 +175,8 @@ def _dist(plan: Plan) -> list[str]:
     return out
 
 
-def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str]) -> str:
-    """``report.md``."""
+def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str], answers: str) -> str:
+    """``report.md``: the header, ``answers`` (:func:`.answers.markdown`), then per cell."""
     spec = plan.spec
     flights = sum(c["flights"] for c in obj["cells"])
     lim = spec.tolerance.limits()
@@ -179,7 +190,7 @@ def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str]) -> str:
              f"Actuator {spec.actuator}, Euler rates {spec.euler_rates}.", "",
              f"Success: the flight stays bounded (finite, |position error| ≤ 10 m) and {tol}. "
              "95 % intervals: Wilson. Quantiles over the cell's flights; an unbounded flight "
-             "counts as ∞.", "", "Parameters:", *_dist(plan), "",
+             "counts as ∞.", "", "Parameters:", *_dist(plan), "", answers, "",
              "## Success rate", "",
              "| scenario | controller | condition | flights | success | 95 % CI | RMSE x / y / z "
              "p50 | RMSE x / y / z p95 | max \\|e\\| x / y / z p95 | most influential |",
@@ -191,9 +202,8 @@ def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str]) -> str:
                 f"`{top['parameter']}` ({top['mutual_information_bits']:.3f} bit)")
         lines.append(
             f"| {c['scenario']} | {c['controller']} | {c['condition']} | {c['flights']} | "
-            f"{_pct(c['success_rate'])} | {_pct(c['ci95'][0])} – {_pct(c['ci95'][1])} | "
-            f"{' / '.join(_m(p50[a]) for a in 'xyz')} | {' / '.join(_m(p95[a]) for a in 'xyz')}"
-            f" | {' / '.join(_m(mx[a]) for a in 'xyz')} | {infl} |")
+            f"{percent(c['success_rate'])} | {percent(c['ci95'][0])} – {percent(c['ci95'][1])}"
+            f" | {xyz(p50)} | {xyz(p95)} | {xyz(mx)} | {infl} |")
     lines += ["", "## Sensitivity of failure", "",
               "Per cell, parameters ranked by the mutual information between the parameter's "
               "bin and success (bits), with the spread of the binned success rate.", ""]
@@ -214,7 +224,7 @@ def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str]) -> str:
             ps = ", ".join(f"{k} = {v:.4g}" for k, v in w["parameters"].items()
                            if v is not None)
             state = (f"unbounded after {w['steps']} steps" if not w["bounded"]
-                     else f"RMSE {_m(w['rmse_xyz'])}")
+                     else f"RMSE {length(w['rmse_xyz'])}")
             lines.append(f"- sample {w['sample']}: {state}" + (f" ({ps})" if ps else ""))
         lines.append("")
     if figures:
