@@ -15,14 +15,31 @@ import numpy as np
 import pytest
 
 from smc_offboard.analysis.metrics import compute_metrics
-from smc_offboard.batch import BOUND_M, SimSetup, arrays, batchable, run_batch, run_scalar
+from smc_offboard.batch import (
+    BOUND_M,
+    SimSetup,
+    arrays,
+    batchable,
+    hardware_law,
+    run_batch,
+    run_scalar,
+)
 from smc_offboard.batch.group import Group
+from smc_offboard.batch.hardware_class import HardwareClass
+from smc_offboard.batch.setup import outcome_of_history
+from smc_offboard.batch.trig import Trig
 from smc_offboard.conditions import IDEAL, load_conditions
+from smc_offboard.control import super_twisting
+from smc_offboard.control.observers import RobustDifferentiator, TranslationObserver
+from smc_offboard.control.saturation import limit_command
+from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core import frames, params
 from smc_offboard.core.params import SineDisturbance
 from smc_offboard.model import allocation
+from smc_offboard.model.dynamics import to_vehicle_state
 from smc_offboard.model.mixer import mix
-from smc_offboard.sim.loop import simulate
+from smc_offboard.sim.loop import SimulationDiverged, simulate
+from smc_offboard.sim.trajectories import make_trajectory
 
 VEHICLE = params.load_vehicle()
 LOOP = params.load_position_loop()
@@ -73,6 +90,8 @@ def mixed() -> list[SimSetup]:
                             cond))
     out.append(setup("s1", "sosmc", 0.3, actuator="motors"))
     out.append(setup("s2", "sosmc_hga", 1.2, actuator="motors"))  # the d3 pulse starts at 1 s
+    out += [dc.replace(out[i], controller="sosmc_hw", gains=params.load_gains("sosmc_hw"))
+            for i in (0, 3)]
     return out
 
 
@@ -211,10 +230,12 @@ def test_leaving_the_bound_stops_the_sample_there() -> None:
 
 
 def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
-    hw = setup("s2", "sosmc_hw", 0.2)
+    assert batchable(setup("s2", "sosmc_hw", 0.2))
+    hw = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("px4-ekf"))
     windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
     field = setup("s2", "px4_cascade", 0.2, conditions=load_conditions("field"))
     assert not batchable(hw) and not batchable(windy)
+    assert not batchable(setup("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc")))
     assert not batchable(setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc")))
     assert batchable(setup("s2", "sosmc", 0.2, conditions=dc.replace(
         IDEAL, motors=dc.replace(IDEAL.motors, time_constant_s=0.03, thrust_coeff_error=0.1))))
@@ -224,6 +245,204 @@ def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
     assert_same(out[0], run_scalar(hw))
     assert_same(out[1], run_scalar(ok))
     assert_same(out[2], run_scalar(windy))
+
+
+# -------------------------------------------------------------------------- sosmc_hw on arrays
+HW_VEHICLES = (VEHICLE, params.load_vehicle(vehicle="px4-sihsim-quadx"),  # drag, motor lag
+               params.load_vehicle(vehicle="ardupilot-quad"))  # quadratic drag
+MISMATCH = dc.replace(IDEAL, name="mismatch", mismatch=dc.replace(
+    IDEAL.mismatch, mass_fraction=0.1, inertia_fraction=(0.1, -0.1, 0.05)))
+STATE_COLUMNS = ("x", "y", "z", None, None, None, "p", "q", "r", "phi", "theta", "psi")
+
+
+def hardware(scenario: str, duration: float) -> list[SimSetup]:
+    """sosmc_hw on both actuators at 1 kHz, 250 Hz, 50 Hz and 333 Hz, every Euler-rate source,
+    the shipped vehicle and two with drag (H13b; one with lagging motors), half mismatched."""
+    kinds = [(a, d, r) for a in ("ideal", "motors") for d, r in (
+        (1, "measured"), (4, "differentiated"), (20, "rebuilt"), (3, "measured"))]
+    return [setup(scenario, "sosmc_hw", duration, vehicle=HW_VEHICLES[i % 3], actuator=a,
+                  decimation=d, euler_rates=r, conditions=MISMATCH if i % 2 else IDEAL)
+            for i, (a, d, r) in enumerate(kinds)]
+
+
+def history(s: SimSetup) -> dict[str, np.ndarray]:
+    return simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop, s.actuator,
+                    s.decimation, euler_rates=s.euler_rates, conditions=s.conditions).history
+
+
+def assert_rows_are_the_history(states: np.ndarray, j: int, h: dict[str, np.ndarray],
+                                rows: int) -> None:
+    """Sample j's plant state (rows, 12, N) is the history's, bit for bit, on its first rows."""
+    for i, c in enumerate(STATE_COLUMNS):
+        if c is not None:
+            np.testing.assert_array_equal(states[:rows, i, j], h[c][:rows], err_msg=c)
+
+
+@pytest.mark.parametrize("scenario,duration", [("s1", 0.6), ("s2", 1.2), ("s3", 0.6)])
+def test_hardware_law_is_the_scalar_simulator_bit_for_bit(scenario: str,
+                                                          duration: float) -> None:
+    """sosmc_hw samples of every rate and Euler-rate source in one control class per actuator:
+    every row's state is each one's history, its max errors (the attitude reference's
+    included) exactly and its RMSE to rounding the scalar outcome (s2: the d3 pulse starts at
+    1 s)."""
+    setups = hardware(scenario, duration)
+    assert all(batchable(s) for s in setups)
+    group = Group(setups)
+    assert len(group.loops) == 2
+    rows: list[np.ndarray] = []
+    outcomes = group.run(lambda k, x: rows.append(np.array(x)))
+    states = np.stack(rows)
+    for j, s in enumerate(setups):
+        h = history(s)
+        assert len(h["t_s"]) == len(states) == s.steps + 1
+        assert_rows_are_the_history(states, j, h, len(states))
+        ref = outcome_of_history(h)
+        assert ref.bounded
+        for k in ("x", "y", "z", "phi", "theta"):  # psi: the history's is wrapped always
+            assert outcomes[j].max_abs[k] == ref.max_abs[k], k
+        assert_same(outcomes[j], ref)
+    assert run_batch(setups[::-1]) == outcomes[::-1]
+
+
+def test_diverging_hardware_samples_end_where_the_scalar_ones_do() -> None:
+    """A controller's model (and plant) with huge rotor inertia diverges in tenths of a
+    second: each such sample ends at the scalar simulator's step, its rows equal until then,
+    and the others stay the scalar simulator's (the group drops the ended ones: a third)."""
+    good = hardware("s3", 0.4)[2:6]
+    bad = [setup("s3", "sosmc_hw", 0.4, vehicle=dc.replace(VEHICLE, rotor_inertia_kg_m2=ri),
+                 actuator=a, decimation=d) for ri, a, d in ((0.1, "ideal", 5),
+                                                            (1.0, "motors", 1))]
+    setups = [bad[0], *good[:2], bad[1], *good[2:]]
+    out = run_batch(setups)
+    rows: list[np.ndarray] = []
+    Group(setups).run(lambda k, x: rows.append(np.array(x)))
+    states = np.stack(rows)
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert o.bounded == (s not in bad)
+        assert 0 < o.steps < s.steps if s in bad else o.steps == s.steps
+        try:
+            h = history(s)
+        except SimulationDiverged as exc:
+            h = exc.history
+        assert_rows_are_the_history(states, j, h, min(len(h["t_s"]), o.steps + 1))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # as Group.run, errstate
+def test_hardware_law_on_given_states_is_the_scalar_law(monkeypatch: pytest.MonkeyPatch) -> (
+        None):
+    """The class's control on arbitrary states, row after row, against HardwareSOSMC.update
+    on each sample's: the same commands and attitude references bit for bit, through tilts
+    and rates that saturate the motors (yaw limited too) and rates so large that the torques
+    overflow (the law holds its last command, its observers stepped on)."""
+    holds: list[int] = []
+    hold = HardwareSOSMC._hold
+    monkeypatch.setattr(HardwareSOSMC, "_hold", lambda self, r: holds.append(1) or hold(self, r))
+    setups = [setup(("s1", "s3")[i % 2], "sosmc_hw", 1.0, vehicle=HW_VEHICLES[i % 3],
+                    decimation=(1, 4, 20)[i % 3]) for i in range(12)]
+    models = [params.plant_params(s.vehicle, s.scenario) for s in setups]
+    law = HardwareClass(setups, None, models, models)
+    scalar = [HardwareSOSMC(s.gains, s.vehicle, s.position_loop) for s in setups]  # type: ignore[arg-type]
+    traj = make_trajectory(setups[0].scenario.trajectory)
+    rng = np.random.default_rng(4)
+    x = [rng.normal(0.0, 0.05, 12) for _ in range(12)]
+    for k in range(40):
+        t = 0.004 * k
+        x = [a + rng.normal(0.0, 0.02, 12) for a in x]
+        if k in (10, 11):  # tilted, spinning: motors and yaw saturated
+            x[9], x[8] = x[9] + 0.6, rng.normal(0.0, 8.0, 12)
+        if k in (20, 30):  # torques overflow for half the samples
+            x[7] = np.where(np.arange(12) % 2 == 0, 1e160, x[7])
+        law.ref = ref = traj(t)
+        cmd = law.control(t, x, Trig(x[9:12]), {})
+        for j, (hw, s) in enumerate(zip(scalar, setups, strict=True)):
+            c, status = hw.update(t, to_vehicle_state(t, [float(a[j]) for a in x]), ref,
+                                  s.scenario.ts_s * s.decimation)
+            assert tuple(float(a[j]) for a in cmd) == (c.thrust_n, *c.torque_flu_nm), (k, j)
+            assert (law.phi_ref[j], law.theta_ref[j]) == status.attitude_ref_rad[:2], (k, j)
+        if k in (20, 30):
+            x[7] = rng.normal(0.0, 0.05, 12)
+    assert len(holds) == 12
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # as Group.run, errstate
+def test_hardware_law_pieces_are_their_scalar_originals() -> None:
+    """The motor envelope and the super-twisting law on arrays against the scalar ones, value
+    by value, through their limits and branches."""
+    rng = np.random.default_rng(7)
+    n = 2000
+    t_max = VEHICLE.max_thrust_n
+    thrust = rng.uniform(-0.1 * t_max, 1.1 * t_max, n)
+    tau = [rng.normal(0.0, s, n) for s in (0.3, 0.3, 0.05)]
+    tau[2][:20] = 0.0
+    v = arrays.VehicleArrays([VEHICLE] * n)
+    env = hardware_law.Envelope(v.thrust_coeff_n_s2, v.drag_coeff_nm_s2, v.arm_length_m,
+                                v.omega_max_rad_s, np.full(n, 0.2))
+    got = env.limit(thrust, tuple(tau))  # type: ignore[arg-type]
+    for i in range(n):
+        ref = limit_command(float(thrust[i]), tuple(float(a[i]) for a in tau), VEHICLE, 0.2)
+        assert tuple(float(g[i]) for g in got) == (ref.thrust_n, *ref.torque_flu_nm)
+    sigma = np.concatenate([rng.normal(0.0, 2.0, n), [0.0, -0.0, 1e-12]])
+    eps = np.where(np.arange(len(sigma)) % 5 == 0, 0.0, rng.uniform(0.0, 0.5, len(sigma)))
+    v0, blocked = rng.uniform(-6.0, 6.0, len(sigma)), rng.integers(-1, 2, len(sigma)) * 1.0
+    sg = hardware_law.sig(sigma, eps)
+    new_v = hardware_law.twisting_step(v0, sg, sigma, eps, 4.0, 30.0, 5.0, 0.004, blocked)
+    for i in range(len(sigma)):
+        a, e = float(sigma[i]), float(eps[i])
+        assert sg[i] == super_twisting.sig(a, e)
+        assert hardware_law.sgn(sigma, eps)[i] == super_twisting.sgn(a, e)
+        sta = super_twisting.SuperTwisting(4.0 / 1.5 * 4.0 / 1.5 / 1.0, 1.5, 1.1, 0.0, 5.0)
+        sta.k1, sta.k2, sta.v = 4.0, 30.0, float(v0[i])
+        sta.integrate(a, e, 0.004, float(blocked[i]))
+        assert new_v[i] == sta.v
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # as Group.run, errstate
+def test_hardware_observers_are_their_scalar_originals() -> None:
+    """The Euler-rate differentiator (both branches, the periodic yaw) and the translational
+    observer (its disturbance and bias clamps) over 300 steps of 40 samples."""
+    rng = np.random.default_rng(11)
+    n, steps = 40, 300
+    dt = rng.choice([0.001, 0.004, 0.02], n)
+    red = hardware_law.DifferentiatorArrays(dt, np.full(n, 1.5 * math.sqrt(10.0)),
+                                            np.full(n, 11.0))
+    obs = hardware_law.TranslationArrays(dt, 1.0 - np.exp(-5.0 * dt), np.full((3, n), 0.3),
+                                         np.full((3, n), 20.0), np.where(dt > 0.002, 6.25, 0.0),
+                                         np.full(n, 0.5))
+    scalar_red = [[RobustDifferentiator(10.0, periodic=(i == 2)) for i in range(3)]
+                  for _ in range(n)]
+    scalar_obs = [TranslationObserver(5.0, (10.0, 10.0, 15.0), 0.5, 2.5 if dt[j] > 0.002 else 0.0)
+                  for j in range(n)]
+    for j, o in enumerate(scalar_obs):  # the same gains as the arrays'
+        o._dt, o._k = float(dt[j]), tuple((float(obs.k_p[j]), 0.3, 20.0) for _ in range(3))
+    f = rng.uniform(-3.0, 3.0, (3, n))
+    pos, vel, acc = (rng.normal(0.0, 1.0, (3, n)) for _ in range(3))
+    for k in range(steps):
+        f = f + rng.normal(0.0, 0.02, (3, n)) * (1.0 + 100.0 * (rng.uniform(size=(3, n)) < 0.05))
+        f[2] = arrays.wrap_pi(f[2])
+        u = rng.normal(0.0, 1.0, (3, n))
+        pos, vel = pos + rng.normal(0.0, 0.05, (3, n)), vel + rng.normal(0.0, 0.5, (3, n))
+        est = red.start(f, u) if k == 0 else red.update(f, u)
+        if k == 0:
+            obs.start(pos, vel)
+        else:
+            obs.update(pos, vel, acc)
+        for j in range(n):
+            for i in range(3):
+                assert est[i, j] == scalar_red[j][i].update(float(f[i, j]), float(u[i, j]),
+                                                            float(dt[j]))
+            p, w = scalar_obs[j].update(tuple(pos[:, j]), tuple(vel[:, j]), tuple(acc[:, j]),
+                                        float(dt[j]))
+            assert (p, w) == (tuple(obs.p[:, j]), tuple(obs.v[:, j]))
+            assert scalar_obs[j].d == list(obs.d[:, j]) and scalar_obs[j].b == list(obs.b[:, j])
+
+
+def test_numpy_sines_are_libm_sines() -> None:
+    """The engine takes numpy's sin and cos (batch.trig) for Python's math.sin and cos: the
+    same values here, as its bitwise equality needs."""
+    a = np.random.default_rng(2).uniform(-7.0, 7.0, 20000)
+    assert np.sin(a).tolist() == [math.sin(x) for x in a.tolist()]
+    assert np.cos(a).tolist() == [math.cos(x) for x in a.tolist()]
 
 
 # ------------------------------------------------------------ array forms of scalar functions

@@ -7,8 +7,9 @@ state of shape (N,) per group, one RK4 step for all. Inside a group, the samples
 controller, an actuator kind and an Euler-rate source form a control class
 (:class:`~smc_offboard.batch.sliding_class.SlidingClass`,
 :class:`~smc_offboard.batch.cascade_class.CascadeClass`: ``px4_cascade``'s also share the
-control rate), which runs on its index subset of the state and scatters its plant input back;
-each sample is controlled at its own rate (on a row, the class steps the samples whose control
+control rate, :class:`~smc_offboard.batch.hardware_class.HardwareClass`: ``sosmc_hw``'s any
+Euler-rate source), which runs on its index subset of the state and scatters its plant input
+back; each sample is controlled at its own rate (on a row, the class steps the samples whose control
 step it is), so that mixed control rates share one plant step and one control evaluation per
 row. Every number may differ per sample: vehicle (mass, inertia, arm length, b, d, rotor
 inertia, motor lag, Omega_max) of the controller's model, of the plant (scenario ``plant:``
@@ -19,14 +20,16 @@ Each plant step is :func:`smc_offboard.model.integrator.rk4_step` over
 :func:`smc_offboard.model.dynamics.derivatives` called with arrays; the controllers are the
 paper's three (:class:`smc_offboard.control.sliding.SlidingModeController`) written with the
 same operations in the same order (their attitude solve is
-:mod:`smc_offboard.control.attitude_solve` itself). A sample's result is therefore the scalar
-simulator's bit for bit (``tests/test_batch.py``); ``px4_cascade``
-(:mod:`smc_offboard.batch.cascade`) to within rounding.
+:mod:`smc_offboard.control.attitude_solve` itself), and so is ``sosmc_hw``
+(:class:`smc_offboard.control.sosmc_hw.HardwareSOSMC`, :mod:`smc_offboard.batch.hardware_law`).
+A sample's plant state is therefore the scalar simulator's bit for bit at every row
+(``tests/test_batch.py``; its RMSE is summed in another order: equal to rounding);
+``px4_cascade`` (:mod:`smc_offboard.batch.cascade`) to within rounding.
 
-Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``px4_cascade``; actuator
-``ideal`` or ``motors``; every Euler-rate source; conditions that only change the plant (mass,
-inertia, thrust / drag coefficient errors, motor lag). Anything else (``sosmc_hw``, noise,
-latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
+Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``sosmc_hw``,
+``px4_cascade``; actuator ``ideal`` or ``motors``; every Euler-rate source; conditions that
+only change the plant (mass, inertia, thrust / drag coefficient errors, motor lag). Anything
+else (noise, latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
 """
 
 from __future__ import annotations
@@ -43,7 +46,7 @@ from smc_offboard.batch.sliding_class import sliding_law
 from smc_offboard.conditions import Conditions
 from smc_offboard.conditions.schema import MotorConditions
 from smc_offboard.control.sliding import PAPER_CONTROLLERS
-from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains
+from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains, SOSMCHWGains
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
 
 #: Samples stepped together at most: numpy's arrays stay in cache (fastest near 2-4 thousand).
@@ -63,13 +66,15 @@ def _plant_only(c: Conditions) -> bool:
 def batchable(setup: SimSetup) -> bool:
     """Whether :func:`run_batch` vectorises ``setup`` (else it runs :func:`run_scalar`)."""
     s = setup
-    if not (s.controller in (*PAPER_CONTROLLERS, "px4_cascade")
+    if not (s.controller in (*PAPER_CONTROLLERS, "px4_cascade", "sosmc_hw")
             and s.actuator in ("ideal", "motors") and s.euler_rates in EULER_RATE_SOURCES
             and isinstance(s.decimation, int) and s.decimation >= 1
             and _plant_only(s.conditions)):
         return False
     if s.controller == "px4_cascade":
         return isinstance(s.gains, PX4CascadeGains)
+    if s.controller == "sosmc_hw":
+        return isinstance(s.gains, SOSMCHWGains)
     if s.controller == "sosmc_hga" and not isinstance(s.gains, SOSMCHGAGains):
         return False  # make_sliding builds plain SOSMC from such gains: rare, left to the scalar
     return sliding_law(s) is not None

@@ -15,6 +15,7 @@ from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.cascade_class import CascadeClass
 from smc_offboard.batch.control_class import ControlClass
 from smc_offboard.batch.disturbance import DisturbanceArrays
+from smc_offboard.batch.hardware_class import HardwareClass
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, unbounded
 from smc_offboard.batch.sliding_class import SlidingClass
 from smc_offboard.batch.trig import Trig
@@ -27,6 +28,10 @@ from smc_offboard.sim.trajectories import make_trajectory
 
 RowHook = Callable[[int, list[Arr]], None]
 
+#: The control class of each controller that is not one of the paper's sliding laws.
+_CLASSES: dict[str, type[ControlClass]] = {"px4_cascade": CascadeClass,
+                                           "sosmc_hw": HardwareClass}
+
 # The scalar code, called with arrays of shape (N,) (its hints say float).
 _derivatives: Any = derivatives
 _rk4_step: Any = rk4_step
@@ -36,17 +41,18 @@ _PlantInput: Any = PlantInput
 
 def loop_key(s: SimSetup) -> tuple[Any, ...]:
     """The sliding laws' control classes hold every control rate (each sample at its own);
-    ``px4_cascade``'s one rate each."""
+    ``px4_cascade``'s one rate each; ``sosmc_hw``'s every Euler-rate source (it reads none)."""
     dec = s.decimation if s.controller == "px4_cascade" else 0
-    return (s.controller, s.actuator, dec, s.euler_rates)
+    rates = "" if s.controller == "sosmc_hw" else s.euler_rates  # it makes its own
+    return (s.controller, s.actuator, dec, rates)
 
 
 class Group:
     """Samples that share a trajectory, a step, a duration and the structure of their
     disturbances (:func:`smc_offboard.batch.engine.group_key`): one plant state for all of
     them, stepped together, and one control class (:class:`SlidingClass`,
-    :class:`CascadeClass`) per controller, actuator kind and Euler-rate source among them (and
-    control rate for the cascade), each sample at its own rate."""
+    :class:`CascadeClass`, :class:`HardwareClass`) per controller, actuator kind and Euler-rate
+    source among them (:func:`loop_key`), each sample at its own rate."""
 
     def __init__(self, setups: Sequence[SimSetup]) -> None:
         s0 = setups[0]
@@ -68,7 +74,7 @@ class Group:
             classes.setdefault(loop_key(s), []).append(i)
         self.loops: list[ControlClass] = []
         for idx in classes.values():
-            kind = CascadeClass if setups[idx[0]].controller == "px4_cascade" else SlidingClass
+            kind = _CLASSES.get(setups[idx[0]].controller, SlidingClass)
             self.loops.append(kind([setups[i] for i in idx],
                                    None if len(classes) == 1 else np.array(idx),
                                    [models[i] for i in idx], [plants[i] for i in idx]))
@@ -95,7 +101,8 @@ class _Flight:
         self.x = [a.copy() for a in group.x0]
         for lp in self.loops:
             lp.reset()
-        self.compact = on_row is None and all(isinstance(lp, SlidingClass) for lp in self.loops)
+        self.compact = on_row is None and not any(isinstance(lp, CascadeClass)
+                                                  for lp in self.loops)
         self.orig = np.arange(N)  # each array place's sample
         self.dead_all = np.full(N, -1)
         self.acc_all, self.peak_all = np.zeros((len(AXES), N)), np.zeros((len(AXES), N))
