@@ -14,7 +14,8 @@ a few of the same samples (``sim.simulate`` with its history) and ``sim.simulate
 ``bench/sim_speed.py`` runs it.
 Wall time and CPU time (this process's; the workers' own for the two processes) are both
 printed, with the load average: the machine is shared. Whether ``atan2`` runs compiled (numba,
-the ``campaign`` extra) is printed first; its compilation is done before the timings.
+the ``campaign`` extra) is printed first; its compilation is done before the timings. Then
+``sosmc_hw`` at 250 Hz on s3 (ideal actuator and conditions) in the two worker processes.
 """
 
 from __future__ import annotations
@@ -33,6 +34,8 @@ from smc_offboard.core import params
 from smc_offboard.sim.loop import simulate
 
 GOAL = 2_000_000
+#: sosmc_hw's (issue 23), under conditions: a later target; today measured ideal.
+HW_GOAL = 1_000_000
 
 
 def samples(n: int, rates: Sequence[int], a: argparse.Namespace, seed: int) -> list[SimSetup]:
@@ -64,6 +67,22 @@ def _cpu_of_batch(setups: list[SimSetup]) -> float:
     c = time.process_time()
     run_batch(setups)
     return time.process_time() - c
+
+
+def hardware_figure(a: argparse.Namespace, pool: ProcessPoolExecutor) -> None:
+    """``sosmc_hw`` at 250 Hz on s3, ideal actuator and conditions, in the two workers: the
+    figure issue 23 follows (:data:`HW_GOAL` with conditions, later)."""
+    hw = argparse.Namespace(**{**vars(a), "controller": "sosmc_hw", "actuator": "ideal",
+                               "scenario": "s3"})
+    list(pool.map(_cpu_of_batch, [samples(2, [250], hw, 1)] * 2))  # the law's first use
+    chunks = [samples(a.samples, [250], hw, seed) for seed in (2, 3)]
+    w0 = time.perf_counter()
+    cpus = list(pool.map(_cpu_of_batch, chunks))
+    wall = time.perf_counter() - w0
+    steps = sum(s.steps for c in chunks for s in c)
+    print(f"sosmc_hw 250 Hz, s3, ideal, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s "
+          f"wall (target {HW_GOAL:,} with conditions; {steps / sum(cpus):,.0f} per CPU second "
+          "of the two)")
 
 
 def main() -> None:
@@ -104,6 +123,7 @@ def main() -> None:
             steps = sum(s.steps for c in chunks for s in c)
             print(f"{label}, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s wall (goal "
                   f"{GOAL:,}; {steps / sum(cpus):,.0f} per CPU second of the two)")
+        hardware_figure(a, pool)
     v, loop = params.load_vehicle(), params.load_position_loop()
     sc = dc.replace(params.load_scenario("s3"), duration_s=10.0)
     gains = params.load_gains("sosmc")
