@@ -217,13 +217,14 @@ def test_answers_the_paired_difference_per_scenario(tmp_path):
 
 
 def test_answers_section_of_the_report(tmp_path):
-    plan, rows, _, _, _ = _synthetic(tmp_path)
+    plan, rows, _, mass, rate = _synthetic(tmp_path)
     md = answers.markdown(plan, rows, ["smc-sim campaign syn.yaml --out runs/syn"])
     assert "```sh\nsmc-sim campaign syn.yaml --out runs/syn\n```" in md
     succ = {(s["scenario"], s["controller"]): s for s in answers.success_by_scenario(plan, rows)}
     s2 = succ["s2", "sosmc_hw"]
     assert f"{100 * s2['success_rate']:.1f} %" in md.split("| s2 |")[1].split("\n")[0]
-    assert "- **sosmc_hw**: sample 15 (s3, ideal): unbounded after 50 steps" in md
+    assert ("- **sosmc_hw**: sample 15 (s3, ideal): unbounded after 50 steps; "
+            f"control_rate_hz = {rate[15]:g}, plant.mass_kg = ×{mass[15]:.4g}") in md
     assert "- **sosmc_hw**: `plant.mass_kg`" in md and "- **px4_cascade**: `control_rate_hz`" in md
     assert "### Paired: sosmc_hw against px4_cascade on the same draws" in md
     p = answers.paired(plan, rows)[0]

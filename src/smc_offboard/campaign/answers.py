@@ -30,6 +30,7 @@ from smc_offboard.campaign.report import (
     position_rmse,
     quantile,
     sensitivity,
+    values_text,
     wilson,
     worst_order,
     xyz,
@@ -161,7 +162,7 @@ def _worst_lines(plan: Plan, rows: Rows) -> list[str]:
             continue
         state = (f"unbounded after {w['steps']:,} steps" if not w["bounded"] else
                  f"RMSE x / y / z {xyz(w['rmse'])} (|xyz| {length(w['rmse_xyz'])})")
-        ps = ", ".join(f"{k} = {v:.4g}" for k, v in w["parameters"].items())
+        ps = values_text(plan, w["parameters"])
         lines.append(f"- **{c}**: sample {w['sample']} ({w['scenario']}, {w['condition']}): "
                      f"{state}" + (f"; {ps}" if ps else ""))
     return lines

@@ -175,6 +175,13 @@ def _dist(plan: Plan) -> list[str]:
     return out
 
 
+def values_text(plan: Plan, values: Mapping[str, float | None]) -> str:
+    """``name = value`` of a sample's parameters; a relative form's factor as ``×f``."""
+    rel = {p.name: p.relative for p in plan.parameters}
+    return ", ".join(f"{k} = {'×' if rel.get(k) else ''}{v:.4g}" for k, v in values.items()
+                     if v is not None)
+
+
 def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str], answers: str) -> str:
     """``report.md``: the header, ``answers`` (:func:`.answers.markdown`), then per cell."""
     spec = plan.spec
@@ -221,8 +228,7 @@ def markdown(plan: Plan, obj: dict[str, Any], figures: Sequence[str], answers: s
         lines.append(f"### {c['scenario']} {c['controller']} {c['condition']}")
         lines.append("")
         for w in c["worst"][:3]:
-            ps = ", ".join(f"{k} = {v:.4g}" for k, v in w["parameters"].items()
-                           if v is not None)
+            ps = values_text(plan, w["parameters"])
             state = (f"unbounded after {w['steps']} steps" if not w["bounded"]
                      else f"RMSE {length(w['rmse_xyz'])}")
             lines.append(f"- sample {w['sample']}: {state}" + (f" ({ps})" if ps else ""))
