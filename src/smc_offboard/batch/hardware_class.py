@@ -32,6 +32,7 @@ from smc_offboard.batch.hardware_law import (
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.batch.trig import Trig
 from smc_offboard.control import attitude_solve
+from smc_offboard.control.filters import CommandFilter, FilterStep
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core.params import PositionLoopParams, SOSMCHWGains, VehicleParams
 from smc_offboard.model.dynamics import axis_drag, rotation
@@ -45,6 +46,12 @@ _gyroscopic: Any = attitude_solve.gyroscopic
 _torques: Any = attitude_solve.torques
 
 Law = dict[str, Any]
+
+
+@functools.lru_cache(maxsize=256)
+def _filter_step(omega: float, zeta: float, dt: float) -> FilterStep:
+    """The command filters' step for ``dt`` (a matrix exponential: once per value)."""
+    return CommandFilter(omega, zeta).step_coefficients(dt)
 
 
 def _law_of(gains: SOSMCHWGains, vehicle: VehicleParams, loop: PositionLoopParams,
@@ -66,7 +73,7 @@ def _law_of(gains: SOSMCHWGains, vehicle: VehicleParams, loop: PositionLoopParam
         "drag": float(hw._drag), "t_lo": hw.thrust_range[0], "t_hi": hw.thrust_range[1],
         "yaw_reserve": gains.yaw_reserve_frac, "min_tilt_cos": hw.min_tilt_cos,
         "xy_kp": p.kp_xy_1_s2, "xy_kd": p.kd_xy_1_s, "max_tilt": p.max_tilt_rad,
-        "filter": hw.loop.phi_filter.step_coefficients(dt), "hover": hw._last.thrust_n}
+        "filter": _filter_step(p.filter_omega_rad_s, p.filter_zeta, dt), "hover": hw._last.thrust_n}
 
 
 _cached_law = functools.lru_cache(maxsize=1024)(_law_of)
