@@ -26,6 +26,7 @@ from smc_offboard.batch import (
 )
 from smc_offboard.batch.group import Group
 from smc_offboard.batch.hardware_class import HardwareClass
+from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import outcome_of_history
 from smc_offboard.batch.trig import Trig
 from smc_offboard.conditions import IDEAL, load_conditions
@@ -354,7 +355,7 @@ def test_hardware_law_on_given_states_is_the_scalar_law(monkeypatch: pytest.Monk
         if k in (20, 30):  # torques overflow for half the samples
             x[7] = np.where(np.arange(12) % 2 == 0, 1e160, x[7])
         law.ref = ref = traj(t)
-        cmd = law.control(t, x, Trig(x[9:12]), {})
+        cmd = law.control(t, Seen.of_truth(x, Trig(x[9:12]), {}, False))
         for j, (hw, s) in enumerate(zip(scalar, setups, strict=True)):
             c, status = hw.update(t, to_vehicle_state(t, [float(a[j]) for a in x]), ref,
                                   s.scenario.ts_s * s.decimation)

@@ -13,8 +13,9 @@ import numpy as np
 from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr, VehicleArrays
 from smc_offboard.batch.arrays import col as _col
+from smc_offboard.batch.estimate import EstimateArrays
+from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
-from smc_offboard.batch.trig import Trig
 from smc_offboard.core.params import VehicleParams
 from smc_offboard.model.dynamics import PlantInput
 from smc_offboard.sim.trajectories import make_trajectory
@@ -26,8 +27,9 @@ class ControlClass:
     """A control class of a group (:func:`smc_offboard.batch.group.loop_key`: controller,
     actuator kind, Euler-rate
     source; the cascade's control rate): its vehicles and actuators on arrays; subclasses add
-    the control law (``control(t, x, trig, d)`` -> (T, tau_x, tau_y, tau_z) on the truth at
-    row time t, with ``phi_ref``, ``theta_ref`` the attitude reference it generated).
+    the control law (``control(t, seen)`` -> (T, tau_x, tau_y, tau_z) on what the controller
+    sees at row time t (:class:`~smc_offboard.batch.seen.Seen`), with ``phi_ref``,
+    ``theta_ref`` the attitude reference it generated).
 
     Each sample is controlled at its own rate: :meth:`due` gives, per row, the samples whose
     control step it is and the class of just those (:meth:`subset`, built once per pattern of
@@ -40,6 +42,7 @@ class ControlClass:
         s0 = setups[0]
         sc = s0.scenario
         self.idx = idx  # the samples' places in the group (None: all of them)
+        self.sensor: EstimateArrays | None = None  # the estimate (set by the group)
         self.n_samples = len(setups)
         self.h = sc.ts_s
         self.setups, self.models, self.plants = list(setups), list(models), list(plants)
@@ -68,6 +71,8 @@ class ControlClass:
 
     def reset(self) -> None:
         self._omega = [self.hover_omega.copy() for _ in range(4)]
+        if self.sensor is not None:
+            self.sensor.reset()
 
     def due(self, k: int) -> tuple[Arr | None, ControlClass] | None:
         """(positions in the class, or None for all; the class that controls them) of the
@@ -94,6 +99,7 @@ class ControlClass:
         out = self.subset(pos)
         out.load_state(self, pos)
         out._omega = [a[pos] for a in self._omega]
+        out.sensor = None if self.sensor is None else self.sensor.take(pos)
         out.rotor_target = [a[pos] for a in self.rotor_target]
         return out
 
@@ -103,8 +109,12 @@ class ControlClass:
     def store_state(self, whole: ControlClass, pos: Arr) -> None:
         """Put the control state back into ``whole`` at ``pos``."""
 
-    def control(self, t: float, x: list[Arr], trig: Trig, d: dict[int, Arr]) -> tuple[
-            Arr, Arr, Arr, Arr]:
+    @property
+    def reads_euler_rates(self) -> bool:
+        """Whether the law reads the measured Euler rates (the truth's are computed for it)."""
+        return False
+
+    def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
         raise NotImplementedError
 
     # ---------------------------------------------------------------------------- actuators

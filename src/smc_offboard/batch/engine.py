@@ -28,8 +28,10 @@ A sample's plant state is therefore the scalar simulator's bit for bit at every 
 
 Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``sosmc_hw``,
 ``px4_cascade``; actuator ``ideal`` or ``motors``; every Euler-rate source; conditions that
-only change the plant (mass, inertia, thrust / drag coefficient errors, motor lag). Anything
-else (noise, latency, loss, wind, centre of gravity, battery) runs through :func:`run_scalar`.
+change the plant (mass, inertia, thrust / drag coefficient errors, motor lag) and the estimate
+(noise, bias walks, offsets, lag: :mod:`smc_offboard.batch.estimate`, each sample's random
+stream the scalar one's). Anything else (latency, jitter, loss, wind, centre of gravity,
+battery) runs through :func:`run_scalar`.
 """
 
 from __future__ import annotations
@@ -44,7 +46,7 @@ from smc_offboard.batch.group import Group
 from smc_offboard.batch.setup import Outcome, SimSetup, run_scalar
 from smc_offboard.batch.sliding_class import sliding_law
 from smc_offboard.conditions import Conditions
-from smc_offboard.conditions.schema import MotorConditions
+from smc_offboard.conditions.schema import EstimateConditions, MotorConditions
 from smc_offboard.control.sliding import PAPER_CONTROLLERS
 from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains, SOSMCHWGains
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
@@ -54,10 +56,11 @@ CHUNK = 4096
 
 
 @functools.lru_cache(maxsize=256)
-def _plant_only(c: Conditions) -> bool:
-    """True when ``c`` changes nothing but the plant's parameters (no estimate, link, wind,
-    centre of gravity or battery effects)."""
+def _vectorised(c: Conditions) -> bool:
+    """True when ``c`` changes nothing but the plant's parameters and the estimate (no link,
+    wind, centre of gravity or battery effects)."""
     rest = dataclasses.replace(c, name="", description="", seed=0, motors=MotorConditions(),
+                               estimate=EstimateConditions(),
                                mismatch=dataclasses.replace(c.mismatch, mass_fraction=0.0,
                                                             inertia_fraction=(0.0, 0.0, 0.0)))
     return rest == Conditions("")
@@ -69,7 +72,7 @@ def batchable(setup: SimSetup) -> bool:
     if not (s.controller in (*PAPER_CONTROLLERS, "px4_cascade", "sosmc_hw")
             and s.actuator in ("ideal", "motors") and s.euler_rates in EULER_RATE_SOURCES
             and isinstance(s.decimation, int) and s.decimation >= 1
-            and _plant_only(s.conditions)):
+            and _vectorised(s.conditions)):
         return False
     if s.controller == "px4_cascade":
         return isinstance(s.gains, PX4CascadeGains)

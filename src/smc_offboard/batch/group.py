@@ -15,7 +15,9 @@ from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.cascade_class import CascadeClass
 from smc_offboard.batch.control_class import ControlClass
 from smc_offboard.batch.disturbance import DisturbanceArrays
+from smc_offboard.batch.estimate import EstimateArrays
 from smc_offboard.batch.hardware_class import HardwareClass
+from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, unbounded
 from smc_offboard.batch.sliding_class import SlidingClass
 from smc_offboard.batch.trig import Trig
@@ -75,9 +77,10 @@ class Group:
         self.loops: list[ControlClass] = []
         for idx in classes.values():
             kind = _CLASSES.get(setups[idx[0]].controller, SlidingClass)
-            self.loops.append(kind([setups[i] for i in idx],
-                                   None if len(classes) == 1 else np.array(idx),
-                                   [models[i] for i in idx], [plants[i] for i in idx]))
+            loop = kind([setups[i] for i in idx], None if len(classes) == 1 else np.array(idx),
+                         [models[i] for i in idx], [plants[i] for i in idx])
+            loop.sensor = EstimateArrays.of([setups[i] for i in idx], self.h, self.n)
+            self.loops.append(loop)
 
     def run(self, on_row: RowHook | None = None) -> list[Outcome]:
         """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests)."""
@@ -167,6 +170,8 @@ class _Flight:
     def _control(self, lp: ControlClass, k: int, t: float, ref: Any) -> None:
         """Control class ``lp`` on row k: the samples due get a command; their plant input (the
         whole class's when its motors lag) goes into the group's."""
+        if lp.sensor is not None and lp.sensor.lagged:  # EstimateModel.push
+            lp.sensor.push(k, self._truth(lp, lp.idx, t))
         due = lp.due(k)
         if due is not None:
             pos, ctl = due
@@ -191,18 +196,21 @@ class _Flight:
                  ref: Any) -> tuple[tuple[Arr, Arr, Arr, Arr], Arr | None]:
         """The command of the samples at ``pos`` of ``lp`` (None: all) by ``ctl``, and their
         places in the group (None: all); a non-finite one ends its sample."""
-        x, trig, dead = self.x, self.trig, self.dead
-        assert trig is not None
+        dead = self.dead
         if pos is None:
             sel = lp.idx
         else:
             sel = pos if lp.idx is None else lp.idx[pos]
             ctl.load_state(lp, pos)
         ctl.ref = ref
-        xs = x if sel is None else [a[sel] for a in x]
-        d = self.disturbance(t)
-        cmd = ctl.control(t, xs, trig if sel is None else trig.subset(sel, xs[9:12]),
-                          d if sel is None else {i: v[sel] for i, v in d.items()})
+        sensor = lp.sensor
+        if sensor is not None and sensor.lagged:
+            seen = sensor.estimate(k, t, pos, None)
+        else:
+            seen = self._truth(lp, sel, t)
+            if sensor is not None:
+                seen = sensor.estimate(k, t, pos, seen)
+        cmd = ctl.control(t, seen)
         bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
         if bad_cmd.any():
             where = np.flatnonzero(bad_cmd) if sel is None else sel[bad_cmd]
@@ -215,6 +223,17 @@ class _Flight:
         if pos is not None:
             ctl.store_state(lp, pos)
         return cmd, sel
+
+    def _truth(self, lp: ControlClass, sel: Arr | None, t: float) -> Seen:
+        """The truth (``sim.loop``'s) of the samples at ``sel`` (None: all) for ``lp``."""
+        x, trig = self.x, self.trig
+        assert trig is not None
+        d = self.disturbance(t)
+        if sel is None:
+            return Seen.of_truth(x, trig, d, lp.reads_euler_rates)
+        xs = [a[sel] for a in x]
+        return Seen.of_truth(xs, trig.subset(sel, xs[9:12]), {i: v[sel] for i, v in d.items()},
+                             lp.reads_euler_rates)
 
     def _scatter(self, ui: PlantInput, sel: Arr | None) -> None:
         """The plant input ``ui`` of the samples at ``sel`` (None: all) into the group's."""

@@ -29,8 +29,8 @@ from smc_offboard.batch.hardware_law import (
     sig,
     twisting_step,
 )
+from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
-from smc_offboard.batch.trig import Trig
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.filters import CommandFilter, FilterStep
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
@@ -153,16 +153,15 @@ class HardwareClass(ControlClass):
         whole.red.put(pos, self.red.take(slice(None)))  # type: ignore[arg-type]
 
     # ------------------------------------------------------------------------------ control
-    def control(self, t: float, x: list[Arr], trig: Trig, d: dict[int, Arr]) -> tuple[
-            Arr, Arr, Arr, Arr]:
-        """HardwareSOSMC.update on the truth at row time t: (T, tau_x, tau_y, tau_z)."""
+    def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+        """HardwareSOSMC.update on ``seen`` at row time t: (T, tau_x, tau_y, tau_z)."""
         r = self.ref if self.ref is not None else self.traj(t)
-        phi, th, psi = x[9], x[10], x[11]
-        sin, cos = trig.sin, trig.cos
+        phi, th, psi = seen.euler
+        sin, cos = seen.trig.sin, seen.trig.cos
         rows = _rotation(phi, th, psi, sin, cos)
-        pos, vel, drag, dist, refs = self._translation(x, rows, r, sin(psi), cos(psi))
+        pos, vel, drag, dist, refs = self._translation(seen, rows, r, sin(psi), cos(psi))
         (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = refs
-        tr, tt, euler_d = self._euler_rates(x, sin, cos)
+        tr, tt, euler_d = self._euler_rates(seen, sin, cos)
         self.first = False
         E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
         np.subtract(pos[2], r.pos_enu_m[2], out=E[0])
@@ -187,7 +186,7 @@ class HardwareClass(ControlClass):
         thrust = clamp(thrust_des, self.t_lo, self.t_hi)
         demand = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
                   r.yaw_acc_rad_s2 + ueq[3] + usw[3])
-        rates = (x[6], x[7], x[8])
+        rates = seen.rates
         cmd, tau_dem, ok = self._torque_command(thrust, tr, rates, euler_d, demand)
         blocked = self._blocked(thrust_des, cmd, tau_dem, tr, tt, demand)
         v_sta = twisting_step(self.v_sta, sg, sigma, self.eps, self.k1, self.k2,
@@ -212,12 +211,11 @@ class HardwareClass(ControlClass):
             cmd = tuple(self.last.copy())  # type: ignore[assignment]
         return cmd
 
-    def _translation(self, x: list[Arr], rows: Any, r: Any, sp: Arr, cp: Arr) -> tuple[
+    def _translation(self, seen: Seen, rows: Any, r: Any, sp: Arr, cp: Arr) -> tuple[
             Arr, Arr, Arr, Arr, tuple[tuple[Arr, Arr, Arr], tuple[Arr, Arr, Arr]]]:
         """(H13-H16) Observed position and velocity (3, N), the drag, the disturbance fed
         forward and the attitude references of the x-y loop (HardwareSOSMC._translation)."""
-        pos_m = np.array(x[0:3])
-        vel_m = np.array([a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows])
+        pos_m, vel_m = np.array(seen.pos), np.array(seen.vel)
         obs = self.obs
         if self.first:
             obs.start(pos_m, vel_m)
@@ -238,7 +236,7 @@ class HardwareClass(ControlClass):
         u = np.array((np.minimum(np.maximum(phi_c, -lim), lim),
                       np.minimum(np.maximum(theta_c, -lim), lim)))
         if self.first:  # bumpless start: the filters leave from the attitude
-            self.fx, self.fv = np.array((x[9], x[10])), np.zeros_like(u)
+            self.fx, self.fv = np.array(seen.euler[:2]), np.zeros_like(u)
         a00, a01, a10, a11, b0, b1, w2, two_zw = self.filter  # CommandFilter.update
         nx = a00 * self.fx + a01 * self.fv + b0 * u
         nv = a10 * self.fx + a11 * self.fv + b1 * u
@@ -256,19 +254,19 @@ class HardwareClass(ControlClass):
                          for i in range(3)])
         return np.where(self.has_drag, drag, 0.0)
 
-    def _euler_rates(self, x: list[Arr], sin: Any, cos: Any) -> tuple[
+    def _euler_rates(self, seen: Seen, sin: Any, cos: Any) -> tuple[
             tuple[Arr, Arr, Arr, Arr], Arr, Arr]:
         """(H9-H11) (sin phi, cos phi, sin theta, cos theta), tan theta and the Euler rates
         (3, N): W omega from the gyro plus the observed kinematic disturbance."""
-        phi, th = x[9], x[10]
-        P, Q, R = x[6], x[7], x[8]
+        phi, th, psi = seen.euler
+        P, Q, R = seen.rates
         sf, cf = sin(phi), cos(phi)
         st, ct = sin(th), cos(th)
         ct = np.copysign(py_max(np.abs(ct), 1e-6), ct)
         tt = st / ct
         qs_rc = Q * sf + R * cf
         qc_rs = Q * cf - R * sf
-        f = np.array((phi, th, x[11]))
+        f = np.array((phi, th, psi))
         u = np.array((P + qs_rc * tt, qc_rs, qs_rc / ct))
         rates = self.red.start(f, u) if self.first else self.red.update(f, u)
         return (sf, cf, st, ct), tt, rates

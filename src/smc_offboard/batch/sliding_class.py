@@ -14,18 +14,15 @@ from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr
 from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.control_class import ControlClass
+from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
-from smc_offboard.batch.trig import Trig
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.filters import CommandFilter, LowPass
 from smc_offboard.control.sliding import make_sliding
 from smc_offboard.control.surfaces import LinearSurface, SecondOrderSurface
 from smc_offboard.core.params import SOSMCHGAGains, VehicleParams
-from smc_offboard.model.dynamics import euler_rates, rotation
 
 # The scalar code, called with arrays of shape (N,) (its hints say float).
-_rotation: Any = rotation
-_euler_rates: Any = euler_rates
 _body_acceleration: Any = attitude_solve.body_acceleration
 _torques: Any = attitude_solve.torques
 
@@ -152,6 +149,10 @@ class SlidingClass(ControlClass):
             for a, b in zip(self._diff_e, whole._diff_e, strict=True):
                 b[pos] = a
 
+    @property
+    def reads_euler_rates(self) -> bool:
+        return self.euler_rates == "measured"
+
     # ------------------------------------------------------------------------------ control
     def _filters(self, u: tuple[Arr, Arr]) -> list[tuple[Arr, Arr, Arr]]:
         """Both command filters of the position loop (CommandFilter.update)."""
@@ -169,21 +170,18 @@ class SlidingClass(ControlClass):
             out.append((nx, nv, self.f_w2 * (u[i] - nx) - self.f_2zw * nv))
         return out
 
-    def control(self, t: float, x: list[Arr], trig: Trig, d: dict[int, Arr]) -> tuple[
-            Arr, Arr, Arr, Arr]:
-        """SlidingModeController.update on the truth at row time t: (T, tau_x, tau_y, tau_z)."""
+    def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+        """SlidingModeController.update on ``seen`` at row time t: (T, tau_x, tau_y, tau_z)."""
         v = self.vehicle
         r = self.ref if self.ref is not None else self.traj(t)
-        phi, th, psi = x[9], x[10], x[11]
-        P, Q, R = x[6], x[7], x[8]
-        sin, cos = trig.sin, trig.cos
-        rows = _rotation(phi, th, psi, sin, cos)
-        vel = [a0 * x[3] + a1 * x[4] + a2 * x[5] for a0, a1, a2 in rows]
+        phi, th, psi = seen.euler
+        P, Q, R = seen.rates
+        sin, cos = seen.trig.sin, seen.trig.cos
+        vel = seen.vel
+        pos = seen.pos
         rates: tuple[Arr, Arr, Arr] | None = None
         if self.euler_rates == "measured":
-            er = _euler_rates((phi, th, psi), (P, Q, R), sin, cos)
-            rates = tuple(er[i] + d[9 + i] if 9 + i in d else er[i]
-                          for i in range(3))
+            rates = seen.euler_rates
         elif self.euler_rates == "differentiated":
             if self._diff_t is not None:  # each sample's control times increase
                 dt = t - self._diff_t
@@ -192,9 +190,9 @@ class SlidingClass(ControlClass):
             self._diff_t, self._diff_e = np.full(len(phi), t), (phi, th, psi)
         # position loop and flat mapping (control.flatmap)
         ax = r.acc_enu_m_s2[0] - self.kd * (vel[0] - r.vel_enu_m_s[0]) - self.kp * (
-            x[0] - r.pos_enu_m[0])
+            pos[0] - r.pos_enu_m[0])
         ay = r.acc_enu_m_s2[1] - self.kd * (vel[1] - r.vel_enu_m_s[1]) - self.kp * (
-            x[1] - r.pos_enu_m[1])
+            pos[1] - r.pos_enu_m[1])
         az_g = r.acc_enu_m_s2[2] + v.gravity_m_s2
         sp, cp = sin(psi), cos(psi)
         theta_c = arrays.atan2(ax * cp + ay * sp, az_g)
@@ -213,7 +211,7 @@ class SlidingClass(ControlClass):
         phi_d, th_d, psi_d = rates
         E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
         sub = np.subtract
-        sub(x[2], r.pos_enu_m[2], out=E[0])
+        sub(pos[2], r.pos_enu_m[2], out=E[0])
         sub(phi, phr, out=E[1])
         sub(th, thr, out=E[2])
         E[3] = arrays.wrap_pi(psi - r.yaw_rad)

@@ -1,0 +1,140 @@
+"""The batch engine under realistic conditions against the scalar simulator (issue 23): each
+sample's random streams are ``sim.simulate``'s, so its plant state is the history's bit for bit
+at every row (the helpers: ``tests/test_batch.py``)."""
+
+from __future__ import annotations
+
+import dataclasses as dc
+
+import numpy as np
+import pytest
+from test_batch import STATE_COLUMNS, VEHICLE, assert_same
+from test_batch import setup as sample
+
+from smc_offboard.batch import SimSetup, batchable, run_batch, run_scalar
+from smc_offboard.batch.estimate import BLOCK, lag_steps
+from smc_offboard.batch.group import Group
+from smc_offboard.conditions import Conditions, EstimateModel, load_conditions, stream
+from smc_offboard.conditions.schema import EstimateConditions, LinkConditions
+from smc_offboard.core import params
+from smc_offboard.core.types import VehicleState
+from smc_offboard.sim.loop import SimulationDiverged, simulate
+
+
+def estimate_only(name: str, **kw: object) -> Conditions:
+    """Condition file ``name``'s estimate (changed by ``kw``) and plant, instant links."""
+    c = load_conditions(name)
+    return dc.replace(c, name=f"{name}-estimate", link=LinkConditions(),
+                      estimate=dc.replace(c.estimate, **kw))
+
+
+ESTIMATES = (estimate_only("px4-ekf"),  # Gauss-Markov, 5 ms lag
+             estimate_only("px4-sih"),  # second-order Gauss-Markov
+             estimate_only("ardupilot-sitl"),  # offsets, +5.6 % thrust
+             estimate_only("px4-ekf", bias_time_constant_s=0.0, lag_s=0.0123),  # random walk
+             estimate_only("px4-sih", lag_s=0.003, pos_sigma_m=(0.0, 0.0, 0.0)))
+KINDS = (("sosmc_hw", "motors", 4, "measured"), ("px4_cascade", "motors", 2, "measured"),
+         ("sosmc", "ideal", 1, "measured"), ("sosmc_hga", "motors", 5, "differentiated"),
+         ("fosmc", "ideal", 3, "rebuilt"), ("sosmc_hw", "ideal", 1, "rebuilt"))
+
+
+def history(s: SimSetup) -> dict[str, np.ndarray]:
+    try:
+        return simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop,
+                        s.actuator, s.decimation, euler_rates=s.euler_rates,
+                        conditions=s.conditions, seed=s.seed).history
+    except SimulationDiverged as exc:
+        return exc.history
+
+
+def rows_of(setups: list[SimSetup]) -> np.ndarray:
+    """The group's plant state at every row: (rows, 12, N)."""
+    rows: list[np.ndarray] = []
+    Group(setups).run(lambda k, x: rows.append(np.array(x)))
+    return np.stack(rows)
+
+
+def assert_rows(states: np.ndarray, setups: list[SimSetup]) -> None:
+    for j, s in enumerate(setups):
+        h = history(s)
+        n = min(len(h["t_s"]), len(states))
+        for i, c in enumerate(STATE_COLUMNS):
+            if c is not None:
+                np.testing.assert_array_equal(states[:n, i, j], h[c][:n], err_msg=(j, c))
+
+
+class Spy:
+    """A Generator's draws, recorded by kind and size."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng, self.calls = rng, []  # type: ignore[var-annotated]
+
+    def __getattr__(self, name: str) -> object:
+        def draw(size: object = None) -> object:
+            self.calls.append((name, size))
+            return getattr(self.rng, name)(size)
+        return draw
+
+
+def test_normal_blocks_are_successive_draws() -> None:
+    """What the engine's pre-drawn blocks rely on: one Generator call for B rows of 12 gives
+    the numbers of B calls for 12 (and EstimateModel draws nothing else)."""
+    a, b = stream(7, "estimate"), stream(7, "estimate")
+    block = a.standard_normal((BLOCK, 12))
+    assert all((block[i] == b.standard_normal(12)).all() for i in range(BLOCK))
+    for c in ESTIMATES:
+        m = EstimateModel(c.estimate, stream(3, "estimate"))
+        spy = Spy(m.rng)
+        m.rng = spy  # type: ignore[assignment]
+        m.push(VehicleState(0.0, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3, (0.0,) * 3))
+        for k in range(5):
+            m.estimate(0.01 * k)
+        assert spy.calls and set(spy.calls) == {("standard_normal", 12)}
+
+
+def test_lag_steps_are_the_scalar_models() -> None:
+    h, n = 0.001, 300
+    for lag in (0.005, 0.0123, 0.003, 1e-13, 0.02):
+        m = EstimateModel(EstimateConditions(lag_s=lag), stream(0, "estimate"))
+        back = lag_steps(lag, h, n)
+        for k in range(n + 1):
+            m.push(VehicleState(k * h, (float(k), 0.0, 0.0), (0.0,) * 3, (0.0,) * 3,
+                                (0.0,) * 3))
+            assert m.true_lagged().pos_enu_m[0] == k - back[k], (lag, k)
+
+
+@pytest.mark.parametrize("scenario", ["s1", "s3"])
+def test_estimate_models_are_the_scalar_simulators_bit_for_bit(scenario: str) -> None:
+    """Every controller on every estimate model (noise, Gauss-Markov of both orders, random
+    walk, offsets, lag; seeds given and the files'), at mixed rates in one group: each row's
+    state is its history's; the outcomes are run_scalar's."""
+    setups = [sample(scenario, c, 0.4, actuator=a, decimation=d, euler_rates=r,
+                    conditions=ESTIMATES[i % len(ESTIMATES)], seed=None if i % 3 else 100 + i)
+              for i, (c, a, d, r) in enumerate(KINDS * 2)]
+    assert all(batchable(s) for s in setups)
+    assert_rows(rows_of(setups), setups)
+    out = run_batch(setups)
+    for s, o in zip(setups, out, strict=True):
+        assert_same(o, run_scalar(s))
+    assert run_batch(setups, threads=2) == out
+
+
+def test_estimate_models_survive_ended_samples() -> None:
+    """Diverging samples are dropped from the group: the others' estimates (their streams,
+    walks and lagged truth) go on as the scalar simulator's."""
+    absurd = dc.replace(VEHICLE, rotor_inertia_kg_m2=1.0)
+    setups = [sample("s3", c, 0.5, actuator=a, decimation=d, euler_rates=r,
+                    conditions=ESTIMATES[i % len(ESTIMATES)],
+                    vehicle=absurd if i % 3 == 1 else VEHICLE)
+              for i, (c, a, d, r) in enumerate(k for k in KINDS if k[0] != "px4_cascade")]
+    out = run_batch(setups)
+    assert sum(not o.bounded for o in out) >= 1
+    for s, o in zip(setups, out, strict=True):
+        assert_same(o, run_scalar(s))
+
+
+def test_links_and_the_world_stay_scalar() -> None:
+    for name in ("px4-ekf", "field", "windy"):
+        assert not batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
+    assert batchable(sample("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc_hw"),
+                           conditions=estimate_only("px4-sih")))
