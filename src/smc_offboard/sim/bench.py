@@ -7,6 +7,9 @@ A run is one :func:`smc_offboard.sim.loop.simulate` call; its record is the metr
 condition, so controllers are compared on the same noise and the same gusts. Runs go to a
 process pool; each is fully determined by (scenario, controller, condition, seed), so the
 result does not depend on the number of workers.
+
+Runs are not given to :func:`smc_offboard.batch.run_batch`: a record is computed from the
+whole history (:func:`run_one`), which the batch engine's ``Outcome`` does not carry.
 """
 
 from __future__ import annotations
@@ -103,7 +106,12 @@ def check(spec: BenchSpec) -> None:
 
 
 def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
-    """One run's record (no history): metrics, p95 |e|, power above 20 Hz, thrust PSD."""
+    """One run's record (no history): metrics, p95 |e|, power above 20 Hz, thrust PSD.
+
+    All of it comes from the run's history and :class:`SimulationDiverged`'s message; the batch
+    engine's ``Outcome`` has only RMSE and max |e| (summed in another order: equal to rounding,
+    not bit for bit), a 10 m bound and the steps flown, so the run stays on :func:`simulate`.
+    """
     d = spec.params_dir
     sc = params.load_scenario(key.scenario, d)
     cname, vehicle = split_condition(key.condition)
