@@ -133,8 +133,40 @@ def test_estimate_models_survive_ended_samples() -> None:
         assert_same(o, run_scalar(s))
 
 
-def test_links_and_the_world_stay_scalar() -> None:
-    for name in ("px4-ekf", "field", "windy"):
+def instant_links(name: str, **kw: object) -> Conditions:
+    """Condition file ``name`` with instant links (``kw`` replace its sections)."""
+    return dc.replace(load_conditions(name), name=f"{name}-instant", link=LinkConditions(), **kw)
+
+
+FIELD = instant_links("field")
+WORLDS = (FIELD, instant_links("windy"),  # wind, Dryden gusts, rotor drag; + CoG, battery
+          dc.replace(FIELD, wind=dc.replace(FIELD.wind, turbulence=dc.replace(
+              FIELD.wind.turbulence, model="none"))),  # a steady wind
+          dc.replace(FIELD, mismatch=dc.replace(FIELD.mismatch, cog_offset_flu_m=(0.01, -0.02,
+                                                                                  0.0))))
+
+
+def test_the_world_is_the_scalar_simulators_bit_for_bit() -> None:
+    """Wind (steady, Dryden gusts on each sample's stream) through rotor drag and an airframe's
+    drag, the centre of gravity, the battery and the motors, with the estimates: each row's
+    state is its history's until the sample ends (one leaves the bound), the outcomes
+    run_scalar's."""
+    sih = params.load_vehicle(vehicle="px4-sihsim-quadx")  # airframe drag
+    setups = [sample("s1", c, 0.5, actuator=a, decimation=d, euler_rates=r,
+                     conditions=WORLDS[i % len(WORLDS)], seed=None if i % 3 else 50 + i,
+                     vehicle=sih if i % 4 == 1 else VEHICLE)
+              for i, (c, a, d, r) in enumerate(KINDS * 2)]
+    assert all(batchable(s) for s in setups)
+    states, out = rows_of(setups), run_batch(setups)
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
+    assert run_batch(setups, threads=2) == out
+
+
+def test_links_stay_scalar() -> None:
+    for name in ("px4-ekf", "field", "windy", "px4-sih"):
         assert not batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
+    assert batchable(sample("s2", "px4_cascade", 0.2, conditions=FIELD))
     assert batchable(sample("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc_hw"),
                            conditions=estimate_only("px4-sih")))

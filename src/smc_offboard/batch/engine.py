@@ -30,13 +30,13 @@ Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``sosmc_hw``
 ``px4_cascade``; actuator ``ideal`` or ``motors``; every Euler-rate source; conditions that
 change the plant (mass, inertia, thrust / drag coefficient errors, motor lag) and the estimate
 (noise, bias walks, offsets, lag: :mod:`smc_offboard.batch.estimate`, each sample's random
-stream the scalar one's). Anything else (latency, jitter, loss, wind, centre of gravity,
-battery) runs through :func:`run_scalar`.
+stream the scalar one's) and the world (wind and Dryden gusts through rotor and airframe drag,
+centre of gravity, battery: :mod:`smc_offboard.batch.world`). Links that are not instant
+(latency, jitter, loss) run through :func:`run_scalar`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -46,7 +46,7 @@ from smc_offboard.batch.group import Group
 from smc_offboard.batch.setup import Outcome, SimSetup, run_scalar
 from smc_offboard.batch.sliding_class import sliding_law
 from smc_offboard.conditions import Conditions
-from smc_offboard.conditions.schema import EstimateConditions, MotorConditions
+from smc_offboard.conditions.schema import LinkConditions
 from smc_offboard.control.sliding import PAPER_CONTROLLERS
 from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains, SOSMCHWGains
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
@@ -57,13 +57,9 @@ CHUNK = 4096
 
 @functools.lru_cache(maxsize=256)
 def _vectorised(c: Conditions) -> bool:
-    """True when ``c`` changes nothing but the plant's parameters and the estimate (no link,
-    wind, centre of gravity or battery effects)."""
-    rest = dataclasses.replace(c, name="", description="", seed=0, motors=MotorConditions(),
-                               estimate=EstimateConditions(),
-                               mismatch=dataclasses.replace(c.mismatch, mass_fraction=0.0,
-                                                            inertia_fraction=(0.0, 0.0, 0.0)))
-    return rest == Conditions("")
+    """True when ``c``'s links are instant (the estimate, the plant and the world are
+    vectorised)."""
+    return c.link == LinkConditions()
 
 
 def batchable(setup: SimSetup) -> bool:

@@ -21,6 +21,7 @@ from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, unbounded
 from smc_offboard.batch.sliding_class import SlidingClass
 from smc_offboard.batch.trig import Trig
+from smc_offboard.batch.world import WorldArrays
 from smc_offboard.conditions import real_vehicle
 from smc_offboard.core.params import plant_params
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives
@@ -69,6 +70,7 @@ class Group:
                                                                for p in plants), strict=True)))
         self.x0 = [_col(c) for c in zip(*(initial_state(s.scenario) for s in setups),
                                         strict=True)]
+        self.world = WorldArrays.of(setups, plants, self.h)
         self.dist = [DisturbanceArrays(list(ds)) for ds in zip(
             *(s.scenario.disturbances for s in setups), strict=True)]
         classes: dict[tuple[Any, ...], list[int]] = {}
@@ -116,6 +118,11 @@ class _Flight:
         self.dist = group.dist
         self.consts = group.consts
         self.u: PlantInput | None = None
+        self.world = group.world
+        if self.world is not None:
+            self.world.reset()
+        self.u_world: Any = None  # the input the rotors give (World.begin_step)
+        self.extra: list[Arr] | None = None
         self.memo: dict[float, dict[int, Arr]] = {}
         self.acc = np.zeros((len(AXES), N))  # integral of e^2 dt, per axis of AXES and sample
         self.peak = np.zeros((len(AXES), N))
@@ -142,6 +149,8 @@ class _Flight:
                 self._drop_ended()
             elif dead_count:
                 self._restart_ended(dead_count)
+            if self.world is not None:
+                self.u_world, self.extra = self.world.begin_step(t, self.x, self.u)
             self.x = _rk4_step(self._rhs, t, self.x, h)
         return self._outcomes()
 
@@ -162,9 +171,19 @@ class _Flight:
     def _rhs(self, t: float, xs: list[Arr]) -> list[Arr]:
         trig = self.trig
         assert trig is not None
-        dx = _derivatives(xs, self.u, self.consts, None, trig.sin, trig.cos)
-        for i, val in self.disturbance(t).items():
-            dx[i] = dx[i] + val
+        world = self.world
+        dx = _derivatives(xs, self.u if world is None else self.u_world, self.consts, None,
+                          trig.sin, trig.cos)
+        dist = self.disturbance(t)
+        extra = self.extra
+        if world is None or (extra is None and not dist):
+            for i, val in dist.items():
+                dx[i] = dx[i] + val
+            return dx
+        for i in range(12):  # a world's sample: + (d + extra) on every channel, as sim.loop
+            d = dist.get(i, 0.0)
+            full = dx[i] + (d if extra is None else d + extra[i])
+            dx[i] = np.where(world.active, full, dx[i] + d if i in dist else dx[i])
         return dx
 
     def _control(self, lp: ControlClass, k: int, t: float, ref: Any) -> None:
@@ -287,6 +306,8 @@ class _Flight:
         self.x, self.x0 = [a[live] for a in self.x], [a[live] for a in self.x0]
         self.consts = _PlantConstants(*(c[live] for c in self.consts))
         self.dist = [ds.take(live) for ds in self.dist]
+        if self.world is not None:
+            self.world = self.world.take(live)
         self.memo.clear()
         self.phi_ref, self.theta_ref = self.phi_ref[live], self.theta_ref[live]
         self.acc, self.peak = self.acc[:, live], self.peak[:, live]
