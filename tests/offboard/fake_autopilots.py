@@ -128,13 +128,13 @@ class FakeAutopilot(threading.Thread):
         return None
 
 
-ARDUCOPTER_PARAMS = {"GUID_OPTIONS": (0.0, INT32), "MOT_THST_HOVER": (0.39, REAL32),
+ARDUCOPTER_PARAMS = {"GUID_OPTIONS": (0.0, INT32), "MOT_THST_HOVER": (0.31, REAL32),
                      "ATC_RATE_R_MAX": (90.0, REAL32), "ATC_RATE_P_MAX": (90.0, REAL32),
                      "ATC_RATE_Y_MAX": (0.0, REAL32), "ATC_ACCEL_R_MAX": (36000.0, REAL32),
                      "ATC_ACCEL_P_MAX": (36000.0, REAL32), "ATC_ACCEL_Y_MAX": (9000.0, REAL32),
                      "ANGLE_MAX": (3000.0, INT32), "ATC_ANG_RLL_P": (4.5, REAL32),
                      "ATC_ANG_PIT_P": (4.5, REAL32), "ATC_ANG_YAW_P": (4.5, REAL32)}
-PX4_PARAMS = {"MPC_THR_HOVER": (0.5, REAL32), "MC_ROLLRATE_MAX": (30.0, REAL32),
+PX4_PARAMS = {"MPC_THR_HOVER": (0.27, REAL32), "MC_ROLLRATE_MAX": (30.0, REAL32),
               "MC_PITCHRATE_MAX": (30.0, REAL32), "MC_YAWRATE_MAX": (20.0, REAL32),
               "MPC_TILTMAX_AIR": (45.0, REAL32), "MPC_THR_MIN": (0.12, REAL32),
               "MPC_THR_MAX": (1.0, REAL32), "MC_AIRMODE": (0.0, INT32),

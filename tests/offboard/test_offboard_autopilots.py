@@ -249,11 +249,12 @@ def test_ardupilot_without_guid_options_bit_3_is_refused_naming_the_parameter(tm
 @pytest.mark.loopback
 def test_ardupilot_waits_for_the_ekf_sets_and_restores_guid_options(tmp_path, capsys):
     """GIVEN ArduCopter whose EKF has no origin for 4 s and refuses arming until 7 s, with
-    GUID_OPTIONS 0, MOT_THST_HOVER 0.39, ATC_RATE_R/P_MAX 90 deg/s, ATC_ACCEL_R/P_MAX 360 deg/s^2
+    GUID_OPTIONS 0, MOT_THST_HOVER 0.31, ATC_RATE_R/P_MAX 90 deg/s, ATC_ACCEL_R/P_MAX 360 deg/s^2
     WHEN flown with --set-guid-options THEN: GUID_OPTIONS is set to 8 and restored to 0 after the
     flight (here ended by lost telemetry); the wait is said on stderr and in the log; GUIDED is
     asked before arming and only once the estimate is there; a refused arming is retried; the
-    vehicle file's hover 0.263 against 0.39 is one warning; the rates on the wire stay within
+    vehicle file's hover 0.263 against 0.31 is one warning (-15 %, within the 20 % the checks
+    refuse beyond); the rates on the wire stay within
     ATC_RATE_*_MAX and change no faster than ATC_ACCEL_*_MAX."""
     rc, ap = _fly(tmp_path, "ardupilot", "--output", "rates", "--set-guid-options",
                   origin_after_s=4.0, arm_after_s=7.0)
@@ -265,7 +266,7 @@ def test_ardupilot_waits_for_the_ekf_sets_and_restores_guid_options(tmp_path, ca
     assert "waiting for the autopilot's position estimate" in err
     assert "GUID_OPTIONS restored to 0" in err
     warnings = [ln for ln in err.splitlines() if "warning:" in ln]
-    assert len(warnings) == 1 and "MOT_THST_HOVER = 0.390" in warnings[0]
+    assert len(warnings) == 1 and "MOT_THST_HOVER = 0.310" in warnings[0]
     modes, arms = _commands(ap, SET_MODE), _commands(ap, ARM)
     guided = [t for t, d in modes if d[2] == GUIDED]
     assert guided and arms and guided[0] < arms[0][0]

@@ -29,8 +29,9 @@ class FakeAutopilot(threading.Thread):
     """HEARTBEAT (PX4 or ArduPilot) at 10 Hz, ATTITUDE and LOCAL_POSITION_NED at 50 Hz; ACKs
     every COMMAND_LONG; answers a request for AUTOPILOT_VERSION with ``version`` (None: a PX4
     that refuses MAV_CMD_REQUEST_MESSAGE and accepts REQUEST_AUTOPILOT_CAPABILITIES but never
-    sends the message). Serves the parameters the offboard reads (PX4's MPC_THR_HOVER and rate
-    limits; ArduPilot's GUID_OPTIONS = 8) and, as ArduPilot, GPS_GLOBAL_ORIGIN. Goes silent
+    sends the message). Serves the parameters the offboard reads (PX4's MPC_THR_HOVER, rate
+    limits and offboard-loss parameters, both releases' for a PX4 that reports no version;
+    ArduPilot's GUID_OPTIONS = 8) and, as ArduPilot, GPS_GLOBAL_ORIGIN. Goes silent
     0.3 s after the mode switch (the flight then ends on lost telemetry); records the commands
     and the setpoints it received."""
 
@@ -50,7 +51,8 @@ class FakeAutopilot(threading.Thread):
                         "MPC_TILTMAX_AIR": (45.0, REAL32), "MPC_THR_MIN": (0.12, REAL32),
                         "MPC_THR_MAX": (1.0, REAL32), "MC_AIRMODE": (0.0, INT32),
                         "MC_ROLL_P": (6.5, REAL32), "MC_PITCH_P": (6.5, REAL32),
-                        "MC_YAW_P": (2.8, REAL32)})
+                        "MC_YAW_P": (2.8, REAL32), "COM_OF_LOSS_T": (1.0, REAL32),
+                        "COM_OBL_ACT": (0.0, INT32), "COM_OBL_RC_ACT": (0.0, INT32)})
 
     def run(self) -> None:
         mav = self.conn.mav

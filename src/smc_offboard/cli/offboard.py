@@ -10,7 +10,6 @@ import argparse
 import contextlib
 import json
 import os
-import re
 import signal
 import socket
 import subprocess
@@ -22,6 +21,7 @@ from typing import Any, NamedTuple, NoReturn
 
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.analysis.plots import run_figures
+from smc_offboard.cli.offboard_options import add_safety_options, url_problem
 from smc_offboard.cli.sim import package_version
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
@@ -71,10 +71,6 @@ interruption in or after the scored phase, metrics.json says "scenario_completed
 OUTPUT_FILES = ("metrics.json", "history.npz", "trajectory_3d.png", "errors.png",
                 "controls.png", "sliding.png", "error_rates.png")
 
-#: pymavlink connection strings that carry HOST:PORT.
-_NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):(?P<host>[^:]*):(?P<port>[^:]+)$")
-
-
 class _Parser(argparse.ArgumentParser):
     """Usage errors in one line (the usage is in --help), exit 2."""
 
@@ -110,6 +106,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_flight_options(p)
     _add_sitl_options(p)
     _add_link_options(p)
+    add_safety_options(p)
     return p
 
 
@@ -192,7 +189,8 @@ def _add_link_options(p: argparse.ArgumentParser) -> None:
                    help="ArduPilot without GUID_OPTIONS bit 3 (SET_ATTITUDE_TARGET thrust as "
                         "thrust): set it for the flight and restore it afterwards, also after "
                         "an abort (default: refuse to fly, naming the parameter)")
-    p.add_argument("--quiet", action="store_true", help="no live status line on stderr")
+    p.add_argument("--quiet", action="store_true",
+                   help="no live status line on stderr, nor the pre-flight checks that passed")
 
 
 def _sitl_plant_hz(params_dir: Path) -> float:
@@ -386,23 +384,7 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
     if args.out.exists() and not args.out.is_dir():
         return f"--out {args.out} is a file, not a directory"
     if args.connect is not None:
-        return _url_problem(args.connect)
-    return None
-
-
-def _url_problem(url: str) -> str | None:
-    """A --connect string pymavlink would misread (one line), or None."""
-    m = _NETWORK.match(url)
-    if m is not None:
-        if not m.group("port").isdigit() or not 0 <= int(m.group("port")) <= 65535:
-            return f"--connect {url}: the port must be a number within 0..65535"
-        return None
-    scheme = url.split(":", 1)[0]
-    drive = len(scheme) == 1 and url[1:3] in (":\\", ":/")  # a Windows path, C:\...
-    if ":" in url and scheme != "mcast" and not drive:
-        return (f"--connect {url}: not a connection string (udpin:HOST:PORT, "
-                f"udpout:HOST:PORT, tcp:HOST:PORT, tcpin:HOST:PORT or a serial device "
-                f"such as /dev/ttyACM0,921600)")
+        return url_problem(args.connect)
     return None
 
 
@@ -464,8 +446,11 @@ def _open_link(args: argparse.Namespace, plant_hz: float | None) -> tuple[
 
 
 def _open_out(args: argparse.Namespace) -> link.TlogWriter:
-    """--out made, a previous flight's outputs removed, flight.tlog opened; raises OSError."""
+    """--out made, a previous flight's outputs removed, flight.tlog opened (--check:
+    check.tlog, the rest kept); raises OSError."""
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.check:
+        return link.TlogWriter(args.out / "check.tlog")
     for name in OUTPUT_FILES:  # a previous flight's: not this one's
         (args.out / name).unlink(missing_ok=True)
     return link.TlogWriter(args.out / "flight.tlog")
@@ -478,7 +463,9 @@ def _flight_config(args: argparse.Namespace, scenario: params.Scenario) -> Fligh
                         lockstep=args.lockstep or (args.sitl and not args.realtime),
                         euler_rates=args.euler_rates, heartbeat_timeout_s=args.heartbeat_timeout,
                         telemetry_timeout_s=args.telemetry_timeout,
-                        ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options)
+                        ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options,
+                        vehicle_file=args.vehicle or str(args.params / "vehicle.yaml"),
+                        check_only=args.check, say_passed_checks=args.check or not args.quiet)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -573,6 +560,8 @@ def _results(args: argparse.Namespace, flight: OffboardFlight | None,
              scenario: params.Scenario, conditions: Conditions | None, code: int) -> int:
     """Write what the scored phase gave (also after an abort or an interruption: the metrics
     of a finished scored phase, or of the part flown, ``scenario_completed`` false)."""
+    if args.check:
+        return code
     if flight is None or flight.scored_steps() < 2:
         if code == EXIT_OK:
             print("smc-offboard: the scenario phase recorded no samples", file=sys.stderr)

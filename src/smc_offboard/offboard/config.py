@@ -54,6 +54,12 @@ class FlightConfig:
     #: first (:mod:`~smc_offboard.offboard.ardupilot_actions`), the climb given this long
     #: (autopilot time, from the command) to get there
     nav_takeoff_timeout_s: float = 30.0
+    #: the vehicle file flown, as the pre-flight checks name it
+    vehicle_file: str = "vehicle.yaml"
+    #: ``--check``: the pre-flight checks only, then stop (nothing armed)
+    check_only: bool = False
+    #: print the checks that passed too (those refused always are; all go into the log)
+    say_passed_checks: bool = True
 
 
 __all__ = ["EXIT_ABORTED", "EXIT_CONTROLLER", "EXIT_LINK", "EXIT_OK", "EXIT_USAGE",

@@ -37,6 +37,7 @@ from smc_offboard.offboard.flight_record import FlightRecord, FlightResult, link
 from smc_offboard.offboard.outputs import NEUTRAL_POSITION
 from smc_offboard.offboard.parameter_setup import ParameterSetup
 from smc_offboard.offboard.port import MavlinkPort
+from smc_offboard.offboard.preflight import PreflightChecks
 from smc_offboard.offboard.session import Session
 from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 
@@ -72,6 +73,7 @@ class OffboardFlight:
         self.control = ControlLoop(cfg, self.session, vehicle, gains, position_loop)
         self.actions = AutopilotActions(cfg, self.session)
         self.parameters = ParameterSetup(cfg, self.session, self.control, vehicle)
+        self.checks = PreflightChecks(cfg, self.session, vehicle)
         self.phase = "connect"
         self.phase_t0 = 0.0
         self.started: float | None = None
@@ -87,7 +89,9 @@ class OffboardFlight:
         self.started = self.clock()
         self.session.wait_heartbeat()
         self.session.choose_output()
+        self.checks.read_parameters()
         self.parameters.calibrate()
+        self.checks.check_parameters()
         self.session.request_streams()
         self.last_setpoint = self.control.neutral_message()
         self.phase = "prestream"
@@ -239,8 +243,11 @@ class OffboardFlight:
         if self.phase == "prestream":
             if self.control.hold_ref is None:
                 self.phase_t0 = s.t_s
-            if s.t_s - self.phase_t0 >= self.cfg.prestream_s and not busy():
-                self._enter(self.actions.next_phase(), s)
+            now = self.clock()
+            self.checks.start_link_window(now, s.t_s)
+            if (s.t_s - self.phase_t0 >= self.cfg.prestream_s and not busy()
+                    and self.checks.link_checked(now, s.t_s)):
+                self._checked_or_armed(s)
         elif self.phase == "arm":
             if self.session.armed:
                 self._enter(self.actions.next_phase(), s)
@@ -264,6 +271,14 @@ class OffboardFlight:
             x, y, z = self.control.anchor
             self.record.log_text(f"SMC: take-off point (local ENU) {x:.3f} {y:.3f} {z:.3f} m")
         return s
+
+    def _checked_or_armed(self, s: VehicleState) -> None:
+        """After the checks: done with ``--check``, else on to arming."""
+        if self.cfg.check_only:
+            self.phase = "done"
+            self.record.say("pre-flight checks passed; nothing armed (--check)")
+        else:
+            self._enter(self.actions.next_phase(), s)
 
     def _landing(self, s: VehicleState) -> None:
         """Done once disarmed (or at once with --no-land); after ``land_timeout_s`` a normal

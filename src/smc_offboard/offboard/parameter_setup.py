@@ -57,8 +57,10 @@ class ParameterSetup:
         if ses.output not in ("rates", "attitude") or ses.target is None:
             return
         names = params_for(ses.autopilot)
-        params = ses.params = ParamClient(ses.port.send, ses.clock, ses.target,
-                                          bytewise=ses.autopilot == fm.MAV_AUTOPILOT_PX4)
+        if ses.params is None:  # (the pre-flight checks read them with theirs)
+            ses.params = ParamClient(ses.port.send, ses.clock, ses.target,
+                                     bytewise=ses.autopilot == fm.MAV_AUTOPILOT_PX4)
+        params = ses.params
         params.read(names)
         ses.exchange(lambda: not params.busy(), BUDGET_S)
         self.params_read = {n: params.values[n] for n in names if n in params.values}

@@ -46,8 +46,9 @@ class ParamClient:
         self._sets: dict[str, _Wanted] = {}
 
     def read(self, names: Iterable[str]) -> None:
+        """Ask for ``names`` not yet known (a name found missing is not asked again)."""
         for n in names:
-            if n not in self.values:
+            if n not in self.values and n not in self.missing:
                 self._reads[n] = _Wanted()
 
     def set(self, name: str, value: float, param_type: int | None = None) -> None:

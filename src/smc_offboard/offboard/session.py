@@ -22,6 +22,7 @@ from smc_offboard.offboard.flight_record import FlightRecord
 from smc_offboard.offboard.parameters import ParamClient
 from smc_offboard.offboard.port import MavlinkPort
 from smc_offboard.offboard.telemetry import TelemetryTracker, TruthTracker
+from smc_offboard.offboard.timesync import TimesyncProbe
 from smc_offboard.wire import flight_modes as fm
 from smc_offboard.wire import link
 
@@ -52,6 +53,8 @@ class Session:
         self.tracker = TelemetryTracker(max(cfg.telemetry_timeout_s, LOCKSTEP_TELEMETRY_TIMEOUT_S)
                                         if cfg.lockstep else cfg.telemetry_timeout_s)
         self.truth = TruthTracker()
+        #: The round trip, measured by the pre-flight checks.
+        self.timesync = TimesyncProbe(port, clock)
         #: The parameter client, once the calibration reads parameters.
         self.params: ParamClient | None = None
         #: The output path (None until chosen, when cfg.output is None) and why.
@@ -178,6 +181,7 @@ class Session:
             self.on_message(msg)
         now = self.clock()
         self.commands.poll()
+        self.timesync.poll(now)
         return now
 
     def check_link(self, now: float) -> None:
@@ -261,6 +265,8 @@ class Session:
                 self.params.on_param_value(msg)
         elif mtype == "STATUSTEXT":
             self.last_statustext = link.statustext_str(msg)
+        elif mtype == "TIMESYNC":
+            self.timesync.on_message(msg)
         elif mtype == "HEARTBEAT":
             self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
             self.custom_mode = msg.custom_mode
