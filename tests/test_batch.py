@@ -234,7 +234,7 @@ def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
     assert batchable(setup("s2", "sosmc_hw", 0.2))
     hw = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("px4-ekf"))
     windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
-    field = setup("s2", "px4_cascade", 0.2, conditions=load_conditions("field"))
+    field = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("field"))
     assert not batchable(hw) and not batchable(windy)
     assert not batchable(setup("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc")))
     assert not batchable(setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc")))

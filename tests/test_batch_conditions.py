@@ -14,7 +14,14 @@ from test_batch import setup as sample
 from smc_offboard.batch import SimSetup, batchable, run_batch, run_scalar
 from smc_offboard.batch.estimate import BLOCK, lag_steps
 from smc_offboard.batch.group import Group
-from smc_offboard.conditions import Conditions, EstimateModel, load_conditions, stream
+from smc_offboard.batch.link import LinkArrays
+from smc_offboard.conditions import (
+    Conditions,
+    DelayLine,
+    EstimateModel,
+    load_conditions,
+    stream,
+)
 from smc_offboard.conditions.schema import EstimateConditions, LinkConditions
 from smc_offboard.core import params
 from smc_offboard.core.types import VehicleState
@@ -164,9 +171,59 @@ def test_the_world_is_the_scalar_simulators_bit_for_bit() -> None:
     assert run_batch(setups, threads=2) == out
 
 
-def test_links_stay_scalar() -> None:
+def test_offboard_links_stay_scalar() -> None:
     for name in ("px4-ekf", "field", "windy", "px4-sih"):
         assert not batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
+        assert not batchable(sample("s2", "sosmc", 0.2, conditions=load_conditions(name)))
+        assert batchable(sample("s2", "px4_cascade", 0.2, conditions=load_conditions(name)))
     assert batchable(sample("s2", "px4_cascade", 0.2, conditions=FIELD))
     assert batchable(sample("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc_hw"),
                            conditions=estimate_only("px4-sih")))
+
+
+LINKED = ("field", "windy", "px4-ekf", "px4-sih", "ardupilot-sitl", "ideal")
+
+
+def test_link_arrays_are_the_scalar_delay_lines() -> None:
+    """Each sample's link (latency, jitter, loss; its stream given or the file's) delivers
+    the scalar DelayLine's messages on the same rows, and counts the same sent and lost."""
+    setups = [sample("s1", "sosmc_hw", 0.3, conditions=load_conditions(n),
+                     seed=None if i % 2 else 7 + i) for i, n in enumerate(LINKED * 2)]
+    h, pick = 0.001, np.random.default_rng(0)
+    for source in ("telemetry", "setpoints"):
+        links = LinkArrays(setups, source, 2, h)
+        lines = [getattr(DelayLine, source)(s.conditions.link, stream(
+            s.conditions.seed if s.seed is None else s.seed, source)) for s in setups]
+        for k in range(3000):
+            t = k * h
+            j = np.flatnonzero(pick.random(len(setups)) < 0.5)
+            links.send(j, t, np.array([np.full(len(j), t), j.astype(float)]))
+            for i in j.tolist():
+                lines[i].send(t, (t, float(i)))
+            took, got = links.receive(t)
+            for i, line in enumerate(lines):
+                m = line.receive(t)
+                assert (m is not None) == took[i], (source, k, i)
+                assert m is None or m == (got[0, i], got[1, i]), (source, k, i)
+        assert links.sent.tolist() == [line.sent for line in lines]
+        assert links.lost.tolist() == [line.lost for line in lines]
+        assert links.lost.any()
+
+
+def test_the_cascade_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
+    """px4_cascade (onboard) under every condition file, links included: the reference held
+    as received over the setpoint link (delayed, jittered, lost), on the estimate and in the
+    world; each row's state is its history's, the outcomes run_scalar's."""
+    setups = [sample("s1", "px4_cascade", 0.5, actuator=a, decimation=d,
+                     conditions=load_conditions(n), seed=None if i % 3 else 40 + i)
+              for i, (n, (a, d)) in enumerate((n, k) for n in LINKED
+                                              for k in (("motors", 2), ("ideal", 1)))]
+    assert all(batchable(s) for s in setups)
+    states, out = rows_of(setups), run_batch(setups)
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
+    instant = dc.replace(setups[4], conditions=dc.replace(setups[4].conditions,
+                                                          link=LinkConditions()))
+    assert not np.array_equal(history(instant)["x"], history(setups[4])["x"])  # it matters
+    assert run_batch(setups, threads=2) == out

@@ -28,6 +28,14 @@ _quat_conj: Any = frames.quat_conj
 _quat_rotate: Any = frames.quat_rotate
 
 
+def _finite_or(v: Any, default: Any) -> Any:
+    """``v`` where it is finite, else ``default`` (the reference may be floats or, held per
+    sample, arrays)."""
+    if np.isfinite(v).all():
+        return v
+    return np.where(np.isfinite(v), v, default)
+
+
 def _clip(v: Arr, lim: Any) -> Arr:
     return np.where(v < -lim, -lim, np.where(v > lim, lim, v))
 
@@ -131,7 +139,7 @@ class Cascade:
         """PX4Cascade.update: ((T, tau), phi_sp, theta_sp)."""
         phi, th, psi = x[9], x[10], x[11]
         q = quat_from_euler(phi, th, psi, np.sin, np.cos)
-        yaw_sp = r.yaw_rad if math.isfinite(r.yaw_rad) else psi
+        yaw_sp = _finite_or(r.yaw_rad, psi)
         q_sp, thrust = self._position((x[0], x[1], x[2]), tuple(vel), q, r, yaw_sp, dt)
         rates_sp = self._attitude(q, q_sp)
         torque = self._rates((x[6], x[7], x[8]), rates_sp, dt)
@@ -147,9 +155,10 @@ class Cascade:
                   yaw_sp: Any, dt: float) -> tuple[tuple[Arr, ...], Arr]:
         vs: list[Any] = [0.0, 0.0, 0.0]
         for k in range(3):
-            ff = r.vel_enu_m_s[k] if math.isfinite(r.vel_enu_m_s[k]) else 0.0
-            vs[k] = (self.kp[k] * (r.pos_enu_m[k] - pos[k]) + ff
-                     if math.isfinite(r.pos_enu_m[k]) else np.full_like(pos[k], ff))
+            ff = _finite_or(r.vel_enu_m_s[k], 0.0)
+            rp = r.pos_enu_m[k]
+            vs[k] = (self.kp[k] * (rp - pos[k]) + ff if np.isfinite(rp).all() else
+                     np.where(np.isfinite(rp), self.kp[k] * (rp - pos[k]) + ff, ff))
         nxy = np.hypot(vs[0], vs[1])
         fast = nxy > self.xy_vel_max
         if fast.any():
@@ -162,7 +171,7 @@ class Cascade:
         for k in range(3):
             e = vs[k] - vel[k]
             self._pos_i[k] = _clip(self._pos_i[k] + ki[k] * e * dt, self.acc_int_lim)
-            ff = r.acc_enu_m_s2[k] if math.isfinite(r.acc_enu_m_s2[k]) else 0.0
+            ff = _finite_or(r.acc_enu_m_s2[k], 0.0)
             self._vel_dot[k] = self._vel_dot[k] + self.a_lp * (
                 (vel[k] - prev[k]) / dt - self._vel_dot[k])
             acc.append(kv[k] * e + self._pos_i[k] - kd[k] * self._vel_dot[k] + ff)

@@ -3,31 +3,68 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
 
 from smc_offboard.batch.arrays import Arr
 from smc_offboard.batch.cascade import Cascade
 from smc_offboard.batch.control_class import ControlClass
+from smc_offboard.batch.link import LinkArrays
 from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.core.params import VehicleParams
+from smc_offboard.core.types import Reference
+
+
+def _flat(r: Reference) -> list[Any]:
+    """The reference's 12 numbers (position, velocity, acceleration, yaw and its rates)."""
+    return [*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
+            r.yaw_acc_rad_s2]
+
+
+def _reference(v: Arr) -> Reference:
+    """The inverse of :func:`_flat` on (12, N): a Reference of arrays."""
+    return Reference((v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]),  # type: ignore[arg-type]
+                     v[9], v[10], v[11])  # type: ignore[arg-type]
 
 
 class CascadeClass(ControlClass):
     """``px4_cascade`` for a control class (:mod:`smc_offboard.batch.cascade`): onboard, on what
-    it sees (the truth or the estimate) at the control rate, the reference as received
-    (instant)."""
+    it sees (the truth or the estimate) at the control rate (one rate per class), on the
+    reference as received over the setpoint link (``sim.loop``'s ``_control_onboard``: sent
+    and received on each control step, the last one held)."""
 
     def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         self.law = Cascade(setups, [s.vehicle for s in setups], self.period)
+        self.ref_link = LinkArrays.of(setups, "setpoints", 12, self.h)
+        self.held = np.zeros((12, len(setups)))
 
     def reset(self) -> None:
         super().reset()
         self.law.reset(self.n_samples)
+        if self.ref_link is not None:
+            self.ref_link.reset()
+            self.held = np.repeat(np.array(_flat(self.traj(0.0)), dtype=float)[:, None],
+                                  self.n_samples, axis=1)
+
+    def _received(self, t: float, r: Reference) -> Reference:
+        """The reference each sample holds after the row's one is sent at t."""
+        link = self.ref_link
+        assert link is not None
+        everyone = np.arange(self.n_samples)
+        link.send(everyone, t, np.repeat(np.array(_flat(r), dtype=float)[:, None],
+                                         self.n_samples, axis=1))
+        took, msg = link.receive(t)
+        self.held = np.where(took, msg, self.held)
+        return _reference(self.held)
 
     def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
         r = self.ref if self.ref is not None else self.traj(t)
+        if self.ref_link is not None:
+            r = self._received(t, r)
         cmd, self.phi_ref, self.theta_ref = self.law.update(seen.plant_like(), list(seen.vel), r,
                                                             self.period)
         return cmd

@@ -31,8 +31,10 @@ Batchable (:func:`batchable`): ``sosmc``, ``fosmc``, ``sosmc_hga``, ``sosmc_hw``
 change the plant (mass, inertia, thrust / drag coefficient errors, motor lag) and the estimate
 (noise, bias walks, offsets, lag: :mod:`smc_offboard.batch.estimate`, each sample's random
 stream the scalar one's) and the world (wind and Dryden gusts through rotor and airframe drag,
-centre of gravity, battery: :mod:`smc_offboard.batch.world`). Links that are not instant
-(latency, jitter, loss) run through :func:`run_scalar`.
+centre of gravity, battery: :mod:`smc_offboard.batch.world`); for ``px4_cascade`` (onboard)
+every link too: the reference it receives over the setpoint link (latency, jitter, loss:
+:mod:`smc_offboard.batch.link`, each sample's stream the scalar one's) and holds. The offboard
+laws under links that are not instant run through :func:`run_scalar`.
 """
 
 from __future__ import annotations
@@ -67,11 +69,12 @@ def batchable(setup: SimSetup) -> bool:
     s = setup
     if not (s.controller in (*PAPER_CONTROLLERS, "px4_cascade", "sosmc_hw")
             and s.actuator in ("ideal", "motors") and s.euler_rates in EULER_RATE_SOURCES
-            and isinstance(s.decimation, int) and s.decimation >= 1
-            and _vectorised(s.conditions)):
+            and isinstance(s.decimation, int) and s.decimation >= 1):
         return False
-    if s.controller == "px4_cascade":
+    if s.controller == "px4_cascade":  # onboard: the reference over the link, held
         return isinstance(s.gains, PX4CascadeGains)
+    if not _vectorised(s.conditions):
+        return False
     if s.controller == "sosmc_hw":
         return isinstance(s.gains, SOSMCHWGains)
     if s.controller == "sosmc_hga" and not isinstance(s.gains, SOSMCHGAGains):

@@ -1,0 +1,111 @@
+"""The message links of :class:`smc_offboard.conditions.DelayLine` for the samples of a control
+class on arrays: latency + U(0, jitter), loss with a probability, delivery of the newest
+message (by send time) that has arrived and is newer than the last one taken.
+
+Each sample's link draws from its own ``stream(seed, source)`` exactly as the scalar line
+does: nothing but ``random()``, one per message when it can be lost, one more per message kept
+when it jitters. A Generator's ``random(B)`` gives the numbers of B successive ``random()``
+calls, so each sample's uniforms are drawn in blocks of B and read one at a time. An instant
+link is a line without delay, loss or draws (what the scalar one's ready message gives).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from smc_offboard.batch.arrays import Arr
+from smc_offboard.batch.setup import SimSetup
+from smc_offboard.conditions import stream
+
+#: Uniforms drawn per sample at a time.
+BLOCK = 256
+
+
+def _line(s: SimSetup, source: str) -> tuple[float, float, float]:
+    """(latency, jitter, loss) of ``s``'s ``source`` link (0, 0, 0 when instant)."""
+    c = s.conditions.link
+    lat, jit = ((c.telemetry_latency_s, c.telemetry_jitter_s) if source == "telemetry"
+                else (c.setpoint_latency_s, c.setpoint_jitter_s))
+    return lat, jit, c.loss_fraction
+
+
+class LinkArrays:
+    """One link direction (``source``: ``telemetry`` or ``setpoints``) of N samples carrying
+    messages of ``size`` numbers: :meth:`send` from some samples at t, :meth:`receive` at t."""
+
+    def __init__(self, setups: Sequence[SimSetup], source: str, size: int, h: float) -> None:
+        lines = [_line(s, source) for s in setups]
+        self.latency = np.array([a[0] for a in lines], dtype=float)
+        self.jitter = np.array([a[1] for a in lines], dtype=float)
+        self.loss = np.array([a[2] for a in lines], dtype=float)
+        self.seeds = [s.conditions.seed if s.seed is None else s.seed for s in setups]
+        self.source, self.size, self.n_samples = source, size, len(setups)
+        longest = float((self.latency + self.jitter).max())
+        self.slots = int(math.ceil(longest / h)) + 2  # messages in flight at most (one a row)
+        self.reset()
+
+    @staticmethod
+    def of(setups: Sequence[SimSetup], source: str, size: int, h: float) -> LinkArrays | None:
+        """The class's link, or None when every sample's is instant."""
+        if all(_line(s, source) == (0.0, 0.0, 0.0) for s in setups):
+            return None
+        return LinkArrays(setups, source, size, h)
+
+    def reset(self) -> None:
+        N, Q = self.n_samples, self.slots
+        self.rngs = [stream(seed, self.source) for seed in self.seeds]
+        self.buf = np.empty((N, BLOCK))
+        self.cur = np.full(N, BLOCK)
+        self.arrival = np.full((Q, N), math.inf)  # inf: no message in the slot
+        self.sent_t = np.full((Q, N), -math.inf)
+        self.payload = np.zeros((Q, self.size, N))
+        self.slot = np.zeros(N, dtype=int)
+        self.last_sent = np.full(N, -math.inf)
+        self.sent = np.zeros(N, dtype=int)
+        self.lost = np.zeros(N, dtype=int)
+
+    def _uniforms(self, j: Arr) -> Arr:
+        """The next random() of each sample at ``j``."""
+        cur = self.cur
+        for i in j[cur[j] >= BLOCK].tolist():
+            self.buf[i] = self.rngs[i].random(BLOCK)
+            cur[i] = 0
+        out = self.buf[j, cur[j]]
+        cur[j] += 1
+        return out
+
+    def send(self, j: Arr, t: float, msg: Arr) -> None:
+        """DelayLine.send(t, msg) of the samples at ``j`` (``msg``: (size, len(j)))."""
+        self.sent[j] += 1
+        keep = np.ones(len(j), dtype=bool)
+        may_lose = self.loss[j] > 0.0
+        if may_lose.any():
+            lossy = j[may_lose]
+            keep[may_lose] = ~(self._uniforms(lossy) < self.loss[lossy])
+            self.lost[j[~keep]] += 1
+        j, msg = j[keep], msg[:, keep]
+        delay = self.latency[j]
+        shaky = self.jitter[j] > 0.0
+        if shaky.any():
+            js = j[shaky]
+            delay[shaky] = delay[shaky] + self.jitter[js] * self._uniforms(js)
+        q = self.slot[j]
+        self.arrival[q, j] = t + delay
+        self.sent_t[q, j] = t
+        self.payload[q, :, j] = msg.T
+        self.slot[j] = (q + 1) % self.slots
+
+    def receive(self, t: float) -> tuple[Arr, Arr]:
+        """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
+        taken (size, N); garbage where none was)."""
+        arrived = self.arrival <= t + 1e-12
+        fresh = arrived & (self.sent_t > self.last_sent)
+        self.arrival[arrived] = math.inf
+        best = np.argmax(np.where(fresh, self.sent_t, -math.inf), axis=0)
+        cols = np.arange(self.n_samples)
+        took = fresh[best, cols]
+        self.last_sent = np.where(took, self.sent_t[best, cols], self.last_sent)
+        return took, self.payload[best, :, cols].T
