@@ -232,7 +232,7 @@ def test_leaving_the_bound_stops_the_sample_there() -> None:
 
 def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
     assert batchable(setup("s2", "sosmc_hw", 0.2))
-    hw = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("px4-ekf"))
+    hw = setup("s2", "fosmc", 0.2, conditions=load_conditions("px4-ekf"))
     windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
     field = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("field"))
     assert not batchable(hw) and not batchable(windy)
@@ -240,12 +240,13 @@ def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
     assert not batchable(setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc")))
     assert batchable(setup("s2", "sosmc", 0.2, conditions=dc.replace(
         IDEAL, motors=dc.replace(IDEAL.motors, time_constant_s=0.03, thrust_coeff_error=0.1))))
-    assert not batchable(field)
+    assert batchable(field)  # offboard over the links (tests/test_batch_conditions.py)
     ok = setup("s2", "sosmc", 0.2)
-    out = run_batch([hw, ok, windy])
+    out = run_batch([hw, ok, windy, field])
     assert_same(out[0], run_scalar(hw))
     assert_same(out[1], run_scalar(ok))
     assert_same(out[2], run_scalar(windy))
+    assert_same(out[3], run_scalar(field))
 
 
 # -------------------------------------------------------------------------- sosmc_hw on arrays

@@ -15,6 +15,7 @@ from smc_offboard.batch import SimSetup, batchable, run_batch, run_scalar
 from smc_offboard.batch.estimate import BLOCK, lag_steps
 from smc_offboard.batch.group import Group
 from smc_offboard.batch.link import LinkArrays
+from smc_offboard.batch.offboard_link import OffboardLinks
 from smc_offboard.conditions import (
     Conditions,
     DelayLine,
@@ -173,7 +174,7 @@ def test_the_world_is_the_scalar_simulators_bit_for_bit() -> None:
 
 def test_offboard_links_stay_scalar() -> None:
     for name in ("px4-ekf", "field", "windy", "px4-sih"):
-        assert not batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
+        assert batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
         assert not batchable(sample("s2", "sosmc", 0.2, conditions=load_conditions(name)))
         assert batchable(sample("s2", "px4_cascade", 0.2, conditions=load_conditions(name)))
     assert batchable(sample("s2", "px4_cascade", 0.2, conditions=FIELD))
@@ -227,3 +228,39 @@ def test_the_cascade_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
                                                           link=LinkConditions()))
     assert not np.array_equal(history(instant)["x"], history(setups[4])["x"])  # it matters
     assert run_batch(setups, threads=2) == out
+
+
+def test_sosmc_hw_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
+    """sosmc_hw (offboard) under every condition file, links included: the estimate sent on
+    each control step, the law stepped on each message that arrives (at its send time, over
+    the periods since the last one: 1 to several under jitter and loss), its command over the
+    setpoint link held by the actuator; mixed rates and actuators, a sample that diverges;
+    each row's state is its history's, the outcomes run_scalar's."""
+    absurd = dc.replace(VEHICLE, rotor_inertia_kg_m2=1.0)
+    kinds = (("motors", 4, "measured"), ("ideal", 1, "rebuilt"), ("motors", 5, "differentiated"))
+    setups = [sample("s3", "sosmc_hw", 1.0, actuator=a, decimation=d, euler_rates=r,
+                     conditions=load_conditions(n), seed=None if i % 3 else 40 + i,
+                     vehicle=absurd if i % 7 == 3 else VEHICLE)
+              for i, (n, (a, d, r)) in enumerate((n, k) for n in LINKED for k in kinds)]
+    assert all(batchable(s) for s in setups)
+    states, out = rows_of(setups), run_batch(setups)
+    assert sum(not o.bounded for o in out) >= 1
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
+    instant = dc.replace(setups[0], conditions=dc.replace(setups[0].conditions,
+                                                          link=LinkConditions()))
+    assert not np.array_equal(history(instant)["x"], history(setups[0])["x"])  # it matters
+    assert run_batch(setups, threads=2) == out
+
+
+def test_offboard_steps_are_the_scalar_loops() -> None:
+    """Control periods since the last message: max(1, round(dt / period)), 1 at the first."""
+    setups = [sample("s1", "sosmc_hw", 0.3, conditions=load_conditions("field"))] * 3
+    period = np.full(3, 0.004)
+    links = OffboardLinks(setups, 0.001, 12, period, np.zeros((4, 3)))
+    recv = np.arange(3)
+    assert links.steps(recv, np.array([0.0, 0.001, 0.002])).tolist() == [1, 1, 1]
+    got = links.steps(recv, np.array([0.004, 0.011, 0.020]))
+    assert got.tolist() == [max(1, round((a - b) / 0.004)) for a, b in
+                            ((0.004, 0.0), (0.011, 0.001), (0.020, 0.002))]

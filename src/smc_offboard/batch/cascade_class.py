@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 
@@ -11,22 +10,11 @@ from smc_offboard.batch.arrays import Arr
 from smc_offboard.batch.cascade import Cascade
 from smc_offboard.batch.control_class import ControlClass
 from smc_offboard.batch.link import LinkArrays
+from smc_offboard.batch.offboard_link import flat_reference, reference_of
 from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.core.params import VehicleParams
 from smc_offboard.core.types import Reference
-
-
-def _flat(r: Reference) -> list[Any]:
-    """The reference's 12 numbers (position, velocity, acceleration, yaw and its rates)."""
-    return [*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
-            r.yaw_acc_rad_s2]
-
-
-def _reference(v: Arr) -> Reference:
-    """The inverse of :func:`_flat` on (12, N): a Reference of arrays."""
-    return Reference((v[0], v[1], v[2]), (v[3], v[4], v[5]), (v[6], v[7], v[8]),  # type: ignore[arg-type]
-                     v[9], v[10], v[11])  # type: ignore[arg-type]
 
 
 class CascadeClass(ControlClass):
@@ -47,19 +35,19 @@ class CascadeClass(ControlClass):
         self.law.reset(self.n_samples)
         if self.ref_link is not None:
             self.ref_link.reset()
-            self.held = np.repeat(np.array(_flat(self.traj(0.0)), dtype=float)[:, None],
-                                  self.n_samples, axis=1)
+            start = np.array(flat_reference(self.traj(0.0)), dtype=float)
+            self.held = np.repeat(start[:, None], self.n_samples, axis=1)
 
     def _received(self, t: float, r: Reference) -> Reference:
         """The reference each sample holds after the row's one is sent at t."""
         link = self.ref_link
         assert link is not None
         everyone = np.arange(self.n_samples)
-        link.send(everyone, t, np.repeat(np.array(_flat(r), dtype=float)[:, None],
+        link.send(everyone, t, np.repeat(np.array(flat_reference(r), dtype=float)[:, None],
                                          self.n_samples, axis=1))
         took, msg = link.receive(t)
         self.held = np.where(took, msg, self.held)
-        return _reference(self.held)
+        return reference_of(self.held)
 
     def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
         r = self.ref if self.ref is not None else self.traj(t)

@@ -14,6 +14,7 @@ from smc_offboard.batch import arrays
 from smc_offboard.batch.arrays import Arr, VehicleArrays
 from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.estimate import EstimateArrays
+from smc_offboard.batch.offboard_link import OffboardLinks
 from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.core.params import VehicleParams
@@ -43,12 +44,14 @@ class ControlClass:
         sc = s0.scenario
         self.idx = idx  # the samples' places in the group (None: all of them)
         self.sensor: EstimateArrays | None = None  # the estimate (set by the group)
+        self.links: OffboardLinks | None = None  # an offboard law's links (set by the group)
         self.n_samples = len(setups)
         self.h = sc.ts_s
         self.setups, self.models, self.plants = list(setups), list(models), list(plants)
         self.decs = np.array([s.decimation for s in setups])
         self._rates = sorted(set(self.decs.tolist()))
         self._subsets: dict[tuple[int, ...], tuple[Arr, ControlClass]] = {}
+        self._due_pos: dict[tuple[int, ...], Arr] = {}
         self.period = self.h * s0.decimation  # the cascade's (one rate per class)
         self.euler_rates = s0.euler_rates
         self.motors = s0.actuator == "motors"
@@ -73,6 +76,19 @@ class ControlClass:
         self._omega = [self.hover_omega.copy() for _ in range(4)]
         if self.sensor is not None:
             self.sensor.reset()
+        if self.links is not None:
+            self.links.reset()
+
+    def due_positions(self, k: int) -> Arr | None:
+        """The positions in the class of the samples whose control step is row k (None: all of
+        them; empty: none)."""
+        rates = tuple(d for d in self._rates if k % d == 0)
+        if len(rates) == len(self._rates):
+            return None
+        hit = self._due_pos.get(rates)
+        if hit is None:
+            hit = self._due_pos[rates] = np.flatnonzero(np.isin(self.decs, rates))
+        return hit
 
     def due(self, k: int) -> tuple[Arr | None, ControlClass] | None:
         """(positions in the class, or None for all; the class that controls them) of the
@@ -115,6 +131,12 @@ class ControlClass:
         return False
 
     def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+        raise NotImplementedError
+
+    def receivers(self, pos: Arr, steps: Arr) -> ControlClass:
+        """The class for the samples at ``pos`` with their control state, each at ``steps``
+        control periods (an offboard law under links: :mod:`smc_offboard.batch.offboard_link`;
+        put back with :meth:`store_state`)."""
         raise NotImplementedError
 
     # ---------------------------------------------------------------------------- actuators

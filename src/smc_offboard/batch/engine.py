@@ -33,8 +33,11 @@ change the plant (mass, inertia, thrust / drag coefficient errors, motor lag) an
 stream the scalar one's) and the world (wind and Dryden gusts through rotor and airframe drag,
 centre of gravity, battery: :mod:`smc_offboard.batch.world`); for ``px4_cascade`` (onboard)
 every link too: the reference it receives over the setpoint link (latency, jitter, loss:
-:mod:`smc_offboard.batch.link`, each sample's stream the scalar one's) and holds. The offboard
-laws under links that are not instant run through :func:`run_scalar`.
+:mod:`smc_offboard.batch.link`, each sample's stream the scalar one's) and holds; for
+``sosmc_hw`` (offboard) every link: its estimate over the telemetry link, stepped on each
+message at its send time over the periods since the last, its command over the setpoint link
+held by the actuator (:mod:`smc_offboard.batch.offboard_link`). The paper's laws under links
+that are not instant run through :func:`run_scalar`.
 """
 
 from __future__ import annotations
@@ -73,10 +76,10 @@ def batchable(setup: SimSetup) -> bool:
         return False
     if s.controller == "px4_cascade":  # onboard: the reference over the link, held
         return isinstance(s.gains, PX4CascadeGains)
+    if s.controller == "sosmc_hw":  # offboard: estimate and command over the links
+        return isinstance(s.gains, SOSMCHWGains)
     if not _vectorised(s.conditions):
         return False
-    if s.controller == "sosmc_hw":
-        return isinstance(s.gains, SOSMCHWGains)
     if s.controller == "sosmc_hga" and not isinstance(s.gains, SOSMCHGAGains):
         return False  # make_sliding builds plain SOSMC from such gains: rare, left to the scalar
     return sliding_law(s) is not None

@@ -17,6 +17,7 @@ from smc_offboard.batch.control_class import ControlClass
 from smc_offboard.batch.disturbance import DisturbanceArrays
 from smc_offboard.batch.estimate import EstimateArrays
 from smc_offboard.batch.hardware_class import HardwareClass
+from smc_offboard.batch.offboard_link import OffboardLinks, reference_at
 from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, unbounded
 from smc_offboard.batch.sliding_class import SlidingClass
@@ -81,7 +82,12 @@ class Group:
             kind = _CLASSES.get(setups[idx[0]].controller, SlidingClass)
             loop = kind([setups[i] for i in idx], None if len(classes) == 1 else np.array(idx),
                          [models[i] for i in idx], [plants[i] for i in idx])
-            loop.sensor = EstimateArrays.of([setups[i] for i in idx], self.h, self.n)
+            mine = [setups[i] for i in idx]
+            loop.sensor = EstimateArrays.of(mine, self.h, self.n)
+            if isinstance(loop, HardwareClass):  # offboard: its estimate and command over links
+                v = loop.vehicle
+                hover = np.array([v.mass_kg * v.gravity_m_s2, *np.zeros((3, len(idx)))])
+                loop.links = OffboardLinks.of(mine, self.h, 12, loop.dt, hover)
             self.loops.append(loop)
 
     def run(self, on_row: RowHook | None = None) -> list[Outcome]:
@@ -96,7 +102,7 @@ class _Flight:
     (each sample at its rate), the plant input scattered from them, the tracking errors'
     integrals and maxima and each sample's end; ended samples are dropped from every array once
     they are an eighth of them (the cascade's law keeps its state elsewhere: its groups fly
-    ended samples on instead)."""
+    ended samples on instead, and so do those of offboard laws under links)."""
 
     def __init__(self, group: Group, on_row: RowHook | None) -> None:
         N = group.n_samples
@@ -106,8 +112,8 @@ class _Flight:
         self.x = [a.copy() for a in group.x0]
         for lp in self.loops:
             lp.reset()
-        self.compact = on_row is None and not any(isinstance(lp, CascadeClass)
-                                                  for lp in self.loops)
+        self.compact = on_row is None and not any(
+            isinstance(lp, CascadeClass) or lp.links is not None for lp in self.loops)
         self.orig = np.arange(N)  # each array place's sample
         self.dead_all = np.full(N, -1)
         self.acc_all, self.peak_all = np.zeros((len(AXES), N)), np.zeros((len(AXES), N))
@@ -191,6 +197,9 @@ class _Flight:
         whole class's when its motors lag) goes into the group's."""
         if lp.sensor is not None and lp.sensor.lagged:  # EstimateModel.push
             lp.sensor.push(k, self._truth(lp, lp.idx, t))
+        if lp.links is not None:
+            self._control_linked(lp, k, t)
+            return
         due = lp.due(k)
         if due is not None:
             pos, ctl = due
@@ -215,25 +224,14 @@ class _Flight:
                  ref: Any) -> tuple[tuple[Arr, Arr, Arr, Arr], Arr | None]:
         """The command of the samples at ``pos`` of ``lp`` (None: all) by ``ctl``, and their
         places in the group (None: all); a non-finite one ends its sample."""
-        dead = self.dead
         if pos is None:
             sel = lp.idx
         else:
             sel = pos if lp.idx is None else lp.idx[pos]
             ctl.load_state(lp, pos)
         ctl.ref = ref
-        sensor = lp.sensor
-        if sensor is not None and sensor.lagged:
-            seen = sensor.estimate(k, t, pos, None)
-        else:
-            seen = self._truth(lp, sel, t)
-            if sensor is not None:
-                seen = sensor.estimate(k, t, pos, seen)
-        cmd = ctl.control(t, seen)
-        bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
-        if bad_cmd.any():
-            where = np.flatnonzero(bad_cmd) if sel is None else sel[bad_cmd]
-            dead[where[dead[where] < 0]] = k
+        cmd = ctl.control(t, self._seen(lp, pos, sel, k, t))
+        self._check(cmd, sel, k)
         if sel is None:  # copies: the filter's state must not be written
             np.copyto(self.phi_ref, ctl.phi_ref)
             np.copyto(self.theta_ref, ctl.theta_ref)
@@ -242,6 +240,59 @@ class _Flight:
         if pos is not None:
             ctl.store_state(lp, pos)
         return cmd, sel
+
+    def _seen(self, lp: ControlClass, pos: Arr | None, sel: Arr | None, k: int,
+              t: float) -> Seen:
+        """What the samples at ``pos`` of ``lp`` (None: all; ``sel`` in the group) see at row
+        k: the truth, or its estimate."""
+        sensor = lp.sensor
+        if sensor is not None and sensor.lagged:
+            return sensor.estimate(k, t, pos, None)
+        seen = self._truth(lp, sel, t)
+        return seen if sensor is None else sensor.estimate(k, t, pos, seen)
+
+    def _check(self, cmd: tuple[Arr, Arr, Arr, Arr], sel: Arr | None, k: int) -> None:
+        """A non-finite command of the samples at ``sel`` (None: all) ends them at row k."""
+        bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
+        if bad_cmd.any():
+            dead = self.dead
+            where = np.flatnonzero(bad_cmd) if sel is None else sel[bad_cmd]
+            dead[where[dead[where] < 0]] = k
+
+    def _control_linked(self, lp: ControlClass, k: int, t: float) -> None:
+        """``sim.loop``'s ``_control_offboard`` for ``lp``: the estimate sent on each sample's
+        control step, the law stepped on the messages that arrive, its command sent and the
+        one received held by the actuator."""
+        links = lp.links
+        assert links is not None
+        pos = lp.due_positions(k)
+        if pos is None or len(pos):
+            sel = lp.idx if pos is None else pos if lp.idx is None else lp.idx[pos]
+            links.telemetry.send(np.arange(lp.n_samples) if pos is None else pos, t,
+                                 self._seen(lp, pos, sel, k, t).stack())
+        took, msg = links.telemetry.receive(t)
+        if took.any():
+            recv = np.flatnonzero(took)
+            t_msg = links.telemetry.last_sent[recv]
+            ctl = lp.receivers(recv, links.steps(recv, t_msg))
+            ctl.ref = reference_at(self.traj, t_msg)
+            cmd = ctl.control(t, Seen.of_stack(np.ascontiguousarray(msg[:, recv])))
+            sel = recv if lp.idx is None else lp.idx[recv]
+            self._check(cmd, sel, k)
+            self.phi_ref[sel], self.theta_ref[sel] = ctl.phi_ref, ctl.theta_ref
+            ctl.store_state(lp, recv)
+            links.setpoints.send(recv, t, np.array(cmd))
+        took, got = links.setpoints.receive(t)
+        changed = k == 0 or bool(took.any())
+        if changed:
+            links.applied = np.where(took, got, links.applied)
+        applied = (links.applied[0], links.applied[1], links.applied[2], links.applied[3])
+        if lp.lagged:
+            if changed:
+                lp.rotor_target = lp.targets(applied)
+            self._scatter(lp.lag(), lp.idx)
+        elif changed:
+            self._scatter(lp.actuate(applied), lp.idx)
 
     def _truth(self, lp: ControlClass, sel: Arr | None, t: float) -> Seen:
         """The truth (``sim.loop``'s) of the samples at ``sel`` (None: all) for ``lp``."""

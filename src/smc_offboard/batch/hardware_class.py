@@ -1,8 +1,10 @@
 """``sosmc_hw`` as a control class of a batch group: each sample's
 :class:`~smc_offboard.control.sosmc_hw.HardwareSOSMC` on arrays, the same operations in the same
 order (its attitude solve :mod:`smc_offboard.control.attitude_solve` itself, its branching
-pieces :mod:`smc_offboard.batch.hardware_law`), as ``sim.simulate`` flies it: on the truth at
-each sample's control period, without the rate output (H17-H19: not flown by the simulator).
+pieces :mod:`smc_offboard.batch.hardware_law`), as ``sim.simulate`` flies it: on what it sees
+at each sample's control period, or under links on each message that arrives over the periods
+since the last (:meth:`HardwareClass.receivers`: the numbers of each multiple of the period),
+without the rate output (H17-H19: not flown by the simulator).
 
 The law does not read the Euler rates the loop offers (its observer H9-H11 makes its own), so
 the three sources fly alike. A sample whose torques are not finite gets the last command again
@@ -11,6 +13,7 @@ with the observers stepped and the integrals held, as the scalar law's ``_hold``
 
 from __future__ import annotations
 
+import copy
 import functools
 from collections.abc import Sequence
 from typing import Any
@@ -46,6 +49,14 @@ _gyroscopic: Any = attitude_solve.gyroscopic
 _torques: Any = attitude_solve.torques
 
 Law = dict[str, Any]
+
+#: The translational observer's gains, in TranslationArrays' order.
+_OBS_GAINS = ("k_p", "k_v", "k_d", "bias_gain", "dist_max")
+#: The numbers that depend on the control period (a sample's at each of its multiples).
+_PERIODIC = ("c", "d2", "k1", "k2", "v_max", "eps", *_OBS_GAINS, "red_k1", "red_k2", "filter")
+#: The other per-sample numbers of the law.
+_FIXED = ("dt", "ff", "has_drag", "t_lo", "t_hi", "min_tilt_cos", "xy_kp", "xy_kd",
+          "max_tilt", "hover")
 
 
 @functools.lru_cache(maxsize=256)
@@ -96,25 +107,25 @@ class HardwareClass(ControlClass):
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         self.dt = np.array([self.h * s.decimation for s in setups], dtype=float)
+        self._by_steps: dict[int, dict[str, Arr]] = {}
+        one = self._period_constants(1)
+        self.c, self.d2, self.k1, self.k2 = one["c"], one["d2"], one["k1"], one["k2"]  # H1, H12
+        self.v_max, self.eps = one["v_max"], one["eps"]  # super-twisting (H4-H6, H12)
+        self.obs_gains = [one[k] for k in _OBS_GAINS]  # H13-H15b
+        self.red_gains = one["red_k1"], one["red_k2"]  # H9-H11
+        self.filter = one["filter"]
         laws = [law(s, float(dt)) for s, dt in zip(setups, self.dt, strict=True)]
 
         def per_sample(name: str) -> Arr:  # (N,), or (channel, N)
             return np.array([lw[name] for lw in laws], dtype=float).T
 
-        self.c, delta = per_sample("c"), per_sample("delta")  # surfaces (H1, H12)
-        self.d2 = delta * delta
-        self.k1, self.k2 = per_sample("k1"), per_sample("k2")  # super-twisting (H4-H6, H12)
-        self.v_max, self.eps = per_sample("v_max"), per_sample("eps")
-        self.obs_gains = [per_sample(k) for k in ("k_p", "k_v", "k_d", "bias_gain",
-                                                  "dist_max")]  # H13-H15b
-        self.red_gains = per_sample("red_k1"), per_sample("red_k2")  # H9-H11
         self.ff = per_sample("ff")
         self.has_drag = per_sample("drag") != 0.0  # H13b
         self.any_drag = bool(self.has_drag.any())
         self.t_lo, self.t_hi = per_sample("t_lo"), per_sample("t_hi")
         self.min_tilt_cos = per_sample("min_tilt_cos")
         self.xy_kp, self.xy_kd = per_sample("xy_kp"), per_sample("xy_kd")  # H16
-        self.max_tilt, self.filter = per_sample("max_tilt"), per_sample("filter")
+        self.max_tilt = per_sample("max_tilt")
         self.hover = per_sample("hover")
         v = self.vehicle
         self.env = Envelope(v.thrust_coeff_n_s2, v.drag_coeff_nm_s2, v.arm_length_m,
@@ -124,7 +135,7 @@ class HardwareClass(ControlClass):
     def reset(self) -> None:
         super().reset()
         N = self.n_samples
-        self.first = True
+        self.first = np.ones(N, dtype=bool)  # no estimate yet: the observers start on the next
         self.obs = TranslationArrays(self.dt, *self.obs_gains)
         self.red = DifferentiatorArrays(self.dt, *self.red_gains)
         self.fx, self.fv = np.zeros((2, N)), np.zeros((2, N))
@@ -138,7 +149,7 @@ class HardwareClass(ControlClass):
 
     def load_state(self, whole: ControlClass, pos: Arr) -> None:
         assert isinstance(whole, HardwareClass)
-        self.first = whole.first
+        self.first = whole.first[pos]
         self.fx, self.fv, self.v_sta, self.acc, self.wg, self.last = (
             a[..., pos] for a in whole._state())
         self.obs.load(whole.obs.take(pos))
@@ -146,11 +157,46 @@ class HardwareClass(ControlClass):
 
     def store_state(self, whole: ControlClass, pos: Arr) -> None:
         assert isinstance(whole, HardwareClass)
-        whole.first = self.first
+        whole.first[pos] = self.first
         for a, b in zip(self._state(), whole._state(), strict=True):
             b[..., pos] = a
         whole.obs.put(pos, self.obs.take(slice(None)))  # type: ignore[arg-type]
         whole.red.put(pos, self.red.take(slice(None)))  # type: ignore[arg-type]
+
+    def _period_constants(self, steps: int) -> dict[str, Arr]:
+        """The numbers of :data:`_PERIODIC` of every sample at ``steps`` control periods."""
+        hit = self._by_steps.get(steps)
+        if hit is None:
+            laws = [law(s, float(dt) * steps) for s, dt in zip(self.setups, self.dt,
+                                                                strict=True)]
+            hit = {name: np.array([lw[name] for lw in laws], dtype=float).T
+                   for name in _PERIODIC if name != "d2"}
+            delta = np.array([lw["delta"] for lw in laws], dtype=float).T
+            hit["d2"] = delta * delta
+            self._by_steps[steps] = hit
+        return hit
+
+    def receivers(self, pos: Arr, steps: Arr) -> HardwareClass:
+        out = copy.copy(self)
+        out.n_samples = len(pos)
+        for name in _FIXED:
+            setattr(out, name, getattr(self, name)[..., pos])
+        counts = np.unique(steps).tolist()
+        got: dict[str, Arr] = {}
+        for name in _PERIODIC:
+            a = self._period_constants(counts[0])[name][..., pos]
+            for m in counts[1:]:
+                sel = steps == m
+                a[..., sel] = self._period_constants(m)[name][..., pos[sel]]
+            got[name] = a
+        out.c, out.d2, out.k1, out.k2 = got["c"], got["d2"], got["k1"], got["k2"]
+        out.v_max, out.eps, out.filter = got["v_max"], got["eps"], got["filter"]
+        out.dt = out.dt * steps
+        out.vehicle, out.env = self.vehicle.subset(pos), self.env.take(pos)
+        out.obs = TranslationArrays(out.dt, *(got[k] for k in _OBS_GAINS))
+        out.red = DifferentiatorArrays(out.dt, got["red_k1"], got["red_k2"])
+        out.load_state(self, pos)
+        return out
 
     # ------------------------------------------------------------------------------ control
     def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
@@ -162,7 +208,7 @@ class HardwareClass(ControlClass):
         pos, vel, drag, dist, refs = self._translation(seen, rows, r, sin(psi), cos(psi))
         (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = refs
         tr, tt, euler_d = self._euler_rates(seen, sin, cos)
-        self.first = False
+        self.first = np.zeros(len(phi), dtype=bool)
         E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
         np.subtract(pos[2], r.pos_enu_m[2], out=E[0])
         np.subtract(phi, phr, out=E[1])
@@ -217,10 +263,7 @@ class HardwareClass(ControlClass):
         forward and the attitude references of the x-y loop (HardwareSOSMC._translation)."""
         pos_m, vel_m = np.array(seen.pos), np.array(seen.vel)
         obs = self.obs
-        if self.first:
-            obs.start(pos_m, vel_m)
-        else:
-            obs.update(pos_m, vel_m, self.acc)
+        obs.step(self.first, pos_m, vel_m, self.acc)
         pos, vel = obs.p, obs.v
         drag = self._drag_acc(vel, rows) if self.any_drag else np.zeros_like(vel)
         dist = self.ff * obs.d + drag
@@ -235,8 +278,13 @@ class HardwareClass(ControlClass):
         lim = self.max_tilt
         u = np.array((np.minimum(np.maximum(phi_c, -lim), lim),
                       np.minimum(np.maximum(theta_c, -lim), lim)))
-        if self.first:  # bumpless start: the filters leave from the attitude
-            self.fx, self.fv = np.array(seen.euler[:2]), np.zeros_like(u)
+        first = self.first
+        if first.any():  # bumpless start: the filters leave from the attitude
+            att = np.array(seen.euler[:2])
+            if first.all():
+                self.fx, self.fv = att, np.zeros_like(u)
+            else:
+                self.fx, self.fv = np.where(first, att, self.fx), np.where(first, 0.0, self.fv)
         a00, a01, a10, a11, b0, b1, w2, two_zw = self.filter  # CommandFilter.update
         nx = a00 * self.fx + a01 * self.fv + b0 * u
         nv = a10 * self.fx + a11 * self.fv + b1 * u
@@ -268,7 +316,7 @@ class HardwareClass(ControlClass):
         qc_rs = Q * cf - R * sf
         f = np.array((phi, th, psi))
         u = np.array((P + qs_rc * tt, qc_rs, qs_rc / ct))
-        rates = self.red.start(f, u) if self.first else self.red.update(f, u)
+        rates = self.red.step(self.first, f, u)
         return (sf, cf, st, ct), tt, rates
 
     def _torque_command(self, thrust: Arr, tr: tuple[Arr, Arr, Arr, Arr],

@@ -73,6 +73,18 @@ class TranslationArrays:
             self.b = np.where(self.has_bias, clamp(self.b - self.k_b * miss, -VEL_BIAS_MAX_M_S,
                                                    VEL_BIAS_MAX_M_S), self.b)
 
+    def step(self, first: Arr, pos: Arr, vel: Arr, acc: Arr) -> None:
+        """:meth:`start` where ``first`` (N,), :meth:`update` elsewhere."""
+        if first.all():
+            self.start(pos, vel)
+        elif not first.any():
+            self.update(pos, vel, acc)
+        else:
+            d, b = self.d, self.b
+            self.update(pos, vel, acc)
+            self.p, self.v = np.where(first, pos, self.p), np.where(first, vel, self.v)
+            self.d, self.b = np.where(first, d, self.d), np.where(first, b, self.b)
+
     def take(self, pos: Arr) -> tuple[Arr, ...]:
         return self.p[:, pos], self.v[:, pos], self.d[:, pos], self.b[:, pos]
 
@@ -115,6 +127,17 @@ class DifferentiatorArrays:
         self.z = np.where(inside, self.z - w / dt, self.z - self.dtk2 * s)
         self.x = f + e
         self.u = u
+        return u + self.z
+
+    def step(self, first: Arr, f: Arr, u: Arr) -> Arr:
+        """:meth:`start` where ``first`` (N,), :meth:`update` elsewhere: the estimates."""
+        if first.all():
+            return self.start(f, u)
+        if not first.any():
+            return self.update(f, u)
+        z = self.z
+        self.update(f, u)
+        self.x, self.z = np.where(first, f, self.x), np.where(first, z, self.z)
         return u + self.z
 
     def take(self, pos: Arr) -> tuple[Arr, ...]:
