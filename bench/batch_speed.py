@@ -15,7 +15,8 @@ a few of the same samples (``sim.simulate`` with its history) and ``sim.simulate
 Wall time and CPU time (this process's; the workers' own for the two processes) are both
 printed, with the load average: the machine is shared. Whether ``atan2`` runs compiled (numba,
 the ``campaign`` extra) is printed first; its compilation is done before the timings. Then
-``sosmc_hw`` at 250 Hz on s3 (ideal actuator and conditions) in the two worker processes.
+``sosmc_hw`` at 250 Hz on s3 (ideal actuator) in the two worker processes, under ideal
+conditions and under ``field`` (estimate, world and links; each sample its own seed).
 """
 
 from __future__ import annotations
@@ -30,21 +31,23 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from smc_offboard.batch import SimSetup, arrays, run_batch, run_scalar
+from smc_offboard.conditions import IDEAL, Conditions, load_conditions
 from smc_offboard.core import params
 from smc_offboard.sim.loop import simulate
 
 GOAL = 2_000_000
-#: sosmc_hw's (issue 23), under conditions: a later target; today measured ideal.
+#: sosmc_hw's under the field conditions (issue 23).
 HW_GOAL = 1_000_000
 
 
-def samples(n: int, rates: Sequence[int], a: argparse.Namespace, seed: int) -> list[SimSetup]:
+def samples(n: int, rates: Sequence[int], a: argparse.Namespace, seed: int,
+            conditions: Conditions = IDEAL) -> list[SimSetup]:
     rng = np.random.default_rng(seed)
     v, loop = params.load_vehicle(), params.load_position_loop()
     sc = dc.replace(params.load_scenario(a.scenario), duration_s=a.seconds)
     gains = params.load_gains(a.controller)
     out = []
-    for _ in range(n):
+    for j in range(n):
         m, i = rng.uniform(0.8, 1.2, 2)
         vehicle = dc.replace(v, mass_kg=v.mass_kg * m, ixx_kg_m2=v.ixx_kg_m2 * i,
                              iyy_kg_m2=v.iyy_kg_m2 * i, izz_kg_m2=v.izz_kg_m2 * i)
@@ -52,7 +55,8 @@ def samples(n: int, rates: Sequence[int], a: argparse.Namespace, seed: int) -> l
                      for d in sc.disturbances)
         dec = int(round(1.0 / (sc.ts_s * rates[int(rng.integers(len(rates)))])))
         out.append(SimSetup(dc.replace(sc, disturbances=dist), a.controller, gains, vehicle,
-                            loop, a.actuator, dec))
+                            loop, a.actuator, dec, conditions=conditions,
+                            seed=None if conditions is IDEAL else seed * n + j))
     return out
 
 
@@ -70,19 +74,20 @@ def _cpu_of_batch(setups: list[SimSetup]) -> float:
 
 
 def hardware_figure(a: argparse.Namespace, pool: ProcessPoolExecutor) -> None:
-    """``sosmc_hw`` at 250 Hz on s3, ideal actuator and conditions, in the two workers: the
-    figure issue 23 follows (:data:`HW_GOAL` with conditions, later)."""
+    """``sosmc_hw`` at 250 Hz on s3, ideal actuator, in the two workers, under ideal conditions
+    and under ``field``: the figure issue 23 follows (:data:`HW_GOAL` under field)."""
     hw = argparse.Namespace(**{**vars(a), "controller": "sosmc_hw", "actuator": "ideal",
                                "scenario": "s3"})
     list(pool.map(_cpu_of_batch, [samples(2, [250], hw, 1)] * 2))  # the law's first use
-    chunks = [samples(a.samples, [250], hw, seed) for seed in (2, 3)]
-    w0 = time.perf_counter()
-    cpus = list(pool.map(_cpu_of_batch, chunks))
-    wall = time.perf_counter() - w0
-    steps = sum(s.steps for c in chunks for s in c)
-    print(f"sosmc_hw 250 Hz, s3, ideal, 2 processes: batch {steps / wall:,.0f} vehicle-steps/s "
-          f"wall (target {HW_GOAL:,} with conditions; {steps / sum(cpus):,.0f} per CPU second "
-          "of the two)")
+    for name, cond in (("ideal", IDEAL), ("field", load_conditions("field"))):
+        chunks = [samples(a.samples, [250], hw, seed, cond) for seed in (2, 3)]
+        w0 = time.perf_counter()
+        cpus = list(pool.map(_cpu_of_batch, chunks))
+        wall = time.perf_counter() - w0
+        steps = sum(s.steps for c in chunks for s in c)
+        print(f"sosmc_hw under {name}, 250 Hz, s3, 2 worker processes: batch "
+              f"{steps / wall:,.0f} vehicle-steps/s wall (target {HW_GOAL:,} under field; "
+              f"{steps / sum(cpus):,.0f} per CPU second of the two)")
 
 
 def main() -> None:

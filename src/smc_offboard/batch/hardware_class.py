@@ -107,14 +107,15 @@ class HardwareClass(ControlClass):
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         self.dt = np.array([self.h * s.decimation for s in setups], dtype=float)
-        self._by_steps: dict[int, dict[str, Arr]] = {}
-        one = self._period_constants(1)
+        laws = [law(s, float(dt)) for s, dt in zip(setups, self.dt, strict=True)]
+        self._by_steps: dict[int, tuple[dict[str, Arr], Arr]] = {}
+        self._fill(1, np.arange(self.n_samples), laws)
+        one = self._by_steps[1][0]
         self.c, self.d2, self.k1, self.k2 = one["c"], one["d2"], one["k1"], one["k2"]  # H1, H12
         self.v_max, self.eps = one["v_max"], one["eps"]  # super-twisting (H4-H6, H12)
         self.obs_gains = [one[k] for k in _OBS_GAINS]  # H13-H15b
         self.red_gains = one["red_k1"], one["red_k2"]  # H9-H11
         self.filter = one["filter"]
-        laws = [law(s, float(dt)) for s, dt in zip(setups, self.dt, strict=True)]
 
         def per_sample(name: str) -> Arr:  # (N,), or (channel, N)
             return np.array([lw[name] for lw in laws], dtype=float).T
@@ -163,32 +164,41 @@ class HardwareClass(ControlClass):
         whole.obs.put(pos, self.obs.take(slice(None)))  # type: ignore[arg-type]
         whole.red.put(pos, self.red.take(slice(None)))  # type: ignore[arg-type]
 
-    def _period_constants(self, steps: int) -> dict[str, Arr]:
-        """The numbers of :data:`_PERIODIC` of every sample at ``steps`` control periods."""
+    def _fill(self, steps: int, new: Arr, laws: Sequence[Law]) -> None:
+        """The numbers of :data:`_PERIODIC` at ``steps`` periods of the samples at ``new``
+        from their ``laws`` into the table of ``steps``."""
+        table, done = self._by_steps.setdefault(steps, ({}, np.zeros(self.n_samples, bool)))
+        cols = {name: np.array([lw[name] for lw in laws], dtype=float).T
+                for name in _PERIODIC if name != "d2"}
+        delta = np.array([lw["delta"] for lw in laws], dtype=float).T
+        cols["d2"] = delta * delta
+        for name, v in cols.items():
+            if name not in table:
+                table[name] = np.zeros((*v.shape[:-1], self.n_samples))
+            table[name][..., new] = v
+        done[new] = True
+
+    def _period_constants(self, steps: int, pos: Arr) -> dict[str, Arr]:
+        """The numbers of :data:`_PERIODIC` of the samples at ``pos`` at ``steps`` control
+        periods (each sample's computed at its first need)."""
         hit = self._by_steps.get(steps)
-        if hit is None:
-            laws = [law(s, float(dt) * steps) for s, dt in zip(self.setups, self.dt,
-                                                                strict=True)]
-            hit = {name: np.array([lw[name] for lw in laws], dtype=float).T
-                   for name in _PERIODIC if name != "d2"}
-            delta = np.array([lw["delta"] for lw in laws], dtype=float).T
-            hit["d2"] = delta * delta
-            self._by_steps[steps] = hit
-        return hit
+        new = pos if hit is None else pos[~hit[1][pos]]
+        if len(new):
+            self._fill(steps, new, [law(self.setups[i], float(self.dt[i]) * steps)
+                                    for i in new.tolist()])
+        return {name: a[..., pos] for name, a in self._by_steps[steps][0].items()}
 
     def receivers(self, pos: Arr, steps: Arr) -> HardwareClass:
         out = copy.copy(self)
         out.n_samples = len(pos)
         for name in _FIXED:
             setattr(out, name, getattr(self, name)[..., pos])
-        counts = np.unique(steps).tolist()
-        got: dict[str, Arr] = {}
-        for name in _PERIODIC:
-            a = self._period_constants(counts[0])[name][..., pos]
-            for m in counts[1:]:
+        got = self._period_constants(1, pos)
+        for m in np.unique(steps).tolist():
+            if m != 1:
                 sel = steps == m
-                a[..., sel] = self._period_constants(m)[name][..., pos[sel]]
-            got[name] = a
+                for name, a in self._period_constants(m, pos[sel]).items():
+                    got[name][..., sel] = a
         out.c, out.d2, out.k1, out.k2 = got["c"], got["d2"], got["k1"], got["k2"]
         out.v_max, out.eps, out.filter = got["v_max"], got["eps"], got["filter"]
         out.dt = out.dt * steps
