@@ -41,6 +41,9 @@ from smc_offboard.offboard.preflight import PreflightChecks
 from smc_offboard.offboard.session import Session
 from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 
+#: Phases flown in OFFBOARD / GUIDED only: out of it there, the flight has been taken over.
+TAKEN_OVER_PHASES = ("nav_takeoff", "takeoff", "scenario")
+
 
 def _measured_dt(dt: float, period: float) -> float:
     """The step's dt: the nominal period when the timestamps agree with it to within 5 %
@@ -82,6 +85,8 @@ class OffboardFlight:
         self.last_step_wall = -math.inf
         self.last_setpoint: Any = None
         self.scenario_done = False
+        #: The autopilot left OFFBOARD / GUIDED under us: nothing more is asked of it.
+        self.taken_over = False
         self._step_s = 0.0
 
     # ------------------------------------------------------------------ top level
@@ -125,13 +130,16 @@ class OffboardFlight:
         return self.parameters.restore_parameters()
 
     def abort_to_safe_mode(self, reason: str = "") -> str:
-        """Best effort after a fault: stop commanding, ask for land (or hold with --no-land);
-        a scored phase cut short gets ``SMC aborted: reason`` in the log (and no "SMC end").
+        """Best effort after a fault: stop commanding, ask for land (or hold with --no-land),
+        nothing once the autopilot left the companion mode under us (the pilot has it); a
+        scored phase cut short gets ``SMC aborted: reason`` in the log (and no "SMC end").
 
         Returns what was done, for the one-line exit message."""
         if self.phase == "scenario" and not self.scenario_done:
             self.record.log_text(f"{ABORT_PREFIX} {reason or 'stopped'} at t="
                                  f"{self._scenario_time():.3f} s")
+        if self.taken_over:
+            return "stopped commanding; nothing asked of the autopilot"
         if self.session.target is None or self.phase in ("connect", "prestream", "arm"):
             return "nothing was flying"
         which = "land" if self.cfg.land else "hold"
@@ -240,6 +248,7 @@ class OffboardFlight:
         """Phase transitions, evaluated at each control step on the autopilot's clock; the
         state in the scenario's frame (it changes when the take-off point is taken)."""
         busy = self.session.commands.busy
+        self._check_taken_over()
         if self.phase == "prestream":
             if self.control.hold_ref is None:
                 self.phase_t0 = s.t_s
@@ -258,12 +267,8 @@ class OffboardFlight:
                 self._enter(self.actions.next_phase(), s)
         elif self.phase == "nav_takeoff":
             self._nav_takeoff_progress(s)
-        elif self.phase in ("takeoff", "scenario"):
-            if not self.actions.in_companion_mode():
-                raise FlightAborted(f"the autopilot left {self.actions.companion_mode_name()} "
-                                    f"(now {self.actions.mode_name()})")
-            if self.phase == "takeoff" and self.control.takeoff_over(s, self.phase_t0):
-                self._enter("scenario", s)
+        elif self.phase == "takeoff" and self.control.takeoff_over(s, self.phase_t0):
+            self._enter("scenario", s)
         elif self.phase == "landing":
             self._landing(s)
         if self.phase in ("nav_takeoff", "takeoff") and not self.control.anchored:
@@ -271,6 +276,21 @@ class OffboardFlight:
             x, y, z = self.control.anchor
             self.record.log_text(f"SMC: take-off point (local ENU) {x:.3f} {y:.3f} {z:.3f} m")
         return s
+
+    def _check_taken_over(self) -> None:
+        """Out of OFFBOARD / GUIDED between the mode switch and the landing (an RC mode
+        switch, the autopilot's failsafe): stop commanding now, never ask for the mode again.
+        Seen from the HEARTBEATs once one said the mode; in the take-off and the scenario also
+        from our own request's ACK (the flight never gets there otherwise)."""
+        if self.phase in ("prestream", "landing", "done"):
+            return
+        left = self.session.left_companion_mode or (
+            self.phase in TAKEN_OVER_PHASES and not self.actions.in_companion_mode())
+        if left:
+            self.taken_over = True
+            raise FlightAborted(f"the autopilot left {self.actions.companion_mode_name()} "
+                                f"(now {self.actions.mode_name()}) during the {self.phase}: "
+                                "the pilot or its failsafe has the vehicle")
 
     def _checked_or_armed(self, s: VehicleState) -> None:
         """After the checks: done with ``--check``, else on to arming."""
@@ -298,9 +318,6 @@ class OffboardFlight:
         or not there within ``nav_takeoff_timeout_s``, the flight ends."""
         nav = self.nav_takeoff
         assert nav is not None
-        if not self.actions.in_companion_mode():
-            raise FlightAborted("the autopilot left GUIDED during its NAV_TAKEOFF climb (now "
-                                f"{self.actions.mode_name()})")
         height, climb = s.pos_enu_m[2], s.vel_enu_m_s[2]
         if nav.reached(height, climb) and not self.session.commands.busy():
             self.record.log_text(f"SMC: NAV_TAKEOFF climb done at {height:.3f} m")

@@ -68,6 +68,10 @@ class Session:
         self.armed = False
         self.armed_at_start = False  # already flying: the take-off point is home
         self.custom_mode = 0
+        #: A HEARTBEAT said OFFBOARD / GUIDED; a later one said another mode (an ACK of our
+        #: own request does not count: a HEARTBEAT sent before it may still follow it)
+        self.companion_mode_seen = False
+        self.left_companion_mode = False
         self.home: link.Home | None = None
         self.origin_seen = False
         self.last_statustext = ""
@@ -270,6 +274,9 @@ class Session:
         elif mtype == "HEARTBEAT":
             self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
             self.custom_mode = msg.custom_mode
+            in_mode = fm.is_offboard(self.autopilot, msg.custom_mode)
+            self.left_companion_mode |= self.companion_mode_seen and not in_mode
+            self.companion_mode_seen |= in_mode
         elif mtype == "COMMAND_ACK":
             accepted = self.commands.on_ack(msg.command, msg.result)
             if accepted is not None:  # take effect now; the next HEARTBEAT confirms
