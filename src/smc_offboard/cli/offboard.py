@@ -221,6 +221,8 @@ def _start_sitl(args: argparse.Namespace, port: int,
         cmd += ["--conditions", args.conditions]
     if args.seed is not None:
         cmd += ["--seed", str(args.seed)]
+    if args.signing_key is not None:
+        cmd += ["--signing-key", args.signing_key]
     # its stdout (the ports it serves) is not ours: --json prints the metrics there
     return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                             preexec_fn=_die_with_parent)
@@ -436,7 +438,7 @@ def _open_link(args: argparse.Namespace, plant_hz: float | None) -> tuple[
         if _sitl_tcp(args):
             child = _start_sitl(args, tcp_port, plant_hz)
             _wait_listening(tcp_port, child)
-        return link.connect(url), url, child
+        return link.connect(url, signing_passphrase=args.signing_key), url, child
     except (OSError, ValueError, OverflowError) as exc:
         _stop_child(child)
         print(f"smc-offboard: cannot open {url}: {exc}", file=sys.stderr)

@@ -1,4 +1,5 @@
-"""``smc-offboard``'s safety options (``--check``) and the check of a ``--connect`` string."""
+"""``smc-offboard``'s safety options (``--check``, ``--signing-key``) and the check of a
+``--connect`` string."""
 
 from __future__ import annotations
 
@@ -10,12 +11,16 @@ NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):(?P<host>[^:]*):(?
 
 
 def add_safety_options(p: argparse.ArgumentParser) -> None:
-    """--check."""
+    """--check, --signing-key."""
     p.add_argument("--check", action="store_true",
                    help="run the pre-flight checks only (telemetry rates, TIMESYNC round trip, "
                         "what the autopilot does if this process dies, the vehicle file "
                         "against the autopilot), arm nothing, exit 0 when all pass, 1 when one "
                         "refused; the log goes to --out/check.tlog")
+    p.add_argument("--signing-key", metavar="PASSPHRASE",
+                   help="MAVLink 2 signing: key = SHA-256 of the passphrase (as MAVProxy and "
+                        "smc-sitl --signing-key); everything sent is signed, only messages "
+                        "signed with the same key are taken; with --sitl the SITL gets it too")
 
 
 def url_problem(url: str) -> str | None:

@@ -1,8 +1,8 @@
 """The offboard side's MAVLink adapter: the only module here that imports pymavlink.
 
 * :func:`connect` goes through ``mavutil.mavlink_connection`` (``udpin:``, ``udpout:``, ``tcp:``,
-  serial devices); :func:`receive` reads what arrives; :class:`LogStream` reads ``.tlog`` files
-  with mavutil's ``mavlogfile``.
+  serial devices), MAVLink 2 signed with a passphrase's key if given; :func:`receive` reads
+  what arrives; :class:`LogStream` reads ``.tlog`` files with mavutil's ``mavlogfile``.
 * :class:`TlogWriter` writes a MAVProxy-compatible ``.tlog`` (8-byte big-endian microseconds
   since the Unix epoch, then the raw frame), flushed by its owner once per loop iteration.
 * The codec functions translate messages to and from the paper's frames through
@@ -11,6 +11,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
 import select
@@ -38,9 +39,11 @@ OFFBOARD_COMPID = 191
 
 
 def connect(url: str, source_system: int = OFFBOARD_SYSID,
-            source_component: int = OFFBOARD_COMPID) -> Any:
+            source_component: int = OFFBOARD_COMPID, signing_passphrase: str | None = None) -> Any:
     """A MAVLink 2 connection from a pymavlink connection string; a serial device may carry
-    its baud rate MAVProxy-style, ``/dev/ttyACM0,921600`` (default 57600)."""
+    its baud rate MAVProxy-style, ``/dev/ttyACM0,921600`` (default 57600). With
+    ``signing_passphrase`` every message sent is signed and only messages signed with the same
+    key are taken (:func:`signing_key`)."""
     device, baud = serial_device(url)
     conn = mavutil.mavlink_connection(device, baud=baud, source_system=source_system,
                                       source_component=source_component, dialect="ardupilotmega",
@@ -48,7 +51,15 @@ def connect(url: str, source_system: int = OFFBOARD_SYSID,
     sock = getattr(conn, "port", None)
     if isinstance(sock, socket.socket) and sock.type == socket.SOCK_DGRAM:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)  # bursts (param lists)
+    if signing_passphrase is not None:
+        conn.setup_signing(signing_key(signing_passphrase), sign_outgoing=True, link_id=0)
     return conn
+
+
+def signing_key(passphrase: str) -> bytes:
+    """The MAVLink 2 signing key of a passphrase: its SHA-256, as MAVProxy's ``signing setup``
+    and ``smc-sitl --signing-key`` make it."""
+    return hashlib.sha256(passphrase.encode()).digest()
 
 
 def receive(conn: Any, timeout_s: float, spin_s: float = 0.0) -> list[Message]:
