@@ -232,15 +232,16 @@ def test_leaving_the_bound_stops_the_sample_there() -> None:
 
 def test_what_is_not_batchable_runs_through_the_scalar_simulator() -> None:
     assert batchable(setup("s2", "sosmc_hw", 0.2))
-    hw = setup("s2", "fosmc", 0.2, conditions=load_conditions("px4-ekf"))
+    hw = setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc"),
+               conditions=load_conditions("px4-ekf"))
     windy = setup("s2", "sosmc", 0.2, conditions=load_conditions("windy"))
     field = setup("s2", "sosmc_hw", 0.2, conditions=load_conditions("field"))
-    assert not batchable(hw) and not batchable(windy)
+    assert not batchable(hw) and batchable(windy)
     assert not batchable(setup("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc")))
     assert not batchable(setup("s2", "sosmc_hga", 0.2, gains=params.load_gains("sosmc")))
     assert batchable(setup("s2", "sosmc", 0.2, conditions=dc.replace(
         IDEAL, motors=dc.replace(IDEAL.motors, time_constant_s=0.03, thrust_coeff_error=0.1))))
-    assert batchable(field)  # offboard over the links (tests/test_batch_conditions.py)
+    assert batchable(field)  # the links: tests/test_batch_conditions.py
     ok = setup("s2", "sosmc", 0.2)
     out = run_batch([hw, ok, windy, field])
     assert_same(out[0], run_scalar(hw))

@@ -172,11 +172,10 @@ def test_the_world_is_the_scalar_simulators_bit_for_bit() -> None:
     assert run_batch(setups, threads=2) == out
 
 
-def test_offboard_links_stay_scalar() -> None:
+def test_every_law_is_batchable_under_links() -> None:
     for name in ("px4-ekf", "field", "windy", "px4-sih"):
-        assert batchable(sample("s2", "sosmc_hw", 0.2, conditions=load_conditions(name)))
-        assert not batchable(sample("s2", "sosmc", 0.2, conditions=load_conditions(name)))
-        assert batchable(sample("s2", "px4_cascade", 0.2, conditions=load_conditions(name)))
+        for controller in ("sosmc_hw", "sosmc", "fosmc", "sosmc_hga", "px4_cascade"):
+            assert batchable(sample("s2", controller, 0.2, conditions=load_conditions(name)))
     assert batchable(sample("s2", "px4_cascade", 0.2, conditions=FIELD))
     assert batchable(sample("s2", "sosmc_hw", 0.2, gains=params.load_gains("sosmc_hw"),
                            conditions=estimate_only("px4-sih")))
@@ -251,6 +250,33 @@ def test_sosmc_hw_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
     instant = dc.replace(setups[0], conditions=dc.replace(setups[0].conditions,
                                                           link=LinkConditions()))
     assert not np.array_equal(history(instant)["x"], history(setups[0])["x"])  # it matters
+    assert run_batch(setups, threads=2) == out
+
+
+SLIDING = (("sosmc", "ideal", 1, "measured"), ("sosmc_hga", "motors", 5, "differentiated"),
+           ("fosmc", "ideal", 3, "rebuilt"), ("sosmc", "motors", 4, "differentiated"),
+           ("sosmc_hga", "ideal", 2, "measured"), ("fosmc", "motors", 1, "differentiated"))
+
+
+def test_the_paper_laws_under_links_are_the_scalar_simulators_bit_for_bit() -> None:
+    """sosmc, fosmc, sosmc_hga (offboard) under every condition file: each stepped on the
+    messages that arrive at their send times (surfaces, HGA poles and command filters of the
+    periods since the last message; the Euler rates measured, rebuilt or differentiated
+    between messages), in one group with sosmc_hw and px4_cascade, samples that diverge; each
+    row's state is its history's, the outcomes run_scalar's."""
+    absurd = dc.replace(VEHICLE, rotor_inertia_kg_m2=1.0)
+    kinds = (*SLIDING, ("sosmc_hw", "motors", 4, "measured"),
+             ("px4_cascade", "motors", 2, "measured"))
+    setups = [sample("s1", c, 0.6, actuator=a, decimation=d, euler_rates=r,
+                     conditions=load_conditions(n), seed=None if i % 3 else 60 + i,
+                     vehicle=absurd if i % 5 == 2 else VEHICLE)
+              for i, (n, (c, a, d, r)) in enumerate((n, k) for n in LINKED for k in kinds)]
+    assert all(batchable(s) for s in setups)
+    states, out = rows_of(setups), run_batch(setups)
+    assert sum(not o.bounded for o in out) >= 1
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
     assert run_batch(setups, threads=2) == out
 
 

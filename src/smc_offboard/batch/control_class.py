@@ -130,7 +130,9 @@ class ControlClass:
         """Whether the law reads the measured Euler rates (the truth's are computed for it)."""
         return False
 
-    def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+    def control(self, t: Any, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+        """The command on ``seen`` at t: the row's time, or (under links) each sample's
+        message's (N,)."""
         raise NotImplementedError
 
     def receivers(self, pos: Arr, steps: Arr) -> ControlClass:

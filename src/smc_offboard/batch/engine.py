@@ -33,16 +33,15 @@ change the plant (mass, inertia, thrust / drag coefficient errors, motor lag) an
 stream the scalar one's) and the world (wind and Dryden gusts through rotor and airframe drag,
 centre of gravity, battery: :mod:`smc_offboard.batch.world`); for ``px4_cascade`` (onboard)
 every link too: the reference it receives over the setpoint link (latency, jitter, loss:
-:mod:`smc_offboard.batch.link`, each sample's stream the scalar one's) and holds; for
-``sosmc_hw`` (offboard) every link: its estimate over the telemetry link, stepped on each
-message at its send time over the periods since the last, its command over the setpoint link
-held by the actuator (:mod:`smc_offboard.batch.offboard_link`). The paper's laws under links
-that are not instant run through :func:`run_scalar`.
+:mod:`smc_offboard.batch.link`, each sample's stream the scalar one's) and holds; for the
+offboard laws (``sosmc_hw`` and the paper's three) every link: the estimate over the telemetry
+link, the law stepped on each message at its send time over the periods since the last (its
+period's numbers per multiple: :mod:`smc_offboard.batch.period_table`), its command over the
+setpoint link held by the actuator (:mod:`smc_offboard.batch.offboard_link`).
 """
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -50,21 +49,12 @@ from typing import Any
 from smc_offboard.batch.group import Group
 from smc_offboard.batch.setup import Outcome, SimSetup, run_scalar
 from smc_offboard.batch.sliding_class import sliding_law
-from smc_offboard.conditions import Conditions
-from smc_offboard.conditions.schema import LinkConditions
 from smc_offboard.control.sliding import PAPER_CONTROLLERS
 from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains, SOSMCHWGains
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
 
 #: Samples stepped together at most: numpy's arrays stay in cache (fastest near 2-4 thousand).
 CHUNK = 4096
-
-
-@functools.lru_cache(maxsize=256)
-def _vectorised(c: Conditions) -> bool:
-    """True when ``c``'s links are instant (the estimate, the plant and the world are
-    vectorised)."""
-    return c.link == LinkConditions()
 
 
 def batchable(setup: SimSetup) -> bool:
@@ -78,8 +68,6 @@ def batchable(setup: SimSetup) -> bool:
         return isinstance(s.gains, PX4CascadeGains)
     if s.controller == "sosmc_hw":  # offboard: estimate and command over the links
         return isinstance(s.gains, SOSMCHWGains)
-    if not _vectorised(s.conditions):
-        return False
     if s.controller == "sosmc_hga" and not isinstance(s.gains, SOSMCHGAGains):
         return False  # make_sliding builds plain SOSMC from such gains: rare, left to the scalar
     return sliding_law(s) is not None

@@ -84,10 +84,12 @@ class Group:
                          [models[i] for i in idx], [plants[i] for i in idx])
             mine = [setups[i] for i in idx]
             loop.sensor = EstimateArrays.of(mine, self.h, self.n)
-            if isinstance(loop, HardwareClass):  # offboard: its estimate and command over links
+            if not isinstance(loop, CascadeClass):  # offboard: estimate and command over links
                 v = loop.vehicle
                 hover = np.array([v.mass_kg * v.gravity_m_s2, *np.zeros((3, len(idx)))])
-                loop.links = OffboardLinks.of(mine, self.h, 12, loop.dt, hover)
+                period = np.array([self.h * s.decimation for s in mine], dtype=float)
+                loop.links = OffboardLinks.of(mine, self.h, 15 if loop.reads_euler_rates else 12,
+                                              period, hover)
             self.loops.append(loop)
 
     def run(self, on_row: RowHook | None = None) -> list[Outcome]:
@@ -276,7 +278,7 @@ class _Flight:
             t_msg = links.telemetry.last_sent[recv]
             ctl = lp.receivers(recv, links.steps(recv, t_msg))
             ctl.ref = reference_at(self.traj, t_msg)
-            cmd = ctl.control(t, Seen.of_stack(np.ascontiguousarray(msg[:, recv])))
+            cmd = ctl.control(t_msg, Seen.of_stack(np.ascontiguousarray(msg[:, recv])))
             sel = recv if lp.idx is None else lp.idx[recv]
             self._check(cmd, sel, k)
             self.phi_ref[sel], self.theta_ref[sel] = ctl.phi_ref, ctl.theta_ref

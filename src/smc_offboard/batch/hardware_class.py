@@ -32,6 +32,7 @@ from smc_offboard.batch.hardware_law import (
     sig,
     twisting_step,
 )
+from smc_offboard.batch.period_table import PeriodTable
 from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.control import attitude_solve
@@ -52,9 +53,7 @@ Law = dict[str, Any]
 
 #: The translational observer's gains, in TranslationArrays' order.
 _OBS_GAINS = ("k_p", "k_v", "k_d", "bias_gain", "dist_max")
-#: The numbers that depend on the control period (a sample's at each of its multiples).
-_PERIODIC = ("c", "d2", "k1", "k2", "v_max", "eps", *_OBS_GAINS, "red_k1", "red_k2", "filter")
-#: The other per-sample numbers of the law.
+#: The per-sample numbers of the law that do not depend on the control period.
 _FIXED = ("dt", "ff", "has_drag", "t_lo", "t_hi", "min_tilt_cos", "xy_kp", "xy_kd",
           "max_tilt", "hover")
 
@@ -107,30 +106,24 @@ class HardwareClass(ControlClass):
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         self.dt = np.array([self.h * s.decimation for s in setups], dtype=float)
-        laws = [law(s, float(dt)) for s, dt in zip(setups, self.dt, strict=True)]
-        self._by_steps: dict[int, tuple[dict[str, Arr], Arr]] = {}
-        self._fill(1, np.arange(self.n_samples), laws)
-        one = self._by_steps[1][0]
+        self.periodic = PeriodTable(self.n_samples, self._period_constants)
+        one = self.periodic.at(1, np.arange(self.n_samples))  # (N,), or (channel, N)
         self.c, self.d2, self.k1, self.k2 = one["c"], one["d2"], one["k1"], one["k2"]  # H1, H12
         self.v_max, self.eps = one["v_max"], one["eps"]  # super-twisting (H4-H6, H12)
         self.obs_gains = [one[k] for k in _OBS_GAINS]  # H13-H15b
         self.red_gains = one["red_k1"], one["red_k2"]  # H9-H11
         self.filter = one["filter"]
-
-        def per_sample(name: str) -> Arr:  # (N,), or (channel, N)
-            return np.array([lw[name] for lw in laws], dtype=float).T
-
-        self.ff = per_sample("ff")
-        self.has_drag = per_sample("drag") != 0.0  # H13b
+        self.ff = one["ff"]
+        self.has_drag = one["drag"] != 0.0  # H13b
         self.any_drag = bool(self.has_drag.any())
-        self.t_lo, self.t_hi = per_sample("t_lo"), per_sample("t_hi")
-        self.min_tilt_cos = per_sample("min_tilt_cos")
-        self.xy_kp, self.xy_kd = per_sample("xy_kp"), per_sample("xy_kd")  # H16
-        self.max_tilt = per_sample("max_tilt")
-        self.hover = per_sample("hover")
+        self.t_lo, self.t_hi = one["t_lo"], one["t_hi"]
+        self.min_tilt_cos = one["min_tilt_cos"]
+        self.xy_kp, self.xy_kd = one["xy_kp"], one["xy_kd"]  # H16
+        self.max_tilt = one["max_tilt"]
+        self.hover = one["hover"]
         v = self.vehicle
         self.env = Envelope(v.thrust_coeff_n_s2, v.drag_coeff_nm_s2, v.arm_length_m,
-                            v.omega_max_rad_s, per_sample("yaw_reserve"))
+                            v.omega_max_rad_s, one["yaw_reserve"])
         self.reset()
 
     def reset(self) -> None:
@@ -164,41 +157,21 @@ class HardwareClass(ControlClass):
         whole.obs.put(pos, self.obs.take(slice(None)))  # type: ignore[arg-type]
         whole.red.put(pos, self.red.take(slice(None)))  # type: ignore[arg-type]
 
-    def _fill(self, steps: int, new: Arr, laws: Sequence[Law]) -> None:
-        """The numbers of :data:`_PERIODIC` at ``steps`` periods of the samples at ``new``
-        from their ``laws`` into the table of ``steps``."""
-        table, done = self._by_steps.setdefault(steps, ({}, np.zeros(self.n_samples, bool)))
-        cols = {name: np.array([lw[name] for lw in laws], dtype=float).T
-                for name in _PERIODIC if name != "d2"}
-        delta = np.array([lw["delta"] for lw in laws], dtype=float).T
+    def _period_constants(self, steps: int, samples: list[int]) -> dict[str, Arr]:
+        """The numbers of the law (:func:`law`, and ``d2``) of the samples at ``samples`` at
+        ``steps`` control periods (:class:`~smc_offboard.batch.period_table.PeriodTable`)."""
+        laws = [law(self.setups[i], float(self.dt[i]) * steps) for i in samples]
+        cols = {name: np.array([lw[name] for lw in laws], dtype=float).T for name in laws[0]}
+        delta = cols["delta"]
         cols["d2"] = delta * delta
-        for name, v in cols.items():
-            if name not in table:
-                table[name] = np.zeros((*v.shape[:-1], self.n_samples))
-            table[name][..., new] = v
-        done[new] = True
-
-    def _period_constants(self, steps: int, pos: Arr) -> dict[str, Arr]:
-        """The numbers of :data:`_PERIODIC` of the samples at ``pos`` at ``steps`` control
-        periods (each sample's computed at its first need)."""
-        hit = self._by_steps.get(steps)
-        new = pos if hit is None else pos[~hit[1][pos]]
-        if len(new):
-            self._fill(steps, new, [law(self.setups[i], float(self.dt[i]) * steps)
-                                    for i in new.tolist()])
-        return {name: a[..., pos] for name, a in self._by_steps[steps][0].items()}
+        return cols
 
     def receivers(self, pos: Arr, steps: Arr) -> HardwareClass:
         out = copy.copy(self)
         out.n_samples = len(pos)
         for name in _FIXED:
             setattr(out, name, getattr(self, name)[..., pos])
-        got = self._period_constants(1, pos)
-        for m in np.unique(steps).tolist():
-            if m != 1:
-                sel = steps == m
-                for name, a in self._period_constants(m, pos[sel]).items():
-                    got[name][..., sel] = a
+        got = self.periodic.mixed(pos, steps)
         out.c, out.d2, out.k1, out.k2 = got["c"], got["d2"], got["k1"], got["k2"]
         out.v_max, out.eps, out.filter = got["v_max"], got["eps"], got["filter"]
         out.dt = out.dt * steps
@@ -209,7 +182,7 @@ class HardwareClass(ControlClass):
         return out
 
     # ------------------------------------------------------------------------------ control
-    def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
+    def control(self, t: Any, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:
         """HardwareSOSMC.update on ``seen`` at row time t: (T, tau_x, tau_y, tau_z)."""
         r = self.ref if self.ref is not None else self.traj(t)
         phi, th, psi = seen.euler
