@@ -53,6 +53,8 @@ Law = dict[str, Any]
 
 #: The translational observer's gains, in TranslationArrays' order.
 _OBS_GAINS = ("k_p", "k_v", "k_d", "bias_gain", "dist_max")
+#: The numbers of the law that depend on the control period.
+_PERIODIC = ("c", "d2", "k1", "k2", "v_max", "eps", *_OBS_GAINS, "red_k1", "red_k2", "filter")
 #: The per-sample numbers of the law that do not depend on the control period.
 _FIXED = ("dt", "ff", "has_drag", "t_lo", "t_hi", "min_tilt_cos", "xy_kp", "xy_kd",
           "max_tilt", "hover")
@@ -171,7 +173,7 @@ class HardwareClass(ControlClass):
         out.n_samples = len(pos)
         for name in _FIXED:
             setattr(out, name, getattr(self, name)[..., pos])
-        got = self.periodic.mixed(pos, steps)
+        got = self.periodic.mixed(pos, steps, _PERIODIC)
         out.c, out.d2, out.k1, out.k2 = got["c"], got["d2"], got["k1"], got["k2"]
         out.v_max, out.eps, out.filter = got["v_max"], got["eps"], got["filter"]
         out.dt = out.dt * steps

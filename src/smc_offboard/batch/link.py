@@ -7,6 +7,8 @@ does: nothing but ``random()``, one per message when it can be lost, one more pe
 when it jitters. A Generator's ``random(B)`` gives the numbers of B successive ``random()``
 calls, so each sample's uniforms are drawn in blocks of B and read one at a time. An instant
 link is a line without delay, loss or draws (what the scalar one's ready message gives).
+Messages in flight are kept by a row before their arrival, so that a receive looks only at
+those that may have arrived.
 """
 
 from __future__ import annotations
@@ -42,9 +44,7 @@ class LinkArrays:
         self.jitter = np.array([a[1] for a in lines], dtype=float)
         self.loss = np.array([a[2] for a in lines], dtype=float)
         self.seeds = [s.conditions.seed if s.seed is None else s.seed for s in setups]
-        self.source, self.size, self.n_samples = source, size, len(setups)
-        longest = float((self.latency + self.jitter).max())
-        self.slots = int(math.ceil(longest / h)) + 2  # messages in flight at most (one a row)
+        self.source, self.size, self.n_samples, self.h = source, size, len(setups), h
         self.reset()
 
     @staticmethod
@@ -55,14 +55,13 @@ class LinkArrays:
         return LinkArrays(setups, source, size, h)
 
     def reset(self) -> None:
-        N, Q = self.n_samples, self.slots
+        N = self.n_samples
         self.rngs = [stream(seed, self.source) for seed in self.seeds]
         self.buf = np.empty((N, BLOCK))
         self.cur = np.full(N, BLOCK)
-        self.arrival = np.full((Q, N), math.inf)  # inf: no message in the slot
-        self.sent_t = np.full((Q, N), -math.inf)
-        self.payload = np.zeros((Q, self.size, N))
-        self.slot = np.zeros(N, dtype=int)
+        #: messages in flight by the row before which none arrives: (samples, arrival, sent,
+        #: payload (size, n)) each
+        self.pending: dict[int, list[tuple[Arr, Arr, Arr, Arr]]] = {}
         self.last_sent = np.full(N, -math.inf)
         self.sent = np.zeros(N, dtype=int)
         self.lost = np.zeros(N, dtype=int)
@@ -92,20 +91,38 @@ class LinkArrays:
         if shaky.any():
             js = j[shaky]
             delay[shaky] = delay[shaky] + self.jitter[js] * self._uniforms(js)
-        q = self.slot[j]
-        self.arrival[q, j] = t + delay
-        self.sent_t[q, j] = t
-        self.payload[q, :, j] = msg.T
-        self.slot[j] = (q + 1) % self.slots
+        arrival = t + delay
+        row = np.floor((arrival - 1e-12) / self.h).astype(int) - 1  # never after its arrival
+        for r in np.unique(row).tolist():
+            sel = row == r
+            self.pending.setdefault(r, []).append((j[sel], arrival[sel], np.full(
+                int(np.count_nonzero(sel)), t), msg[:, sel]))
 
     def receive(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
         taken (size, N); garbage where none was)."""
-        arrived = self.arrival <= t + 1e-12
-        fresh = arrived & (self.sent_t > self.last_sent)
-        self.arrival[arrived] = math.inf
-        best = np.argmax(np.where(fresh, self.sent_t, -math.inf), axis=0)
-        cols = np.arange(self.n_samples)
-        took = fresh[best, cols]
-        self.last_sent = np.where(took, self.sent_t[best, cols], self.last_sent)
-        return took, self.payload[best, :, cols].T
+        top = int(math.floor((t + 1e-12) / self.h)) + 1
+        due = [r for r in self.pending if r <= top]
+        took = np.zeros(self.n_samples, dtype=bool)
+        out = np.empty((self.size, self.n_samples))
+        if not due:
+            return took, out
+        parts = [p for r in due for p in self.pending.pop(r)]
+        j, arrival, sent = (np.concatenate([p[i] for p in parts]) for i in range(3))
+        msg = np.concatenate([p[3] for p in parts], axis=1)
+        arrived = arrival <= t + 1e-12
+        if not arrived.all():  # looked at again on the next receive
+            later = ~arrived
+            self.pending.setdefault(top, []).append((j[later], arrival[later], sent[later],
+                                                     msg[:, later]))
+        fresh = arrived & (sent > self.last_sent[j])
+        j, sent, msg = j[fresh], sent[fresh], msg[:, fresh]
+        order = np.lexsort((sent, j))  # the newest of each sample last
+        j, sent, msg = j[order], sent[order], msg[:, order]
+        newest = np.ones(len(j), dtype=bool)
+        newest[:-1] = j[1:] != j[:-1]
+        j = j[newest]
+        took[j] = True
+        self.last_sent[j] = sent[newest]
+        out[:, j] = msg[:, newest]
+        return took, out

@@ -4,7 +4,7 @@ sample's computed at its first need."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -22,8 +22,9 @@ class PeriodTable:
         self.n_samples, self.compute = n_samples, compute
         self.tables: dict[int, tuple[dict[str, Arr], Arr]] = {}
 
-    def at(self, steps: int, pos: Arr) -> dict[str, Arr]:
-        """The numbers of the samples at ``pos`` at ``steps`` periods (copies)."""
+    def at(self, steps: int, pos: Arr, names: Sequence[str] | None = None) -> dict[str, Arr]:
+        """The numbers (those of ``names``, None: all) of the samples at ``pos`` at ``steps``
+        periods (copies)."""
         hit = self.tables.get(steps)
         if hit is None:
             hit = self.tables[steps] = ({}, np.zeros(self.n_samples, dtype=bool))
@@ -35,14 +36,15 @@ class PeriodTable:
                     table[name] = np.zeros((*v.shape[:-1], self.n_samples))
                 table[name][..., new] = v
             done[new] = True
-        return {name: a[..., pos] for name, a in table.items()}
+        return {name: table[name][..., pos] for name in (table if names is None else names)}
 
-    def mixed(self, pos: Arr, steps: Arr) -> dict[str, Arr]:
-        """The numbers of the samples at ``pos``, each at its ``steps`` periods."""
-        got = self.at(1, pos)
+    def mixed(self, pos: Arr, steps: Arr, names: Sequence[str] | None = None) -> dict[str, Arr]:
+        """The numbers (of ``names``, None: all) of the samples at ``pos``, each at its
+        ``steps`` periods."""
+        got = self.at(1, pos, names)
         for m in np.unique(steps).tolist():
             if m != 1:
                 sel = steps == m
-                for name, a in self.at(m, pos[sel]).items():
+                for name, a in self.at(m, pos[sel], names).items():
                     got[name][..., sel] = a
         return got
