@@ -79,10 +79,14 @@ class ControlClass:
         if self.links is not None:
             self.links.reset()
 
+    def _due_rates(self, k: int) -> tuple[int, ...]:
+        """The control rates (plant steps per control step) whose step is row k."""
+        return tuple(d for d in self._rates if k % d == 0)
+
     def due_positions(self, k: int) -> Arr | None:
         """The positions in the class of the samples whose control step is row k (None: all of
         them; empty: none)."""
-        rates = tuple(d for d in self._rates if k % d == 0)
+        rates = self._due_rates(k)
         if len(rates) == len(self._rates):
             return None
         hit = self._due_pos.get(rates)
@@ -93,14 +97,14 @@ class ControlClass:
     def due(self, k: int) -> tuple[Arr | None, ControlClass] | None:
         """(positions in the class, or None for all; the class that controls them) of the
         samples whose control step is row k, or None if there are none."""
-        rates = tuple(d for d in self._rates if k % d == 0)
+        rates = self._due_rates(k)
         if not rates:
             return None
-        if len(rates) == len(self._rates):
+        pos = self.due_positions(k)
+        if pos is None:
             return None, self
         hit = self._subsets.get(rates)
         if hit is None:
-            pos = np.flatnonzero(np.isin(self.decs, rates))
             hit = self._subsets[rates] = (pos, self.subset(pos))
         return hit
 
