@@ -84,6 +84,24 @@ class Spy:
         return draw
 
 
+def assert_batch_is_scalar(setups: list[SimSetup], diverging: bool = False,
+                           linked: int | None = None) -> None:
+    """Every setup batchable; each row's state its history's, each outcome run_scalar's, the
+    same on two threads; ``diverging``: at least one sample left the bound; ``linked``: that
+    sample flies otherwise with instant links (the link matters)."""
+    assert all(batchable(s) for s in setups)
+    states, out = rows_of(setups), run_batch(setups)
+    assert not diverging or sum(not o.bounded for o in out) >= 1
+    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
+        assert_same(o, run_scalar(s))
+        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
+    if linked is not None:
+        s = setups[linked]
+        instant = dc.replace(s, conditions=dc.replace(s.conditions, link=LinkConditions()))
+        assert not np.array_equal(history(instant)["x"], history(s)["x"])
+    assert run_batch(setups, threads=2) == out
+
+
 def test_normal_blocks_are_successive_draws() -> None:
     """What the engine's pre-drawn blocks rely on: one Generator call for B rows of 12 gives
     the numbers of B calls for 12 (and EstimateModel draws nothing else)."""
@@ -218,15 +236,7 @@ def test_the_cascade_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
                      conditions=load_conditions(n), seed=None if i % 3 else 40 + i)
               for i, (n, (a, d)) in enumerate((n, k) for n in LINKED
                                               for k in (("motors", 2), ("ideal", 1)))]
-    assert all(batchable(s) for s in setups)
-    states, out = rows_of(setups), run_batch(setups)
-    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
-        assert_same(o, run_scalar(s))
-        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
-    instant = dc.replace(setups[4], conditions=dc.replace(setups[4].conditions,
-                                                          link=LinkConditions()))
-    assert not np.array_equal(history(instant)["x"], history(setups[4])["x"])  # it matters
-    assert run_batch(setups, threads=2) == out
+    assert_batch_is_scalar(setups, linked=4)
 
 
 def test_sosmc_hw_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
@@ -241,16 +251,7 @@ def test_sosmc_hw_under_links_is_the_scalar_simulators_bit_for_bit() -> None:
                      conditions=load_conditions(n), seed=None if i % 3 else 40 + i,
                      vehicle=absurd if i % 7 == 3 else VEHICLE)
               for i, (n, (a, d, r)) in enumerate((n, k) for n in LINKED for k in kinds)]
-    assert all(batchable(s) for s in setups)
-    states, out = rows_of(setups), run_batch(setups)
-    assert sum(not o.bounded for o in out) >= 1
-    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
-        assert_same(o, run_scalar(s))
-        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
-    instant = dc.replace(setups[0], conditions=dc.replace(setups[0].conditions,
-                                                          link=LinkConditions()))
-    assert not np.array_equal(history(instant)["x"], history(setups[0])["x"])  # it matters
-    assert run_batch(setups, threads=2) == out
+    assert_batch_is_scalar(setups, diverging=True, linked=0)
 
 
 SLIDING = (("sosmc", "ideal", 1, "measured"), ("sosmc_hga", "motors", 5, "differentiated"),
@@ -271,13 +272,7 @@ def test_the_paper_laws_under_links_are_the_scalar_simulators_bit_for_bit() -> N
                      conditions=load_conditions(n), seed=None if i % 3 else 60 + i,
                      vehicle=absurd if i % 5 == 2 else VEHICLE)
               for i, (n, (c, a, d, r)) in enumerate((n, k) for n in LINKED for k in kinds)]
-    assert all(batchable(s) for s in setups)
-    states, out = rows_of(setups), run_batch(setups)
-    assert sum(not o.bounded for o in out) >= 1
-    for j, (s, o) in enumerate(zip(setups, out, strict=True)):
-        assert_same(o, run_scalar(s))
-        assert_rows(states[:o.steps + 1, :, j:j + 1], [s])
-    assert run_batch(setups, threads=2) == out
+    assert_batch_is_scalar(setups, diverging=True)
 
 
 def test_offboard_steps_are_the_scalar_loops() -> None:
