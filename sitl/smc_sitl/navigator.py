@@ -77,13 +77,6 @@ class Navigator:
         self._yaw = yaw
         self._next(pos, yaw)
 
-    def hold_here(self, pos: Vec3, yaw: float) -> None:
-        """No legs: hold ``pos``."""
-        self.legs.clear()
-        self.leg = None
-        self.finished = True
-        self._hold = (pos[0], pos[1], pos[2], yaw)
-
     def _next(self, pos: Vec3, yaw: float) -> None:
         prev = self.leg
         if prev is not None and prev.tag is not None:
@@ -174,7 +167,3 @@ class Navigator:
         s, r = self.started, self.reached
         self.started, self.reached = [], []
         return s, r
-
-    @property
-    def current_tag(self) -> int | None:
-        return None if self.leg is None else self.leg.tag

@@ -72,6 +72,15 @@ class SlidingClass(ControlClass):
     """The paper's sliding-mode laws (:class:`~smc_offboard.control.sliding.
     SlidingModeController`) for a control class."""
 
+    # per sample at its control period (a multiple of it under a link): :meth:`_period_constants`
+    c: Arr
+    d2: Arr
+    lam: Arr
+    hga_a: Arr
+    hga_ka: Arr
+    f_ad: Arr
+    f_bd: Arr
+
     def __init__(self, setups: Sequence[SimSetup], idx: Arr | None,
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
@@ -248,8 +257,11 @@ class SlidingClass(ControlClass):
         qs_rc = Q * sf + R * cf
         if rates is None or valid is not None:
             rebuilt = (P + qs_rc * (st / ct), Q * cf - R * sf, qs_rc / ct)
-            rates = rebuilt if rates is None else tuple(  # type: ignore[assignment]
-                np.where(valid, a, b) for a, b in zip(rates, rebuilt, strict=True))
+            if rates is None:
+                rates = rebuilt
+            elif valid is not None:
+                rates = tuple(  # type: ignore[assignment]
+                    np.where(valid, a, b) for a, b in zip(rates, rebuilt, strict=True))
         phi_d, th_d, psi_d = rates
         E, ED = np.empty((4, len(phi))), np.empty((4, len(phi)))  # (channel, sample)
         sub = np.subtract

@@ -43,7 +43,8 @@ class WorldArrays:
 
     def __init__(self, setups: Sequence[SimSetup], plants: Sequence[VehicleParams],
                  h: float) -> None:
-        self.args = [(s.conditions if s.seed is None else _seeded(s), p, h)
+        self.args = [(s.conditions if s.seed is None
+                      else dataclasses.replace(s.conditions, seed=s.seed), p, h)
                      for s, p in zip(setups, plants, strict=True)]
         self.reset()
 
@@ -179,7 +180,3 @@ class WorldArrays:
             extra[6] = np.where(self.cog, -self.ry * u[0] * self.inv_ix, 0.0)
             extra[7] = np.where(self.cog, self.rx * u[0] * self.inv_iy, 0.0)
         return u, extra
-
-
-def _seeded(s: SimSetup) -> Any:
-    return dataclasses.replace(s.conditions, seed=s.seed)

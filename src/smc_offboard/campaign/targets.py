@@ -30,9 +30,12 @@ _ZERO_FROM_DEG = 270.0
 class Target(Protocol):
     """What a setter needs of a parameter: its spec key, path and whether it is a factor."""
 
-    name: str
-    tokens: tuple[Token, ...]
-    relative: bool
+    @property
+    def name(self) -> str: ...
+    @property
+    def tokens(self) -> tuple[Token, ...]: ...
+    @property
+    def relative(self) -> bool: ...
 
 
 def tokens_of(path: str, where: Where) -> tuple[Token, ...]:
