@@ -256,16 +256,24 @@ class Commander:
             self.failsafe = True
             self._say(Severity.CRITICAL, f"Failsafe activated: offboard control lost, {what}")
             self._enter(*mode)
-        if not self.armed:
+        on_ground = self._on_ground_s(t, landed)
+        if on_ground is None:
             return
-        if not landed:
-            self._flown = True
-            self._landed_since = None
-            return
-        if self._landed_since is None:
-            self._landed_since = t
-        if self._flown and t - self._landed_since >= cm.disarm_land_s:
+        if self._flown and on_ground >= cm.disarm_land_s:
             self._disarm("Disarmed by landing")
         elif (not self._flown and cm.disarm_preflight_s > 0.0
               and t - self._armed_at >= cm.disarm_preflight_s):
             self._disarm("Disarmed: not taken off")
+
+    def _on_ground_s(self, t: float, landed: bool) -> float | None:
+        """Armed and on the ground: for how long (None when disarmed or flying; a vehicle that
+        leaves the ground has ``_flown``)."""
+        if not self.armed:
+            return None
+        if not landed:
+            self._flown = True
+            self._landed_since = None
+            return None
+        if self._landed_since is None:
+            self._landed_since = t
+        return t - self._landed_since

@@ -115,15 +115,9 @@ class ArduCopterCommander(Commander):
     def update(self, t: float, landed: bool) -> None:
         """``auto_disarm_check`` and the landing modes' disarm at touch-down."""
         self.landed = landed
-        if not self.armed:
+        on_ground = self._on_ground_s(t, landed)
+        if on_ground is None:
             return
-        if not landed:
-            self._flown = True
-            self._landed_since = None
-            return
-        if self._landed_since is None:
-            self._landed_since = t
-        on_ground = t - self._landed_since
         if self.mode in LANDING_MODES and self._flown:
             if on_ground >= self.params.ap.arming.spool_time_s:
                 self._disarm("")
