@@ -29,8 +29,9 @@ ALLOWED: dict[str, set[str]] = {
     "campaign": {"core", "model", "conditions", "control", "analysis", "sim", "batch"},
     "offboard": {"core", "model", "wire", "autopilots", "control", "sim", "analysis"},
     "smc_sitl": {"core", "model", "wire", "autopilots", "conditions", "sim"},
+    "identify": {"core", "logs"},
     "cli": {"core", "model", "wire", "autopilots", "conditions", "control", "analysis", "logs",
-            "sim", "batch", "campaign", "offboard", "smc_sitl"},
+            "sim", "batch", "campaign", "offboard", "smc_sitl", "identify"},
 }
 MAX_CLASS, MAX_FUNCTION, MAX_MODULE = 400, 80, 600
 

@@ -6,6 +6,8 @@ quality and figures.
     smc-log summary LOG [--json]                    # counts, rates, link loss, modes, duration
     smc-log estimate LOG [LOG ...] [--json] [--segment offboard|armed|all]
                                                     # estimate vs SIH / SITL ground truth
+    smc-log identify LOG [--mass-kg M] [--vehicle BASE] --out DIR
+                                                    # vehicle.yaml, conditions.yaml from a flight
 
 Exit codes: 0 everything computed, 1 a report of the readable part but no tracking metrics or
 reading stopped early, 2 usage error or nothing readable. Problems go to stderr, one line each.
@@ -83,7 +85,33 @@ def build_parser() -> argparse.ArgumentParser:
                           "interval, or the whole log; the first two while airborne")
     est.add_argument("--json", action="store_true",
                      help='print one JSON object last: {"logs": [one per log]}')
+    idn = sub.add_parser("identify", help="a vehicle file from the log's flight",
+                         description="Hover fraction, thrust curve, torque effectiveness, "
+                                     "actuator lag, damping and drag from where the vehicle "
+                                     "flies; DIR/vehicle.yaml, conditions.yaml, "
+                                     "identification.md and fit figures.")
+    idn.add_argument("log", type=Path, metavar="LOG", help=".tlog, .ulg or .bin (by content)")
+    idn.add_argument("--mass-kg", type=float, metavar="M",
+                     help="the vehicle's mass (default: the log's SIH_MASS, else the base file's)")
+    idn.add_argument("--vehicle", metavar="NAME|FILE",
+                     help="base vehicle file for what the log cannot give (default: the Pelican)")
+    idn.add_argument("--out", type=Path, required=True, help="output directory")
     return parser
+
+
+def _cmd_identify(args: argparse.Namespace) -> int:
+    from smc_offboard.core.params_check import ParamError
+    from smc_offboard.identify.report import identify_log
+    try:
+        res = identify_log(args.log, args.out, args.mass_kg, args.vehicle)
+    except ParamError as exc:
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return EXIT_UNREADABLE
+    for line in res.lines[:-1] if res.code else res.lines:
+        print(line)
+    if res.code:
+        print(f"{PROG}: {res.lines[-1]}", file=sys.stderr)
+    return res.code
 
 
 def _say(ev: Evaluation) -> None:
@@ -257,7 +285,8 @@ def main(argv: list[str] | None = None) -> int:
         return int(exc.code or 0)
     try:
         return {"report": _cmd_report, "compare": _cmd_compare,
-                "summary": _cmd_summary, "estimate": _cmd_estimate}[args.command](args)
+                "summary": _cmd_summary, "estimate": _cmd_estimate,
+                "identify": _cmd_identify}[args.command](args)
     except Unreadable as exc:
         print(f"{PROG}: {exc}", file=sys.stderr)
         return EXIT_UNREADABLE

@@ -1,0 +1,221 @@
+"""The samples an identification needs, from a read log of any format, on one uniform grid
+over the spans where the vehicle flies.
+
+* body rates: ``body_rates`` (ULog vehicle_angular_velocity, DataFlash RATE) or ATTITUDE's;
+* attitude: ATTITUDE / vehicle_attitude / ANG, ATT;
+* velocity: LOCAL_POSITION_NED / vehicle_local_position / XKF1 (ENU);
+* normalised torques (FLU) and collective thrust 0..1: ACTUATOR_CONTROL_TARGET (the vehicle's),
+  else the SET_ACTUATOR_CONTROL_TARGET sent to it (a tlog of ``smc-offboard --output
+  actuator``), vehicle_torque_setpoint / vehicle_thrust_setpoint (ULog), RATE ROut, POut, YOut
+  and CTUN ThO (DataFlash); a missing collective falls back on the thrust of the rate or
+  attitude setpoints.
+
+Every series is put on the sender's clock (``boot_s``) when all of them have one, else on the
+log's time. Flying: armed, at least :data:`AIRBORNE_M` above the lowest height of the armed
+time, :data:`TRIM_S` cut at each end of a run, runs of at least :data:`MIN_RUN_S` kept.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from smc_offboard.logs import segments
+from smc_offboard.logs.reader import RawLog, Series
+
+AIRBORNE_M = 0.4
+TRIM_S = 1.0
+MIN_RUN_S = 2.0
+#: The grid step is the rate series' median step, within these bounds (s).
+DT_BOUNDS = (0.002, 0.05)
+
+
+class NoFlight(Exception):
+    """The log has nothing to identify from (one line: what is missing)."""
+
+
+@dataclass
+class FlightData:
+    """Uniform samples over the flying runs (``runs``: index ranges into the arrays)."""
+
+    t: np.ndarray  # log time (s)
+    dt: float
+    rates: np.ndarray  # (n, 3) FLU rad/s
+    euler: np.ndarray  # (n, 3) phi, theta, psi (rad, psi unwrapped)
+    vel: np.ndarray  # (n, 3) ENU m/s (NaN if the log has none)
+    torque: np.ndarray  # (n, 3) normalised FLU (NaN if none)
+    thrust: np.ndarray  # (n,) collective 0..1 (NaN if none)
+    runs: list[tuple[int, int]]
+    sources: dict[str, str] = field(default_factory=dict)
+
+    def span(self, i0: int, i1: int) -> str:
+        return f"t {self.t[i0]:.1f}-{self.t[i1 - 1]:.1f} s"
+
+    def segment_text(self) -> str:
+        return ", ".join(self.span(a, b) for a, b in self.runs)
+
+
+def _vehicle_series(raw: RawLog, kind: str) -> Series | None:
+    s = raw.series.get(kind)
+    if s is None or len(s) < 8:
+        return None
+    v = segments.find_vehicle(raw.heartbeats)
+    if v is not None and raw.format == "tlog":
+        own = s.from_source(v.sysid, v.compid)
+        if len(own) >= 8:
+            return own
+    return s
+
+
+def _sent_series(raw: RawLog, kind: str) -> Series | None:
+    s = raw.series.get(kind)
+    if s is None or len(s) < 8:
+        return None
+    v = segments.find_vehicle(raw.heartbeats)
+    if v is not None and "target" in s.cols:
+        mine = s.select(s.cols["target"] == v.sysid * 256 + v.compid)
+        if len(mine) >= 8:
+            return mine
+    return s
+
+
+def _commands(raw: RawLog) -> tuple[Series | None, str]:
+    ac = _vehicle_series(raw, "actuator_control")
+    if ac is not None and np.any(np.isfinite(ac.cols["roll"])):
+        return ac, raw.names.get("actuator_control", "ACTUATOR_CONTROL_TARGET")
+    sent = _sent_series(raw, "set_actuator_control")
+    if sent is not None:
+        return sent, "SET_ACTUATOR_CONTROL_TARGET (sent)"
+    return None, "none"
+
+
+def _thrust_series(raw: RawLog, cmd: Series | None) -> tuple[Series | None, str, str]:
+    """(series, column, name) of the collective thrust 0..1."""
+    if cmd is not None and np.count_nonzero(np.isfinite(cmd.cols.get(
+            "throttle", np.zeros(0)))) >= 8:
+        return cmd, "throttle", "throttle of the torque commands"
+    alt = _vehicle_series(raw, "altitude")
+    if alt is not None and np.count_nonzero(np.isfinite(alt.cols["thrust"])) >= 8:
+        return alt, "thrust", "CTUN ThO"
+    for kind in ("rate_target", "attitude_target"):
+        s = _vehicle_series(raw, kind)
+        if s is not None and np.count_nonzero(np.isfinite(s.cols["thrust"])) >= 8:
+            return s, "thrust", raw.names.get(kind, kind) + " thrust"
+    return None, "", "none"
+
+
+def _clock(series: list[Series]) -> bool:
+    """Whether every series has the sender's clock."""
+    return all(np.all(np.isfinite(s.boot_s)) for s in series)
+
+
+def _interp(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    ok = np.isfinite(y) & np.isfinite(t)
+    if np.count_nonzero(ok) < 2:
+        return np.full(len(tg), np.nan)
+    t, y = t[ok], y[ok]
+    order = np.argsort(t, kind="stable")
+    out = np.interp(tg, t[order], y[order])
+    out[(tg < t[order][0]) | (tg > t[order][-1])] = np.nan
+    return out
+
+
+def _hold(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Zero-order hold of ``y`` (a command holds until the next)."""
+    ok = np.isfinite(y) & np.isfinite(t)
+    if np.count_nonzero(ok) < 2:
+        return np.full(len(tg), np.nan)
+    t, y = t[ok], y[ok]
+    order = np.argsort(t, kind="stable")
+    t, y = t[order], y[order]
+    i = np.searchsorted(t, tg, side="right") - 1
+    out = y[np.clip(i, 0, len(y) - 1)]
+    return np.where((i < 0) | (tg > t[-1] + 0.1), np.nan, out)
+
+
+def _runs(mask: np.ndarray, dt: float) -> list[tuple[int, int]]:
+    trim, need = int(round(TRIM_S / dt)), int(round(MIN_RUN_S / dt))
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
+    out = []
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        a, b = int(a) + trim, int(b) - trim
+        if b - a >= need:
+            out.append((a, b))
+    return out
+
+
+def _within(t: np.ndarray, spans: list[segments.Span]) -> np.ndarray:
+    out = np.zeros(len(t), bool)
+    for sp in spans:
+        out |= (t >= sp.t0_s) & (t <= sp.t1_s)
+    return out
+
+
+def _armed(raw: RawLog, t_log: np.ndarray, offboard: bool) -> np.ndarray:
+    """Armed; with commands the log saw sent (not applied), also in OFFBOARD / GUIDED."""
+    v = segments.find_vehicle(raw.heartbeats)
+    if v is None:
+        return np.zeros(len(t_log), bool)
+    armed = _within(t_log, segments.armed_intervals(raw, v))
+    if offboard:
+        armed &= _within(t_log, segments.offboard_segments(raw, v))
+    return armed
+
+
+def flight_data(raw: RawLog) -> FlightData:
+    """The log's samples over its flying runs; :class:`NoFlight` when there is none."""
+    name = raw.path.name
+    rates_s = _vehicle_series(raw, "body_rates")
+    att = _vehicle_series(raw, "attitude")
+    if rates_s is None or not np.any(np.isfinite(rates_s.cols["p"])):
+        rates_s = att
+    if att is None or rates_s is None:
+        raise NoFlight(f"{name}: no attitude and body rates in the log")
+    pos = _vehicle_series(raw, "local_position")
+    if pos is None:
+        raise NoFlight(f"{name}: no local position (height) in the log: cannot tell where it "
+                       "flies")
+    cmd, cmd_name = _commands(raw)
+    thr, thr_col, thr_name = _thrust_series(raw, cmd)
+    used = [s for s in (rates_s, att, pos, cmd, thr) if s is not None]
+    boot = _clock(used)
+
+    def tt(s: Series) -> np.ndarray:
+        return s.boot_s if boot else s.t
+
+    tr = tt(rates_s)
+    step = float(np.median(np.diff(np.sort(tr)))) if len(tr) > 1 else 0.0
+    dt = min(max(step, DT_BOUNDS[0]), DT_BOUNDS[1])
+    tg = np.arange(np.nanmin(tr), np.nanmax(tr), dt)
+    order = np.argsort(tr, kind="stable")
+    t_log = np.interp(tg, tr[order], rates_s.t[order])  # lockstep: sim time is not wall time
+    rates = np.column_stack([_interp(tg, tr, rates_s.cols[c]) for c in ("p", "q", "r")])
+    ta = tt(att)
+    euler = np.column_stack([_interp(tg, ta, att.cols["phi"]), _interp(tg, ta, att.cols[
+        "theta"]), _interp(tg, ta, np.unwrap(np.nan_to_num(att.cols["psi"])))])
+    tp = tt(pos)
+    vel = np.column_stack([_interp(tg, tp, pos.cols[c]) for c in ("vx", "vy", "vz")])
+    z = _interp(tg, tp, pos.cols["z"])
+    torque = (np.full((len(tg), 3), np.nan) if cmd is None else np.column_stack(
+        [_hold(tg, tt(cmd), cmd.cols[c]) for c in ("roll", "pitch", "yaw")]))
+    thrust = np.full(len(tg), np.nan) if thr is None else _hold(tg, tt(thr), thr.cols[thr_col])
+    armed = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
+    if not np.any(armed):
+        raise NoFlight(f"{name}: no flight (the vehicle is never armed in the log"
+                       f"{' in OFFBOARD / GUIDED' if 'sent' in cmd_name else ''})")
+    ground = float(np.nanpercentile(z[armed], 2)) if np.any(np.isfinite(z[armed])) else np.nan
+    finite = np.all(np.isfinite(rates), axis=1) & np.all(np.isfinite(euler), axis=1)
+    with np.errstate(invalid="ignore"):
+        flying = armed & finite & (z - ground > AIRBORNE_M)
+    runs = _runs(flying, dt)
+    if not runs:
+        raise NoFlight(f"{name}: no flight (armed, but never {AIRBORNE_M:g} m above the ground "
+                       f"for {MIN_RUN_S + 2 * TRIM_S:g} s)")
+    sources = {"rates": raw.names.get("body_rates" if rates_s is not att else "attitude",
+                                      "ATTITUDE"),
+               "attitude": raw.names.get("attitude", "ATTITUDE"),
+               "velocity": raw.names.get("local_position", "LOCAL_POSITION_NED"),
+               "torque": cmd_name, "thrust": thr_name,
+               "clock": "the sender's clock" if boot else "the log's time"}
+    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources)

@@ -1,0 +1,212 @@
+"""Least squares with standard errors (numpy only) and the per-axis models of an identification.
+
+Each model is linear in its coefficients once the actuator's lag is fixed:
+
+* rotation, per body axis i: ``omega_i' = K_i u~_i - D_i omega_i + c_i``, ``u~`` the normalised
+  torque command delayed by ``delay`` and lagged first-order by ``tau`` (the motors);
+* thrust: ``f_z = K_T t~ + K_2 t~^2 - D_z v_z`` (body z specific force, ``t~`` the collective
+  through the same delay and lag);
+* translation, body x and y: ``f_i = -D_i v_i (- Q_i v_i |v_i|) + c_i``.
+
+Derivatives come from central differences; both sides pass the same centred moving average
+(:data:`SMOOTH_S`), which keeps the linear relation and removes the differentiation's noise.
+``tau`` and ``delay`` are found on a grid (the roll and pitch residuals together), ``tau``
+refined by a parabola through the profile, its standard error from the profile's curvature.
+Standard errors of the coefficients are the ordinary ones, ``s^2 (X'X)^-1``, scaled by
+``sqrt(n / n_eff)``: residuals of smoothed signals are correlated, ``n_eff = n (1 - r) /
+(1 + r)`` with ``r`` their lag-one autocorrelation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SMOOTH_S = 0.02
+TAU_GRID_S = np.arange(0.0, 0.2001, 0.0025)
+MAX_DELAY_S = 0.08
+#: Commands at or beyond this fraction of full scale may be saturated: left out.
+SATURATED = 0.95
+
+
+@dataclass(frozen=True)
+class LinearFit:
+    beta: np.ndarray
+    se: np.ndarray
+    rss: float
+    n: int
+    n_eff: float
+    r2: float
+    predicted: np.ndarray
+    measured: np.ndarray
+
+
+def lstsq(x: np.ndarray, y: np.ndarray) -> LinearFit:
+    """``y = x beta`` by least squares, with standard errors (see the module docstring)."""
+    n, k = x.shape
+    beta, *_ = np.linalg.lstsq(x, y, rcond=None)
+    pred = x @ beta
+    res = y - pred
+    rss = float(res @ res)
+    r1 = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if n > 3 and np.std(res) > 0 else 0.0
+    r1 = min(max(r1, 0.0), 0.999)
+    n_eff = max(n * (1.0 - r1) / (1.0 + r1), k + 1.0)
+    s2 = rss / max(n - k, 1)
+    try:
+        cov = s2 * np.linalg.inv(x.T @ x) * (n / n_eff)
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        se = np.full(k, np.inf)
+    tss = float(np.sum((y - y.mean()) ** 2))
+    return LinearFit(beta, se, rss, n, n_eff, 1.0 - rss / tss if tss > 0 else 0.0, pred, y)
+
+
+def smooth(y: np.ndarray, dt: float) -> np.ndarray:
+    """Centred moving average over :data:`SMOOTH_S` (odd width >= 3), edges kept short."""
+    w = max(3, int(round(SMOOTH_S / dt)) | 1)
+    k = np.ones(w) / w
+    return np.convolve(y, k, mode="same")
+
+
+def edge(dt: float) -> int:
+    """Samples cut at each end of a run (the moving average's and the lag's start)."""
+    return max(3, int(round(SMOOTH_S / dt)) | 1) + int(round(MAX_DELAY_S / dt)) + 2
+
+
+def lagged(u: np.ndarray, taus: np.ndarray, dt: float) -> np.ndarray:
+    """``u`` through first-order lags of each ``tau`` (rows), started at ``u[0]``."""
+    a = np.where(taus > 0.0, np.exp(-dt / np.maximum(taus, 1e-12)), 0.0)
+    out = np.empty((len(taus), len(u)))
+    y = np.full(len(taus), u[0])
+    for i, v in enumerate(u):
+        y = a * y + (1.0 - a) * v
+        out[:, i] = y
+    return out
+
+
+def delayed(y: np.ndarray, k: int) -> np.ndarray:
+    """``y`` shifted later by ``k`` samples (the first ones repeat)."""
+    if k <= 0:
+        return y
+    return np.concatenate((np.full(k, y[0]), y[:-k]))
+
+
+@dataclass(frozen=True)
+class AxisRows:
+    """One rotational axis over every run: derivative, rate and the lagged commands per tau
+    (rows), already smoothed and cut to the usable samples."""
+
+    wdot: np.ndarray
+    w: np.ndarray
+    u_tau: list[np.ndarray]  # per run: (taus, n_run) lagged, smoothed, not yet delayed
+    keep: list[np.ndarray]  # per run: usable sample indices
+
+
+def rotation_rows(rates: np.ndarray, u: np.ndarray, runs: list[tuple[int, int]],
+                  dt: float) -> AxisRows | None:
+    """Rows of one axis; None without finite commands."""
+    cut = edge(dt)
+    wdot, w, u_tau, keep = [], [], [], []
+    for a, b in runs:
+        ur, wr = u[a:b], rates[a:b]
+        if b - a <= 2 * cut or not np.all(np.isfinite(ur)):
+            continue
+        idx = np.arange(cut, b - a - cut)
+        idx = idx[np.abs(ur[idx]) < SATURATED]
+        wd = smooth(np.gradient(wr, dt), dt)
+        wdot.append(wd[idx])
+        w.append(smooth(wr, dt)[idx])
+        lag = lagged(ur, TAU_GRID_S, dt)
+        u_tau.append(np.array([smooth(row, dt) for row in lag]))
+        keep.append(idx)
+    if not keep or sum(len(k) for k in keep) < 50:
+        return None
+    return AxisRows(np.concatenate(wdot), np.concatenate(w), u_tau, keep)
+
+
+def axis_fit(rows: AxisRows, i_tau: int, k_delay: int) -> LinearFit:
+    """``omega' = K u~ + b omega + c`` at grid point (tau, delay)."""
+    u = np.concatenate([delayed(ut[i_tau], k_delay)[kp] for ut, kp in zip(
+        rows.u_tau, rows.keep, strict=True)])
+    x = np.column_stack((u, rows.w, np.ones(len(u))))
+    return lstsq(x, rows.wdot)
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    tau_s: float
+    tau_se: float
+    delay_s: float
+    i_tau: int
+    k_delay: int
+    profile: np.ndarray  # objective per tau at the best delay
+
+
+def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
+    """The (tau, delay) of the axes together: each axis's RSS over its noise variance."""
+    kmax = max(0, int(round(MAX_DELAY_S / dt)))
+    score = np.zeros((len(TAU_GRID_S), kmax + 1))
+    for rows in axes:
+        rss = np.array([[axis_fit(rows, i, k).rss for k in range(kmax + 1)]
+                        for i in range(len(TAU_GRID_S))])
+        best = axis_fit(rows, *np.unravel_index(int(np.argmin(rss)), rss.shape))
+        score += rss / (best.rss / best.n_eff)
+    i, k = np.unravel_index(int(np.argmin(score)), score.shape)
+    prof = score[:, k]
+    tau, se = float(TAU_GRID_S[i]), math.inf
+    if 0 < i < len(prof) - 1:
+        y0, y1, y2 = prof[i - 1], prof[i], prof[i + 1]
+        h = TAU_GRID_S[1] - TAU_GRID_S[0]
+        curv = (y0 - 2 * y1 + y2) / (h * h)
+        if curv > 0:
+            tau = float(TAU_GRID_S[i] + 0.5 * h * (y0 - y2) / (y0 - 2 * y1 + y2))
+            se = math.sqrt(2.0 / curv)
+    elif i == 0 and len(prof) > 1:  # at the bound: how far up tau may go (one-sided)
+        h = TAU_GRID_S[1] - TAU_GRID_S[0]
+        slope = max((prof[1] - prof[0]) / h, 1e-12)
+        se = 1.0 / slope  # the objective rises by 1 (one sigma^2 unit) over this
+    return LagEstimate(tau, se, k * dt, int(i), int(k), prof)
+
+
+def lagged_command(u: np.ndarray, lag: LagEstimate, dt: float) -> np.ndarray:
+    """``u`` through the identified lag and delay (whole array)."""
+    tau = np.array([max(lag.tau_s, 0.0)])
+    ok = np.isfinite(u)
+    out = np.full(len(u), np.nan)
+    if np.count_nonzero(ok) < 2:
+        return out
+    filled = np.interp(np.arange(len(u)), np.flatnonzero(ok), u[ok])
+    return np.where(ok, delayed(lagged(filled, tau, dt)[0], lag.k_delay), np.nan)
+
+
+def body_z(euler: np.ndarray) -> np.ndarray:
+    """The body z axis in ENU (rows), from ZYX Euler angles."""
+    phi, th, psi = euler[:, 0], euler[:, 1], euler[:, 2]
+    return np.column_stack((np.cos(psi) * np.sin(th) * np.cos(phi) + np.sin(psi) * np.sin(phi),
+                            np.sin(psi) * np.sin(th) * np.cos(phi) - np.cos(psi) * np.sin(phi),
+                            np.cos(th) * np.cos(phi)))
+
+
+def body_axes(euler: np.ndarray) -> np.ndarray:
+    """R (n, 3, 3), body FLU -> ENU, from ZYX Euler angles."""
+    phi, th, psi = euler[:, 0], euler[:, 1], euler[:, 2]
+    cf, sf, ct, st, cp, sp = (np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi),
+                              np.sin(psi))
+    r = np.empty((len(phi), 3, 3))
+    r[:, 0] = np.column_stack((cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf))
+    r[:, 1] = np.column_stack((sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf))
+    r[:, 2] = np.column_stack((-st, ct * sf, ct * cf))
+    return r
+
+
+def specific_force(vel: np.ndarray, euler: np.ndarray, g: float, dt: float) -> tuple[
+        np.ndarray, np.ndarray]:
+    """(body specific force, body velocity), both (n, 3) and smoothed like the rotation."""
+    acc = np.column_stack([smooth(np.gradient(vel[:, j], dt), dt) for j in range(3)])
+    acc[:, 2] += g
+    r = body_axes(euler)
+    f = np.einsum("nji,nj->ni", r, acc)
+    vb = np.einsum("nji,nj->ni", r, np.column_stack([smooth(vel[:, j], dt) for j in range(3)]))
+    return f, vb

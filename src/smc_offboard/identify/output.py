@@ -1,0 +1,158 @@
+"""What ``smc-log identify`` writes: ``vehicle.yaml`` (the project's schema, each value with its
+estimate, standard error and segment as a comment, loadable by :func:`core.params.load`),
+``conditions.yaml`` (the estimate's noise and lag when the log has ground truth),
+``identification.md`` and the fit figures (measured against predicted per axis)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from smc_offboard.core import params
+from smc_offboard.identify.model import Identified, Value
+from smc_offboard.logs import estimate_error as ee
+from smc_offboard.logs.estimate_logs import (
+    EstimateInputs,
+    NoGroundTruth,
+    NoWindow,
+    estimate_report,
+    read_inputs,
+)
+
+#: Estimates in identification.md: (name, unit, what it is).
+ROWS = (("hover_fraction", "", "hover thrust fraction (collective at hover)"),
+        ("hover_fraction_curve", "", "the same, from the quadratic thrust curve"),
+        ("thrust_eff", "m/s^2", "specific force per unit collective (T_fs / m)"),
+        ("thrust_curve_quadratic", "m/s^2", "quadratic term of the thrust curve"),
+        ("torque_eff_x", "rad/s^2", "roll acceleration per unit torque (l b W^2 / I_xx)"),
+        ("torque_eff_y", "rad/s^2", "pitch acceleration per unit torque (l b W^2 / I_yy)"),
+        ("torque_eff_z", "rad/s^2", "yaw acceleration per unit torque (2 d W^2 / I_zz)"),
+        ("tau", "s", "actuator time constant (first order)"),
+        ("delay", "s", "actuator dead time (to the rate measurement)"),
+        ("damping_x", "1/s", "roll rate damping k / I_xx"),
+        ("damping_y", "1/s", "pitch rate damping k / I_yy"),
+        ("damping_z", "1/s", "yaw rate damping k / I_zz"),
+        ("drag_x", "1/s", "body x linear drag k / m"),
+        ("drag_y", "1/s", "body y linear drag k / m"),
+        ("drag_z", "1/s", "body z linear drag k / m"))
+
+
+def _fmt(v: float | list[float]) -> str:
+    if isinstance(v, list):
+        return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
+    return f"{v:.6g}"
+
+
+def vehicle_yaml(values: dict[str, Value], log: Path) -> str:
+    lines = [f"# Identified by smc-log identify from {log.name} (ENU world / FLU body, SI).",
+             "# Each value: where it came from (estimate ± standard error [segment])."]
+    lines += [f"{k}: {_fmt(v.value)}  # {v.comment}" for k, v in values.items()]
+    return "\n".join(lines) + "\n"
+
+
+def write_vehicle(out: Path, values: dict[str, Value], log: Path) -> Path:
+    """``out/vehicle.yaml``, checked by the project's loader (ParamError if out of bounds)."""
+    path = out / "vehicle.yaml"
+    path.write_text(vehicle_yaml(values, log))
+    params.load(path, params.VehicleParams)
+    return path
+
+
+def _lag(inputs: EstimateInputs, window: tuple[float, float]) -> float | None:
+    """The estimate's attitude lag behind the truth (s): the shift of the truth that fits it."""
+    if "att" not in inputs.pairs:
+        return None
+    t_est, est, t_tru, tru = inputs.pairs["att"]
+    grid = np.arange(window[0] + 0.1, window[1] - 0.1, 0.002)
+    if len(grid) < 100:
+        return None
+    e = np.column_stack([ee.resample(grid, t_est, est[:, j], angle=True) for j in range(2)])
+    best, lag = math.inf, 0.0
+    for k in np.arange(0.0, 0.1, 0.001):
+        tr = np.column_stack([ee.resample(grid - k, t_tru, tru[:, j], angle=True)
+                              for j in range(2)])
+        r = float(np.nanmean((e - tr) ** 2))
+        if r < best:
+            best, lag = r, float(k)
+    return lag
+
+
+def conditions(log: Path) -> tuple[dict[str, Any] | None, str]:
+    """(the ``estimate:`` section, how it was measured), None without ground truth."""
+    try:
+        inputs = read_inputs(log)
+        rep = estimate_report(inputs, "armed")
+    except (NoGroundTruth, NoWindow, ValueError) as exc:
+        return None, str(exc)
+    est = dict(rep["conditions"]["estimate"])  # type: ignore[index]
+    window = tuple(rep["window_s"])  # type: ignore[arg-type]
+    lag = _lag(inputs, window)  # type: ignore[arg-type]
+    if lag is not None:
+        est["lag_s"] = lag
+    return est, f"the log's estimate against its ground truth over t {window[0]:.1f}-" \
+                f"{window[1]:.1f} s (smc-log estimate --segment armed)"
+
+
+def write_conditions(out: Path, log: Path) -> tuple[Path, str]:
+    est, how = conditions(log)
+    lines = [f"# From smc-log identify {log.name}: {how}."]
+    if est is None:
+        lines += ["# No ground truth in the log: the estimate's noise and lag are not measured;",
+                  "# these are the ideal conditions.",
+                  "description: ideal (no ground truth in the identified log)"]
+    else:
+        lines += [f"description: the estimate of {log.name} against its ground truth",
+                  "estimate:"]
+        lines += [f"  {k}: {_fmt(list(v) if isinstance(v, (list, tuple)) else float(v))}"
+                  for k, v in est.items()]
+    path = out / "conditions.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return path, how
+
+
+def figures(out: Path, idf: Identified, dt: float) -> list[Path]:
+    """One PNG per fit: measured and predicted over the first 10 s of its rows."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    paths = []
+    for name, (meas, pred, unit) in idf.figures.items():
+        m, p = np.asarray(meas), np.asarray(pred)
+        n = min(len(m), int(10.0 / dt))
+        fig, ax = plt.subplots(figsize=(8, 3))
+        x = np.arange(n) * dt
+        ax.plot(x, m[:n], lw=0.8, label="measured")
+        ax.plot(x, p[:n], lw=0.8, ls="--", label="predicted")
+        ax.set_xlabel("s (flying samples, concatenated)")
+        ax.set_ylabel(str(unit))
+        ax.set_title(f"identify: {name}")
+        ax.legend(loc="upper right")
+        fig.tight_layout()
+        path = out / f"fit_{name}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def markdown(log: Path, idf: Identified, values: dict[str, Value], sources: dict[str, str],
+             segment: str, conditions_how: str) -> str:
+    lines = [f"# Identification of {log.name}", "", f"Flying runs used: {segment}.",
+             "Signals: " + "; ".join(f"{k}: {v}" for k, v in sources.items()) + ".", "",
+             "| quantity | estimate ± standard error | what | from |", "|---|---|---|---|"]
+    for name, unit, what in ROWS:
+        e = idf.estimates.get(name)
+        if e is not None:
+            flag = "" if e.identified or name == "delay" else " (not identified: SE > 25 %)"
+            lines.append(f"| {name} | {e.text(unit)}{flag} | {what} | {e.source} |")
+    if idf.missing:
+        lines += ["", "Not identified (the vehicle file keeps the base file's value):", ""]
+        lines += [f"- {k}: {why}" for k, why in idf.missing.items()]
+    lines += ["", "## vehicle.yaml", "", "| key | value | from |", "|---|---|---|"]
+    lines += [f"| {k} | {_fmt(v.value)} | {v.comment} |" for k, v in values.items()]
+    lines += ["", f"conditions.yaml: {conditions_how}.", ""]
+    return "\n".join(lines)

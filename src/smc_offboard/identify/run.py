@@ -1,0 +1,132 @@
+"""One identification of a log's flying runs (:func:`identify`): the actuator lag and the
+rotation per axis, then the thrust and the translational drag (models in :mod:`.fit`)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smc_offboard.identify import fit
+from smc_offboard.identify.data import FlightData
+from smc_offboard.identify.model import Estimate, Identified
+
+#: An axis needs this much flying with commands (s) to be fitted at all.
+MIN_AXIS_S = 3.0
+#: Drag is fitted only when the body speed spreads this much (m/s std).
+MIN_SPEED_STD = 0.3
+
+
+def _rows(d: FlightData) -> list[fit.AxisRows | None]:
+    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], d.runs, d.dt) for i in range(3)]
+
+
+def _enough(rows: fit.AxisRows | None, dt: float) -> bool:
+    return rows is not None and len(rows.wdot) * dt >= MIN_AXIS_S
+
+
+def _rotation(d: FlightData, out: Identified) -> fit.LagEstimate | None:
+    rows = _rows(d)
+    seg = d.segment_text()
+    src = f"{d.sources['torque']} vs {d.sources['rates']}"
+    usable = [r for r in rows[:2] if r is not None and _enough(r, d.dt)]
+    if not usable:
+        for i, ax in enumerate("xyz"):
+            out.missing[f"torque_eff_{ax}"] = (
+                "no normalised torque commands in the log" if rows[i] is None
+                else f"under {MIN_AXIS_S:g} s of flight with torque commands")
+        out.missing["tau"] = "needs the roll or pitch fit"
+        return None
+    lag = fit.lag_profile(usable, d.dt)
+    out.estimates["tau"] = Estimate(lag.tau_s, lag.tau_se, seg, "roll and pitch torque fits, "
+                                    "profile over the lag")
+    out.estimates["delay"] = Estimate(lag.delay_s, d.dt, seg, "the same, grid of one sample")
+    for i, ax in enumerate("xyz"):
+        r = rows[i]
+        if r is None or not _enough(r, d.dt):
+            out.missing[f"torque_eff_{ax}"] = (
+                "no normalised torque commands" if r is None
+                else f"under {MIN_AXIS_S:g} s of flight with torque commands")
+            continue
+        f = fit.axis_fit(r, lag.i_tau, lag.k_delay)
+        out.estimates[f"torque_eff_{ax}"] = Estimate(float(f.beta[0]), float(f.se[0]), seg,
+                                                     f"{src} (r^2 {f.r2:.3f}, n {f.n})")
+        out.estimates[f"damping_{ax}"] = Estimate(-float(f.beta[1]), float(f.se[1]), seg,
+                                                  "the same fit's rate term")
+        out.figures[f"rotation_{ax}"] = (f.measured, f.predicted, "rad/s^2")
+    return lag
+
+
+def _stack(d: FlightData, cols: list[np.ndarray]) -> tuple[list[np.ndarray], int]:
+    """The flying, finite, unsaturated rows of ``cols`` (cut at each run's edges)."""
+    cut = fit.edge(d.dt)
+    idx = np.concatenate([np.arange(a + cut, b - cut) for a, b in d.runs if b - a > 2 * cut]
+                         or [np.zeros(0, int)])
+    ok = np.all([np.isfinite(c[idx]) for c in cols], axis=0) if len(idx) else np.zeros(0, bool)
+    return [c[idx][ok] for c in cols], int(np.count_nonzero(ok))
+
+
+def _thrust(d: FlightData, lag: fit.LagEstimate | None, g: float, out: Identified,
+            f_body: np.ndarray, v_body: np.ndarray) -> None:
+    if not np.any(np.isfinite(d.thrust)):
+        out.missing["thrust_eff"] = "no collective thrust command in the log"
+        return
+    thr = d.thrust if lag is None else fit.lagged_command(d.thrust, lag, d.dt)
+    thr = fit.smooth(np.nan_to_num(thr), d.dt) * np.where(np.isfinite(thr), 1.0, np.nan)
+    (t, fz, vz), n = _stack(d, [thr, f_body[:, 2], v_body[:, 2]])
+    ok = (t > 1.0 - fit.SATURATED) & (t < fit.SATURATED)
+    t, fz, vz = t[ok], fz[ok], vz[ok]
+    if len(t) * d.dt < MIN_AXIS_S:
+        out.missing["thrust_eff"] = f"under {MIN_AXIS_S:g} s of flight with thrust commands"
+        return
+    seg = d.segment_text()
+    lin = fit.lstsq(np.column_stack((t, vz)), fz)
+    k, se = float(lin.beta[0]), float(lin.se[0])
+    out.estimates["thrust_eff"] = Estimate(k, se, seg, f"{d.sources['thrust']} vs d/dt "
+                                           f"{d.sources['velocity']} (r^2 {lin.r2:.3f}, n "
+                                           f"{lin.n})")
+    out.estimates["hover_fraction"] = Estimate(g / k, g * se / k**2, seg, "g / thrust_eff")
+    out.estimates["drag_z"] = Estimate(-float(lin.beta[1]), float(lin.se[1]), seg,
+                                       "the thrust fit's vertical velocity term")
+    out.figures["thrust"] = (lin.measured, lin.predicted, "m/s^2")
+    quad = fit.lstsq(np.column_stack((t, t * t, vz)), fz)
+    if abs(quad.beta[1]) > 2 * quad.se[1] and np.ptp(t) > 0.05:
+        a, b = float(quad.beta[1]), float(quad.beta[0])
+        root = (-b + math.sqrt(max(b * b + 4 * a * g, 0.0))) / (2 * a) if a else g / b
+        out.estimates["thrust_curve_quadratic"] = Estimate(a, float(quad.se[1]), seg,
+                                                           "f = K1 t + K2 t^2 (K2)")
+        out.estimates["hover_fraction_curve"] = Estimate(root, out.estimates[
+            "hover_fraction"].se, seg, "root of the quadratic thrust curve")
+
+
+def _drag(d: FlightData, out: Identified, f_body: np.ndarray, v_body: np.ndarray) -> None:
+    seg = d.segment_text()
+    for i, ax in enumerate("xy"):
+        (f, v), n = _stack(d, [f_body[:, i], v_body[:, i]])
+        if n * d.dt < MIN_AXIS_S or np.std(v) < MIN_SPEED_STD:
+            out.missing[f"drag_{ax}"] = (f"the body {ax} speed spreads {np.std(v):.2g} m/s "
+                                         f"(std), under the {MIN_SPEED_STD:g} m/s a drag fit "
+                                         "needs" if n else "no velocity in the flight")
+            continue
+        lin = fit.lstsq(np.column_stack((v, np.ones(n))), f)
+        out.estimates[f"drag_{ax}"] = Estimate(-float(lin.beta[0]), float(lin.se[0]), seg,
+                                               f"body {ax} specific force vs velocity "
+                                               f"(r^2 {lin.r2:.3f})")
+
+
+def identify(d: FlightData, g: float) -> Identified:
+    """Every estimate the flight supports, and what it does not."""
+    out = Identified()
+    lag = _rotation(d, out)
+    if np.any(np.all(np.isfinite(d.vel), axis=1)):
+        f_body, v_body = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt)
+        bad = ~np.all(np.isfinite(d.vel), axis=1)
+        f_body[bad], v_body[bad] = np.nan, np.nan
+        _thrust(d, lag, g, out, f_body, v_body)
+        _drag(d, out, f_body, v_body)
+    else:
+        out.missing["thrust_eff"] = "no velocity in the log"
+    for name in ("hover_fraction", "drag_z"):
+        if name not in out.estimates and "thrust_eff" in out.missing:
+            out.missing[name] = out.missing["thrust_eff"]
+    return out
