@@ -6,6 +6,8 @@
     smc-sitl --lockstep --conditions windy --seed 7   # estimate, link, wind, mismatch
     smc-sitl --autopilot ardupilot --vehicle ardupilot-quad   # ArduCopter: tcp:127.0.0.1:5760
     smc-sitl --autopilot ardupilot --tcp 0 --out udp:127.0.0.1:14550   # any free TCP port
+    smc-sitl --serial pty,57600 --lockstep    # a new pseudo-terminal: prints serial:/dev/pts/N
+    smc-sitl --serial /dev/ttyUSB0,921600     # a serial device (USB adapter, socat pty)
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from smc_offboard.sim.disturbances import make_disturbance
 from smc_offboard.sim.loop import initial_state
 from smc_sitl.clock import request_realtime_priority
 from smc_sitl.config import load_sitl
+from smc_sitl.mavlink_serial import SerialLink, attach_serial, parse_serial
 from smc_sitl.server import Sitl
 from smc_sitl.streams import LinkSpec
 
@@ -42,6 +45,13 @@ def _out(text: str) -> tuple[str, int]:
     if not text.startswith("udp:"):
         raise argparse.ArgumentTypeError(f"expected udp:HOST:PORT, got {text!r}")
     return _host_port(text[4:])
+
+
+def _serial(text: str) -> tuple[str, int]:
+    try:
+        return parse_serial(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _positive(text: str) -> float:
@@ -101,6 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_out, action="append", default=[], metavar="udp:HOST:PORT",
                    help="extra output link (GCS stream rates; ardupilot: MAV2_, MAV3_ "
                         "stream groups, at most two); repeatable")
+    p.add_argument("--serial", type=_serial, metavar="DEVICE[,BAUD]",
+                   help="px4: also serve a serial link (the api profile's default streams, "
+                        "scaled to fit) on DEVICE at BAUD (default 57600), its bandwidth "
+                        "modelled: BAUD / 10 bytes/s each way, a message that finds the "
+                        "transmit buffer full dropped; DEVICE pty: a new pseudo-terminal, "
+                        "the path a client opens printed on stdout as serial:PATH")
     mode = p.add_mutually_exclusive_group()
     mode.add_argument("--realtime", action="store_true", help="real time (default)")
     mode.add_argument("--lockstep", action="store_true",
@@ -157,6 +173,9 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
                   conditions_source=str(condition_path(args.conditions, args.params)))
     if autopilot == "ardupilot":
         from smc_sitl.personalities.ardupilot.params import load_ardupilot
+
+        if getattr(args, "serial", None):
+            raise ParamError("--serial: only with --autopilot px4")
         from smc_sitl.personalities.ardupilot.sitl import ArduPilotSitl
 
         if len(args.out) > 2:
@@ -174,8 +193,11 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
     ]
     links += [LinkSpec(f"out{i}", (args.bind, 0), out, "gcs")
               for i, out in enumerate(args.out)]
-    return Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, signing_key=key,
+    sitl = Sitl(cfg, vehicle, plant_vehicle, dist, links, x0, signing_key=key,
                 **common)  # type: ignore[arg-type]
+    if getattr(args, "serial", None):
+        attach_serial(sitl.service, args.serial, lockstep=args.lockstep, signing_key=key)
+    return sitl
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -201,9 +223,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     tcp = getattr(sitl, "tcp", None)
     if tcp is not None and args.tcp == 0:  # the port picked: where a client connects
         print(f"tcp:{args.bind}:{tcp.port}", flush=True)
+    serial = [lk for lk in sitl.links if isinstance(lk, SerialLink)]
+    if serial and args.serial[0] == "pty":  # the path a client opens
+        print(f"serial:{serial[0].device}", flush=True)
     if not args.quiet:
         where = ", ".join(
             f"{lk.name} tcp:{args.bind}:{lk.port} (waiting for a connection)" if lk is tcp else
+            f"{lk.name} {lk.device} at {lk.baud} baud" if isinstance(lk, SerialLink) else
             f"{lk.name} {args.bind}:{lk.port} -> {lk.peer[0]}:{lk.peer[1]}" for lk in sitl.links)
         clock = "lockstep" if args.lockstep else f"real time x{args.speed:g}"
         c = sitl.cond.conditions

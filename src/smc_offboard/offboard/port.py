@@ -16,6 +16,22 @@ class MavlinkPort:
         self.address = address
         self.packer = link.packer()
 
+    @property
+    def serial_baud(self) -> int | None:
+        """The baud rate of a serial connection (pymavlink's ``mavserial`` keeps it), None for a
+        network one."""
+        baud = getattr(self.conn, "baud", None)
+        try:
+            return None if baud is None else int(baud)
+        except (TypeError, ValueError):
+            return None
+
+    @property
+    def signed(self) -> bool:
+        """Everything sent is signed (MAVLink 2 signing set up on the connection)."""
+        signing = getattr(getattr(self.conn, "mav", None), "signing", None)
+        return bool(getattr(signing, "sign_outgoing", False))
+
     def send(self, msg: Any) -> None:
         self.conn.mav.send(msg)
         if self.tlog is not None:

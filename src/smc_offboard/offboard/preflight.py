@@ -1,9 +1,10 @@
 """The pre-flight checks of an offboard flight, before arming (``smc-offboard --check`` runs
 only these): the autopilot's parameters once its address is known (read with the
 calibration's, :meth:`PreflightChecks.read_parameters`) (what it does if this
-process dies, the vehicle file against it), then the link during the prestream (telemetry
-rates, TIMESYNC round trip). Each check prints one line (and logs it); any refusal ends the
-flight before arming (exit 1), naming every check that refused.
+process dies, the vehicle file against it) and, on a serial link, its byte budget; then the
+link during the prestream (telemetry rates, TIMESYNC round trip). Each check prints one line
+(and logs it); any refusal ends the flight before arming (exit 1), naming every check that
+refused.
 
 The link window: in real time :data:`LINK_WINDOW_S` of wall time from the first prestream
 step, the rates counted over it, TIMESYNC requests sent through it; in lockstep the prestream
@@ -21,13 +22,16 @@ from smc_offboard.offboard.parameters import ParamClient
 from smc_offboard.offboard.preflight_checks import (
     Verdict,
     check_params,
+    link_budget_verdict,
     loss_words,
     rate_verdicts,
     round_trip_verdict,
     vehicle_verdicts,
 )
 from smc_offboard.offboard.session import Session
+from smc_offboard.offboard.timesync import REQUEST_INTERVAL_S
 from smc_offboard.wire import flight_modes as fm
+from smc_offboard.wire import link
 
 LINK_WINDOW_S = 2.0
 
@@ -58,17 +62,29 @@ class PreflightChecks:
         ses.exchange(lambda: not params.busy(), BUDGET_S)
 
     def check_parameters(self) -> None:
-        """Say what a lost offboard does; compare the vehicle file with the autopilot
-        (refused beyond 20 %)."""
+        """A serial link's budget; say what a lost offboard does; compare the vehicle file
+        with the autopilot (refused beyond 20 %)."""
         ses = self.session
-        if ses.params is None:
-            return
-        values = dict(ses.params.values)
-        self._say([loss_words(ses.autopilot, values)])
-        self._say(vehicle_verdicts(self.vehicle, self.cfg.vehicle_file,
-                                   limits_from_params(ses.autopilot, values)))
+        self.check_link_budget()
+        if ses.params is not None:
+            values = dict(ses.params.values)
+            self._say([loss_words(ses.autopilot, values)])
+            self._say(vehicle_verdicts(self.vehicle, self.cfg.vehicle_file,
+                                       limits_from_params(ses.autopilot, values)))
         if not self.cfg.check_only:  # a flight stops here; --check goes on to the link
             self._refuse()
+
+    def check_link_budget(self) -> None:
+        """On a serial link: the streams and setpoints this flight will send and request
+        against what the baud rate carries (network links: nothing to check)."""
+        port = self.session.port
+        baud = port.serial_baud
+        if baud is None:
+            return
+        timesync_hz = 0.0 if self.cfg.lockstep else 1.0 / REQUEST_INTERVAL_S
+        self._say([link_budget_verdict(link.serial_device(port.address)[0], baud, self.cfg.rate_hz,
+                                       self.session.output or "rates", port.signed,
+                                       timesync_hz)])
 
     def start_link_window(self, now: float, t_autopilot: float) -> None:
         """At the first prestream step: counts from here; TIMESYNC requests in real time."""

@@ -10,7 +10,9 @@
 * the vehicle file against the autopilot: its hover throttle ``m g / T_max`` against
   MPC_THR_HOVER / MOT_THST_HOVER, and the tilt at which its thrust still holds the altitude
   (``acos(hover)``) against the autopilot's tilt limit, refused beyond
-  :data:`VEHICLE_REFUSE_FRACTION`.
+  :data:`VEHICLE_REFUSE_FRACTION`;
+* a serial link's budget: what the streams and setpoints need each way
+  (:mod:`smc_offboard.wire.link_budget`) against what the baud rate carries.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from dataclasses import dataclass
 from smc_offboard.core.params import VehicleParams
 from smc_offboard.offboard.calibration import Limits
 from smc_offboard.wire import flight_modes as fm
+from smc_offboard.wire import link_budget as lb
 
 ATTITUDE_SHARE = 0.8
 POSITION_SHARE = 0.4
@@ -192,6 +195,27 @@ def round_trip_verdict(output: str, p50_p99: tuple[float, float] | None,
                    f"{lim99 * 1e3:g} ms{tail if bad else ''}", bad)
 
 
+def link_budget_verdict(address: str, baud: int, rate_hz: float, output: str, signed: bool,
+                        timesync_hz: float) -> Verdict:
+    """A serial link at ``baud`` against what a ``rate_hz`` flight with ``output``'s setpoints
+    needs each way (signed or not, with ``timesync_hz`` TIMESYNC exchanges a second)."""
+    need = lb.link_need(output, signed, timesync_hz)
+    gives = lb.link_bytes_per_s(baud)
+    usable = lb.USABLE_SHARE * gives
+    up, down = need.up.at(rate_hz), need.down.at(rate_hz)
+    signing = ", signed" if signed else ""
+    text = (f"link budget: {address} at {baud} baud carries {gives:.0f} B/s each way "
+            f"({lb.USABLE_SHARE:.0%} planned: {usable:.0f} B/s); the {rate_hz:g} Hz loop "
+            f"needs {up:.0f} B/s up ({lb.SETPOINT_MESSAGES[output]}{signing}) and {down:.0f} "
+            f"B/s down ({' + '.join(lb.CONTROL_RATE_STREAMS)})")
+    if need.fits(rate_hz, baud):
+        return Verdict(text)
+    fit = lb.fitting_rate(need, baud)
+    advice = (f"--rate {fit} or lower fits" if fit > 0
+              else "no control rate fits: a faster link (baud rate)")
+    return Verdict(f"{text}: does not fit, {advice}", True)
+
+
 __all__ = ["ATTITUDE_SHARE", "POSITION_SHARE", "ROUND_TRIP_BOUNDS_S", "VEHICLE_REFUSE_FRACTION",
-           "Verdict", "check_params", "loss_words", "rate_verdicts", "raise_advice",
-           "round_trip_verdict", "vehicle_verdicts"]
+           "Verdict", "check_params", "link_budget_verdict", "loss_words", "rate_verdicts",
+           "raise_advice", "round_trip_verdict", "vehicle_verdicts"]
