@@ -1,0 +1,195 @@
+"""Companion-computer budget: the CPU per control step of ``smc-offboard`` and the latency from
+a telemetry datagram's arrival to the setpoint that answers it, in real time against
+``smc-sitl --realtime`` over UDP on loopback, idle and beside busy loops.
+
+    .venv/bin/python bench/companion_budget.py [--seconds 20] [--load 0 2] [--rate 250]
+        [--output rates] [--nice 0] [--extra] [--breakdown] [--profile 25]
+
+Each row is one flight of the default law (sosmc_hw) flown by ``bench/companion_probe.py``
+in its own process: ``smc-offboard`` unchanged, its SITL a separate process (its CPU, one busy
+core by default, is not counted); ``--load N`` starts N ``python3 -c 'while 1: pass'`` beside
+it and kills them after the row. Measured over the scored phase (``SMC start`` .. ``SMC end``):
+
+* CPU: user + system time of the offboard process (getrusage) / wall time, and per control
+  step; it includes the idle spin between steps and the probes' own few us;
+* latency: from the kernel's arrival time of the datagram carrying the newest ATTITUDE /
+  LOCAL_POSITION_NED (``SO_TIMESTAMPNS``) to the return of the ``sendto`` of the setpoint
+  computed from it; "py" is from the moment that datagram was parsed to the same ``sendto``;
+* missed: steps whose latency exceeded one control period, plus telemetry samples no setpoint
+  answered (a step that skipped one or more periods of autopilot time).
+
+Goals (issue 24): p99 <= 1 ms and <= 15 % of one core. ``--extra`` adds the rows of what a user
+can change (no figures, 100 Hz, nice -10, SCHED_FIFO, ATTITUDE_QUATERNION not streamed, the
+actuator output); ``--breakdown`` one flight with the loop's parts timed; ``--profile N`` the
+cProfile of one scored phase (its overhead distorts the timing: read it for the shares).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+PROBE = Path(__file__).with_name("companion_probe.py")
+#: a Raspberry Pi 4 (Cortex-A72, 1.5-1.8 GHz) against one core of this machine, per core
+PI4_SLOWDOWN = 3.0
+
+
+@dataclass
+class Row:
+    """One flight's settings."""
+
+    load: int = 0
+    rate: float = 250.0
+    output: str = "rates"
+    nice: int = 0
+    fifo: int = 0
+    figures: bool = True
+    drop: list[str] = field(default_factory=list)
+
+    def label(self) -> str:
+        bits = [f"load {self.load}", self.output, f"{self.rate:g} Hz"]
+        if self.nice:
+            bits.append(f"nice {self.nice}")
+        if self.fifo:
+            bits.append(f"FIFO {self.fifo}")
+        if not self.figures:
+            bits.append("no figures")
+        bits += [f"no {m}" for m in self.drop]
+        return ", ".join(bits)
+
+
+def _loadavg() -> str:
+    with open("/proc/loadavg") as f:
+        return " ".join(f.read().split()[:3])
+
+
+def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
+        profile: int = 0) -> dict[str, Any]:
+    """One row: the busy loops, the probe's flight, the loops killed; its JSON."""
+    background = _loadavg()  # before our own loops start
+    loops = [subprocess.Popen([sys.executable, "-c", "while 1: pass"])
+             for _ in range(row.load)]
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            result = Path(tmp) / "row.json"
+            cmd = [sys.executable, str(PROBE), "--result", str(result), "--seconds",
+                   f"{a.seconds:g}", "--rate", f"{row.rate:g}", "--output", row.output,
+                   "--nice", str(row.nice), "--fifo", str(row.fifo)]
+            cmd += [] if row.figures else ["--no-figures"]
+            cmd += ["--breakdown"] if breakdown else []
+            cmd += ["--profile", str(profile)] if profile else []
+            cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}"] if a.sitl_spin_us is not None else []
+            for m in row.drop:
+                cmd += ["--drop", m]
+            done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                                  text=True, check=False)
+            if done.returncode != 0 or not result.exists():
+                tail = done.stderr.strip().splitlines()[-3:]
+                return {"error": " / ".join(tail) or f"exit {done.returncode}",
+                        "loadavg": background}
+            out: dict[str, Any] = json.loads(result.read_text())
+    finally:
+        for p in loops:
+            p.kill()
+            p.wait()
+    out["loadavg"] = background
+    return out
+
+
+HEADER = (f"{'row':<44} {'CPU %':>6} {'us/step':>8} {'usr/sys':>9} {'p50 ms':>7} "
+          f"{'p99 ms':>7} {'max ms':>7} {'py p50/p99':>11} {'steps':>6} {'missed':>7} "
+          f"{'after s':>7}  loadavg")
+
+
+def line(row: Row, r: dict[str, Any]) -> str:
+    if "error" in r:
+        return f"{row.label():<44} failed: {r['error']}  (loadavg {r['loadavg']})"
+    return (f"{row.label():<44} {r['cpu_pct']:6.1f} {r['cpu_us_per_step']:8.0f} "
+            f"{r['user_us_per_step']:4.0f}/{r['sys_us_per_step']:<4.0f} "
+            f"{r['lat_p50_ms']:7.3f} {r['lat_p99_ms']:7.3f} {r['lat_max_ms']:7.2f} "
+            f"{r['py_p50_ms']:5.2f}/{r['py_p99_ms']:<5.2f} {r['steps']:6d} "
+            f"{r['missed']:3d}={r['late']}+{r['skipped']:<3d}{r['after_flight_s']:5.1f}"
+            f"  {r['loadavg']}")
+
+
+def rows_of(a: argparse.Namespace) -> list[Row]:
+    rows = [Row(load, rate, output, nice, figures=not a.no_figures)
+            for load in a.load for output in a.output for rate in a.rate for nice in a.nice]
+    if a.extra:
+        busy = max(a.load) if a.load else 2
+        rows += [Row(busy, figures=False), Row(busy, rate=100.0), Row(busy, nice=-10),
+                 Row(busy, fifo=10), Row(0, drop=["ATTITUDE_QUATERNION"]),
+                 Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, output="actuator")]
+    return rows
+
+
+def pi4_note(r: dict[str, Any], rate: float) -> str:
+    """The row's figures scaled to a Raspberry Pi 4: an estimate, CPU-bound parts only."""
+    us = r["cpu_us_per_step"] * PI4_SLOWDOWN
+    py50, py99 = r["py_p50_ms"] * PI4_SLOWDOWN, r["py_p99_ms"] * PI4_SLOWDOWN
+    return (f"Raspberry Pi 4 estimate (x{PI4_SLOWDOWN:g} per core, from the first row): "
+            f"{us:.0f} us CPU per step = {us * rate / 1e4:.0f} % of one core at {rate:g} Hz; "
+            f"compute from parse to sendto p50 {py50:.2f} ms, p99 {py99:.2f} ms "
+            f"(plus the wake-up and the kernel's share); "
+            f"the rate at which one core would be 15 % busy: {0.15e6 / us:.0f} Hz")
+
+
+def breakdown_table(r: dict[str, Any]) -> str:
+    parts = r.get("parts_us_per_step")
+    if not parts:
+        return f"breakdown failed: {r.get('error')}"
+    out = [f"where a control step's CPU goes (thread CPU, us per step; timers add their own; "
+           f"total {r['cpu_us_per_step']:.0f} us/step of which user {r['user_us_per_step']:.0f}, "
+           f"system {r['sys_us_per_step']:.0f}; loadavg {r['loadavg']}):"]
+    out += [f"  {k:<48} {v:8.1f}" for k, v in parts.items()]
+    return "\n".join(out)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=20.0, help="scored phase of each flight")
+    p.add_argument("--load", type=int, nargs="+", default=[0, 2],
+                   help="busy loops beside the flight, one row each (default: 0 2)")
+    p.add_argument("--rate", type=float, nargs="+", default=[250.0])
+    p.add_argument("--output", nargs="+", default=["rates"],
+                   choices=("rates", "attitude", "actuator"))
+    p.add_argument("--nice", type=int, nargs="+", default=[0])
+    p.add_argument("--no-figures", action="store_true", help="the base rows without figures")
+    p.add_argument("--extra", action="store_true", help="add the rows of what a user can change")
+    p.add_argument("--breakdown", action="store_true", help="one more flight, its parts timed")
+    p.add_argument("--profile", type=int, default=0, metavar="N",
+                   help="one more flight under cProfile, its top N functions")
+    p.add_argument("--sitl-spin-us", type=float, default=None,
+                   help="the SITL's --spin-us (default: its own, one busy core)")
+    a = p.parse_args()
+    if a.seconds < 2.0 or min(a.load, default=0) < 0:
+        p.error("--seconds must be >= 2 and --load >= 0")
+    print(f"{os.cpu_count()} CPUs, {a.seconds:g} s scored phase per flight, sosmc_hw, "
+          f"SITL PX4 1.15 (1.13 for actuator) in real time; goals: p99 <= 1 ms, <= 15 % of a core")
+    print(HEADER)
+    results = []
+    for row in rows_of(a):
+        r = fly(row, a)
+        results.append(r)
+        print(line(row, r), flush=True)
+    print("missed = late (latency > one period) + skipped (telemetry samples never answered); "
+          "py = parse -> sendto; after s: wall time from the end of the scored phase to exit "
+          "(metrics, history, figures)")
+    if results and "error" not in results[0]:
+        print(pi4_note(results[0], rows_of(a)[0].rate))
+    if a.breakdown:
+        print(breakdown_table(fly(Row(0), a, breakdown=True)))
+    if a.profile:
+        r = fly(Row(0), a, profile=a.profile)
+        print(r.get("profile", f"profile failed: {r.get('error')}"))
+
+
+if __name__ == "__main__":
+    main()
