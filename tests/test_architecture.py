@@ -27,11 +27,12 @@ ALLOWED: dict[str, set[str]] = {
     "sim": {"core", "model", "conditions", "control", "analysis"},
     "batch": {"core", "model", "conditions", "control", "analysis", "sim"},
     "campaign": {"core", "model", "conditions", "control", "analysis", "sim", "batch"},
+    "tune": {"core", "conditions", "batch", "campaign"},
     "offboard": {"core", "model", "wire", "autopilots", "control", "sim", "analysis"},
     "smc_sitl": {"core", "model", "wire", "autopilots", "conditions", "sim"},
     "identify": {"core", "logs"},
     "cli": {"core", "model", "wire", "autopilots", "conditions", "control", "analysis", "logs",
-            "sim", "batch", "campaign", "offboard", "smc_sitl", "identify"},
+            "sim", "batch", "campaign", "offboard", "smc_sitl", "identify", "tune"},
 }
 MAX_CLASS, MAX_FUNCTION, MAX_MODULE = 400, 80, 600
 

@@ -5,6 +5,7 @@
     smc-sim table --out DIR                        # s1-s3 x the paper's controllers, Markdown
     smc-sim bench --out DIR                        # scenarios x controllers x conditions x seeds
     smc-sim campaign SPEC.yaml --out DIR           # Monte Carlo robustness campaign on Dask
+    smc-sim tune --vehicle V.yaml --out DIR        # sosmc_hw's gains for a vehicle (CMA-ES)
 
 Exit codes: 0 done, 1 a run diverged, 2 usage or a bad parameter file, 130 interrupted.
 """
@@ -22,6 +23,7 @@ from typing import Any
 from smc_offboard.analysis.metrics import compute_metrics
 from smc_offboard.analysis.plots import bench_figures, comparison_figures, run_figures
 from smc_offboard.analysis.report import metrics_table
+from smc_offboard.cli import sim_tune
 from smc_offboard.conditions import known_conditions, load_conditions
 from smc_offboard.control import CONTROLLERS, PAPER_CONTROLLERS
 from smc_offboard.core import params
@@ -35,7 +37,7 @@ from smc_offboard.sim.loop import (
     simulate,
 )
 
-SUBCOMMANDS = ("run", "compare", "table", "bench", "campaign")
+SUBCOMMANDS = ("run", "compare", "table", "bench", "campaign", "tune")
 EPILOG = "exit codes: 0 done, 1 a run diverged, 2 usage or bad parameter file, 130 interrupted"
 
 
@@ -171,6 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--json", action="store_true",
                       help="print summary.json's object last on stdout")
     _common(camp, vehicle=False)
+    sim_tune.add_parser(sub, EPILOG)
     return parser
 
 
@@ -348,7 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return {"run": _cmd_run, "compare": _cmd_compare, "table": _cmd_table,
-                "bench": _cmd_bench, "campaign": _cmd_campaign}[args.command](args)
+                "bench": _cmd_bench, "campaign": _cmd_campaign,
+                "tune": sim_tune.cmd_tune}[args.command](args)
     except params.ParamError as exc:
         print(f"smc-sim: {exc}", file=sys.stderr)
         return 2

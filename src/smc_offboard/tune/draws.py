@@ -1,0 +1,101 @@
+"""The Monte Carlo draws a tuning is scored on: campaign plans (:mod:`smc_offboard.campaign.spec`)
+of the vehicle, one per scenario, whose samples perturb the vehicle and the conditions.
+
+Draw ``i`` of seed ``s`` is campaign sample ``i`` of a spec with seed ``s``: the same values in
+every scenario's plan (a parameter's stream is keyed by (seed, index, name) only), and its
+conditions' noise seed ``SeedSequence([s, i])`` (estimate noise, gusts, link jitter and loss).
+What is drawn (:func:`draw_parameters`), as ``params/campaigns/field.yaml`` draws it, from what
+the conditions file has:
+
+* the real vehicle's mass and each principal inertia U(±20 %) (always);
+* the steady wind's speed U(0, 2 |w|) from a bearing U(0, 360 deg), if the file has a wind w;
+* the Dryden intensity W20 U(×0.5-×1.5) of the file's (field's 15.4 m/s: light to severe);
+* each link latency log-U(×0.5-×3) of the file's, if not zero.
+
+The control rate is fixed (``--rate``, the rate the gains will fly at).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from smc_offboard.batch import SimSetup
+from smc_offboard.campaign.spec import Plan, load_plan, setups
+from smc_offboard.conditions import Conditions
+from smc_offboard.core import params
+
+
+def draw_parameters(cond: Conditions) -> dict[str, Any]:
+    """The spec ``parameters`` of the draws under ``cond`` (module docstring)."""
+    out: dict[str, Any] = {f"plant.{k}": {"uniform": "±20 %"}
+                           for k in ("mass_kg", "ixx_kg_m2", "iyy_kg_m2", "izz_kg_m2")}
+    w = cond.wind.mean_enu_m_s
+    speed = math.hypot(w[0], w[1])
+    if speed > 0.0:
+        out["conditions.wind.mean_enu_m_s.speed"] = {"uniform": [0.0, min(2.0 * speed, 50.0)]}
+        out["conditions.wind.mean_enu_m_s.from_deg"] = {"uniform": [0.0, 360.0]}
+    turb = cond.wind.turbulence
+    if turb.model == "dryden" and turb.w20_m_s > 0.0:
+        out["conditions.wind.turbulence.w20_m_s"] = {"uniform": "×0.5-×1.5"}
+    for key in ("telemetry_latency_s", "setpoint_latency_s"):
+        if getattr(cond.link, key) > 0.0:
+            out[f"conditions.link.{key}"] = {"log_uniform": "×0.5-×3"}
+    return out
+
+
+def _spec_ref(name_or_file: str) -> str:
+    """A name the spec can hold: a file as its absolute path, a known name as it is."""
+    p = Path(name_or_file)
+    if p.suffix in (".yaml", ".yml") or p.is_file():
+        return str(p.resolve())
+    return name_or_file
+
+
+@dataclass(frozen=True)
+class Draws:
+    """One campaign plan per scenario (``plans[k]`` flies ``scenarios[k]``)."""
+
+    scenarios: tuple[str, ...]
+    plans: tuple[Plan, ...]
+
+    def base_setups(self, indices: Sequence[int]) -> list[list[SimSetup]]:
+        """Per scenario, the hand-gain setup of each draw index (gains replaced later)."""
+        return [[setups(plan, i)[0].setup for i in indices] for plan in self.plans]
+
+
+def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
+               scenarios: Sequence[str], seed: int, rate_hz: float, duration_s: float,
+               params_dir: Path) -> Draws:
+    """The plans of the draws of ``seed``; flights cut to ``duration_s`` (0: whole)."""
+    plans: list[Plan] = []
+    with tempfile.TemporaryDirectory(prefix="smc-tune-") as tmp:
+        for sc in scenarios:
+            spec = {"name": f"tune-{Path(sc).stem}", "scenarios": [_spec_ref(sc)],
+                    "controllers": ["sosmc_hw"], "conditions": [conditions_ref],
+                    "samples": 1, "seed": seed, "actuator": "motors",
+                    "euler_rates": "differentiated", "control_rate_hz": rate_hz,
+                    "duration_s": duration_s, "vehicle": vehicle,
+                    "parameters": draw_parameters(conditions)}
+            path = Path(tmp) / f"draws-{len(plans)}.yaml"
+            path.write_text(yaml.safe_dump(spec, sort_keys=False, allow_unicode=True))
+            plan = load_plan(path, params_dir)
+            # any number of samples: the draws are indexed past the spec's one
+            plans.append(dataclasses.replace(plan, spec=dataclasses.replace(
+                plan.spec, samples=10_000_000)))
+    return Draws(tuple(scenarios), tuple(plans))
+
+
+def check_scenario(name: str, params_dir: Path) -> str:
+    """The scenario's name, or one :class:`ParamError` naming it."""
+    try:
+        return params.load_scenario(name, params_dir).name
+    except params.ParamError as exc:
+        raise params.ParamError(f"--scenarios {name}: {exc}") from None

@@ -1,0 +1,132 @@
+"""What ``smc-sim tune`` writes: ``DIR/gains/sosmc_hw.yaml`` (the gains loader's file, with its
+provenance as comments), ``DIR/tune.json``, ``DIR/tune.md`` and ``DIR/convergence.png``."""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from smc_offboard.tune.run import Result
+from smc_offboard.tune.space import gains_dict
+
+
+def _atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def provenance(r: Result) -> dict[str, Any]:
+    """Who made these gains, from what (also the gains file's header)."""
+    c, h = r.problem.cfg, r.holdout
+    return {"vehicle": c.vehicle, "conditions": c.conditions, "scenarios": list(c.scenarios),
+            "budget": c.budget, "popsize": c.popsize, "draws": c.draws,
+            "holdout_draws": c.holdout_draws, "tuning_seed": c.seed, "holdout_seed": h["seed"],
+            "rate_hz": c.rate_hz, "tune_duration_s": c.tune_duration_s,
+            "holdout_duration_s": c.holdout_duration_s,
+            "start": str(c.start) if c.start else "the project's hand gains (params/gains)",
+            "objective_before_m": h["objective_before"],
+            "objective_after_m": h["objective_after"],
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "cma_version": r.cma_version, "wall_s": round(r.wall_s, 1), "workers": r.workers}
+
+
+def gains_yaml(r: Result) -> str:
+    prov = provenance(r)
+    lines = ["# sosmc_hw gains tuned by `smc-sim tune` (CMA-ES, src/smc_offboard/tune/): robust",
+             "# objective = mean over scenarios of (mean + 2 std over draws of max(RMSE x, y, z)),",
+             "# with saturation and thrust-variation constraints; before/after on held-out draws",
+             "# in tune.md next to this directory.", "#"]
+    lines += [f"# {k}: {v}" for k, v in prov.items()]
+    body = yaml.safe_dump(gains_dict(r.tuned), sort_keys=False, default_flow_style=None,
+                          width=100)
+    return "\n".join(lines) + "\n" + body
+
+
+def tune_json(r: Result) -> dict[str, Any]:
+    p = r.problem
+    return {"provenance": provenance(r), "parameters": p.space.names,
+            "bounds": {n: [float(lo), float(hi)] for n, lo, hi in zip(
+                p.space.names, p.space.from_unit(p.space.lower_u),
+                p.space.from_unit(p.space.upper_u), strict=True)},
+            "start": dict(zip(p.space.names, p.space.values(p.start).tolist(), strict=True)),
+            "best": dict(zip(p.space.names, p.space.values(r.tuned).tolist(), strict=True)),
+            "best_gains": gains_dict(r.tuned),
+            "limits": dataclasses.asdict(p.cfg.limits),
+            "history": [dataclasses.asdict(g) for g in r.history], "holdout": r.holdout}
+
+
+def _mm(v: float | None) -> str:
+    return "—" if v is None else f"{1000 * v:.0f}"
+
+
+def _side(s: dict[str, Any]) -> str:
+    r = s["rmse_mean_m"]
+    bad = f" ({s['unbounded']} unbounded)" if s["unbounded"] else ""
+    return (f"{_mm(s['robust_m'])}{bad} | {_mm(r['x'])} / {_mm(r['y'])} / {_mm(r['z'])} | "
+            f"{100 * s['saturated_fraction']:.2f} % | {s['thrust_tv_1_s']:.2f}")
+
+
+def tune_md(r: Result) -> str:
+    c, h = r.problem.cfg, r.holdout
+    gain = 100.0 * (1.0 - h["objective_after"] / h["objective_before"])
+    flights = (f"flights cut to {c.holdout_duration_s:g} s" if c.holdout_duration_s
+               else "whole flights")
+    out = [f"# sosmc_hw tuned for `{c.vehicle}` under `{c.conditions}`", "",
+           f"Robust objective on {h['draws']} held-out draws (seed {h['seed']}, {flights}, "
+           f"{c.rate_hz:g} Hz, motors, differentiated Euler rates): **{_mm(h['objective_before'])}"
+           f" mm → {_mm(h['objective_after'])} mm ({gain:+.1f} % better)**. Tuned with "
+           f"{c.budget} candidate evaluations (popsize {c.popsize}, {c.draws} draws per "
+           f"generation, flights cut to {c.tune_duration_s:g} s), seed {c.seed}, "
+           f"{r.wall_s:.0f} s on {r.workers} worker(s), cma {r.cma_version}.", "",
+           "Robust: mean + 2 std over the draws of max(RMSE x, y, z), mm. RMSE: mean over the "
+           "bounded draws, mm. Saturated: share of the law's commands the mixer had to change. "
+           "Thrust TV: total variation of the thrust command / (m g), per second.", "",
+           "| scenario | before: robust | RMSE x / y / z | saturated | thrust TV | after: robust "
+           "| RMSE x / y / z | saturated | thrust TV |", "|---|---|---|---|---|---|---|---|---|"]
+    for row in h["scenarios"]:
+        out.append(f"| {row['scenario']} | {_side(row['before'])} | {_side(row['after'])} |")
+    out += ["", "Before: " + (str(c.start) if c.start else "the project's hand gains") +
+            "; after: `gains/sosmc_hw.yaml`. Convergence: `convergence.png`; every number: "
+            "`tune.json`.", ""]
+    return "\n".join(out)
+
+
+def convergence_png(r: Result, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    hist = r.history
+    ev = [g.evaluations for g in hist]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    ax.plot(ev, [1000 * g.best for g in hist], "o-", ms=3, label="best candidate")
+    ax.plot(ev, [1000 * g.median for g in hist], "-", alpha=0.6, label="median candidate")
+    ax.plot(ev, [1000 * g.mean_candidate for g in hist], "s-", ms=3, label="CMA mean")
+    ax.plot(ev, [1000 * g.start for g in hist], "k--", label="start gains (same draws)")
+    ax.set_xlabel("candidate evaluations")
+    ax.set_ylabel("penalised robust objective (mm)")
+    ax.set_yscale("log")
+    ax.set_title(f"sosmc_hw on {Path(r.problem.cfg.vehicle).stem}: CMA-ES, "
+                 f"{r.problem.cfg.draws} new draws per generation")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def write(r: Result, out: Path, figures: bool = True) -> None:
+    (out / "gains").mkdir(parents=True, exist_ok=True)
+    _atomic(out / "gains" / "sosmc_hw.yaml", gains_yaml(r))
+    _atomic(out / "tune.json", json.dumps(tune_json(r), indent=1) + "\n")
+    _atomic(out / "tune.md", tune_md(r))
+    if figures:
+        convergence_png(r, out / "convergence.png")

@@ -1,0 +1,185 @@
+"""``smc-sim tune``: CMA-ES on ``sosmc_hw``'s gains (:mod:`.space`) against the robust objective
+(:mod:`.objective`) over Monte Carlo draws (:mod:`.draws`), each generation one batch of the
+engine (:mod:`.evaluate`), then a before/after on held-out draws (:mod:`.report`).
+
+Why CMA-ES (the ``cma`` package, N. Hansen's reference implementation): the objective is noisy
+(each generation meets new draws), non-smooth (divergence, saturation) and has no gradient; CMA-ES
+ranks candidates only (so the penalties' scale matters little), adapts the step size and the
+gains' correlations (surface slope against reaching gain, observer bandwidth against loop gain),
+and is the usual choice for tuning controllers in simulation. ``cma`` is pure Python on numpy.
+
+Each generation flies popsize candidates, the distribution's mean and the starting gains, all on
+the same draws (common random numbers: the ranking compares vehicles and noise alike; the mean
+and the start give the convergence figure a like-for-like baseline). Draws differ between
+generations (indices g D .. g D + D - 1 of the tuning seed), so the search does not fit a fixed
+sample; the result is the distribution's final mean, scored on draws of another seed
+(:data:`HOLDOUT_OFFSET`) on whole flights.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import cma
+import numpy as np
+
+from smc_offboard.conditions import load_conditions
+from smc_offboard.core import params
+from smc_offboard.core.params import SOSMCHWGains
+from smc_offboard.tune.config import TuneConfig
+from smc_offboard.tune.draws import Draws, check_scenario, make_draws
+from smc_offboard.tune.evaluate import Evaluator, evaluator
+from smc_offboard.tune.objective import FlightArrays, score
+from smc_offboard.tune.space import Space
+
+#: The held-out draws' seed is the tuning seed plus this.
+HOLDOUT_OFFSET = 1_000_003
+
+
+@dataclass
+class Problem:
+    """A loaded tuning: the vehicle, conditions, gains and both sets of draws."""
+
+    cfg: TuneConfig
+    vehicle: params.VehicleParams
+    hand: SOSMCHWGains
+    start: SOSMCHWGains
+    space: Space
+    tuning: Draws
+    holdout: Draws
+
+
+def check(cfg: TuneConfig) -> None:
+    """Bad flags as one :class:`ParamError` (exit 2) before anything is flown."""
+    for name, v, lo in (("--budget", cfg.budget, 1), ("--popsize", cfg.popsize, 2),
+                        ("--draws", cfg.draws, 1), ("--holdout-draws", cfg.holdout_draws, 1),
+                        ("--workers", cfg.workers, 0)):
+        if v < lo:
+            raise params.ParamError(f"{name} {v}: must be >= {lo}")
+    if not cfg.scenarios:
+        raise params.ParamError("--scenarios: give at least one (e.g. s1,s2,s3)")
+    if not (cfg.sigma0 > 0 and cfg.rate_hz > 0 and min(cfg.tune_duration_s,
+                                                      cfg.holdout_duration_s) >= 0):
+        raise params.ParamError("--sigma0 and --rate must be > 0, --tune-duration and "
+                                "--holdout-duration >= 0")
+
+
+def load_problem(cfg: TuneConfig) -> Problem:
+    """Every file read and checked (one :class:`ParamError` naming the file and key)."""
+    check(cfg)
+    vehicle = params.load_vehicle(cfg.params_dir, cfg.vehicle)
+    conditions = load_conditions(cfg.conditions, cfg.params_dir)
+    for sc in cfg.scenarios:
+        check_scenario(sc, cfg.params_dir)
+    hand = params.load_gains("sosmc_hw", cfg.params_dir)
+    start = hand if cfg.start is None else params.load(cfg.start, SOSMCHWGains)
+    space = Space(hand)
+
+    def draws(seed: int, duration: float) -> Draws:
+        return make_draws(cfg.vehicle, conditions, cfg.conditions, cfg.scenarios, seed,
+                          cfg.rate_hz, duration, cfg.params_dir)
+
+    return Problem(cfg, vehicle, hand, start, space, draws(cfg.seed, cfg.tune_duration_s),
+                   draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s))
+
+
+@dataclass
+class Generation:
+    """One generation's record (tune.json's ``history``)."""
+
+    generation: int
+    evaluations: int
+    best: float
+    median: float
+    mean_candidate: float
+    start: float
+    sigma: float
+    feasible: int
+
+
+@dataclass
+class Result:
+    problem: Problem
+    tuned: SOSMCHWGains
+    history: list[Generation]
+    holdout: dict[str, Any]
+    wall_s: float
+    workers: int
+    cma_version: str = cma.__version__
+
+
+Tick = Callable[[int, int, Generation | None], None]
+
+
+def search(p: Problem, ev: Evaluator, tick: Tick) -> tuple[np.ndarray, list[Generation]]:
+    """CMA-ES until the budget of candidate evaluations is spent; the final mean (unit space)
+    and the generations' records."""
+    cfg, space = p.cfg, p.space
+    x0 = space.to_unit(space.values(p.start))
+    opts = {"bounds": [space.lower_u.tolist(), space.upper_u.tolist()],
+            "popsize": cfg.popsize, "seed": cfg.seed, "verbose": -9,
+            "maxfevals": cfg.budget, "tolfun": 0.0, "tolx": 1e-6}
+    es = cma.CMAEvolutionStrategy(x0.tolist(), cfg.sigma0, opts)
+    gens = math.ceil(cfg.budget / cfg.popsize)
+    history: list[Generation] = []
+    tick(0, gens, None)
+    for g in range(gens):
+        xs = es.ask()
+        cands = [space.gains_at(np.asarray(x), p.start) for x in xs]
+        mean = space.gains_at(np.asarray(es.mean), p.start)
+        idx = range(g * cfg.draws, (g + 1) * cfg.draws)
+        sc = score(ev.run(p.tuning.base_setups(idx), [*cands, mean, p.start]), cfg.limits)
+        f = sc.penalised
+        es.tell(xs, f[:-2].tolist())
+        rec = Generation(g + 1, (g + 1) * len(xs), float(np.min(f[:-2])),
+                         float(np.median(f[:-2])), float(f[-2]), float(f[-1]),
+                         float(es.sigma), int(np.sum(sc.violation[:-2] == 0.0)))
+        history.append(rec)
+        tick(g + 1, gens, rec)
+    return np.asarray(es.result.xfavorite), history
+
+
+def holdout_table(p: Problem, arrays: list[FlightArrays]) -> dict[str, Any]:
+    """Before (start) / after (tuned) on the held-out draws: per scenario and overall."""
+    sc = score(arrays, p.cfg.limits)
+    rows = []
+    for k, name in enumerate(p.cfg.scenarios):
+        one = score([arrays[k]], p.cfg.limits)
+        f = arrays[k]
+        row: dict[str, Any] = {"scenario": name}
+        for c, label in enumerate(("before", "after")):
+            ok = f.bounded[c]
+            rmse = f.rmse_xyz[c][ok]
+            row[label] = {"robust_m": float(one.objective[c]),
+                          "rmse_mean_m": {a: float(np.mean(rmse[:, i])) if len(rmse) else None
+                                          for i, a in enumerate("xyz")},
+                          "unbounded": int(np.sum(~ok)),
+                          "saturated_fraction": float(one.saturation[c]),
+                          "thrust_tv_1_s": float(one.thrust_tv[c])}
+        rows.append(row)
+    return {"draws": p.cfg.holdout_draws, "seed": p.cfg.seed + HOLDOUT_OFFSET,
+            "objective_before": float(sc.objective[0]), "objective_after": float(sc.objective[1]),
+            "penalised_before": float(sc.penalised[0]), "penalised_after": float(sc.penalised[1]),
+            "scenarios": rows}
+
+
+def evaluate_holdout(p: Problem, ev: Evaluator, gains: list[SOSMCHWGains]) -> list[FlightArrays]:
+    """``gains`` on the held-out draws, whole flights."""
+    return ev.run(p.holdout.base_setups(range(p.cfg.holdout_draws)), gains)
+
+
+def tune(cfg: TuneConfig, tick: Tick, stage: Callable[[str], None]) -> Result:
+    """Load, search, score on held-out draws; nothing written (see :mod:`.report`)."""
+    started = time.perf_counter()
+    p = load_problem(cfg)
+    with evaluator(cfg.workers, cfg.scheduler) as ev:
+        u, history = search(p, ev, tick)
+        tuned = p.space.gains_at(u, p.start)
+        stage(f"scoring the start and the tuned gains on {cfg.holdout_draws} held-out draws")
+        hold = holdout_table(p, evaluate_holdout(p, ev, [p.start, tuned]))
+        workers = ev.workers
+    return Result(p, tuned, history, hold, time.perf_counter() - started, workers)
