@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
-import os
 import signal
 import socket
 import subprocess
@@ -19,15 +18,17 @@ from pathlib import Path
 from types import FrameType
 from typing import Any, NamedTuple, NoReturn
 
-from smc_offboard.analysis.metrics import compute_metrics
-from smc_offboard.analysis.plots import run_figures
-from smc_offboard.cli.offboard_options import add_safety_options, url_problem
+from smc_offboard.cli.offboard_options import (
+    add_safety_options,
+    envelope_of,
+    safety_problem,
+    url_problem,
+)
+from smc_offboard.cli.offboard_results import summary, write_breach_only, write_outputs
 from smc_offboard.cli.sim import package_version
 from smc_offboard.conditions import Conditions, load_conditions
 from smc_offboard.control import CONTROLLERS
 from smc_offboard.core import params
-from smc_offboard.core.history import save_npz
-from smc_offboard.logs.evaluate import nan_to_none
 from smc_offboard.offboard.commands import CommandRefused
 from smc_offboard.offboard.config import (
     EXIT_ABORTED,
@@ -37,7 +38,6 @@ from smc_offboard.offboard.config import (
     FlightConfig,
 )
 from smc_offboard.offboard.flight import OffboardFlight
-from smc_offboard.offboard.flight_record import TRUTH_HIL, FlightResult
 from smc_offboard.offboard.outputs import OUTPUT_MODES
 from smc_offboard.offboard.port import MavlinkPort
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
@@ -306,60 +306,6 @@ def _on_sigterm(_sig: int, _frame: FrameType | None) -> None:
     raise Terminated()
 
 
-def _write_json(path: Path, obj: Any) -> None:
-    """Whole or not at all: a temporary file renamed over ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
-def _write_outputs(args: argparse.Namespace, result: FlightResult, scenario: params.Scenario,
-                   conditions: Conditions | None) -> dict[str, Any]:
-    """history.npz, metrics.json (``scenario_completed`` says whether the scored phase reached
-    its end), then the figures; returns the metrics."""
-    h = result.history
-    metrics = compute_metrics(h, scenario.name, args.controller, result.wall_s)
-    metrics.update({"actuator": f"mavlink:{result.output}", "output": result.output,
-                    "output_reason": result.output_reason,
-                    "autopilot_version": result.autopilot_version,
-                    "control_rate_hz": args.rate, "euler_rates": args.euler_rates,
-                    "scenario_completed": result.scenario_completed,
-                    "completed": result.scenario_completed,
-                    "link": result.link_stats, "truth": result.truth})
-    if result.truth_check is not None:
-        metrics["truth_check"] = result.truth_check
-    if result.calibration is not None:
-        metrics["calibration"] = result.calibration
-    metrics["takeoff_point_enu_m"] = (None if result.anchor_enu_m is None
-                                      else list(result.anchor_enu_m))
-    metrics["vehicle"] = args.vehicle or "vehicle.yaml"
-    if result.truth == TRUTH_HIL and result.telemetry_history is not None:
-        seen = compute_metrics(result.telemetry_history, scenario.name, args.controller)
-        metrics["telemetry_rmse"] = seen["rmse"]  # what the estimate made it look like
-    if conditions is not None:
-        metrics["conditions"] = conditions.name
-        metrics["seed"] = conditions.seed if args.seed is None else args.seed
-    metrics = nan_to_none(metrics)  # JSON has no NaN (no commands with --output position)
-    save_npz(args.out / "history.npz", h, scenario=scenario.name, controller=args.controller)
-    _write_json(args.out / "metrics.json", metrics)
-    if not args.no_figures:
-        flown = "" if result.scenario_completed else (
-            f", interrupted at {float(h['t_s'][-1]):.2f} of {scenario.duration_s:g} s")
-        run_figures(h, args.out, f"{scenario.name}, {args.controller} over MAVLink "
-                                 f"({result.output}, {args.rate:g} Hz{flown})", args.controller)
-    return metrics
-
-
-def _summary(metrics: dict[str, Any], scenario: params.Scenario, args: argparse.Namespace,
-             completed: bool, t_end: float) -> str:
-    r = metrics["rmse"]
-    rmse = "/".join("n/a" if r[k] is None else f"{r[k]:.4f}" for k in ("x", "y", "z"))
-    phase = "" if completed else (f" (scored phase incomplete: {t_end:.2f} of "
-                                  f"{scenario.duration_s:g} s)")
-    return (f"smc-offboard: {scenario.name} {args.controller}: RMSE x/y/z {rmse} m{phase}; "
-            f"wrote {args.out}")
-
-
 def _usage_problem(args: argparse.Namespace) -> str | None:
     """What is wrong with the options (one line), or None; resolves --output for px4_cascade
     (otherwise None: the autopilot's answer decides)."""
@@ -368,6 +314,9 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
     for name in ("heartbeat_timeout", "telemetry_timeout", "ekf_timeout"):
         if not getattr(args, name) > 0.0:
             return f"--{name.replace('_', '-')} must be > 0 s"
+    safety = safety_problem(args)
+    if safety is not None:
+        return safety
     if args.controller == "px4_cascade":
         if args.output not in (None, "position"):
             return (f"--controller px4_cascade is the autopilot's own cascade flying the "
@@ -376,6 +325,8 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
     elif args.output == "position":
         return (f"--output position sends the reference to the autopilot's own cascade: "
                 f"{args.controller} would not run; use --controller px4_cascade")
+    if args.shadow:  # the autopilot's own controller flies; the law runs beside it
+        args.output = "position"
     if (args.conditions is not None or args.seed is not None) and not args.sitl:
         return "--conditions and --seed are the built-in SITL's: they need --sitl"
     if (args.autopilot is not None or args.px4_version is not None) and not args.sitl:
@@ -399,6 +350,7 @@ class _Inputs(NamedTuple):
     loop: params.PositionLoopParams
     gains: Any
     plant_hz: float | None
+    envelope: params.EnvelopeParams | None
 
 
 def _load(args: argparse.Namespace) -> _Inputs:
@@ -411,7 +363,7 @@ def _load(args: argparse.Namespace) -> _Inputs:
     loop = params.load_position_loop(args.params)
     gains = params.load_gains(args.controller, args.params)
     plant_hz = _sitl_plant_hz(args.params) if args.sitl else None
-    return _Inputs(conditions, scenario, vehicle, loop, gains, plant_hz)
+    return _Inputs(conditions, scenario, vehicle, loop, gains, plant_hz, envelope_of(args))
 
 
 def _sitl_tcp(args: argparse.Namespace) -> bool:
@@ -458,8 +410,8 @@ def _open_out(args: argparse.Namespace) -> link.TlogWriter:
     return link.TlogWriter(args.out / "flight.tlog")
 
 
-def _flight_config(args: argparse.Namespace, scenario: params.Scenario) -> FlightConfig:
-    return FlightConfig(scenario, args.controller, args.output, args.rate,
+def _flight_config(args: argparse.Namespace, inputs: _Inputs) -> FlightConfig:
+    return FlightConfig(inputs.scenario, args.controller, args.output, args.rate,
                         takeoff=not (args.no_takeoff or args.spawn == "scenario"),
                         land=not args.no_land,
                         lockstep=args.lockstep or (args.sitl and not args.realtime),
@@ -467,7 +419,8 @@ def _flight_config(args: argparse.Namespace, scenario: params.Scenario) -> Fligh
                         telemetry_timeout_s=args.telemetry_timeout,
                         ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options,
                         vehicle_file=args.vehicle or str(args.params / "vehicle.yaml"),
-                        check_only=args.check, say_passed_checks=args.check or not args.quiet)
+                        check_only=args.check, say_passed_checks=args.check or not args.quiet,
+                        envelope=inputs.envelope, shadow=args.shadow)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -500,7 +453,7 @@ def _fly(args: argparse.Namespace, inputs: _Inputs, conn: Any, url: str,
     """The flight over the open link, then land / hold after a fault, the results, and the
     link, the log and the SITL child closed whatever happens."""
     status = _StatusLine(args.quiet)
-    cfg = _flight_config(args, inputs.scenario)
+    cfg = _flight_config(args, inputs)
     flight = None
     code, reason = EXIT_OK, ""
     previous = signal.signal(signal.SIGTERM, _on_sigterm)
@@ -564,15 +517,20 @@ def _results(args: argparse.Namespace, flight: OffboardFlight | None,
     of a finished scored phase, or of the part flown, ``scenario_completed`` false)."""
     if args.check:
         return code
+    if flight is not None and flight.breach is not None and flight.scored_steps() < 2:
+        write_breach_only(args.out, flight.breach.as_json())
+        return code
     if flight is None or flight.scored_steps() < 2:
         if code == EXIT_OK:
             print("smc-offboard: the scenario phase recorded no samples", file=sys.stderr)
             return EXIT_ABORTED
         return code
     result = flight.result()
-    metrics = _write_outputs(args, result, scenario, conditions)
-    print(_summary(metrics, scenario, args, result.scenario_completed,
-                   float(result.history["t_s"][-1])), file=sys.stderr)
+    metrics = write_outputs(args, result, scenario, conditions)
+    print(summary(metrics, scenario, args, result.scenario_completed,
+                  float(result.history["t_s"][-1])), file=sys.stderr)
+    if result.shadow is not None:
+        print(f"smc-offboard: {result.shadow['summary']['line']}", file=sys.stderr)
     if args.json:
         print(json.dumps(metrics))
     return code

@@ -1,17 +1,29 @@
-"""``smc-offboard``'s safety options (``--check``, ``--signing-key``) and the check of a
-``--connect`` string."""
+"""``smc-offboard``'s safety options (``--check``, ``--signing-key``, ``--shadow``, the flight
+envelope and its overrides) and the check of a ``--connect`` string."""
 
 from __future__ import annotations
 
 import argparse
 import re
+from pathlib import Path
+from typing import Any
+
+from smc_offboard.core import params
+from smc_offboard.core.params_check import Where, check_overrides
 
 #: pymavlink connection strings that carry HOST:PORT.
 NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):(?P<host>[^:]*):(?P<port>[^:]+)$")
 
+#: The envelope's flags: (flag, key of params/envelope.yaml).
+ENVELOPE_FLAGS = (("max-tilt", "max_tilt_deg"), ("max-body-rate", "max_body_rate_deg_s"),
+                  ("min-altitude", "min_altitude_m"), ("max-altitude", "max_altitude_m"),
+                  ("max-tracking-error", "max_tracking_error_m"),
+                  ("tracking-hold", "tracking_hold_s"), ("saturation-hold", "saturation_hold_s"))
+FENCE = re.compile(r"^(cylinder:(?P<r>[^,]+)|box:(?P<x>[^,]+),(?P<y>[^,]+))$")
+
 
 def add_safety_options(p: argparse.ArgumentParser) -> None:
-    """--check, --signing-key."""
+    """--check, --signing-key, --shadow, the envelope."""
     p.add_argument("--check", action="store_true",
                    help="run the pre-flight checks only (telemetry rates, TIMESYNC round trip, "
                         "what the autopilot does if this process dies, the vehicle file "
@@ -21,6 +33,80 @@ def add_safety_options(p: argparse.ArgumentParser) -> None:
                    help="MAVLink 2 signing: key = SHA-256 of the passphrase (as MAVProxy and "
                         "smc-sitl --signing-key); everything sent is signed, only messages "
                         "signed with the same key are taken; with --sitl the SITL gets it too")
+    p.add_argument("--shadow", action="store_true",
+                   help="the autopilot's own controller flies the reference (position "
+                        "setpoints); --controller runs beside it on the same telemetry and its "
+                        "would-be setpoints go into history.npz beside the autopilot's "
+                        "ATTITUDE_TARGET; metrics.json \"shadow\" and smc-log report give GO / "
+                        "NO-GO")
+    e = p.add_argument_group("flight envelope (a breach hands the vehicle to the autopilot's "
+                             "position hold, PX4 AUTO.LOITER / ArduCopter BRAKE, exit 1)")
+    e.add_argument("--envelope", type=Path, metavar="FILE",
+                   help="the limits (default: the parameter directory's envelope.yaml)")
+    e.add_argument("--no-envelope", action="store_true", help="check no limit")
+    units = {"max-tilt": "DEG", "max-body-rate": "DEG_S", "tracking-hold": "S",
+             "saturation-hold": "S"}
+    for flag, key in ENVELOPE_FLAGS:
+        e.add_argument(f"--{flag}", type=float, metavar=units.get(flag, "M"),
+                       help=f"override {key}")
+    e.add_argument("--fence", metavar="cylinder:R|box:X,Y",
+                   help="the geofence about the take-off point: a cylinder of radius R m, or a "
+                        "box of |east| <= X and |north| <= Y m")
+
+
+def _fence(text: str) -> dict[str, Any]:
+    """--fence as envelope keys (raw strings checked by the loader), or ValueError."""
+    m = FENCE.match(text)
+    if m is None:
+        raise ValueError("expected cylinder:R or box:X,Y")
+    if m.group("r") is not None:
+        return {"fence": "cylinder", "fence_radius_m": float(m.group("r"))}
+    return {"fence": "box", "fence_half_x_m": float(m.group("x")),
+            "fence_half_y_m": float(m.group("y"))}
+
+
+def safety_problem(args: argparse.Namespace) -> str | None:
+    """What is wrong with --shadow and the envelope flags (one line), or None."""
+    if args.shadow:
+        if args.controller == "px4_cascade":
+            return "--shadow runs a law beside the autopilot's cascade: not px4_cascade"
+        if args.output is not None:
+            return ("--shadow flies the autopilot's own controller on position setpoints; the "
+                    f"law's would-be setpoints are rates: no --output {args.output}")
+    if args.fence is not None:
+        try:
+            _fence(args.fence)
+        except ValueError as exc:
+            return f"--fence {args.fence}: {exc}"
+    return None
+
+
+def envelope_of(args: argparse.Namespace) -> params.EnvelopeParams | None:
+    """The envelope flown: --envelope FILE, else envelope.yaml of --params (the shipped one
+    when that directory has none), with the flags applied; None with --no-envelope. Raises
+    ParamError naming the file and key, or the flag."""
+    if args.no_envelope:
+        return None
+    path = args.envelope
+    if path is None:
+        path = args.params / "envelope.yaml"
+        if not path.is_file():
+            path = params.PARAMS_DIR / "envelope.yaml"
+    env = params.load_envelope(path)
+    changes: dict[str, Any] = {}
+    for flag, key in ENVELOPE_FLAGS:
+        value = getattr(args, flag.replace("-", "_"))
+        if value is not None:
+            changes.update(check_overrides(params.EnvelopeParams, {key: value},
+                                           Where(f"--{flag}")))
+    if args.fence is not None:
+        changes.update(check_overrides(params.EnvelopeParams, _fence(args.fence),
+                                       Where(f"--fence {args.fence}")))
+    env = params.replace_checked(env, changes, "flags")
+    if not env.min_altitude_m < env.max_altitude_m:
+        raise params.ParamError(f"--min-altitude / --max-altitude: {env.min_altitude_m:g} m "
+                                f"must be below {env.max_altitude_m:g} m")
+    return env
 
 
 def url_problem(url: str) -> str | None:
@@ -39,4 +125,5 @@ def url_problem(url: str) -> str | None:
     return None
 
 
-__all__ = ["NETWORK", "add_safety_options", "url_problem"]
+__all__ = ["ENVELOPE_FLAGS", "NETWORK", "add_safety_options", "envelope_of", "safety_problem",
+           "url_problem"]

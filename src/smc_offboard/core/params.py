@@ -327,6 +327,28 @@ GAINS_CLASSES: dict[str, type] = {
 
 
 # --------------------------------------------------------------------------------------------
+# The offboard's flight envelope
+# --------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class EnvelopeParams:
+    """``params/envelope.yaml``: the limits beyond which ``smc-offboard`` hands the vehicle to the
+    autopilot's own position hold; heights and the fence about the take-off point."""
+
+    max_tilt_deg: float = num("deg", 0.0, 90.0, lo_open=True)
+    max_body_rate_deg_s: float = num("deg/s", 0.0, 5000.0, lo_open=True, doc="|omega|")
+    min_altitude_m: float = num("m", -100.0, 1e4, doc="above the take-off point; scenario only")
+    max_altitude_m: float = num("m", 0.0, 1e4, lo_open=True, doc="above the take-off point")
+    fence_radius_m: float = num("m", 0.0, 1e5, lo_open=True, doc="cylinder: horizontal radius")
+    fence_half_x_m: float = num("m", 0.0, 1e5, lo_open=True, doc="box: |east| at most")
+    fence_half_y_m: float = num("m", 0.0, 1e5, lo_open=True, doc="box: |north| at most")
+    max_tracking_error_m: float = num("m", 0.0, 1e4, lo_open=True, doc="|p - p_ref|, scenario")
+    tracking_hold_s: float = num("s", 0.0, 60.0, doc="... held longer than this")
+    saturation_hold_s: float = num("s", 0.0, 60.0, doc="setpoint clipped longer than this")
+    fence: Literal["cylinder", "box"] = field(default="cylinder", metadata=spec(
+        "", doc="cylinder (fence_radius_m) or box (fence_half_x_m, fence_half_y_m)"))
+
+
+# --------------------------------------------------------------------------------------------
 # Scenarios
 # --------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
@@ -501,6 +523,15 @@ def load_ardupilot_atc(params_dir: Path = PARAMS_DIR) -> ArduCopterATCGains:
     """``params/gains/ardupilot_atc.yaml``: ArduCopter's attitude controller (not a
     :data:`GAINS_CLASSES` controller: it runs inside the SITL's ArduPilot personality)."""
     return load(params_dir / "gains" / "ardupilot_atc.yaml", ArduCopterATCGains)
+
+
+def load_envelope(path: Path | None = None, params_dir: Path = PARAMS_DIR) -> EnvelopeParams:
+    """``params/envelope.yaml`` (or ``path``), with the altitude band checked."""
+    p = path if path is not None else params_dir / "envelope.yaml"
+    env = load(p, EnvelopeParams)
+    if not env.min_altitude_m < env.max_altitude_m:
+        raise Where(str(p)).key("min_altitude_m").error("must be < max_altitude_m")
+    return env
 
 
 def load_gains(controller: str, params_dir: Path = PARAMS_DIR) -> Any:

@@ -28,6 +28,7 @@ from smc_offboard.logs import formats, segments, tracks
 from smc_offboard.logs.dataflash import NotDataFlash, read_dataflash
 from smc_offboard.logs.progress import Progress
 from smc_offboard.logs.reader import RawLog, read_tlog
+from smc_offboard.logs.shadow import read_shadow
 from smc_offboard.logs.summary import Structure, structure, summarize
 from smc_offboard.logs.tlog_batch import read_tlog_batch
 from smc_offboard.logs.tracks import History, SmcRun, Telemetry
@@ -67,6 +68,9 @@ class Evaluation:
     problems: list[str] = field(default_factory=list)
     #: The scored phase began but did not complete (no ``SMC end``): a partial report.
     incomplete: bool = False
+    #: ``smc-offboard --shadow``: the go / no-go and the law's and autopilot's columns
+    #: (:mod:`~smc_offboard.logs.shadow`), None for any other log
+    shadow: dict[str, Any] | None = None
 
     def problem(self, key: str | None, text: str) -> None:
         """Say a problem once; ``key`` also records it under ``not_computed``."""
@@ -159,6 +163,10 @@ def evaluate(path: Path, progress: Progress | None = None) -> Evaluation:
             ev.computed += ["trajectory", "attitude"]
             if ev.smc is None and v.is_multicopter:
                 _from_telemetry(ev)
+    ev.shadow = read_shadow(path)
+    if ev.shadow is not None:  # a shadow flight: its go / no-go said with the report
+        ev.extra["shadow"] = ev.shadow["summary"]
+        ev.problems.append(str(ev.shadow["summary"]["line"]))
     return ev
 
 

@@ -17,6 +17,7 @@ from smc_offboard.core.history import save_npz
 from smc_offboard.logs import quality_figures, tracks
 from smc_offboard.logs.evaluate import Evaluation, result
 from smc_offboard.logs.quality import Quality, analyse
+from smc_offboard.logs.shadow import shadow_figure, shadow_lines
 from smc_offboard.logs.summary import format_summary, summarize
 
 #: Samples drawn per curve at most (every k-th sample; metrics always use all of them).
@@ -156,9 +157,15 @@ def write_report(ev: Evaluation, out: Path, stage: Callable[[str], None] | None 
     runs = paper_runs(ev)
     if runs:
         written += paper_figures(runs, out, f"{ev.scenario}, {ev.controller}")
-        save_npz(out / "history.npz", runs[0][1], scenario=ev.scenario,
+        kept = {} if ev.shadow is None else ev.shadow["columns"]  # a shadow flight's columns
+        save_npz(out / "history.npz", {**runs[0][1], **kept}, scenario=ev.scenario,
                  controller=ev.controller, source=runs[0][0])
     name = ev.raw.path.name
+    if ev.shadow is not None:
+        fig = shadow_figure(ev.shadow["columns"], out / "shadow.png",
+                            f"Shadow: the law's would-be commands and the autopilot's — {name}")
+        if fig is not None:
+            written.append(fig)
     for p in (_timeline(ev, out), _attitude(ev, out), _outputs(ev, out),
               quality_figures.loops_figure(q, out / "loops.png", name),
               quality_figures.psd_figure(q, out / "psd.png", name),
@@ -167,5 +174,8 @@ def write_report(ev: Evaluation, out: Path, stage: Callable[[str], None] | None 
             written.append(p)
     obj = result(ev, [p.name for p in written])
     (out / "metrics.json").write_text(json.dumps(obj, indent=2) + "\n")
-    (out / "summary.txt").write_text(format_summary(summarize(ev.raw, ev.structure)) + "\n")
+    text = format_summary(summarize(ev.raw, ev.structure))
+    if ev.shadow is not None:
+        text += "\n\n" + "\n".join(shadow_lines(ev.shadow["summary"]))
+    (out / "summary.txt").write_text(text + "\n")
     return obj

@@ -50,6 +50,20 @@ class AutopilotActions:
     def companion_mode_name(self) -> str:
         return "OFFBOARD" if self.session.autopilot == fm.MAV_AUTOPILOT_PX4 else "GUIDED"
 
+    def ardupilot(self) -> bool:
+        return self.session.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA
+
+    def holding(self) -> bool:
+        """A HEARTBEAT (not our request's ACK) says the position hold the offboard asks for
+        (PX4 AUTO.LOITER, ArduCopter BRAKE)."""
+        mode = self.session.heartbeat_mode
+        if mode is None:
+            return False
+        if self.ardupilot():
+            return mode == ardupilot_actions.custom_mode_set(
+                ardupilot_actions.set_mode_params("hold"))
+        return mode == px4_actions.custom_mode_set(px4_actions.set_mode_params("hold"))
+
     def mode_first(self) -> bool:
         return mode_first(self.session.autopilot, self.session.autopilot_version)
 

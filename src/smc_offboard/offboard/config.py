@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from smc_offboard.core.params import Scenario
+from smc_offboard.core.params import EnvelopeParams, Scenario
 
 #: Exit codes of a flight (also the CLI's).
 EXIT_OK, EXIT_ABORTED, EXIT_USAGE, EXIT_LINK, EXIT_CONTROLLER = 0, 1, 2, 3, 4
@@ -17,6 +17,16 @@ class FlightAborted(Exception):
     def __init__(self, reason: str, exit_code: int = EXIT_ABORTED) -> None:
         super().__init__(reason)
         self.exit_code = exit_code
+
+
+class NonFiniteCommand(FlightAborted):
+    """The law gave a non-finite command (a controller fault, exit 4, unless the envelope
+    hands the vehicle back for it)."""
+
+    def __init__(self, t_s: float) -> None:
+        super().__init__(f"controller fault: non-finite command at t = {t_s:.3f} s",
+                         EXIT_CONTROLLER)
+        self.t_s = t_s
 
 
 @dataclass(frozen=True)
@@ -60,7 +70,15 @@ class FlightConfig:
     check_only: bool = False
     #: print the checks that passed too (those refused always are; all go into the log)
     say_passed_checks: bool = True
+    #: the flight envelope (None: not checked): a breach hands the vehicle to the
+    #: autopilot's position hold (:mod:`~smc_offboard.offboard.envelope`)
+    envelope: EnvelopeParams | None = None
+    #: after a breach, the hold must show in a HEARTBEAT within this long (autopilot time)
+    hold_timeout_s: float = 10.0
+    #: ``--shadow``: the autopilot flies the reference (position output); the law runs
+    #: beside it and its would-be setpoints are logged (:mod:`~smc_offboard.offboard.shadow`)
+    shadow: bool = False
 
 
 __all__ = ["EXIT_ABORTED", "EXIT_CONTROLLER", "EXIT_LINK", "EXIT_OK", "EXIT_USAGE",
-           "FlightAborted", "FlightConfig"]
+           "FlightAborted", "FlightConfig", "NonFiniteCommand"]

@@ -28,7 +28,7 @@ from smc_offboard.core import frames
 from smc_offboard.core.params import PositionLoopParams, VehicleParams
 from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
 from smc_offboard.offboard.calibration import Limits, RateLimiter, ThrustScale
-from smc_offboard.offboard.config import EXIT_CONTROLLER, FlightAborted, FlightConfig
+from smc_offboard.offboard.config import FlightAborted, FlightConfig, NonFiniteCommand
 from smc_offboard.offboard.outputs import (
     IGNORE_BODY_RATES,
     NEUTRAL_POSITION,
@@ -73,6 +73,8 @@ class Step(NamedTuple):
     cmd: Command
     status: ControlStatus
     sp: Setpoint
+    #: ``--shadow``: the law's would-be setpoint (``sp`` is what the autopilot was sent)
+    shadow: Setpoint | None = None
 
 
 class ControlLoop:
@@ -95,7 +97,8 @@ class ControlLoop:
         self.rate_limiter = RateLimiter(self.limits)
         #: ArduCopter's integrated attitude target under the rates output, predicted
         self.ap_target: ArduCopterRateTarget | None = None
-        self.ctrl: Controller | None = None if cfg.output == "position" else make_controller(
+        self.ctrl: Controller | None = None if (
+            cfg.output == "position" and not cfg.shadow) else make_controller(
             cfg.controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
         self.differentiator = EulerRateDifferentiator()
         self.period = 1.0 / cfg.rate_hz
@@ -201,7 +204,7 @@ class ControlLoop:
              step_s: float) -> Step:
         """The reference, the law's command and the setpoint for the state ``s`` (scenario
         frame); ``step_s``: the time since the last step (the take-off clock's wait)."""
-        if self.ctrl is None:  # the autopilot's cascade flies the reference
+        if self.ctrl is None or self.cfg.shadow:  # the autopilot's cascade flies it
             t_ref, ref = self._reference(s, phase, phase_t0, step_s)
             sp: Setpoint = position_setpoint(_shifted(ref, self.anchor))
             return Step(s, t_ref, ref, NO_COMMAND, NO_STATUS, sp)
@@ -210,8 +213,7 @@ class ControlLoop:
         t_ref, ref = self._reference(s, phase, phase_t0, step_s)
         cmd, status = self.ctrl.update(t_ref, s, ref, dt)
         if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):
-            raise FlightAborted(f"controller fault: non-finite command at t = {s.t_s:.3f} "
-                                "s", EXIT_CONTROLLER)
+            raise NonFiniteCommand(s.t_s)
         sp = self._make_setpoint(s, cmd, status, dt, phase, phase_t0)
         return Step(s, t_ref, ref, cmd, status, sp)
 
@@ -260,12 +262,18 @@ class ControlLoop:
                 > self.cfg.takeoff_lag_rad)
 
     # ------------------------------------------------------------------ setpoints
+    def would_be_setpoint(self, s: VehicleState, cmd: Command, status: ControlStatus,
+                          dt: float, phase: str, phase_t0: float, output: str) -> Setpoint:
+        """``--shadow``: the setpoint the law would send on ``output``, not sent."""
+        return self._make_setpoint(s, cmd, status, dt, phase, phase_t0, output)
+
     def _make_setpoint(self, s: VehicleState, cmd: Command, status: ControlStatus,
-                       dt: float, phase: str, phase_t0: float) -> Setpoint:
+                       dt: float, phase: str, phase_t0: float,
+                       output: str | None = None) -> Setpoint:
         """The output's setpoint; SET_ATTITUDE_TARGET scaled to the autopilot's hover throttle,
         its tilt and body rates kept within the autopilot's limits; on ArduCopter the rates
         cancel its angle loop on its own integrated target (:mod:`.ardupilot_target`)."""
-        output = self.session.output
+        output = output or self.session.output
         assert output is not None
         if self.scale is None:
             return make_setpoint(output, cmd, status, self.fs)

@@ -31,14 +31,16 @@ from smc_offboard.core.params import PositionLoopParams, VehicleParams
 from smc_offboard.core.types import Reference, VehicleState
 from smc_offboard.offboard.actions import AutopilotActions
 from smc_offboard.offboard.ardupilot_actions import NavTakeoff, lockstep_tick
-from smc_offboard.offboard.config import FlightAborted, FlightConfig
+from smc_offboard.offboard.config import FlightAborted, FlightConfig, NonFiniteCommand
 from smc_offboard.offboard.control_loop import NO_COMMAND, NO_STATUS, ControlLoop, Step
+from smc_offboard.offboard.envelope import CHECKED_PHASES, Breach, Envelope
 from smc_offboard.offboard.flight_record import FlightRecord, FlightResult, link_stats, status_text
 from smc_offboard.offboard.outputs import NEUTRAL_POSITION
 from smc_offboard.offboard.parameter_setup import ParameterSetup
 from smc_offboard.offboard.port import MavlinkPort
 from smc_offboard.offboard.preflight import PreflightChecks
 from smc_offboard.offboard.session import Session
+from smc_offboard.offboard.shadow import Shadow
 from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 
 #: Phases flown in OFFBOARD / GUIDED only: out of it there, the flight has been taken over.
@@ -88,6 +90,12 @@ class OffboardFlight:
         #: The autopilot left OFFBOARD / GUIDED under us: nothing more is asked of it.
         self.taken_over = False
         self._step_s = 0.0
+        self.envelope = None if cfg.envelope is None else Envelope(cfg.envelope)
+        #: the limit breached (the vehicle handed to the autopilot's hold), and when it held
+        self.breach: Breach | None = None
+        self._hold_asked_t = 0.0
+        self.held = False
+        self.shadow = Shadow(cfg, self.session, self.control, vehicle) if cfg.shadow else None
 
     # ------------------------------------------------------------------ top level
     def run(self) -> FlightResult:
@@ -98,6 +106,8 @@ class OffboardFlight:
         self.parameters.calibrate()
         self.checks.check_parameters()
         self.session.request_streams()
+        if self.shadow is not None:
+            self.shadow.start()
         self.last_setpoint = self.control.neutral_message()
         self.phase = "prestream"
         while self.phase != "done":
@@ -118,7 +128,10 @@ class OffboardFlight:
         version = None if ses.autopilot_version is None else str(ses.autopilot_version)
         return replace(res, output=ses.output or "", output_reason=ses.output_reason,
                        autopilot_version=version, calibration=self.calibration(),
-                       anchor_enu_m=ctl.anchor if ctl.anchored else None)
+                       anchor_enu_m=ctl.anchor if ctl.anchored else None,
+                       envelope_breach=None if self.breach is None else self.breach.as_json(),
+                       shadow=None if self.shadow is None else self.shadow.result(
+                           self.cfg.envelope))
 
     def calibration(self) -> dict[str, Any] | None:
         """metrics.json ``calibration`` (rates and attitude outputs), else None."""
@@ -135,6 +148,8 @@ class OffboardFlight:
         scored phase cut short gets ``SMC aborted: reason`` in the log (and no "SMC end").
 
         Returns what was done, for the one-line exit message."""
+        if self.breach is not None:
+            return self._after_breach()
         if self.phase == "scenario" and not self.scenario_done:
             self.record.log_text(f"{ABORT_PREFIX} {reason or 'stopped'} at t="
                                  f"{self._scenario_time():.3f} s")
@@ -148,6 +163,17 @@ class OffboardFlight:
         except OSError as exc:
             return f"could not ask the autopilot to {which}: {exc}"
         return f"asked the autopilot to {which}"
+
+    def _after_breach(self) -> str:
+        """What an envelope breach left the autopilot doing (the exit line's end)."""
+        mode = self.actions.mode_name()
+        if self.held:
+            return f"the autopilot holds ({mode}, confirmed by its HEARTBEAT); nothing more asked"
+        try:
+            self.actions.set_mode("hold", wait=False)
+        except OSError as exc:
+            return f"could not ask the autopilot to hold: {exc}"
+        return f"asked the autopilot to hold again (its HEARTBEAT still says {mode})"
 
     def status_text(self) -> str:
         """``t_flight``: autopilot time since the first control step; ``t_scenario``: the
@@ -192,6 +218,8 @@ class OffboardFlight:
         # setpoint per tick keeps the simulator's clock at the control rate; a tick with no
         # new sample (a jittery link's repeat): hold the setpoint one more period at once, as
         # a real-time loop would; otherwise keep a lockstep SITL moving
+        if self.phase == "holding" and not lockstep:
+            return  # handed back: nothing more is sent
         if ((lockstep and not ready and tracker.take_attitude_tick())
                 or (lockstep and tracker.not_newer) or now - self.last_step_wall > 0.1):
             self.port.send(self.last_setpoint)
@@ -217,7 +245,24 @@ class OffboardFlight:
         if self.phase == "nav_takeoff":
             self._nav_takeoff_step(s)
             return
-        step = self.control.step(s, self.phase, self.phase_t0, dt, self._step_s)
+        if self.phase == "holding":
+            self._holding_step(s)
+            return
+        try:
+            step = self.control.step(s, self.phase, self.phase_t0, dt, self._step_s)
+        except NonFiniteCommand:
+            if self.envelope is None or self.phase not in CHECKED_PHASES:
+                raise
+            self._hand_back(self.envelope.non_finite(s, self.phase), s)
+            return
+        if self.shadow is not None:
+            step = self.shadow.step(step, self.phase, self.phase_t0, dt)
+        breach = (None if self.envelope is None else
+                  self.envelope.check(step.s, step.ref, step.sp.clipped, self.phase))
+        if breach is not None:
+            self._log_step(step)  # the step that breached; its setpoint is not sent
+            self._hand_back(breach, step.s)
+            return
         msg = self.control.setpoint_message(step.sp, step.s.t_s)
         self.port.send(msg)
         self.last_setpoint = msg
@@ -240,8 +285,42 @@ class OffboardFlight:
         self._log_step(Step(s, 0.0, ref, NO_COMMAND, NO_STATUS, NEUTRAL_POSITION))
 
     def _log_step(self, step: Step) -> None:
-        self.record.log_internals(step.s, step.t_ref, step.ref, step.cmd, step.status, step.sp,
+        sp = step.sp if step.shadow is None else step.shadow  # --shadow: the law's clipping
+        self.record.log_internals(step.s, step.t_ref, step.ref, step.cmd, step.status, sp,
                                   self.phase, self.session.truth, self.control.truth_anchor)
+        if self.shadow is not None and self.phase == "scenario":
+            self.shadow.record(step)
+
+    # ------------------------------------------------------------------ envelope
+    def _hand_back(self, breach: Breach, s: VehicleState) -> None:
+        """A limit breached: the autopilot's position hold asked for at this control step
+        (PX4 AUTO.LOITER, ArduCopter BRAKE), no setpoint of the law sent after it; the flight
+        ends once a HEARTBEAT says the hold (:meth:`_holding_step`)."""
+        self.breach = breach
+        self.record.log_text(f"SMC {breach.text()}")
+        if self.phase == "scenario" and not self.scenario_done:
+            self.record.log_text(f"{ABORT_PREFIX} {breach.limit} at t="
+                                 f"{self._scenario_time():.3f} s")
+        self.actions.set_mode("hold")
+        self._hold_asked_t = s.t_s
+        self.phase = "holding"
+        # lockstep only: what keeps the simulator's clock going (ignored out of OFFBOARD)
+        self.last_setpoint = (lockstep_tick(self.port.packer, s.t_s) if self.actions.ardupilot()
+                              else self.control.neutral_message())
+
+    def _holding_step(self, s: VehicleState) -> None:
+        """After a breach: done (FlightAborted, exit 1) once a HEARTBEAT says the hold, or
+        when none did within ``hold_timeout_s``; in lockstep a tick keeps the clock going."""
+        breach = self.breach
+        assert breach is not None
+        if self.actions.holding():
+            self.held = True
+            raise FlightAborted(breach.text())
+        if s.t_s - self._hold_asked_t > self.cfg.hold_timeout_s:
+            raise FlightAborted(f"{breach.text()}; no HEARTBEAT said the hold within "
+                                f"{self.cfg.hold_timeout_s:g} s")
+        if self.cfg.lockstep:
+            self.port.send(self.last_setpoint)
 
     # ------------------------------------------------------------------ phases
     def _advance_phase(self, s: VehicleState) -> VehicleState:
@@ -282,7 +361,7 @@ class OffboardFlight:
         switch, the autopilot's failsafe): stop commanding now, never ask for the mode again.
         Seen from the HEARTBEATs once one said the mode; in the take-off and the scenario also
         from our own request's ACK (the flight never gets there otherwise)."""
-        if self.phase in ("prestream", "landing", "done"):
+        if self.phase in ("prestream", "landing", "done", "holding"):
             return
         left = self.session.left_companion_mode or (
             self.phase in TAKEN_OVER_PHASES and not self.actions.in_companion_mode())
@@ -342,9 +421,10 @@ class OffboardFlight:
                             "(ArduCopter flies GUIDED position targets only once airborne)")
         elif phase == "scenario":
             self.control.start_scenario()
-            self.record.log_text(f"{START_PREFIX} scenario={self.cfg.scenario.name} "
-                                 f"controller={self.cfg.controller} output={self.session.output} "
-                                 f"rate_hz={self.cfg.rate_hz:g}")
+            law = (f"controller=px4_cascade shadow={self.cfg.controller}" if self.cfg.shadow
+                   else f"controller={self.cfg.controller}")
+            self.record.log_text(f"{START_PREFIX} scenario={self.cfg.scenario.name} {law} "
+                                 f"output={self.session.output} rate_hz={self.cfg.rate_hz:g}")
         elif phase == "landing":
             self.control.hold_end()
             self.actions.set_mode("land" if self.cfg.land else "hold")

@@ -37,7 +37,8 @@ class FlightResult:
     ``output_reason``: the output path flown and why; ``autopilot_version``: what
     AUTOPILOT_VERSION said (None: not asked or no answer); ``calibration``: what was read from
     the autopilot and applied (rates / attitude outputs, else None); ``anchor_enu_m``: the
-    take-off point in the autopilot's local frame (None without a take-off)."""
+    take-off point in the autopilot's local frame (None without a take-off);
+    ``envelope_breach``: the limit that handed the vehicle back; ``shadow``: ``--shadow``."""
 
     history: dict[str, Any]
     scenario_completed: bool
@@ -51,6 +52,11 @@ class FlightResult:
     autopilot_version: str | None = None
     calibration: dict[str, Any] | None = None
     anchor_enu_m: tuple[float, float, float] | None = None
+    #: metrics.json ``envelope_breach`` (None: none)
+    envelope_breach: dict[str, Any] | None = None
+    #: ``--shadow``: the law's would-be commands and the autopilot's per scored step
+    #: (``columns``) and the go / no-go (``summary``)
+    shadow: dict[str, Any] | None = None
 
 
 def matches_truth(s: VehicleState, truth: VehicleState) -> bool:

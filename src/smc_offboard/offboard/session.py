@@ -72,6 +72,10 @@ class Session:
         #: own request does not count: a HEARTBEAT sent before it may still follow it)
         self.companion_mode_seen = False
         self.left_companion_mode = False
+        #: the custom mode of the autopilot's last HEARTBEAT (not set by an ACK)
+        self.heartbeat_mode: int | None = None
+        #: the autopilot's last ATTITUDE_TARGET (what its own controller commands)
+        self.attitude_target: Any = None
         self.home: link.Home | None = None
         self.origin_seen = False
         self.last_statustext = ""
@@ -271,9 +275,11 @@ class Session:
             self.last_statustext = link.statustext_str(msg)
         elif mtype == "TIMESYNC":
             self.timesync.on_message(msg)
+        elif mtype == "ATTITUDE_TARGET":
+            self.attitude_target = msg
         elif mtype == "HEARTBEAT":
             self.armed = bool(msg.base_mode & fm.MAV_MODE_FLAG_SAFETY_ARMED)
-            self.custom_mode = msg.custom_mode
+            self.custom_mode = self.heartbeat_mode = msg.custom_mode
             in_mode = fm.is_offboard(self.autopilot, msg.custom_mode)
             self.left_companion_mode |= self.companion_mode_seen and not in_mode
             self.companion_mode_seen |= in_mode

@@ -26,6 +26,7 @@ from smc_sitl.config import SitlConfig
 from smc_sitl.flight import AttitudeTarget, FlightControl, PositionTarget
 from smc_sitl.personalities.ardupilot.params import ArduParamTable
 from smc_sitl.personalities.ardupilot.personality import (
+    BRAKE,
     GUID_THRUST_AS_THRUST,
     GUIDED,
     GUIDED_NOGPS,
@@ -56,7 +57,8 @@ class ArduCopterFlight(FlightControl):
       to zero velocity); landed, nothing moves (NAV_TAKEOFF first, as ArduCopter).
     * STABILIZE: level, throttle stick at its minimum (no thrust); ALT_HOLD / LOITER: level
       (LOITER holds x-y), descend at PILOT_SPEED_DN; LAND: LAND_SPEED below LAND_ALT_LOW,
-      LAND_SPEED_HIGH (or WPNAV_SPEED_DN) above.
+      LAND_SPEED_HIGH (or WPNAV_SPEED_DN) above; BRAKE: hold the position and altitude
+      where it was entered.
     """
 
     def __init__(self, cfg: SitlConfig, vehicle: VehicleParams, params: ArduParamTable,
@@ -131,6 +133,9 @@ class ArduCopterFlight(FlightControl):
                                       (NAN, NAN, NAN), self._hold_yaw, dt, landed)
             finally:
                 self.pos = self._pos_auto
+        if mode == BRAKE:  # ModeBrake::run: zero velocity, the position where it stopped
+            return self._position(s, q, self._hold_pos, (0.0, 0.0, 0.0), (NAN, NAN, NAN),
+                                  self._hold_yaw, dt, landed)
         if mode == LAND:
             hx, hy, _ = self._hold_pos
             high = (ap.land.speed_high_cm_s or ap.wpnav.speed_dn_cm_s) / 100.0

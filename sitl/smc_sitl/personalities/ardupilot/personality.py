@@ -56,6 +56,7 @@ MODES: dict[int, Mode] = {
     N["RTL"]: (MainMode.AUTO, AutoSub.RTL),
     N["LAND"]: (MainMode.AUTO, AutoSub.LAND),
     N["GUIDED_NOGPS"]: (MainMode.STABILIZED, AutoSub.NONE),
+    N["BRAKE"]: (MainMode.AUTO, AutoSub.LOITER),
 }
 #: GUIDED's NAV_TAKEOFF (ModeGuided SubMode::TakeOff): still GUIDED on the wire.
 GUIDED_TAKEOFF: Mode = (MainMode.AUTO, AutoSub.TAKEOFF)
@@ -63,12 +64,14 @@ GUIDED: Mode = MODES[N["GUIDED"]]
 GUIDED_NOGPS: Mode = MODES[N["GUIDED_NOGPS"]]
 LAND: Mode = MODES[N["LAND"]]
 RTL: Mode = MODES[N["RTL"]]
+#: BRAKE (``mode_brake.cpp``): stop and hold the position and the altitude, no pilot input.
+BRAKE: Mode = MODES[N["BRAKE"]]
 NUMBERS: dict[Mode, int] = {m: n for n, m in MODES.items()} | {GUIDED_TAKEOFF: N["GUIDED"]}
 #: ArduCopter's Mode::name().
 NAMES = {0: "STABILIZE", 2: "ALT_HOLD", 4: "GUIDED", 5: "LOITER", 6: "RTL", 9: "LAND",
-         20: "GUIDED_NoGPS"}
+         17: "BRAKE", 20: "GUIDED_NoGPS"}
 #: Modes that need a position estimate (Mode::requires_GPS()).
-NEEDS_POSITION = frozenset({GUIDED, GUIDED_TAKEOFF, MODES[N["LOITER"]], RTL})
+NEEDS_POSITION = frozenset({GUIDED, GUIDED_TAKEOFF, MODES[N["LOITER"]], RTL, BRAKE})
 #: Modes ArduCopter will not arm in (allows_arming() false).
 NOT_ARMABLE = frozenset({LAND, RTL})
 #: Modes in which the guided targets are taken (Mode::in_guided_mode()).

@@ -1,0 +1,145 @@
+"""The flight envelope (issue 24 item 2): the limits checked at every control step on the
+estimate, beyond which the offboard hands the vehicle to the autopilot's own position hold.
+
+Pure: no I/O, no clock but the autopilot's time in the state. :meth:`Envelope.check` gives the
+first limit breached (a :class:`Breach`: the limit, the value, the bound), or None:
+
+- ``tilt``: the body z axis from the vertical, acos(cos phi cos theta);
+- ``body rate``: |omega|;
+- ``altitude``: above the take-off point, the floor in the scenario only (the take-off starts on
+  the ground), the ceiling always;
+- ``geofence``: a cylinder (horizontal distance) or a box (|east|, |north|) about the take-off
+  point;
+- ``tracking error``: |p - p_ref| in the scenario, beyond its bound longer than
+  ``tracking_hold_s``;
+- ``law output``: a non-finite command (:meth:`Envelope.non_finite`), or the setpoint clipped
+  (mixer or thrust saturation) longer than ``saturation_hold_s``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from smc_offboard.core.params import EnvelopeParams
+from smc_offboard.core.types import Reference, VehicleState
+
+#: The phases in which the envelope is checked (the law, or the reference, has the vehicle).
+CHECKED_PHASES = ("takeoff", "scenario")
+
+
+@dataclass(frozen=True)
+class Breach:
+    """A limit breached at ``t_s`` (autopilot time) in ``phase``: ``value`` beyond ``bound``."""
+
+    limit: str
+    value: float
+    bound: float
+    unit: str
+    t_s: float
+    phase: str
+    detail: str = ""
+
+    def text(self) -> str:
+        """One line: the limit, the value, the bound and by how much."""
+        if not math.isfinite(self.value):
+            return f"envelope breach: {self.limit}: {self.detail} in the {self.phase}"
+        by = abs(self.value - self.bound)
+        extra = f" ({self.detail})" if self.detail else ""
+        return (f"envelope breach: {self.limit} {self.value:.3f} {self.unit} beyond "
+                f"{self.bound:.3f} {self.unit} by {by:.3f} {self.unit}{extra} in the "
+                f"{self.phase} at t = {self.t_s:.3f} s")
+
+    def as_json(self) -> dict[str, Any]:
+        """metrics.json ``envelope_breach``."""
+        return {"limit": self.limit, "value": self.value if math.isfinite(self.value) else None,
+                "bound": self.bound, "unit": self.unit, "t_s": self.t_s, "phase": self.phase,
+                "detail": self.detail, "text": self.text()}
+
+
+def tilt_rad(s: VehicleState) -> float:
+    """The body z axis from the vertical."""
+    phi, theta, _ = s.euler_rad
+    return math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta))))
+
+
+class Envelope:
+    """The limits of one flight and the timers of the held ones (tracking, saturation)."""
+
+    def __init__(self, p: EnvelopeParams) -> None:
+        self.p = p
+        self._tracking_since: float | None = None
+        self._clipped_since: float | None = None
+
+    def non_finite(self, s: VehicleState, phase: str) -> Breach:
+        """The law gave a non-finite command at ``s``."""
+        return Breach("law output", math.nan, math.nan, "", s.t_s, phase,
+                      f"non-finite command at t = {s.t_s:.3f} s")
+
+    def check(self, s: VehicleState, ref: Reference, clipped: bool, phase: str) -> Breach | None:
+        """The first limit ``s`` (scenario frame: the take-off point at the origin) breaches
+        with the reference ``ref`` and the setpoint's ``clipped`` flag, or None."""
+        if phase not in CHECKED_PHASES:
+            return None
+        for b in (self._attitude(s, phase), self._position(s, phase),
+                  self._tracking(s, ref, phase), self._saturation(s, clipped, phase)):
+            if b is not None:
+                return b
+        return None
+
+    def _attitude(self, s: VehicleState, phase: str) -> Breach | None:
+        tilt = math.degrees(tilt_rad(s))
+        if tilt > self.p.max_tilt_deg:
+            return Breach("tilt", tilt, self.p.max_tilt_deg, "deg", s.t_s, phase)
+        rate = math.degrees(math.sqrt(sum(w * w for w in s.rates_flu_rad_s)))
+        if rate > self.p.max_body_rate_deg_s:
+            return Breach("body rate", rate, self.p.max_body_rate_deg_s, "deg/s", s.t_s, phase)
+        return None
+
+    def _position(self, s: VehicleState, phase: str) -> Breach | None:
+        x, y, z = s.pos_enu_m
+        p = self.p
+        if z > p.max_altitude_m:
+            return Breach("altitude", z, p.max_altitude_m, "m", s.t_s, phase, "ceiling")
+        if phase == "scenario" and z < p.min_altitude_m:
+            return Breach("altitude", z, p.min_altitude_m, "m", s.t_s, phase, "floor")
+        if p.fence == "cylinder":
+            r = math.hypot(x, y)
+            if r > p.fence_radius_m:
+                return Breach("geofence", r, p.fence_radius_m, "m", s.t_s, phase,
+                              "cylinder radius about the take-off point")
+            return None
+        for value, bound, axis in ((x, p.fence_half_x_m, "east"), (y, p.fence_half_y_m, "north")):
+            if abs(value) > bound:
+                return Breach("geofence", abs(value), bound, "m", s.t_s, phase,
+                              f"box, {axis} of the take-off point")
+        return None
+
+    def _tracking(self, s: VehicleState, ref: Reference, phase: str) -> Breach | None:
+        err = math.dist(s.pos_enu_m, ref.pos_enu_m)
+        if phase != "scenario" or not err > self.p.max_tracking_error_m:
+            self._tracking_since = None
+            return None
+        if self._tracking_since is None:
+            self._tracking_since = s.t_s
+        held = s.t_s - self._tracking_since
+        if held < self.p.tracking_hold_s:
+            return None
+        return Breach("tracking error", err, self.p.max_tracking_error_m, "m", s.t_s, phase,
+                      f"for {held:.2f} s")
+
+    def _saturation(self, s: VehicleState, clipped: bool, phase: str) -> Breach | None:
+        if not clipped:
+            self._clipped_since = None
+            return None
+        if self._clipped_since is None:
+            self._clipped_since = s.t_s
+        held = s.t_s - self._clipped_since
+        if held < self.p.saturation_hold_s:
+            return None
+        return Breach("saturation", held, self.p.saturation_hold_s, "s", s.t_s, phase,
+                      "the law's setpoint clipped (mixer or thrust)")
+
+
+__all__ = ["CHECKED_PHASES", "Breach", "Envelope", "tilt_rad"]
