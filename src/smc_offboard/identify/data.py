@@ -17,18 +17,22 @@ time, :data:`TRIM_S` cut at each end of a run, runs of at least :data:`MIN_RUN_S
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from smc_offboard.identify.convention import torque_factors
 from smc_offboard.logs import segments
 from smc_offboard.logs.reader import RawLog, Series
 
 AIRBORNE_M = 0.4
 TRIM_S = 1.0
 MIN_RUN_S = 2.0
-#: The grid step is the rate series' median step, within these bounds (s).
-DT_BOUNDS = (0.002, 0.05)
+#: The grid step: the rate series' median step, split to at most :data:`DT_FINE` (the delay's
+#: resolution); a rate series logged slower than :data:`DT_MAX` cannot be differentiated.
+DT_FINE, DT_MAX = 0.004, 0.02
 
 
 class NoFlight(Exception):
@@ -48,6 +52,8 @@ class FlightData:
     thrust: np.ndarray  # (n,) collective 0..1 (NaN if none)
     runs: list[tuple[int, int]]
     sources: dict[str, str] = field(default_factory=dict)
+    #: no motor at its limits (where the log has motor outputs; else all True)
+    free: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
 
     def span(self, i0: int, i1: int) -> str:
         return f"t {self.t[i0]:.1f}-{self.t[i1 - 1]:.1f} s"
@@ -185,8 +191,11 @@ def flight_data(raw: RawLog) -> FlightData:
         return s.boot_s if boot else s.t
 
     tr = tt(rates_s)
-    step = float(np.median(np.diff(np.sort(tr)))) if len(tr) > 1 else 0.0
-    dt = min(max(step, DT_BOUNDS[0]), DT_BOUNDS[1])
+    step = float(np.median(np.diff(np.sort(tr)))) if len(tr) > 1 else math.inf
+    if not step <= DT_MAX:
+        raise NoFlight(f"{name}: body rates logged every {step:.3g} s, over the {DT_MAX:g} s "
+                       "(50 Hz) an identification needs")
+    dt = step / math.ceil(step / DT_FINE - 1e-9) if step > DT_FINE else max(step, 1e-4)
     tg = np.arange(np.nanmin(tr), np.nanmax(tr), dt)
     order = np.argsort(tr, kind="stable")
     t_log = np.interp(tg, tr[order], rates_s.t[order])  # lockstep: sim time is not wall time
@@ -197,8 +206,10 @@ def flight_data(raw: RawLog) -> FlightData:
     tp = tt(pos)
     vel = np.column_stack([_interp(tg, tp, pos.cols[c]) for c in ("vx", "vy", "vz")])
     z = _interp(tg, tp, pos.cols["z"])
+    factors, unit = torque_factors(raw, cmd_name)
     torque = (np.full((len(tg), 3), np.nan) if cmd is None else np.column_stack(
-        [_hold(tg, tt(cmd), cmd.cols[c]) for c in ("roll", "pitch", "yaw")]))
+        [_hold(tg, tt(cmd), cmd.cols[c]) * k for c, k in zip(("roll", "pitch", "yaw"), factors,
+                                                              strict=True)]))
     thrust = np.full(len(tg), np.nan) if thr is None else _hold(tg, tt(thr), thr.cols[thr_col])
     armed = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
     if not np.any(armed):
@@ -216,6 +227,27 @@ def flight_data(raw: RawLog) -> FlightData:
                                       "ATTITUDE"),
                "attitude": raw.names.get("attitude", "ATTITUDE"),
                "velocity": raw.names.get("local_position", "LOCAL_POSITION_NED"),
-               "torque": cmd_name, "thrust": thr_name,
+               "torque": cmd_name, "torque unit": unit, "thrust": thr_name,
                "clock": "the sender's clock" if boot else "the log's time"}
-    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources)
+    free = _unsaturated(raw, tg, tt)
+    sources["saturation"] = ("motor outputs within " f"{MOTOR_EDGE:g}..{1 - MOTOR_EDGE:g} "
+                             f"({raw.names.get('motors', 'motors')})" if not np.all(free)
+                             else "no motor at a limit in the log (or no motor outputs)")
+    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free)
+
+
+#: A motor output this close to 0 or 1 is at its limit: the command is not what it gets.
+MOTOR_EDGE = 0.02
+
+
+def _unsaturated(raw: RawLog, tg: np.ndarray, tt: Callable[[Series], np.ndarray]) -> np.ndarray:
+    m = _vehicle_series(raw, "motors")
+    free = np.ones(len(tg), bool)
+    if m is None:
+        return free
+    for col in m.cols.values():
+        if np.count_nonzero(np.isfinite(col)) >= 8:
+            v = _hold(tg, tt(m), col)
+            with np.errstate(invalid="ignore"):
+                free &= ~((v <= MOTOR_EDGE) | (v >= 1.0 - MOTOR_EDGE))
+    return free

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-SMOOTH_S = 0.02
+SMOOTH_S = 0.08
 TAU_GRID_S = np.arange(0.0, 0.2001, 0.0025)
 MAX_DELAY_S = 0.08
 #: Commands at or beyond this fraction of full scale may be saturated: left out.
@@ -105,8 +105,9 @@ class AxisRows:
 
 
 def rotation_rows(rates: np.ndarray, u: np.ndarray, runs: list[tuple[int, int]],
-                  dt: float) -> AxisRows | None:
-    """Rows of one axis; None without finite commands."""
+                  dt: float, free: np.ndarray) -> AxisRows | None:
+    """Rows of one axis where ``free`` (no motor at a limit); None without finite
+    commands."""
     cut = edge(dt)
     wdot, w, u_tau, keep = [], [], [], []
     for a, b in runs:
@@ -114,7 +115,7 @@ def rotation_rows(rates: np.ndarray, u: np.ndarray, runs: list[tuple[int, int]],
         if b - a <= 2 * cut or not np.all(np.isfinite(ur)):
             continue
         idx = np.arange(cut, b - a - cut)
-        idx = idx[np.abs(ur[idx]) < SATURATED]
+        idx = idx[(np.abs(ur[idx]) < SATURATED) & free[a:b][idx]]
         wd = smooth(np.gradient(wr, dt), dt)
         wdot.append(wd[idx])
         w.append(smooth(wr, dt)[idx])
@@ -126,12 +127,30 @@ def rotation_rows(rates: np.ndarray, u: np.ndarray, runs: list[tuple[int, int]],
     return AxisRows(np.concatenate(wdot), np.concatenate(w), u_tau, keep)
 
 
+def _u(rows: AxisRows, i_tau: int, k_delay: int) -> np.ndarray:
+    return np.concatenate([delayed(ut[i_tau], k_delay)[kp] for ut, kp in zip(
+        rows.u_tau, rows.keep, strict=True)])
+
+
 def axis_fit(rows: AxisRows, i_tau: int, k_delay: int) -> LinearFit:
     """``omega' = K u~ + b omega + c`` at grid point (tau, delay)."""
-    u = np.concatenate([delayed(ut[i_tau], k_delay)[kp] for ut, kp in zip(
-        rows.u_tau, rows.keep, strict=True)])
+    u = _u(rows, i_tau, k_delay)
     x = np.column_stack((u, rows.w, np.ones(len(u))))
     return lstsq(x, rows.wdot)
+
+
+def axis_rss(rows: AxisRows, i_tau: int, k_delay: int) -> float:
+    """The residual sum of squares of :func:`axis_fit` (normal equations: the profile's)."""
+    u, w, y = _u(rows, i_tau, k_delay), rows.w, rows.wdot
+    n = float(len(u))
+    su, sw, sy = u.sum(), w.sum(), y.sum()
+    g = np.array([[u @ u, u @ w, su], [u @ w, w @ w, sw], [su, sw, n]])
+    r = np.array([u @ y, w @ y, sy])
+    try:
+        beta = np.linalg.solve(g, r)
+    except np.linalg.LinAlgError:
+        return math.inf
+    return float(y @ y - beta @ r)
 
 
 @dataclass(frozen=True)
@@ -149,7 +168,7 @@ def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
     kmax = max(0, int(round(MAX_DELAY_S / dt)))
     score = np.zeros((len(TAU_GRID_S), kmax + 1))
     for rows in axes:
-        rss = np.array([[axis_fit(rows, i, k).rss for k in range(kmax + 1)]
+        rss = np.array([[axis_rss(rows, i, k) for k in range(kmax + 1)]
                         for i in range(len(TAU_GRID_S))])
         best = axis_fit(rows, *np.unravel_index(int(np.argmin(rss)), rss.shape))
         score += rss / (best.rss / best.n_eff)

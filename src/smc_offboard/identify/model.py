@@ -25,8 +25,9 @@ from dataclasses import dataclass, field
 
 from smc_offboard.core.params import VehicleParams
 
-#: An estimate counts as identified when its standard error is below this share of its value.
-MAX_RELATIVE_SE = 0.25
+#: An estimate counts as identified when its standard error is below this share of its value
+#: and its fit explains at least this share of the variance.
+MAX_RELATIVE_SE, MIN_R2 = 0.25, 0.5
 
 
 @dataclass(frozen=True)
@@ -35,11 +36,12 @@ class Estimate:
     se: float
     segment: str
     source: str
+    r2: float = 1.0  # of the fit it came from
 
     @property
     def identified(self) -> bool:
         return (math.isfinite(self.value) and math.isfinite(self.se)
-                and self.se <= MAX_RELATIVE_SE * abs(self.value))
+                and self.se <= MAX_RELATIVE_SE * abs(self.value) and self.r2 >= MIN_R2)
 
     def text(self, unit: str = "", digits: int = 4) -> str:
         if not math.isfinite(self.value):
@@ -136,7 +138,7 @@ def vehicle_values(idf: Identified, base: VehicleParams, base_name: str, mass_kg
     out["omega_max_rad_s"] = Value(base.omega_max_rad_s, f"from {base_name}: only b "
                                    "Omega_max^2 is observable without rotor speeds")
     tau = idf.estimates.get("tau")
-    if tau is not None and math.isfinite(tau.value):
+    if tau is not None and math.isfinite(tau.value) and tau.r2 >= MIN_R2:
         out["motor_time_constant_s"] = Value(max(tau.value, 0.0), f"{tau.text('s')}, delay "
                                              f"{idf.estimates['delay'].value:.3g} s "
                                              f"[{tau.segment}]")

@@ -61,18 +61,20 @@ def write_vehicle(out: Path, values: dict[str, Value], log: Path) -> Path:
     return path
 
 
-def _lag(inputs: EstimateInputs, window: tuple[float, float]) -> float | None:
-    """The estimate's attitude lag behind the truth (s): the shift of the truth that fits it."""
-    if "att" not in inputs.pairs:
+def _lag(inputs: EstimateInputs, window: tuple[float, float], q: str) -> float | None:
+    """The estimate's lag behind the truth (s) in quantity ``q`` (``att``, ``rate``; roll and
+    pitch): the shift of the truth that fits it best, 0-100 ms by 1 ms."""
+    if q not in inputs.pairs:
         return None
-    t_est, est, t_tru, tru = inputs.pairs["att"]
+    t_est, est, t_tru, tru = inputs.pairs[q]
     grid = np.arange(window[0] + 0.1, window[1] - 0.1, 0.002)
     if len(grid) < 100:
         return None
-    e = np.column_stack([ee.resample(grid, t_est, est[:, j], angle=True) for j in range(2)])
+    angle = q == "att"
+    e = np.column_stack([ee.resample(grid, t_est, est[:, j], angle) for j in range(2)])
     best, lag = math.inf, 0.0
     for k in np.arange(0.0, 0.1, 0.001):
-        tr = np.column_stack([ee.resample(grid - k, t_tru, tru[:, j], angle=True)
+        tr = np.column_stack([ee.resample(grid - k, t_tru, tru[:, j], angle)
                               for j in range(2)])
         r = float(np.nanmean((e - tr) ** 2))
         if r < best:
@@ -89,11 +91,14 @@ def conditions(log: Path) -> tuple[dict[str, Any] | None, str]:
         return None, str(exc)
     est = dict(rep["conditions"]["estimate"])  # type: ignore[index]
     window = tuple(rep["window_s"])  # type: ignore[arg-type]
-    lag = _lag(inputs, window)  # type: ignore[arg-type]
+    lag, rate_lag = (_lag(inputs, window, q) for q in ("att", "rate"))  # type: ignore[arg-type]
     if lag is not None:
         est["lag_s"] = lag
-    return est, f"the log's estimate against its ground truth over t {window[0]:.1f}-" \
-                f"{window[1]:.1f} s (smc-log estimate --segment armed)"
+    how = (f"the log's estimate against its ground truth over t {window[0]:.1f}-"
+           f"{window[1]:.1f} s (smc-log estimate --segment armed); lag_s: the attitude's")
+    if rate_lag is not None:
+        how += f" (the body rates lag the truth by {1000 * rate_lag:.0f} ms)"
+    return est, how
 
 
 def write_conditions(out: Path, log: Path) -> tuple[Path, str]:
@@ -147,7 +152,8 @@ def markdown(log: Path, idf: Identified, values: dict[str, Value], sources: dict
     for name, unit, what in ROWS:
         e = idf.estimates.get(name)
         if e is not None:
-            flag = "" if e.identified or name == "delay" else " (not identified: SE > 25 %)"
+            flag = "" if e.identified or name == "delay" else \
+                " (not identified: SE over 25 % or r^2 under 0.5)"
             lines.append(f"| {name} | {e.text(unit)}{flag} | {what} | {e.source} |")
     if idf.missing:
         lines += ["", "Not identified (the vehicle file keeps the base file's value):", ""]

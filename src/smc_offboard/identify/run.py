@@ -4,6 +4,7 @@ rotation per axis, then the thrust and the translational drag (models in :mod:`.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,7 +19,8 @@ MIN_SPEED_STD = 0.3
 
 
 def _rows(d: FlightData) -> list[fit.AxisRows | None]:
-    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], d.runs, d.dt) for i in range(3)]
+    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], d.runs, d.dt, d.free)
+            for i in range(3)]
 
 
 def _enough(rows: fit.AxisRows | None, dt: float) -> bool:
@@ -50,10 +52,14 @@ def _rotation(d: FlightData, out: Identified) -> fit.LagEstimate | None:
             continue
         f = fit.axis_fit(r, lag.i_tau, lag.k_delay)
         out.estimates[f"torque_eff_{ax}"] = Estimate(float(f.beta[0]), float(f.se[0]), seg,
-                                                     f"{src} (r^2 {f.r2:.3f}, n {f.n})")
+                                                     f"{src} (r^2 {f.r2:.3f}, n {f.n})", f.r2)
         out.estimates[f"damping_{ax}"] = Estimate(-float(f.beta[1]), float(f.se[1]), seg,
-                                                  "the same fit's rate term")
+                                                  "the same fit's rate term", f.r2)
         out.figures[f"rotation_{ax}"] = (f.measured, f.predicted, "rad/s^2")
+    r2 = min((out.estimates[k].r2 for k in ("torque_eff_x", "torque_eff_y")
+              if k in out.estimates), default=0.0)
+    for k in ("tau", "delay"):
+        out.estimates[k] = replace(out.estimates[k], r2=r2)
     return lag
 
 
@@ -62,7 +68,8 @@ def _stack(d: FlightData, cols: list[np.ndarray]) -> tuple[list[np.ndarray], int
     cut = fit.edge(d.dt)
     idx = np.concatenate([np.arange(a + cut, b - cut) for a, b in d.runs if b - a > 2 * cut]
                          or [np.zeros(0, int)])
-    ok = np.all([np.isfinite(c[idx]) for c in cols], axis=0) if len(idx) else np.zeros(0, bool)
+    ok = (np.all([np.isfinite(c[idx]) for c in cols], axis=0) & d.free[idx] if len(idx)
+          else np.zeros(0, bool))
     return [c[idx][ok] for c in cols], int(np.count_nonzero(ok))
 
 
@@ -84,10 +91,11 @@ def _thrust(d: FlightData, lag: fit.LagEstimate | None, g: float, out: Identifie
     k, se = float(lin.beta[0]), float(lin.se[0])
     out.estimates["thrust_eff"] = Estimate(k, se, seg, f"{d.sources['thrust']} vs d/dt "
                                            f"{d.sources['velocity']} (r^2 {lin.r2:.3f}, n "
-                                           f"{lin.n})")
-    out.estimates["hover_fraction"] = Estimate(g / k, g * se / k**2, seg, "g / thrust_eff")
+                                           f"{lin.n})", lin.r2)
+    out.estimates["hover_fraction"] = Estimate(g / k, g * se / k**2, seg, "g / thrust_eff",
+                                               lin.r2)
     out.estimates["drag_z"] = Estimate(-float(lin.beta[1]), float(lin.se[1]), seg,
-                                       "the thrust fit's vertical velocity term")
+                                       "the thrust fit's vertical velocity term", lin.r2)
     out.figures["thrust"] = (lin.measured, lin.predicted, "m/s^2")
     quad = fit.lstsq(np.column_stack((t, t * t, vz)), fz)
     if abs(quad.beta[1]) > 2 * quad.se[1] and np.ptp(t) > 0.05:
@@ -111,7 +119,7 @@ def _drag(d: FlightData, out: Identified, f_body: np.ndarray, v_body: np.ndarray
         lin = fit.lstsq(np.column_stack((v, np.ones(n))), f)
         out.estimates[f"drag_{ax}"] = Estimate(-float(lin.beta[0]), float(lin.se[0]), seg,
                                                f"body {ax} specific force vs velocity "
-                                               f"(r^2 {lin.r2:.3f})")
+                                               f"(r^2 {lin.r2:.3f})", lin.r2)
 
 
 def identify(d: FlightData, g: float) -> Identified:
