@@ -106,18 +106,27 @@ def convergence_png(r: Result, path: Path) -> None:
 
     hist = r.history
     ev = [g.evaluations for g in hist]
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, rel) = plt.subplots(2, 1, figsize=(7, 6), sharex=True,
+                                  gridspec_kw={"height_ratios": [2, 1]})
     ax.plot(ev, [1000 * g.best for g in hist], "o-", ms=3, label="best candidate")
     ax.plot(ev, [1000 * g.median for g in hist], "-", alpha=0.6, label="median candidate")
     ax.plot(ev, [1000 * g.mean_candidate for g in hist], "s-", ms=3, label="CMA mean")
     ax.plot(ev, [1000 * g.start for g in hist], "k--", label="start gains (same draws)")
-    ax.set_xlabel("candidate evaluations")
     ax.set_ylabel("penalised robust objective (mm)")
     ax.set_yscale("log")
     ax.set_title(f"sosmc_hw on {Path(r.problem.cfg.vehicle).stem}: CMA-ES, "
                  f"{r.problem.cfg.draws} new draws per generation")
     ax.grid(True, which="both", alpha=0.3)
     ax.legend()
+    rel.plot(ev, [g.mean_candidate / g.start for g in hist], "s-", ms=3, color="C2",
+             label="CMA mean / start")
+    rel.plot(ev, [g.best / g.start for g in hist], "o-", ms=3, color="C0",
+             label="best / start")
+    rel.axhline(1.0, color="k", ls="--", lw=1)
+    rel.set_xlabel("candidate evaluations")
+    rel.set_ylabel("ratio (same draws)")
+    rel.grid(True, alpha=0.3)
+    rel.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
