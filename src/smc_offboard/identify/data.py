@@ -158,15 +158,20 @@ def _within(t: np.ndarray, spans: list[segments.Span]) -> np.ndarray:
     return out
 
 
-def _armed(raw: RawLog, t_log: np.ndarray, offboard: bool) -> np.ndarray:
-    """Armed; with commands the log saw sent (not applied), also in OFFBOARD / GUIDED."""
+def _armed(raw: RawLog, t_log: np.ndarray, offboard: bool) -> tuple[np.ndarray, str]:
+    """(armed, how it is known); with commands the log saw sent (not applied), also in
+    OFFBOARD / GUIDED. A log with no vehicle status, or one that never says armed (an older
+    arming_state), counts all of it: its height alone then says where the vehicle flies."""
     v = segments.find_vehicle(raw.heartbeats)
     if v is None:
-        return np.zeros(len(t_log), bool)
+        return np.ones(len(t_log), bool), "no vehicle status in the log: by height alone"
     armed = _within(t_log, segments.armed_intervals(raw, v))
+    if not np.any(armed):
+        return np.ones(len(t_log), bool), "the log never says armed: by height alone"
     if offboard:
         armed &= _within(t_log, segments.offboard_segments(raw, v))
-    return armed
+        return armed, "armed in OFFBOARD / GUIDED (the commands are those sent)"
+    return armed, "armed"
 
 
 def flight_data(raw: RawLog) -> FlightData:
@@ -211,24 +216,25 @@ def flight_data(raw: RawLog) -> FlightData:
         [_hold(tg, tt(cmd), cmd.cols[c]) * k for c, k in zip(("roll", "pitch", "yaw"), factors,
                                                               strict=True)]))
     thrust = np.full(len(tg), np.nan) if thr is None else _hold(tg, tt(thr), thr.cols[thr_col])
-    armed = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
+    armed, armed_how = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
     if not np.any(armed):
-        raise NoFlight(f"{name}: no flight (the vehicle is never armed in the log"
-                       f"{' in OFFBOARD / GUIDED' if 'sent' in cmd_name else ''})")
+        raise NoFlight(f"{name}: no flight (never armed in OFFBOARD / GUIDED, where the "
+                       "commands in the log are those the vehicle flew)")
     ground = float(np.nanpercentile(z[armed], 2)) if np.any(np.isfinite(z[armed])) else np.nan
     finite = np.all(np.isfinite(rates), axis=1) & np.all(np.isfinite(euler), axis=1)
     with np.errstate(invalid="ignore"):
         flying = armed & finite & (z - ground > AIRBORNE_M)
     runs = _runs(flying, dt)
     if not runs:
-        raise NoFlight(f"{name}: no flight (armed, but never {AIRBORNE_M:g} m above the ground "
-                       f"for {MIN_RUN_S + 2 * TRIM_S:g} s)")
+        raise NoFlight(f"{name}: no flight ({armed_how}; never {AIRBORNE_M:g} m above its "
+                       f"lowest height for {MIN_RUN_S + 2 * TRIM_S:g} s)")
     sources = {"rates": raw.names.get("body_rates" if rates_s is not att else "attitude",
                                       "ATTITUDE"),
                "attitude": raw.names.get("attitude", "ATTITUDE"),
                "velocity": raw.names.get("local_position", "LOCAL_POSITION_NED"),
                "torque": cmd_name, "torque unit": unit, "thrust": thr_name,
-               "clock": "the sender's clock" if boot else "the log's time"}
+               "clock": "the sender's clock" if boot else "the log's time",
+               "flying": f"{armed_how}, {AIRBORNE_M:g} m above the lowest height"}
     free = _unsaturated(raw, tg, tt)
     sources["saturation"] = ("motor outputs within " f"{MOTOR_EDGE:g}..{1 - MOTOR_EDGE:g} "
                              f"({raw.names.get('motors', 'motors')})" if not np.all(free)

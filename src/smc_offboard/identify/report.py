@@ -51,9 +51,8 @@ def identify_log(log: Path, out: Path, mass_kg: float | None = None,
         return IdentifyResult(EXIT_USAGE, [str(exc)])
     idf = identify(d, base.gravity_m_s2)
     got = [c for c in CORE if idf.ok(c)]
-    if not got:
-        why = "; ".join(f"{k}: {v}" for k, v in idf.missing.items() if k in CORE) or \
-            "every estimate's standard error is over 25 %"
+    if not any(c in idf.estimates for c in CORE):
+        why = "; ".join(f"{k}: {v}" for k, v in idf.missing.items() if k in CORE)
         return IdentifyResult(EXIT_USAGE, [f"{log}: nothing identified ({why})"], idf, d)
     mass, mass_from = _mass(raw.params, mass_kg, base, base_path.name)
     out.mkdir(parents=True, exist_ok=True)
@@ -66,8 +65,9 @@ def identify_log(log: Path, out: Path, mass_kg: float | None = None,
     lines = [_headline(idf)]
     missing = [c for c in CORE if c not in got]
     if missing:
-        lines.append(f"{log}: not identified: {', '.join(missing)} (kept from "
-                     f"{base_path.name}; partial result in {out})")
+        lines.append(f"{log}: not identified (standard error over 25 % of the value, r^2 under "
+                     f"0.5 or no data): {', '.join(missing)}; kept from {base_path.name}, "
+                     f"partial result in {out}")
         return IdentifyResult(EXIT_PARTIAL, lines, idf, d)
     lines.append(f"wrote {out}/vehicle.yaml, conditions.yaml, identification.md, fit figures")
     return IdentifyResult(EXIT_OK, lines, idf, d)

@@ -102,9 +102,9 @@ def _thrust(d: FlightData, lag: fit.LagEstimate | None, g: float, out: Identifie
         a, b = float(quad.beta[1]), float(quad.beta[0])
         root = (-b + math.sqrt(max(b * b + 4 * a * g, 0.0))) / (2 * a) if a else g / b
         out.estimates["thrust_curve_quadratic"] = Estimate(a, float(quad.se[1]), seg,
-                                                           "f = K1 t + K2 t^2 (K2)")
+                                                           "f = K1 t + K2 t^2 (K2)", quad.r2)
         out.estimates["hover_fraction_curve"] = Estimate(root, out.estimates[
-            "hover_fraction"].se, seg, "root of the quadratic thrust curve")
+            "hover_fraction"].se, seg, "root of the quadratic thrust curve", quad.r2)
 
 
 def _drag(d: FlightData, out: Identified, f_body: np.ndarray, v_body: np.ndarray) -> None:

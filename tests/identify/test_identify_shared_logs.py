@@ -1,0 +1,79 @@
+"""``smc-log identify`` on the shared logs of the real autopilot SITLs, against the vehicle files
+derived from their sources (../shared/data/logs/README.md sections 4-6), and on the pyulog sample
+logs of real vehicles: what it finds, with its uncertainty, never a traceback."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+from identify_helpers import SHARED_LOGS, file_ratios, shipped
+
+from smc_offboard.cli.log import main as log_main
+
+PX4_SIH_ULOG = "px4-v1.15-sih-sosmc_hw-attitude-s1.ulg"
+ARDUCOPTER_BIN = "arducopter-sitl-smc-offboard-rates-s1.bin"
+PYULOG_SAMPLES = ("px4-pyulog-sample.ulg", "px4-v1.11.2-multicopter-pyulog-sample-log-small.ulg",
+                  "px4-auto-takeoff-loiter-rtl-pyulog-sample-events.ulg")
+
+
+def _log(name: str) -> Path:
+    path = SHARED_LOGS / name
+    if not path.is_file():
+        pytest.fail(f"shared log missing: {path} (a copy of shared/ beside the repository)")
+    return path
+
+
+def test_px4_sih_is_recovered_from_its_own_ulog(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """GIVEN real PX4 1.15 SIH's ULog of a sosmc_hw attitude flight (no mass given: the log's
+    SIH_MASS) THEN the vehicle written has px4-sihsim-quadx's hover fraction, thrust and torque
+    effectiveness within 5 % and its SIH_T_TAU within 20 %; conditions from the SIH truth."""
+    out = tmp_path / "id"
+    rc = log_main(["identify", str(_log(PX4_SIH_ULOG)), "--vehicle", "px4-sihsim-quadx",
+                   "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("px4-sihsim-quadx"))
+    for k in ("hover_fraction", "thrust_eff", "torque_eff_x", "torque_eff_y", "torque_eff_z"):
+        assert got[k] == pytest.approx(want[k], rel=0.05), k
+    assert got["tau"] == pytest.approx(want["tau"], rel=0.2)
+    assert "mass_kg: 1  # the log's SIH_MASS" in (out / "vehicle.yaml").read_text()
+    est = yaml.safe_load((out / "conditions.yaml").read_text())["estimate"]
+    assert 0.0 < est["att_sigma_rad"][0] < 0.05 and 0.0 <= est["lag_s"] < 0.05
+
+
+def test_arducopter_roll_and_pitch_are_recovered_from_its_dataflash_log(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """GIVEN real ArduCopter SITL's DataFlash log (RATE at 400 Hz) of the flight that lost
+    attitude control (README section 4: thrust at its limits most of the time) THEN roll and
+    pitch effectiveness are ardupilot-quad's within 5 %, the (instant) motors' lag under 10 ms;
+    the thrust, saturated throughout, is reported as not identified (exit 1, partial result)."""
+    out = tmp_path / "id"
+    rc = log_main(["identify", str(_log(ARDUCOPTER_BIN)), "--mass-kg", "3.0", "--vehicle",
+                   "ardupilot-quad", "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 1 and len(err) == 1 and "thrust_eff" in err[0], err
+    got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("ardupilot-quad"))
+    for k in ("torque_eff_x", "torque_eff_y"):
+        assert got[k] == pytest.approx(want[k], rel=0.05), k
+    assert got["tau"] < 0.01
+    assert "thrust_eff: under 3 s of flight" in (out / "identification.md").read_text()
+
+
+@pytest.mark.parametrize("name", PYULOG_SAMPLES)
+def test_the_pyulog_samples_of_real_vehicles_are_reported_without_a_traceback(
+        name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """GIVEN real vehicles' ULogs (a bench log, a manual flight, an AUTO flight) THEN either one
+    line saying what is missing (exit 2) or what was found with its standard errors (exit 0 /
+    1, identification.md with a ± per estimate)."""
+    out = tmp_path / "id"
+    rc = log_main(["identify", str(_log(name)), "--out", str(out)])
+    captured = capsys.readouterr()
+    assert rc in (0, 1, 2)
+    if rc == 2:
+        assert len(captured.err.strip().splitlines()) == 1 and name in captured.err
+    else:
+        assert captured.out.startswith("identified: ")
+        md = (out / "identification.md").read_text()
+        assert md.count(" ± ") >= 4
