@@ -29,12 +29,17 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import socket
 import subprocess
 import sys
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import yaml
+
+from smc_offboard.core import params
 
 PROBE = Path(__file__).with_name("companion_probe.py")
 #: a Raspberry Pi 4 (Cortex-A72, 1.5-1.8 GHz) against one core of this machine, per core
@@ -152,6 +157,39 @@ def breakdown_table(r: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def plain_flight(a: argparse.Namespace) -> float:
+    """CPU seconds of a plain ``smc-offboard`` process (no probes) flying the same flight, by
+    wait4 (its SITL is a separate process, not its child)."""
+    with tempfile.TemporaryDirectory() as tmp, socket.socket(socket.AF_INET,
+                                                             socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+        probe.close()  # a free port, for the offboard to bind
+        sc = Path(tmp) / "s1.yaml"
+        d = yaml.safe_load(params.scenario_path("s1").read_text())
+        d["duration_s"] = a.seconds
+        sc.write_text(yaml.safe_dump(d))
+        off = subprocess.Popen([sys.executable, "-m", "smc_offboard.cli.offboard", "--connect",
+                                f"udpin:127.0.0.1:{port}", "--no-takeoff", "--no-land",
+                                "--quiet", "--no-figures", "--output", "rates", "--scenario",
+                                str(sc), "--out", str(Path(tmp) / "out")],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        sitl = subprocess.Popen([sys.executable, "-m", "smc_sitl.cli", "--realtime", "--quiet",
+                                 "--spawn", "scenario", "--scenario", str(sc), "--px4-version",
+                                 "1.13", "--gcs-port", "0", "--api-port", "0", "--gcs-remote",
+                                 "127.0.0.1:9", "--api-remote", f"127.0.0.1:{port}"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            _pid, status, ru = os.wait4(off.pid, 0)
+            off.returncode = os.waitstatus_to_exitcode(status)
+        finally:
+            sitl.terminate()
+            sitl.wait(10)
+    if off.returncode != 0:
+        raise SystemExit(f"plain smc-offboard exited {off.returncode}")
+    return float(ru.ru_utime + ru.ru_stime)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seconds", type=float, default=20.0, help="scored phase of each flight")
@@ -166,13 +204,15 @@ def main() -> None:
     p.add_argument("--breakdown", action="store_true", help="one more flight, its parts timed")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="one more flight under cProfile, its top N functions")
+    p.add_argument("--plain", action="store_true",
+                   help="one more flight of a plain smc-offboard process: its CPU by wait4")
     p.add_argument("--sitl-spin-us", type=float, default=None,
                    help="the SITL's --spin-us (default: its own, one busy core)")
     a = p.parse_args()
     if a.seconds < 2.0 or min(a.load, default=0) < 0:
         p.error("--seconds must be >= 2 and --load >= 0")
     print(f"{os.cpu_count()} CPUs, {a.seconds:g} s scored phase per flight, sosmc_hw, "
-          f"SITL PX4 1.15 (1.13 for actuator) in real time; goals: p99 <= 1 ms, <= 15 % of a core")
+          f"SITL PX4 1.13 in real time; goals: p99 <= 1 ms, <= 15 % of a core")
     print(HEADER)
     results = []
     for row in rows_of(a):
@@ -186,6 +226,11 @@ def main() -> None:
         print(pi4_note(results[0], rows_of(a)[0].rate))
     if a.breakdown:
         print(breakdown_table(fly(Row(0), a, breakdown=True)))
+    if a.plain:
+        probed = fly(Row(0, figures=False), a).get("self_total_cpu_s", float("nan"))
+        plain = plain_flight(a)
+        print(f"the probes' cost, whole process from start to exit, no figures: with the probes "
+              f"{probed:.2f} s CPU, plain smc-offboard {plain:.2f} s (loadavg {_loadavg()})")
     if a.profile:
         r = fly(Row(0), a, profile=a.profile)
         print(r.get("profile", f"profile failed: {r.get('error')}"))

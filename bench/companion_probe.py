@@ -303,7 +303,7 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
             install_parts(probe.parts, HardwareSOSMC)
         argv = ["--connect", "udpin:127.0.0.1:0", "--no-takeoff", "--no-land", "--quiet",
                 "--rate", f"{a.rate:g}", "--output", a.output, "--scenario", str(sc),
-                "--out", str(tmp / "out")]
+                "--out", str(a.out or tmp / "out")]
         if a.no_figures:
             argv.append("--no-figures")
         if a.nice:
@@ -341,8 +341,10 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=20.0, help="scored phase length")
     p.add_argument("--rate", type=float, default=250.0)
     p.add_argument("--output", default="rates", choices=("rates", "attitude", "actuator"))
-    p.add_argument("--px4-version", default=None,
-                   help="the SITL's PX4 (default: 1.13 for --output actuator, else 1.15)")
+    p.add_argument("--px4-version", default="1.13",
+                   help="the SITL's PX4 (default: smc-sitl's, 1.13; 1.14+ takes no actuator "
+                        "output, and 1.15's estimator origin 1.85 m off the ground is not "
+                        "anchored with --no-takeoff: a 2.85 m climb at the start)")
     p.add_argument("--fifo", type=int, default=0, metavar="N",
                    help="SCHED_FIFO priority N for this process (0: the normal scheduler)")
     p.add_argument("--drop", action="append", default=[], metavar="MSG",
@@ -351,13 +353,16 @@ def main() -> None:
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile the scored phase, keep the top N functions")
+    p.add_argument("--out", type=Path, default=None,
+                   help="keep the flight's outputs here (default: a temporary directory)")
     p.add_argument("--breakdown", action="store_true",
                    help="time the loop's parts (thread CPU; adds its own cost)")
     p.add_argument("--sitl-spin-us", type=float, default=None)
     a = p.parse_args()
-    if a.px4_version is None:
-        a.px4_version = "1.13" if a.output == "actuator" else "1.15"
-    a.result.write_text(json.dumps(run(a)))
+    out = run(a)
+    ru = resource.getrusage(resource.RUSAGE_SELF)  # the whole process, imports included
+    out["self_total_cpu_s"] = ru.ru_utime + ru.ru_stime
+    a.result.write_text(json.dumps(out))
 
 
 if __name__ == "__main__":
