@@ -1,0 +1,133 @@
+"""``smc-offboard --connect /dev/pts/N,BAUD`` against ``smc-sitl --serial pty,BAUD`` (issue 24
+item 5): a lockstep flight through a pseudo-terminal pair whose other end is the SITL, its wire
+modelled at the baud rate; the pre-flight link budget refusing a control rate the link cannot
+carry and naming one it can."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import pytest
+
+os.environ.setdefault("MAVLINK20", "1")
+from offboard_helpers import short_scenario  # noqa: E402
+
+from smc_offboard.cli.offboard import main  # noqa: E402
+from smc_offboard.wire import link  # noqa: E402
+
+PLANT_HZ = 1000  # params/sitl.yaml SIM_RATE
+
+
+@pytest.fixture
+def serial_sitl(lockstep_params: Path) -> Iterator[Callable[..., str]]:
+    """``start(baud, scenario, rate)``: ``smc-sitl --serial pty,BAUD`` in lockstep, spawned at
+    the scenario's initial state; the pseudo-terminal path a client opens."""
+    children: list[subprocess.Popen[bytes]] = []
+
+    def start(baud: int, scenario: Path, rate: float) -> str:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "smc_sitl.cli", "--params", str(lockstep_params),
+             "--serial", f"pty,{baud}", "--lockstep", "--lockstep-steps",
+             str(round(PLANT_HZ / rate)), "--scenario", str(scenario), "--spawn", "scenario",
+             "--gcs-port", "0", "--api-port", "0", "--api-remote", "127.0.0.1:9", "--quiet"],
+            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE)
+        children.append(proc)
+        assert proc.stdout is not None
+        line = proc.stdout.readline().decode().strip()
+        assert line.startswith("serial:"), line
+        return line[len("serial:"):]
+
+    yield start
+    for proc in children:
+        proc.terminate()
+        proc.wait(10)
+
+
+def _offboard(capsys, lockstep_params: Path, out: Path, where: list[str], scenario: Path,
+              rate: float, *extra: str) -> tuple[int, str, str]:
+    rc = main([*where, "--scenario", str(scenario), "--rate", f"{rate:g}", "--no-land",
+               "--json", "--no-figures", "--params", str(lockstep_params), "--controller",
+               "sosmc", "--out", str(out), *extra])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+def _metrics(out: str) -> dict:
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def _sent_commands(tlog: Path) -> set[int]:
+    return {m.command for _, m in link.LogStream(tlog)
+            if m.get_type() == "COMMAND_LONG" and m.get_srcComponent() == link.OFFBOARD_COMPID}
+
+
+def _autopilot_seq_gaps(tlog: Path) -> int:
+    """Messages of the autopilot's (1, 1) missing from the log by their sequence numbers."""
+    gaps, last = 0, None
+    for _, m in link.LogStream(tlog):
+        if m.get_type() == "BAD_DATA" or (m.get_srcSystem(), m.get_srcComponent()) != (1, 1):
+            continue
+        if last is not None:
+            gaps += (m.get_seq() - last - 1) % 256
+        last = m.get_seq()
+    return gaps
+
+
+def test_921600_baud_flies_and_scores_like_the_udp_flight(capsys, tmp_path, lockstep_params,
+                                                          serial_sitl):
+    """GIVEN s1 cut to 2 s from its initial state at 250 Hz WHEN flown through a pty at
+    921,600 baud (the budget check passes: 39 kB/s of 92 kB/s) THEN it completes with no
+    message lost, and its RMSE are the UDP lockstep flight's."""
+    sc = short_scenario(tmp_path, "s1", 2.0)
+    path = serial_sitl(921600, sc, 250.0)
+    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "serial",
+                             ["--connect", f"{path},921600", "--lockstep", "--no-takeoff"],
+                             sc, 250.0)
+    assert rc == 0, err
+    assert f"check ok: link budget: {path} at 921600 baud carries 92160 B/s" in err
+    serial = _metrics(out)
+    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "udp",
+                             ["--sitl", "--spawn", "scenario"], sc, 250.0)
+    assert rc == 0, err
+    assert "link budget" not in err  # a network link: nothing to check
+    udp = _metrics(out)
+    assert serial["completed"]
+    # every message crossed the link (metrics.json's messages_lost also counts the messages
+    # that came with the first HEARTBEAT, which the session reads past)
+    assert _autopilot_seq_gaps(tmp_path / "serial" / "flight.tlog") == 0
+    # within 1 %: the serial link's default streams are scaled down to fit it, so the
+    # ATTITUDE_QUATERNION samples the tracker also takes come at other steps than over UDP
+    for k in ("x", "y", "z", "psi"):
+        assert serial["rmse"][k] == pytest.approx(udp["rmse"][k], rel=0.01, abs=1e-6), k
+
+
+def test_57600_baud_refuses_250_hz_before_arming_and_the_rate_it_names_passes(
+        capsys, tmp_path, lockstep_params, serial_sitl):
+    """GIVEN a pty at 57,600 baud (5,760 B/s each way) WHEN asked for 250 Hz THEN exit 1
+    before anything is armed, one line with the need (39,091 B/s down), the link and the rate
+    that fits (28 Hz: by hand in test_link_budget); at that rate the checks pass."""
+    sc = short_scenario(tmp_path, "s1", 2.0)
+    path = serial_sitl(57600, sc, 250.0)
+    out_dir = tmp_path / "refused"
+    rc, _, err = _offboard(capsys, lockstep_params, out_dir,
+                           ["--connect", f"{path},57600", "--lockstep", "--no-takeoff"],
+                           sc, 250.0)
+    assert rc == 1, err
+    line = [x for x in err.splitlines() if "link budget" in x and "REFUSED" in x]
+    assert len(line) == 1, err
+    assert (f"{path} at 57600 baud carries 5760 B/s each way" in line[0]
+            and "needs 13771 B/s up" in line[0] and "39091 B/s down" in line[0]
+            and line[0].endswith("does not fit, --rate 28 or lower fits")), line[0]
+    assert "pre-flight check refused: link budget" in err
+    assert link.MAV_CMD_COMPONENT_ARM_DISARM not in _sent_commands(out_dir / "flight.tlog")
+    path = serial_sitl(57600, sc, 28.0)
+    rc, _, err = _offboard(capsys, lockstep_params, tmp_path / "check",
+                           ["--connect", f"{path},57600", "--lockstep", "--no-takeoff"],
+                           sc, 28.0, "--check")
+    assert rc == 0, err
+    assert "check ok: link budget" in err and "pre-flight checks passed" in err
