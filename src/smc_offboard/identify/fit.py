@@ -104,23 +104,53 @@ class AxisRows:
     keep: list[np.ndarray]  # per run: usable sample indices
 
 
-def rotation_rows(rates: np.ndarray, u: np.ndarray, runs: list[tuple[int, int]],
-                  dt: float, free: np.ndarray) -> AxisRows | None:
-    """Rows of one axis where ``free`` (no motor at a limit); None without finite
-    commands."""
+#: Actuator models: ``thrust``, each command lagged as it is (PX4 SIH: SIH_T_TAU on each
+#: rotor's thrust, linear in its command); ``rotor``, the rotor speeds lagged (the project's
+#: plant, :mod:`smc_offboard.model.actuators`): the commands mixed to the "+" rotors'
+#: normalised Omega^2 (:mod:`smc_offboard.model.allocation`), clipped to [0, 1], square-rooted,
+#: lagged, squared and mixed back. The one that fits the roll and pitch better is taken.
+ACTUATOR_MODELS = ("thrust", "rotor")
+
+
+def _plus_rotors(thr: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Normalised Omega^2 of the "+" rotors 1-4 (rows) for collective ``thr`` and FLU ``u``."""
+    ux, uy, uz = u[:, 0], u[:, 1], u[:, 2]
+    return np.vstack((thr + 0.5 * (ux - uz), thr - 0.5 * (uy - uz), thr - 0.5 * (ux + uz),
+                      thr + 0.5 * (uy + uz)))
+
+
+def lag_commands(thrust: np.ndarray, torque: np.ndarray, a: int, b: int, dt: float,
+                 model: str) -> np.ndarray | None:
+    """(thrust, roll, pitch, yaw) of one run through each lag of the grid: (4, taus, n); None
+    when a command is not finite there (``rotor`` needs the collective too)."""
+    thr, u = thrust[a:b], torque[a:b]
+    if not np.all(np.isfinite(u)) or (model == "rotor" and not np.all(np.isfinite(thr))):
+        return None
+    if model == "thrust":
+        thr = np.nan_to_num(thr, nan=0.0)
+        return np.array([lagged(c, TAU_GRID_S, dt) for c in (thr, u[:, 0], u[:, 1], u[:, 2])])
+    speed = np.sqrt(np.clip(_plus_rotors(thr, u), 0.0, 1.0))
+    s1, s2, s3, s4 = (lagged(w, TAU_GRID_S, dt) ** 2 for w in speed)
+    return np.array([(s1 + s2 + s3 + s4) / 4, s1 - s3, s4 - s2, (s2 + s4 - s1 - s3) / 2])
+
+
+def rotation_rows(rates: np.ndarray, u: np.ndarray, lags: list[np.ndarray | None],
+                  axis: int, runs: list[tuple[int, int]], dt: float,
+                  free: np.ndarray) -> AxisRows | None:
+    """Rows of one axis where ``free`` (no motor at a limit), its lagged commands from
+    ``lags`` (:func:`lag_commands` per run); None without finite commands."""
     cut = edge(dt)
     wdot, w, u_tau, keep = [], [], [], []
-    for a, b in runs:
+    for (a, b), lag in zip(runs, lags, strict=True):
         ur, wr = u[a:b], rates[a:b]
-        if b - a <= 2 * cut or not np.all(np.isfinite(ur)):
+        if b - a <= 2 * cut or lag is None:
             continue
         idx = np.arange(cut, b - a - cut)
         idx = idx[(np.abs(ur[idx]) < SATURATED) & free[a:b][idx]]
         wd = smooth(np.gradient(wr, dt), dt)
         wdot.append(wd[idx])
         w.append(smooth(wr, dt)[idx])
-        lag = lagged(ur, TAU_GRID_S, dt)
-        u_tau.append(np.array([smooth(row, dt) for row in lag]))
+        u_tau.append(np.array([smooth(row, dt) for row in lag[1 + axis]]))
         keep.append(idx)
     if not keep or sum(len(k) for k in keep) < 50:
         return None
@@ -161,17 +191,20 @@ class LagEstimate:
     i_tau: int
     k_delay: int
     profile: np.ndarray  # objective per tau at the best delay
+    rss: float  # the axes' residual sum of squares there (to compare actuator models)
 
 
 def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
     """The (tau, delay) of the axes together: each axis's RSS over its noise variance."""
     kmax = max(0, int(round(MAX_DELAY_S / dt)))
     score = np.zeros((len(TAU_GRID_S), kmax + 1))
+    total = np.zeros_like(score)
     for rows in axes:
         rss = np.array([[axis_rss(rows, i, k) for k in range(kmax + 1)]
                         for i in range(len(TAU_GRID_S))])
         best = axis_fit(rows, *np.unravel_index(int(np.argmin(rss)), rss.shape))
         score += rss / (best.rss / best.n_eff)
+        total += rss
     i, k = np.unravel_index(int(np.argmin(score)), score.shape)
     prof = score[:, k]
     tau, se = float(TAU_GRID_S[i]), math.inf
@@ -186,18 +219,18 @@ def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
         h = TAU_GRID_S[1] - TAU_GRID_S[0]
         slope = max((prof[1] - prof[0]) / h, 1e-12)
         se = 1.0 / slope  # the objective rises by 1 (one sigma^2 unit) over this
-    return LagEstimate(tau, se, k * dt, int(i), int(k), prof)
+    return LagEstimate(tau, se, k * dt, int(i), int(k), prof, float(total[i, k]))
 
 
-def lagged_command(u: np.ndarray, lag: LagEstimate, dt: float) -> np.ndarray:
-    """``u`` through the identified lag and delay (whole array)."""
-    tau = np.array([max(lag.tau_s, 0.0)])
-    ok = np.isfinite(u)
-    out = np.full(len(u), np.nan)
-    if np.count_nonzero(ok) < 2:
-        return out
-    filled = np.interp(np.arange(len(u)), np.flatnonzero(ok), u[ok])
-    return np.where(ok, delayed(lagged(filled, tau, dt)[0], lag.k_delay), np.nan)
+def lagged_thrust(n: int, runs: list[tuple[int, int]], lags: list[np.ndarray | None],
+                  lag: LagEstimate) -> np.ndarray:
+    """The collective through the identified lag and delay on the whole grid (NaN where no
+    run has it)."""
+    out = np.full(n, np.nan)
+    for (a, b), cmd in zip(runs, lags, strict=True):
+        if cmd is not None:
+            out[a:b] = delayed(cmd[0][lag.i_tau], lag.k_delay)
+    return out
 
 
 def body_z(euler: np.ndarray) -> np.ndarray:

@@ -4,7 +4,7 @@ rotation per axis, then the thrust and the translational drag (models in :mod:`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -18,30 +18,60 @@ MIN_AXIS_S = 3.0
 MIN_SPEED_STD = 0.3
 
 
-def _rows(d: FlightData) -> list[fit.AxisRows | None]:
-    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], d.runs, d.dt, d.free)
+def _rows(d: FlightData, lags: list[np.ndarray | None]) -> list[fit.AxisRows | None]:
+    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], lags, i, d.runs, d.dt, d.free)
             for i in range(3)]
+
+
+@dataclass
+class Actuator:
+    """The actuator model that fits best, its lag and the commands through it."""
+
+    model: str
+    lag: fit.LagEstimate
+    lags: list[np.ndarray | None]
+    rows: list[fit.AxisRows | None]
+
+
+def _actuator(d: FlightData) -> tuple[Actuator | None, list[fit.AxisRows | None]]:
+    """The best of :data:`fit.ACTUATOR_MODELS` on roll and pitch (None: neither usable), and
+    the rows of the linear one (to say why an axis is missing)."""
+    best: Actuator | None = None
+    first: list[fit.AxisRows | None] = [None, None, None]
+    for i, model in enumerate(fit.ACTUATOR_MODELS):
+        lags = [fit.lag_commands(d.thrust, d.torque, a, b, d.dt, model) for a, b in d.runs]
+        rows = _rows(d, lags)
+        if i == 0:
+            first = rows
+        usable = [r for r in rows[:2] if r is not None and _enough(r, d.dt)]
+        if not usable:
+            continue
+        lag = fit.lag_profile(usable, d.dt)
+        if best is None or lag.rss < best.lag.rss:
+            best = Actuator(model, lag, lags, rows)
+    return best, first
 
 
 def _enough(rows: fit.AxisRows | None, dt: float) -> bool:
     return rows is not None and len(rows.wdot) * dt >= MIN_AXIS_S
 
 
-def _rotation(d: FlightData, out: Identified) -> fit.LagEstimate | None:
-    rows = _rows(d)
+def _rotation(d: FlightData, out: Identified) -> Actuator | None:
+    act, rows = _actuator(d)
     seg = d.segment_text()
     src = f"{d.sources['torque']} vs {d.sources['rates']}"
-    usable = [r for r in rows[:2] if r is not None and _enough(r, d.dt)]
-    if not usable:
+    if act is None:
         for i, ax in enumerate("xyz"):
             out.missing[f"torque_eff_{ax}"] = (
                 "no normalised torque commands in the log" if rows[i] is None
                 else f"under {MIN_AXIS_S:g} s of flight with torque commands")
         out.missing["tau"] = "needs the roll or pitch fit"
         return None
-    lag = fit.lag_profile(usable, d.dt)
+    lag, rows = act.lag, act.rows
+    d.sources["actuator model"] = ("rotor speeds lagged ('+' rotors)" if act.model == "rotor"
+                                   else "each command lagged as it is")
     out.estimates["tau"] = Estimate(lag.tau_s, lag.tau_se, seg, "roll and pitch torque fits, "
-                                    "profile over the lag")
+                                    f"profile over the lag ({act.model} model)")
     out.estimates["delay"] = Estimate(lag.delay_s, d.dt, seg, "the same, grid of one sample")
     for i, ax in enumerate("xyz"):
         r = rows[i]
@@ -60,7 +90,7 @@ def _rotation(d: FlightData, out: Identified) -> fit.LagEstimate | None:
               if k in out.estimates), default=0.0)
     for k in ("tau", "delay"):
         out.estimates[k] = replace(out.estimates[k], r2=r2)
-    return lag
+    return act
 
 
 def _stack(d: FlightData, cols: list[np.ndarray]) -> tuple[list[np.ndarray], int]:
@@ -73,12 +103,15 @@ def _stack(d: FlightData, cols: list[np.ndarray]) -> tuple[list[np.ndarray], int
     return [c[idx][ok] for c in cols], int(np.count_nonzero(ok))
 
 
-def _thrust(d: FlightData, lag: fit.LagEstimate | None, g: float, out: Identified,
+def _thrust(d: FlightData, act: Actuator | None, g: float, out: Identified,
             f_body: np.ndarray, v_body: np.ndarray) -> None:
     if not np.any(np.isfinite(d.thrust)):
         out.missing["thrust_eff"] = "no collective thrust command in the log"
         return
-    thr = d.thrust if lag is None else fit.lagged_command(d.thrust, lag, d.dt)
+    thr = d.thrust
+    if act is not None:
+        thr = np.where(np.isfinite(d.thrust), fit.lagged_thrust(len(d.thrust), d.runs, act.lags,
+                                                                act.lag), np.nan)
     thr = fit.smooth(np.nan_to_num(thr), d.dt) * np.where(np.isfinite(thr), 1.0, np.nan)
     (t, fz, vz), n = _stack(d, [thr, f_body[:, 2], v_body[:, 2]])
     ok = (t > 1.0 - fit.SATURATED) & (t < fit.SATURATED)
@@ -125,12 +158,12 @@ def _drag(d: FlightData, out: Identified, f_body: np.ndarray, v_body: np.ndarray
 def identify(d: FlightData, g: float) -> Identified:
     """Every estimate the flight supports, and what it does not."""
     out = Identified()
-    lag = _rotation(d, out)
+    act = _rotation(d, out)
     if np.any(np.all(np.isfinite(d.vel), axis=1)):
         f_body, v_body = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt)
         bad = ~np.all(np.isfinite(d.vel), axis=1)
         f_body[bad], v_body[bad] = np.nan, np.nan
-        _thrust(d, lag, g, out, f_body, v_body)
+        _thrust(d, act, g, out, f_body, v_body)
         _drag(d, out, f_body, v_body)
     else:
         out.missing["thrust_eff"] = "no velocity in the log"
