@@ -26,15 +26,15 @@ class TuneConfig:
     out: Path
     conditions: str = "field"
     scenarios: tuple[str, ...] = ("s1", "s2", "s3")
-    budget: int = 240
+    budget: int = 144
     popsize: int = 12
     draws: int = 6
     holdout_draws: int = 12
     seed: int = 1
     rate_hz: float = 250.0
-    tune_duration_s: float = 8.0
+    tune_duration_s: float = 6.0
     holdout_duration_s: float = 0.0
-    sigma0: float = 0.25
+    sigma0: float = 0.3
     workers: int = 2
     scheduler: str | None = None
     params_dir: Path = params.PARAMS_DIR
