@@ -61,6 +61,9 @@ def test_a_small_tune_improves_a_bad_start_and_its_file_reproduces(
     text = (out / "gains" / "sosmc_hw.yaml").read_text()
     assert "# vehicle: ardupilot-quad" in text and "# cma_version:" in text
     loaded = params.load_gains("sosmc_hw", out)
+    # DIR is a parameter directory: the tuned vehicle as its vehicle.yaml, the rest copied
+    assert params.load_vehicle(out) == params.load_vehicle(vehicle="ardupilot-quad")
+    assert params.load_position_loop(out) == params.load_position_loop()
     cfg = TuneConfig("ardupilot-quad", out, "ideal", ("s1",), 24, 6, 2, 3,
                      tune_duration_s=2.0, holdout_duration_s=2.0, workers=0,
                      start=start)

@@ -7,11 +7,13 @@ import dataclasses
 import datetime
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from smc_offboard.core import params
 from smc_offboard.tune.run import Result
 from smc_offboard.tune.space import gains_dict
 
@@ -94,7 +96,10 @@ def tune_md(r: Result) -> str:
         out.append(f"| {row['scenario']} | {_side(row['before'])} | {_side(row['after'])} |")
     out += ["", "Before: " + (str(c.start) if c.start else "the project's hand gains") +
             "; after: `gains/sosmc_hw.yaml`. Convergence: `convergence.png`; every number: "
-            "`tune.json`.", ""]
+            "`tune.json`. This directory is a parameter directory (the other files copied from "
+            f"`{c.params_dir}`, `vehicle.yaml` the tuned vehicle's unless it was there): "
+            f"`smc-offboard --controller sosmc_hw --params {r.problem.cfg.out}` flies these "
+            "gains.", ""]
     return "\n".join(out)
 
 
@@ -132,8 +137,30 @@ def convergence_png(r: Result, path: Path) -> None:
     plt.close(fig)
 
 
+def complete_params_dir(r: Result, out: Path) -> int:
+    """Make ``out`` a parameter directory (``smc-offboard --params DIR``, ``smc-sim --params
+    DIR``): every file of the tuning's ``--params`` directory that ``out`` does not have yet,
+    with ``vehicle.yaml`` the tuned vehicle's file (unless ``out`` has one, e.g. from ``smc-log
+    identify``); never overwrites. Returns the number of files copied."""
+    cfg = r.problem.cfg
+    src_dir = Path(cfg.params_dir)
+    copied = 0
+    for src in sorted(src_dir.rglob("*.yaml")):
+        rel = src.relative_to(src_dir)
+        dst = out / rel
+        if dst.exists() or rel == Path("gains", "sosmc_hw.yaml"):
+            continue
+        if rel == Path("vehicle.yaml"):
+            src = params.vehicle_path(cfg.vehicle, src_dir)
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(src, dst)
+        copied += 1
+    return copied
+
+
 def write(r: Result, out: Path, figures: bool = True) -> None:
     (out / "gains").mkdir(parents=True, exist_ok=True)
+    complete_params_dir(r, out)
     _atomic(out / "gains" / "sosmc_hw.yaml", gains_yaml(r))
     _atomic(out / "tune.json", json.dumps(tune_json(r), indent=1) + "\n")
     _atomic(out / "tune.md", tune_md(r))
