@@ -49,10 +49,10 @@ def serial_sitl(lockstep_params: Path) -> Iterator[Callable[..., str]]:
 
 
 def _offboard(capsys, lockstep_params: Path, out: Path, where: list[str], scenario: Path,
-              rate: float, *extra: str) -> tuple[int, str, str]:
+              rate: float, controller: str = "sosmc") -> tuple[int, str, str]:
     rc = main([*where, "--scenario", str(scenario), "--rate", f"{rate:g}", "--no-land",
                "--json", "--no-figures", "--params", str(lockstep_params), "--controller",
-               "sosmc", "--out", str(out), *extra])
+               controller, "--out", str(out)])
     captured = capsys.readouterr()
     return rc, captured.out, captured.err
 
@@ -106,28 +106,33 @@ def test_921600_baud_flies_and_scores_like_the_udp_flight(capsys, tmp_path, lock
         assert serial["rmse"][k] == pytest.approx(udp["rmse"][k], rel=0.01, abs=1e-6), k
 
 
-def test_57600_baud_refuses_250_hz_before_arming_and_the_rate_it_names_passes(
+def test_57600_baud_refuses_250_hz_before_arming_and_flies_the_rate_it_names(
         capsys, tmp_path, lockstep_params, serial_sitl):
-    """GIVEN a pty at 57,600 baud (5,760 B/s each way) WHEN asked for 250 Hz THEN exit 1
-    before anything is armed, one line with the need (39,091 B/s down), the link and the rate
-    that fits (28 Hz: by hand in test_link_budget); at that rate the checks pass."""
+    """GIVEN a pty at 57,600 baud (5,760 B/s each way) and the rates output WHEN asked for
+    250 Hz THEN exit 1 before anything is armed, one line with the need (12,771 B/s up,
+    39,091 B/s down), the link and the rate that fits (28 Hz: by hand in test_link_budget);
+    at that rate s1 flies (sosmc_hw) with no message lost on the link."""
     sc = short_scenario(tmp_path, "s1", 2.0)
     path = serial_sitl(57600, sc, 250.0)
+    where = ["--connect", f"{path},57600", "--lockstep", "--no-takeoff", "--output", "rates"]
     out_dir = tmp_path / "refused"
-    rc, _, err = _offboard(capsys, lockstep_params, out_dir,
-                           ["--connect", f"{path},57600", "--lockstep", "--no-takeoff"],
-                           sc, 250.0)
+    rc, _, err = _offboard(capsys, lockstep_params, out_dir, where, sc, 250.0)
     assert rc == 1, err
     line = [x for x in err.splitlines() if "link budget" in x and "REFUSED" in x]
     assert len(line) == 1, err
     assert (f"{path} at 57600 baud carries 5760 B/s each way" in line[0]
-            and "needs 13771 B/s up" in line[0] and "39091 B/s down" in line[0]
+            and "needs 12771 B/s up (SET_ATTITUDE_TARGET)" in line[0]
+            and "39091 B/s down" in line[0]
             and line[0].endswith("does not fit, --rate 28 or lower fits")), line[0]
     assert "pre-flight check refused: link budget" in err
     assert link.MAV_CMD_COMPONENT_ARM_DISARM not in _sent_commands(out_dir / "flight.tlog")
-    path = serial_sitl(57600, sc, 28.0)
-    rc, _, err = _offboard(capsys, lockstep_params, tmp_path / "check",
-                           ["--connect", f"{path},57600", "--lockstep", "--no-takeoff"],
-                           sc, 28.0, "--check")
+    where[1] = f"{serial_sitl(57600, sc, 28.0)},57600"
+    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "fits", where, sc, 28.0,
+                             "sosmc_hw")
     assert rc == 0, err
-    assert "check ok: link budget" in err and "pre-flight checks passed" in err
+    assert "check ok: link budget" in err
+    flown = _metrics(out)
+    assert flown["completed"] and flown["control_rate_hz"] == 28.0
+    # the bounds of the rates output at 50 Hz over UDP (test_offboard_loopback)
+    assert flown["rmse"]["x"] < 0.1 and flown["rmse"]["y"] < 0.1 and flown["rmse"]["z"] < 0.6
+    assert _autopilot_seq_gaps(tmp_path / "fits" / "flight.tlog") == 0

@@ -14,7 +14,7 @@ import pytest
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink.dialects.v20 import common as mav2  # noqa: E402
-from smc_sitl.cli import main  # noqa: E402
+from smc_sitl.cli import build_parser, main, make_sitl  # noqa: E402
 from smc_sitl.mavlink_serial import (  # noqa: E402
     TX_BUFFER_BYTES,
     ByteWire,
@@ -180,6 +180,51 @@ def test_default_streams_are_scaled_to_fit():
     assert scaled_defaults({att: 10_000, lpos: 10_000, 0: 0}, 800.0) == {
         att: 100_000, lpos: 100_000, 0: 0}
     assert scaled_defaults({att: 10_000}, 1e6) == {att: 10_000}
+
+
+def test_streams_over_the_budget_are_dropped_on_the_wire(lockstep_params):
+    """GIVEN ``--serial pty,57600`` (not lockstep: writes paced) and a client asking for
+    ATTITUDE, LOCAL_POSITION_NED and HIL_STATE_QUATERNION at 250 Hz (156 B a step, 39 kB/s)
+    WHEN 2 s of simulated time pass THEN no more than 2 s of the wire (11,520 B) plus the
+    2,048 B buffer reach the client, ATTITUDE at far less than 250 Hz with sequence gaps, and
+    the link counts what it dropped."""
+    sitl = make_sitl(build_parser().parse_args(
+        ["--params", str(lockstep_params), "--serial", "pty,57600", "--gcs-port", "0",
+         "--api-port", "0", "--api-remote", "127.0.0.1:9"]))
+    link = sitl.links[-1]
+    assert isinstance(link, SerialLink)
+    client = os.open(link.device, os.O_RDWR | os.O_NOCTTY)
+    gcs = mav2.MAVLink(None, 255, 190)
+    try:
+        for mid in (mav2.MAVLINK_MSG_ID_ATTITUDE, mav2.MAVLINK_MSG_ID_LOCAL_POSITION_NED,
+                    mav2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION):
+            os.write(client, gcs.command_long_encode(
+                1, 1, mav2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, 4000, 0, 0, 0, 0, 0).pack(gcs))
+        time.sleep(0.05)
+        sitl.service.serve(link)
+        received = b""
+        for i in range(2000):  # 2 s of 1 ms plant steps
+            sitl.step()
+            if i % 10 == 0:
+                received += _read_all_now(client)
+        received += _read_all_now(client)
+    finally:
+        sitl.close()
+        os.close(client)
+    assert len(received) <= 2 * 5760 + TX_BUFFER_BYTES
+    msgs = _parse(received)
+    att = [m for m in msgs if m.get_type() == "ATTITUDE"]
+    assert 0 < len(att) < 0.5 * 500
+    seqs = [m.get_seq() for m in msgs]
+    assert any((b - a) % 256 != 1 for a, b in zip(seqs, seqs[1:]))
+    assert link.tx_dropped > 500
+
+
+def _read_all_now(fd: int) -> bytes:
+    out = b""
+    while select.select([fd], [], [], 0.0)[0]:
+        out += os.read(fd, 65536)
+    return out
 
 
 def test_cli_serves_a_pty_and_prints_its_path(tmp_path):
