@@ -49,10 +49,10 @@ def serial_sitl(lockstep_params: Path) -> Iterator[Callable[..., str]]:
 
 
 def _offboard(capsys, lockstep_params: Path, out: Path, where: list[str], scenario: Path,
-              rate: float, controller: str = "sosmc") -> tuple[int, str, str]:
+              rate: float) -> tuple[int, str, str]:
+    """A flight of the default law (sosmc_hw); exit code, stdout, stderr."""
     rc = main([*where, "--scenario", str(scenario), "--rate", f"{rate:g}", "--no-land",
-               "--json", "--no-figures", "--params", str(lockstep_params), "--controller",
-               controller, "--out", str(out)])
+               "--json", "--no-figures", "--params", str(lockstep_params), "--out", str(out)])
     captured = capsys.readouterr()
     return rc, captured.out, captured.err
 
@@ -111,7 +111,7 @@ def test_57600_baud_refuses_250_hz_before_arming_and_flies_the_rate_it_names(
     """GIVEN a pty at 57,600 baud (5,760 B/s each way) and the rates output WHEN asked for
     250 Hz THEN exit 1 before anything is armed, one line with the need (12,771 B/s up,
     39,091 B/s down), the link and the rate that fits (28 Hz: by hand in test_link_budget);
-    at that rate s1 flies (sosmc_hw) with no message lost on the link."""
+    at that rate s1 flies with no message lost on the link."""
     sc = short_scenario(tmp_path, "s1", 2.0)
     path = serial_sitl(57600, sc, 250.0)
     where = ["--connect", f"{path},57600", "--lockstep", "--no-takeoff", "--output", "rates"]
@@ -127,8 +127,7 @@ def test_57600_baud_refuses_250_hz_before_arming_and_flies_the_rate_it_names(
     assert "pre-flight check refused: link budget" in err
     assert link.MAV_CMD_COMPONENT_ARM_DISARM not in _sent_commands(out_dir / "flight.tlog")
     where[1] = f"{serial_sitl(57600, sc, 28.0)},57600"
-    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "fits", where, sc, 28.0,
-                             "sosmc_hw")
+    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "fits", where, sc, 28.0)
     assert rc == 0, err
     assert "check ok: link budget" in err
     flown = _metrics(out)
