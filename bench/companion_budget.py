@@ -57,6 +57,7 @@ class Row:
     fifo: int = 0
     figures: bool = True
     drop: list[str] = field(default_factory=list)
+    cache: bool = False  # what-if: the command filters' discretisation cached per dt
 
     def label(self) -> str:
         bits = [f"load {self.load}", self.output, f"{self.rate:g} Hz"]
@@ -67,6 +68,8 @@ class Row:
         if not self.figures:
             bits.append("no figures")
         bits += [f"no {m}" for m in self.drop]
+        if self.cache:
+            bits.append("what-if: cached filters")
         return ", ".join(bits)
 
 
@@ -91,6 +94,7 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
             cmd += ["--breakdown"] if breakdown else []
             cmd += ["--profile", str(profile)] if profile else []
             cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}"] if a.sitl_spin_us is not None else []
+            cmd += ["--cache-discretisation"] if row.cache else []
             for m in row.drop:
                 cmd += ["--drop", m]
             done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -108,15 +112,15 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
     return out
 
 
-HEADER = (f"{'row':<44} {'CPU %':>6} {'us/step':>8} {'usr/sys':>9} {'p50 ms':>7} "
+HEADER = (f"{'row':<50} {'CPU %':>6} {'us/step':>8} {'usr/sys':>9} {'p50 ms':>7} "
           f"{'p99 ms':>7} {'max ms':>7} {'py p50/p99':>11} {'steps':>6} {'missed':>7} "
           f"{'after s':>7}  loadavg")
 
 
 def line(row: Row, r: dict[str, Any]) -> str:
     if "error" in r:
-        return f"{row.label():<44} failed: {r['error']}  (loadavg {r['loadavg']})"
-    return (f"{row.label():<44} {r['cpu_pct']:6.1f} {r['cpu_us_per_step']:8.0f} "
+        return f"{row.label():<50} failed: {r['error']}  (loadavg {r['loadavg']})"
+    return (f"{row.label():<50} {r['cpu_pct']:6.1f} {r['cpu_us_per_step']:8.0f} "
             f"{r['user_us_per_step']:4.0f}/{r['sys_us_per_step']:<4.0f} "
             f"{r['lat_p50_ms']:7.3f} {r['lat_p99_ms']:7.3f} {r['lat_max_ms']:7.2f} "
             f"{r['py_p50_ms']:5.2f}/{r['py_p99_ms']:<5.2f} {r['steps']:6d} "
@@ -131,7 +135,8 @@ def rows_of(a: argparse.Namespace) -> list[Row]:
         busy = max(a.load) if a.load else 2
         rows += [Row(busy, figures=False), Row(busy, rate=100.0), Row(busy, nice=-10),
                  Row(busy, fifo=10), Row(0, drop=["ATTITUDE_QUATERNION"]),
-                 Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, output="actuator")]
+                 Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, cache=True),
+                 Row(busy, cache=True), Row(0, output="actuator")]
     return rows
 
 

@@ -132,6 +132,25 @@ class Probe:
             self.parts.on = start
 
 
+def cache_discretisation() -> None:
+    """What-if (this process only): the command filters keep their discretisation per dt
+    (rounded to 1 ns) instead of recomputing the matrix exponential at each change of dt."""
+    from smc_offboard.control.filters import CommandFilter
+
+    orig = CommandFilter._discretise
+
+    def cached(self: CommandFilter, dt: float) -> None:
+        cache = self.__dict__.setdefault("_bench_cache", {})
+        key = round(dt, 9)
+        if key not in cache:
+            orig(self, dt)
+            cache[key] = (self._ad, self._bd, self._step)
+        self._ad, self._bd, self._step = cache[key]
+        self._dt = dt
+
+    CommandFilter._discretise = cached  # type: ignore[method-assign]
+
+
 def _default_priority() -> None:
     """In the SITL child: the normal scheduler at nice 0 (``--nice`` / ``--fifo`` are the
     offboard's only)."""
@@ -296,6 +315,8 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
         if a.sitl_spin_us is not None:
             sitl += ["--spin-us", f"{a.sitl_spin_us:g}"]
         install(probe, sitl, children)
+        if a.cache_discretisation:
+            cache_discretisation()
         if a.breakdown:
             from smc_offboard.control.sosmc_hw import HardwareSOSMC
 
@@ -353,6 +374,8 @@ def main() -> None:
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile the scored phase, keep the top N functions")
+    p.add_argument("--cache-discretisation", action="store_true",
+                   help="what-if: the law's command filters cache their discretisation per dt")
     p.add_argument("--out", type=Path, default=None,
                    help="keep the flight's outputs here (default: a temporary directory)")
     p.add_argument("--breakdown", action="store_true",
