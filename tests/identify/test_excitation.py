@@ -79,6 +79,21 @@ def test_the_excitation_runs_only_in_the_scenario_clock_and_in_the_outputs_unit(
     assert law.update(t_in, STATE, REF, 0.004) == (HOVER, STATUS)
 
 
+def test_the_output_may_be_chosen_after_the_law_is_made() -> None:
+    """GIVEN the output as a function (the offboard picks it once the autopilot answered) THEN
+    nothing is added while it is None or ``position``, the rates excitation once it is rates."""
+    chosen: list[str | None] = [None]
+    law = ex.IdentificationExcitation(Hover(), params.load_vehicle(), lambda: chosen[0],
+                                      segment=0)
+    t = ex.schedule("rates")[0].start_s + 0.1
+    assert law.update(t, STATE, REF, 0.004) == (HOVER, STATUS)
+    chosen[0] = "position"
+    assert law.update(t, STATE, REF, 0.004) == (HOVER, STATUS)
+    chosen[0] = "rates"
+    _, st = law.update(t, STATE, REF, 0.004)
+    assert st.body_rate_des_flu_rad_s[0] == pytest.approx(0.2 + ex.AMPLITUDES["rates"][0])
+
+
 def test_an_output_without_an_excitation_is_refused() -> None:
     with pytest.raises(ValueError, match="position"):
         ex.IdentificationExcitation(Hover(), params.load_vehicle(), "position")

@@ -20,6 +20,7 @@ as ``smc-offboard`` flies from the ground; 0: a flight that starts at the scenar
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from smc_offboard.control import Controller
@@ -65,6 +66,12 @@ class Burst:
         return 0.0
 
 
+def _check_output(output: str) -> None:
+    if output not in AMPLITUDES:
+        raise ValueError(f"no excitation for output {output!r} (one of "
+                         f"{', '.join(AMPLITUDES)})")
+
+
 def doublets_length(shape: tuple[float, ...], gap_s: float) -> float:
     return sum(2.0 * h + gap_s for h in shape)
 
@@ -80,9 +87,7 @@ def schedule(output: str = "rates", kind: str = "doublets", lead_s: float = 2.0,
     """Roll, pitch, yaw, thrust in turn after ``lead_s`` of hover, ``rest_s`` of hover after
     each; doublets (0.2, 0.12, 0.08 s half-widths; the thrust's 0.6, 0.3, 0.15 s) or a
     sweep over ``sweep_hz``."""
-    if output not in AMPLITUDES:
-        raise ValueError(f"no excitation for output {output!r} (one of "
-                         f"{', '.join(AMPLITUDES)})")
+    _check_output(output)
     if kind not in KINDS:
         raise ValueError(f"unknown excitation {kind!r} (one of {', '.join(KINDS)})")
     out, t = [], lead_s
@@ -110,15 +115,18 @@ def identification_scenario(bursts: tuple[Burst, ...], height_m: float = 2.0) ->
 
 
 class IdentificationExcitation:
-    """``inner`` (the hover law) with ``bursts`` added to its command for ``output``."""
+    """``inner`` (the hover law) with ``bursts`` (default: :func:`schedule` of the output)
+    added to its command for ``output``: a name, or a function giving it at each step (the
+    offboard chooses its output after the law is made; None: nothing added yet)."""
 
-    def __init__(self, inner: Controller, vehicle: VehicleParams, output: str,
+    def __init__(self, inner: Controller, vehicle: VehicleParams,
+                 output: str | Callable[[], str | None],
                  bursts: tuple[Burst, ...] | None = None, segment: int = 1) -> None:
-        if output not in AMPLITUDES:
-            raise ValueError(f"no excitation for output {output!r} (one of "
-                             f"{', '.join(AMPLITUDES)})")
-        self.inner, self.output, self.segment = inner, output, segment
-        self.bursts = schedule(output) if bursts is None else bursts
+        if isinstance(output, str):
+            _check_output(output)
+        self.inner, self.segment = inner, segment
+        self._output = output
+        self._bursts = bursts
         self.name, self.onboard = inner.name, inner.onboard
         self._inertia = (vehicle.ixx_kg_m2, vehicle.iyy_kg_m2, vehicle.izz_kg_m2)
         self._mass = vehicle.mass_kg
@@ -128,6 +136,18 @@ class IdentificationExcitation:
     def reset(self) -> None:
         self.inner.reset()
         self._clock, self._last_t = 0, None
+
+    @property
+    def output(self) -> str | None:
+        out = self._output if isinstance(self._output, str) else self._output()
+        return out if out in AMPLITUDES else None
+
+    @property
+    def bursts(self) -> tuple[Burst, ...]:
+        out = self.output
+        if self._bursts is not None:
+            return self._bursts
+        return () if out is None else schedule(out)
 
     def excitation(self, t: float) -> tuple[float, float, float, float]:
         """(roll, pitch, yaw, thrust) added at scenario time ``t``, in the output's units."""
@@ -142,15 +162,16 @@ class IdentificationExcitation:
         if self._last_t is not None and t < self._last_t - 1e-9:
             self._clock += 1
         self._last_t = t
-        if self._clock != self.segment:
+        output = self.output
+        if self._clock != self.segment or output is None:
             return cmd, st
         ex, ey, ez, et = self.excitation(t)
         cmd = cmd._replace(thrust_n=cmd.thrust_n + self._mass * et)
-        if self.output == "actuator":
+        if output == "actuator":
             jx, jy, jz = self._inertia
             tx, ty, tz = cmd.torque_flu_nm
             cmd = cmd._replace(torque_flu_nm=(tx + jx * ex, ty + jy * ey, tz + jz * ez))
-        elif self.output == "rates":
+        elif output == "rates":
             p, q, w = st.body_rate_des_flu_rad_s
             st = st._replace(body_rate_des_flu_rad_s=(p + ex, q + ey, w + ez))
         else:

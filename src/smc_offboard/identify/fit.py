@@ -202,7 +202,8 @@ def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
     for rows in axes:
         rss = np.array([[axis_rss(rows, i, k) for k in range(kmax + 1)]
                         for i in range(len(TAU_GRID_S))])
-        best = axis_fit(rows, *np.unravel_index(int(np.argmin(rss)), rss.shape))
+        bi, bk = np.unravel_index(int(np.argmin(rss)), rss.shape)
+        best = axis_fit(rows, int(bi), int(bk))
         score += rss / (best.rss / best.n_eff)
         total += rss
     i, k = np.unravel_index(int(np.argmin(score)), score.shape)

@@ -150,7 +150,10 @@ def vehicle_values(idf: Identified, base: VehicleParams, base_name: str, mass_kg
 
 def _drag_values(out: dict[str, Value], idf: Identified, base: VehicleParams, mass_kg: float,
                  inertia: dict[str, float], keep: str) -> None:
-    lin, damp, notes_l, notes_d = [], [], [], []
+    lin: list[float] = []
+    damp: list[float] = []
+    notes_l: list[str] = []
+    notes_d: list[str] = []
     for i, ax in enumerate("xyz"):
         for name, scale, vals, notes, base_v in (
                 ("drag", mass_kg, lin, notes_l, base.drag_linear_n_s_m[i]),

@@ -90,8 +90,9 @@ def conditions(log: Path) -> tuple[dict[str, Any] | None, str]:
     except (NoGroundTruth, NoWindow, ValueError) as exc:
         return None, str(exc)
     est = dict(rep["conditions"]["estimate"])  # type: ignore[index]
-    window = tuple(rep["window_s"])  # type: ignore[arg-type]
-    lag, rate_lag = (_lag(inputs, window, q) for q in ("att", "rate"))  # type: ignore[arg-type]
+    span: list[float] = list(rep["window_s"])  # type: ignore[call-overload]
+    window = (float(span[0]), float(span[1]))
+    lag, rate_lag = (_lag(inputs, window, q) for q in ("att", "rate"))
     if lag is not None:
         est["lag_s"] = lag
     how = (f"the log's estimate against its ground truth over t {window[0]:.1f}-"
