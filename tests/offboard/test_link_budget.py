@@ -50,10 +50,10 @@ def _frame(name: str, signed: bool = False) -> int:
     return HEADER + PAYLOAD[name] + CRC + (SIGNATURE if signed else 0)
 
 
-def test_250_hz_actuator_does_not_fit_57600_baud_and_28_hz_does():
+def test_250_hz_actuator_does_not_fit_57600_baud_and_17_hz_does():
     """By hand: down 40 + 40 + 76 = 156 B a step, plus HEARTBEAT 21 B/s and EXTENDED_SYS_STATE
-    14 B x 5 Hz; up 55 B a step plus our HEARTBEAT; 80 % of 5,760 B/s = 4,608 B/s is planned:
-    (4608 - 91) / 156 = 28.96 Hz."""
+    14 B x 5 Hz; up 55 B a step plus our HEARTBEAT; half of 5,760 B/s = 2,880 B/s is planned:
+    (2880 - 91) / 156 = 17.9 Hz."""
     need = lb.link_need("actuator", signed=False)
     down_step = sum(_frame(n) for n in ("ATTITUDE", "LOCAL_POSITION_NED",
                                         "HIL_STATE_QUATERNION"))
@@ -61,37 +61,38 @@ def test_250_hz_actuator_does_not_fit_57600_baud_and_28_hz_does():
     assert need.down.at(250.0) == pytest.approx(156 * 250 + 21 + 14 * 5)
     assert need.up.at(250.0) == pytest.approx(55 * 250 + 21)
     assert not need.fits(250.0, 57600)
-    assert lb.fitting_rate(need, 57600) == 28
-    assert need.fits(28.0, 57600) and not need.fits(29.0, 57600)
+    assert lb.fitting_rate(need, 57600) == 17
+    assert need.fits(17.0, 57600) and not need.fits(18.0, 57600)
     assert need.fits(250.0, 921600)
+    # the upstream alone would carry (2880 - 21) / 55 = 52 Hz
+    assert need.up.max_rate(2880.0) == pytest.approx((2880 - 21) / 55)
 
 
-def test_timesync_and_signing_are_counted():
-    """Real time: 50 TIMESYNC exchanges a second (28 B each way) while the round trip is
-    measured: (4608 - 91 - 1400) / 156 = 19.98 Hz; signed frames are 13 B longer each."""
-    assert lb.fitting_rate(lb.link_need("rates", False, timesync_hz=50.0), 57600) == 19
+def test_signing_adds_13_bytes_to_every_frame():
     signed = lb.link_need("position", signed=True)
     assert signed.up.per_step == _frame("SET_POSITION_TARGET_LOCAL_NED", True) == 78
     assert signed.down.per_step == 156 + 3 * SIGNATURE
-    # (0.8 * 92160 - (34 + 27 * 5)) / 195 = 377.2
-    assert lb.fitting_rate(signed, 921600) == 377
+    assert signed.down.fixed == _frame("HEARTBEAT", True) + 5 * _frame("EXTENDED_SYS_STATE", True)
+    # (46080 - (34 + 27 * 5)) / 195 = 235.4
+    assert lb.fitting_rate(signed, 921600) == 235
 
 
-@pytest.mark.parametrize(("baud", "rate"), [(57600, 28), (115200, 58), (921600, 472)])
+@pytest.mark.parametrize(("baud", "rate"), [(57600, 17), (115200, 36), (921600, 294)])
 def test_fitting_rates_by_baud(baud, rate):
-    """(0.8 * baud / 10 - 91) / 156, rounded down."""
+    """(baud / 10 / 2 - 91) / 156, rounded down."""
     assert lb.fitting_rate(lb.link_need("actuator", False), baud) == rate
 
 
 def test_the_verdict_refuses_naming_the_need_the_link_and_a_rate_that_fits():
-    v = link_budget_verdict("/dev/ttyUSB0", 57600, 250.0, "actuator", False, 0.0)
+    v = link_budget_verdict("/dev/ttyUSB0", 57600, 250.0, "actuator", False)
     assert v.refused
     assert "/dev/ttyUSB0 at 57600 baud carries 5760 B/s each way" in v.text
+    assert "(the flight plans on 50%: 2880 B/s)" in v.text
     assert "needs 13771 B/s up" in v.text and "39091 B/s down" in v.text
-    assert v.text.endswith("--rate 28 or lower fits")
-    ok = link_budget_verdict("/dev/ttyUSB0", 921600, 250.0, "actuator", False, 0.0)
+    assert v.text.endswith("--rate 17 or lower fits")
+    ok = link_budget_verdict("/dev/ttyUSB0", 921600, 250.0, "actuator", False)
     assert not ok.refused and "92160 B/s" in ok.text
-    none = link_budget_verdict("/dev/ttyS0", 1200, 50.0, "rates", False, 0.0)
+    none = link_budget_verdict("/dev/ttyS0", 1200, 50.0, "rates", False)
     assert none.refused and "no control rate fits" in none.text
 
 

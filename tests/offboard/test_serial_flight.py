@@ -81,7 +81,7 @@ def _autopilot_seq_gaps(tlog: Path) -> int:
 def test_921600_baud_flies_and_scores_like_the_udp_flight(capsys, tmp_path, lockstep_params,
                                                           serial_sitl):
     """GIVEN s1 cut to 2 s from its initial state at 250 Hz WHEN flown through a pty at
-    921,600 baud (the budget check passes: 39 kB/s of 92 kB/s) THEN it completes with no
+    921,600 baud (the budget check passes: 39 kB/s of the 46 kB/s planned) THEN it completes with no
     message lost, and its RMSE are the UDP lockstep flight's."""
     sc = short_scenario(tmp_path, "s1", 2.0)
     path = serial_sitl(921600, sc, 250.0)
@@ -110,7 +110,7 @@ def test_57600_baud_refuses_250_hz_before_arming_and_flies_the_rate_it_names(
         capsys, tmp_path, lockstep_params, serial_sitl):
     """GIVEN a pty at 57,600 baud (5,760 B/s each way) and the rates output WHEN asked for
     250 Hz THEN exit 1 before anything is armed, one line with the need (12,771 B/s up,
-    39,091 B/s down), the link and the rate that fits (28 Hz: by hand in test_link_budget);
+    39,091 B/s down), the link and the rate that fits (17 Hz: by hand in test_link_budget);
     at that rate s1 flies with no message lost on the link."""
     sc = short_scenario(tmp_path, "s1", 2.0)
     path = serial_sitl(57600, sc, 250.0)
@@ -123,15 +123,15 @@ def test_57600_baud_refuses_250_hz_before_arming_and_flies_the_rate_it_names(
     assert (f"{path} at 57600 baud carries 5760 B/s each way" in line[0]
             and "needs 12771 B/s up (SET_ATTITUDE_TARGET)" in line[0]
             and "39091 B/s down" in line[0]
-            and line[0].endswith("does not fit, --rate 28 or lower fits")), line[0]
+            and line[0].endswith("does not fit, --rate 17 or lower fits")), line[0]
     assert "pre-flight check refused: link budget" in err
     assert link.MAV_CMD_COMPONENT_ARM_DISARM not in _sent_commands(out_dir / "flight.tlog")
-    where[1] = f"{serial_sitl(57600, sc, 28.0)},57600"
-    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "fits", where, sc, 28.0)
+    where[1] = f"{serial_sitl(57600, sc, 17.0)},57600"
+    rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "fits", where, sc, 17.0)
     assert rc == 0, err
     assert "check ok: link budget" in err
     flown = _metrics(out)
-    assert flown["completed"] and flown["control_rate_hz"] == 28.0
+    assert flown["completed"] and flown["control_rate_hz"] == 17.0
     # the bounds of the rates output at 50 Hz over UDP (test_offboard_loopback)
     assert flown["rmse"]["x"] < 0.1 and flown["rmse"]["y"] < 0.1 and flown["rmse"]["z"] < 0.6
     assert _autopilot_seq_gaps(tmp_path / "fits" / "flight.tlog") == 0

@@ -29,7 +29,6 @@ from smc_offboard.offboard.preflight_checks import (
     vehicle_verdicts,
 )
 from smc_offboard.offboard.session import Session
-from smc_offboard.offboard.timesync import REQUEST_INTERVAL_S
 from smc_offboard.wire import flight_modes as fm
 from smc_offboard.wire import link
 
@@ -81,10 +80,9 @@ class PreflightChecks:
         baud = port.serial_baud
         if baud is None:
             return
-        timesync_hz = 0.0 if self.cfg.lockstep else 1.0 / REQUEST_INTERVAL_S
-        self._say([link_budget_verdict(link.serial_device(port.address)[0], baud, self.cfg.rate_hz,
-                                       self.session.output or "rates", port.signed,
-                                       timesync_hz)])
+        self._say([link_budget_verdict(link.serial_device(port.address)[0], baud,
+                                       self.cfg.rate_hz, self.session.output or "rates",
+                                       port.signed)])
 
     def start_link_window(self, now: float, t_autopilot: float) -> None:
         """At the first prestream step: counts from here; TIMESYNC requests in real time."""

@@ -195,19 +195,19 @@ def round_trip_verdict(output: str, p50_p99: tuple[float, float] | None,
                    f"{lim99 * 1e3:g} ms{tail if bad else ''}", bad)
 
 
-def link_budget_verdict(address: str, baud: int, rate_hz: float, output: str, signed: bool,
-                        timesync_hz: float) -> Verdict:
+def link_budget_verdict(address: str, baud: int, rate_hz: float, output: str,
+                        signed: bool) -> Verdict:
     """A serial link at ``baud`` against what a ``rate_hz`` flight with ``output``'s setpoints
-    needs each way (signed or not, with ``timesync_hz`` TIMESYNC exchanges a second)."""
-    need = lb.link_need(output, signed, timesync_hz)
+    needs each way (signed or not)."""
+    need = lb.link_need(output, signed)
     gives = lb.link_bytes_per_s(baud)
     usable = lb.USABLE_SHARE * gives
     up, down = need.up.at(rate_hz), need.down.at(rate_hz)
     signing = ", signed" if signed else ""
     text = (f"link budget: {address} at {baud} baud carries {gives:.0f} B/s each way "
-            f"({lb.USABLE_SHARE:.0%} planned: {usable:.0f} B/s); the {rate_hz:g} Hz loop "
-            f"needs {up:.0f} B/s up ({lb.SETPOINT_MESSAGES[output]}{signing}) and {down:.0f} "
-            f"B/s down ({' + '.join(lb.CONTROL_RATE_STREAMS)})")
+            f"(the flight plans on {lb.USABLE_SHARE:.0%}: {usable:.0f} B/s); the {rate_hz:g} "
+            f"Hz loop needs {up:.0f} B/s up ({lb.SETPOINT_MESSAGES[output]}{signing}) and "
+            f"{down:.0f} B/s down ({' + '.join(lb.CONTROL_RATE_STREAMS)})")
     if need.fits(rate_hz, baud):
         return Verdict(text)
     fit = lb.fitting_rate(need, baud)

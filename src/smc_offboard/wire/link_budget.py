@@ -7,12 +7,15 @@ signed, a 13-byte signature; the payload length is pymavlink's encoding of every
 extensions included (MAVLink 2 trims trailing zero bytes, so a frame is at most this long: the
 need computed here is an upper bound).
 
-What the flight needs: downstream the streams it requests at the control rate
-(:data:`CONTROL_RATE_STREAMS`) and at fixed rates (:data:`FIXED_RATE_STREAMS`), the
-autopilot's HEARTBEAT and, while the round trip is measured, the TIMESYNC answers; upstream one
-setpoint per control step (its message by output, :data:`SETPOINT_MESSAGES`), our HEARTBEAT and
-the TIMESYNC requests. It fits when each direction stays within :data:`USABLE_SHARE` of the
-link (the rest is left to the autopilot's own messages: status, text, acknowledgements).
+What the flight needs in its steady state: downstream the streams it requests at the control
+rate (:data:`CONTROL_RATE_STREAMS`) and at fixed rates (:data:`FIXED_RATE_STREAMS`, with the
+autopilot's HEARTBEAT); upstream one setpoint per control step (its message by output,
+:data:`SETPOINT_MESSAGES`) and our HEARTBEAT. It fits when each direction stays within
+:data:`USABLE_SHARE` of the link: half, as PX4 plans its own streams on a serial port (its
+MAVLink data rate defaults to baud / 20 bytes/s and it slows its streams to fit), and a link
+loaded to half keeps its queues (the round trip) short; the rest is left to the autopilot's
+own messages (status, text, acknowledgements) and to the 2 s TIMESYNC probe before arming,
+whose round trip is the next check's.
 """
 
 from __future__ import annotations
@@ -27,8 +30,8 @@ BITS_PER_BYTE = 10
 HEADER_BYTES = mavlink.HEADER_LEN_V2
 CRC_BYTES = 2
 SIGNATURE_BYTES = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
-#: The share of each direction the flight may plan for.
-USABLE_SHARE = 0.8
+#: The share of each direction the flight may plan for (PX4's default: baud / 20 B/s).
+USABLE_SHARE = 0.5
 
 #: Requested at the control rate (``Session.request_streams``).
 CONTROL_RATE_STREAMS = ("ATTITUDE", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION")
@@ -90,16 +93,13 @@ class LinkNeed:
         return self.up.at(rate_hz) <= usable and self.down.at(rate_hz) <= usable
 
 
-def link_need(output: str, signed: bool, timesync_hz: float = 0.0,
-              streams: tuple[str, ...] = CONTROL_RATE_STREAMS,
+def link_need(output: str, signed: bool, streams: tuple[str, ...] = CONTROL_RATE_STREAMS,
               fixed: Mapping[str, float] = FIXED_RATE_STREAMS) -> LinkNeed:
-    """The need of a flight with ``output``'s setpoints, signed or not, with ``timesync_hz``
-    TIMESYNC requests (and answers) per second."""
-    heartbeat = frame_bytes("HEARTBEAT", signed)
-    timesync = frame_bytes("TIMESYNC", signed) * timesync_hz
-    up = Direction(frame_bytes(SETPOINT_MESSAGES[output], signed), heartbeat + timesync)
+    """The need of a flight with ``output``'s setpoints, signed or not."""
+    up = Direction(frame_bytes(SETPOINT_MESSAGES[output], signed),
+                   float(frame_bytes("HEARTBEAT", signed)))
     down = Direction(sum(frame_bytes(n, signed) for n in streams),
-                     sum(frame_bytes(n, signed) * hz for n, hz in fixed.items()) + timesync)
+                     sum(frame_bytes(n, signed) * hz for n, hz in fixed.items()))
     return LinkNeed(up, down)
 
 
