@@ -4,7 +4,7 @@
 # Checked at every control step on the estimate, in the take-off and the scenario; heights and
 # the fence are about the take-off point. Each has a flag (smc-offboard --help).
 max_tilt_deg: 45.0            # roll/pitch tilt of the body z axis from the vertical
-max_body_rate_deg_s: 360.0    # |omega|, the body-rate vector's magnitude
+max_body_rate_deg_s: 600.0    # |omega|, the body-rate vector's magnitude (ArduCopter lifts off at 364)
 min_altitude_m: 0.3           # scenario phase only (the take-off starts on the ground)
 max_altitude_m: 15.0
 fence: cylinder               # cylinder (fence_radius_m) or box (fence_half_x_m east, _y_ north)

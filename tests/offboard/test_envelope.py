@@ -50,7 +50,7 @@ def test_each_limit_on_numbers_names_itself_the_value_and_the_bound():
     env = Envelope(ENV)
     assert env.check(_state(), _ref(), False, "scenario") is None
     cases = [(_state(euler=(math.radians(50), 0.0, 0.0)), "tilt", 50.0, 45.0),
-             (_state(rates=(0.0, math.radians(400), 0.0)), "body rate", 400.0, 360.0),
+             (_state(rates=(0.0, math.radians(650), 0.0)), "body rate", 650.0, 600.0),
              (_state(pos=(0.0, 0.0, 16.0)), "altitude", 16.0, 15.0),
              (_state(pos=(8.0, 7.0, 2.0)), "geofence", math.hypot(8, 7), 10.0)]
     for s, limit, value, bound in cases:
@@ -219,9 +219,10 @@ def test_px4_1_15_law_saturating_its_thrust_holds(tmp_path, capsys, monkeypatch)
 
 
 @pytest.mark.loopback
-def test_arducopter_climbing_through_the_ceiling_and_a_tilt_limit(tmp_path, capsys):
-    """GIVEN s1 (climbs from 1 m at 0.1 m/s after the start offset) WHEN --max-altitude 1.8
-    THEN the ceiling in the scenario; WHEN --max-tilt 3 THEN the tilt (in the take-off, which
+def test_arducopter_the_altitude_band_and_a_tilt_limit(tmp_path, capsys):
+    """GIVEN s1 (starts 1 m above the take-off point, 1 m below its reference, and climbs)
+    WHEN --max-altitude 1.8 THEN the ceiling in the scenario; WHEN --min-altitude 1.2 THEN the
+    floor as the scenario starts; WHEN --max-tilt 3 THEN the tilt (in the take-off, which
     moves 1 m sideways)."""
     d = fast_ekf(tmp_path, params.PARAMS_DIR)
     sc = str(short_scenario(tmp_path, "s1", 4.0))
@@ -229,15 +230,20 @@ def test_arducopter_climbing_through_the_ceiling_and_a_tilt_limit(tmp_path, caps
                                      "--scenario", sc], ARDUPILOT, "altitude")
     assert b["bound"] == 1.8 and 1.8 < b["value"] < 1.9 and b["detail"] == "ceiling"
     (tmp_path / "out" / "metrics.json").unlink()
+    b = _fly_into(tmp_path, capsys, [*ARDUCOPTER, "--params", str(d), "--min-altitude", "1.2",
+                                     "--scenario", sc], ARDUPILOT, "altitude")
+    assert b["detail"] == "floor" and 0.9 < b["value"] < 1.2 and b["t_s"] > 0
+    (tmp_path / "out" / "metrics.json").unlink()
     b = _fly_into(tmp_path, capsys, [*ARDUCOPTER, "--params", str(d), "--max-tilt", "3",
                                      "--scenario", sc], ARDUPILOT, "tilt", phase="takeoff")
     assert 3.0 < b["value"] < 4.0
 
 
 @pytest.mark.loopback
-def test_px4_1_15_a_gust_it_cannot_follow_trips_tracking_error(tmp_path, capsys):
+def test_px4_1_15_a_gust_it_cannot_follow_trips_tracking_error_and_body_rate(tmp_path, capsys):
     """GIVEN s1 with an 8 m/s^2 push east for 4 s from 0.5 s (the x-y PD's steady error
-    8 / kp = 2 m, beyond the default 1.5 m) THEN tracking error once held 1 s."""
+    8 / kp = 2 m, beyond the default 1.5 m) THEN tracking error once held 1 s; with
+    --max-body-rate 20 THEN the body rate as the vehicle leans into the push."""
     d = yaml.safe_load(short_scenario(tmp_path, "s1", 6.0).read_text())
     d["disturbances"] = [{"kind": "pulse", "amplitude": 8.0, "start_s": 0.5, "stop_s": 4.5,
                           "channels": [17]}]
@@ -247,3 +253,7 @@ def test_px4_1_15_a_gust_it_cannot_follow_trips_tracking_error(tmp_path, capsys)
     assert b["value"] > 1.5 and b["t_s"] > 0
     h = np.load(tmp_path / "out" / "history.npz")
     assert float(h["t_s"][-1]) < 4.5  # handed back while the push went on
+    (tmp_path / "out" / "metrics.json").unlink()
+    b = _fly_into(tmp_path, capsys, [*PX4_115, "--max-body-rate", "20", "--scenario", str(sc)],
+                  PX4, "body rate")
+    assert b["value"] > 20.0 and b["bound"] == 20.0

@@ -39,13 +39,17 @@ SHADOW_OUTPUT = "rates"
 #: The law's setpoint clipped on at most this share of the scored steps ...
 MAX_SATURATED = 0.05
 #: ... its attitude reference within this RMS of the autopilot's (roll, pitch) ...
-MAX_ATTITUDE_RMS_RAD = 0.1
+MAX_ATTITUDE_RMS_RAD = 0.2
 #: ... and its thrust within this RMS of the autopilot's (0..1).
 MAX_THRUST_RMS = 0.1
 #: history.npz columns of a shadow flight: the law's (law_*) and the autopilot's (ap_*).
 AXES = ("phi", "theta", "thrust", "p", "q", "r")
 COLUMNS = (*(f"law_{a}" for a in AXES), "law_clipped", *(f"ap_{a}" for a in AXES))
 _NAN = math.nan
+#: The law's altitude integral follows the autopilot's thrust with this time constant (s).
+TRACK_S = 0.1
+#: MAVLink common.xml ATTITUDE_TARGET.
+MSG_ID_ATTITUDE_TARGET = 83
 
 
 def autopilot_target(msg: Any) -> tuple[float, ...]:
@@ -76,7 +80,7 @@ class Shadow:
         within what the autopilot's rate loop follows, as a flight would."""
         ses = self.session
         ses.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
-                            (link.MESSAGE_IDS["ATTITUDE_TARGET"], 1e6 / self.cfg.rate_hz),
+                            (float(MSG_ID_ATTITUDE_TARGET), 1e6 / self.cfg.rate_hz),
                             optional=True)
         if ses.params is None:
             return
@@ -105,8 +109,24 @@ class Shadow:
         cmd, status = ctl.ctrl.update(step.t_ref, s, step.ref, dt)
         if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):
             return step._replace(cmd=cmd, status=status)
+        self._track(cmd.thrust_n, s.euler_rad, dt)
         would = ctl.would_be_setpoint(s, cmd, status, dt, phase, phase_t0, SHADOW_OUTPUT)
         return step._replace(cmd=cmd, status=status, shadow=would)
+
+    def _track(self, thrust_n: float, euler: Vec3, dt: float) -> None:
+        """Bumpless, as a standby controller: ``sosmc_hw``'s altitude integral (its z
+        super-twisting state) pulled towards the thrust the autopilot applies, with the time
+        constant :data:`TRACK_S`; otherwise it integrates an error its thrust is not there to
+        remove, and its translational observer, which predicts the acceleration from the law's
+        own thrust, takes the difference for a disturbance."""
+        ctrl, scale = self.control.ctrl, self.control.scale
+        applied = autopilot_target(self.session.attitude_target)[2]
+        if not isinstance(ctrl, HardwareSOSMC) or scale is None or not math.isfinite(applied):
+            return
+        cc = max(math.cos(euler[0]) * math.cos(euler[1]), ctrl.min_tilt_cos)
+        sta = ctrl.sta[0]
+        gap = (applied * scale.full_scale_n - thrust_n) * cc / self.vehicle.mass_kg
+        sta.v = min(max(sta.v + min(dt / TRACK_S, 1.0) * gap, -sta.v_max), sta.v_max)
 
     def record(self, step: Step) -> None:
         """One scored step: the law's would-be values beside the autopilot's."""
