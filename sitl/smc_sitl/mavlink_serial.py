@@ -16,9 +16,10 @@ carries, and what is modelled here:
   before the first setpoint, while simulated time has not started, none).
 * in (client -> autopilot): the client's kernel queues what it writes and paces it at the baud
   rate; once its buffer is full its writes block (a serial write does not drop). In real time
-  this side reads at most what the wire has carried (the bytes wait in the pseudo-terminal and
-  the client's writes block when it is full); in lockstep everything is read at once
-  (the setpoints step the clock: a read withheld would stop it).
+  this side reads at most what the wire has carried since the bytes were first seen (the rest
+  waits in the pseudo-terminal, and the client's writes block when that is full; an idle line
+  saves nothing up); in lockstep everything is read at once (the setpoints step the clock: a
+  read withheld would stop it).
 
 The link's default streams (the ``api`` profile, PX4's "onboard" mode) are scaled down at once,
 as PX4's rate multiplier does for its data rate, to :data:`DEFAULT_STREAMS_SHARE` of the wire;
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import math
 import os
+import select
 import termios
 import time
 import tty
@@ -42,9 +44,8 @@ from smc_sitl.mavlink_link import Link
 from smc_sitl.service import MavlinkService
 from smc_sitl.streams import StreamSchedule
 
-#: The autopilot's UART transmit buffer (bytes) and the receive buffer read from.
+#: The autopilot's UART transmit buffer (bytes).
 TX_BUFFER_BYTES = 2048
-RX_BUFFER_BYTES = 2048
 #: The share of the wire the link's default streams are scaled down to.
 DEFAULT_STREAMS_SHARE = 0.1
 DEFAULT_BAUD = 57600
@@ -92,6 +93,34 @@ class ByteWire:
         self.backlog += n
 
 
+class ReadGate:
+    """How much of what a client wrote has crossed the line: a burst crosses at
+    ``bytes_per_s`` from the time it is first seen; nothing accumulates while the line idles
+    (while ``free()``, anything at once)."""
+
+    def __init__(self, bytes_per_s: float, now_s: Callable[[], float],
+                 free: Callable[[], bool] = lambda: False) -> None:
+        self.bytes_per_s = bytes_per_s
+        self.now_s = now_s
+        self.free = free
+        self.idle = True
+        self._t0 = 0.0
+        self._read = 0
+
+    def allowance(self) -> int:
+        """Bytes that may be read now."""
+        if self.free():
+            return 1 << 16
+        t = self.now_s()
+        if self.idle:
+            self._t0, self._read, self.idle = t, 0, False
+        return int((t - self._t0) * self.bytes_per_s) - self._read
+
+    def took(self, n: int) -> None:
+        """``n`` bytes were read."""
+        self._read += n
+
+
 def open_device(device: str) -> tuple[int, str, tuple[int, ...]]:
     """The file descriptor to serve, the device's path and descriptors to keep open: ``pty``
     makes a pair (its other end's path is where a client connects; that end is held open in
@@ -129,7 +158,7 @@ class SerialLink(Link):
         self.paced = paced
         rate = lb.link_bytes_per_s(baud)
         self.tx = ByteWire(rate, TX_BUFFER_BYTES, now_s, free)
-        self.rx = ByteWire(rate, RX_BUFFER_BYTES, now_s, free)
+        self.rx = ReadGate(rate, now_s, free)
         #: Messages dropped whole because the transmit buffer had no room for them.
         self.tx_dropped = 0
 
@@ -182,22 +211,22 @@ class SerialLink(Link):
         for i in range(self.MAX_DATAGRAMS_PER_POLL):
             if until is not None and i and i % 8 == 0 and time.perf_counter() > until:
                 break
-            n = 65536
-            if self.paced:
-                self.rx.advance()
-                n = self.rx.room()
-                if n <= 0:
-                    break
+            n = self.rx.allowance() if self.paced else 1 << 16
+            if n <= 0:
+                if not select.select([self.fd], [], [], 0.0)[0]:
+                    self.rx.idle = True  # nothing is waiting: the line idles
+                break
             try:
                 data = os.read(self.fd, n)
             except (BlockingIOError, InterruptedError):
+                self.rx.idle = True  # nothing is waiting: the line idles
                 break
             except OSError:  # the device went away
                 self.peer_gone = self.partner_set
                 break
+            self.rx.took(len(data))
             if not data:
                 break
-            self.rx.put(len(data))
             if read_frames(self.mav, self.stats, data, out):
                 self.partner_set, self.peer_gone = True, False
                 self.last_rx_s = time.monotonic()
@@ -232,5 +261,5 @@ def attach_serial(service: MavlinkService, spec: tuple[str, int], *, lockstep: b
     return link
 
 
-__all__ = ["DEFAULT_STREAMS_SHARE", "RX_BUFFER_BYTES", "TX_BUFFER_BYTES", "ByteWire",
-           "SerialLink", "attach_serial", "open_device", "parse_serial", "scaled_defaults"]
+__all__ = ["DEFAULT_STREAMS_SHARE", "TX_BUFFER_BYTES", "ByteWire", "ReadGate", "SerialLink",
+           "attach_serial", "open_device", "parse_serial", "scaled_defaults"]

@@ -4,6 +4,7 @@ full transmit buffer dropping whole messages, the default streams scaled to fit.
 
 from __future__ import annotations
 
+import itertools
 import os
 import select
 import subprocess
@@ -129,23 +130,30 @@ def test_real_time_writes_are_paced_to_the_baud_rate():
 
 
 def test_real_time_reads_no_more_than_the_wire_carried():
-    """A client that writes 4,000 B at once: the link reads its 2,048 B receive buffer, then
-    576 B per 0.1 s (57,600 baud); the rest waits in the device."""
+    """A client that writes 4,000 B at once: seen at t = 0, nothing of it has crossed yet;
+    576 B by t = 0.1 s and 1,152 B by t = 0.2 s (57,600 baud); the rest waits in the device.
+    Once it is all read the line idles: a later burst starts from nothing again."""
     clock = Clock()
     link, client = _link(clock, paced=True)
     hb = mav2.MAVLink(None, 255, 190)
     frame = mav2.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3).pack(hb)
     try:
         os.write(client, frame * (4000 // len(frame)))
-        got = len(link.poll())
-        assert link.rx.backlog == 2048
-        clock.t = 0.1
-        got += len(link.poll())
-        assert link.rx.backlog == 2048
+        counts = [len(link.poll())]
+        for t in (0.1, 0.2, 10.0):
+            clock.t = t
+            counts.append(len(link.poll()))
+        os.write(client, frame)
+        clock.t = 20.0
+        later = len(link.poll())  # first seen now: nothing crossed yet
+        clock.t = 20.01  # 57 B crossed
+        later_after = len(link.poll())
     finally:
         link.close()
         os.close(client)
-    assert got == (2048 + 576) // len(frame)
+    assert list(itertools.accumulate(counts)) == [0, 576 // len(frame), 1152 // len(frame),
+                                                  4000 // len(frame)]
+    assert (later, later_after) == (0, 1)
     assert link.partner_set
 
 
@@ -200,10 +208,10 @@ def test_streams_over_the_budget_are_dropped_on_the_wire(lockstep_params):
                     mav2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION):
             os.write(client, gcs.command_long_encode(
                 1, 1, mav2.MAV_CMD_SET_MESSAGE_INTERVAL, 0, mid, 4000, 0, 0, 0, 0, 0).pack(gcs))
-        time.sleep(0.05)
-        sitl.service.serve(link)
         received = b""
-        for i in range(2000):  # 2 s of 1 ms plant steps
+        for i in range(2000):  # 2 s of 1 ms plant steps; the requests take 23 ms to cross
+            if select.select([link], [], [], 0.0)[0]:
+                sitl.service.serve(link)
             sitl.step()
             if i % 10 == 0:
                 received += _read_all_now(client)
