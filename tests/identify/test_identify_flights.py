@@ -13,7 +13,7 @@ import pytest
 import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
-from identify_helpers import HOLDOUT, file_ratios, fly, shipped  # noqa: E402
+from identify_helpers import HOLDOUT, file_ratios, fly  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard.cli.log import main as log_main  # noqa: E402
@@ -31,8 +31,7 @@ def holdout_tlog(tmp_path_factory: pytest.TempPathFactory, lockstep_params: Path
 
 @pytest.fixture(scope="module")
 def ekf_tlog(tmp_path_factory: pytest.TempPathFactory, lockstep_params: Path) -> Path:
-    return fly(tmp_path_factory.mktemp("ekf"), shipped("ardupilot-quad"), lockstep_params,
-               conditions="px4-ekf")
+    return fly(tmp_path_factory.mktemp("ekf"), HOLDOUT, lockstep_params, conditions="px4-ekf")
 
 
 def _identify(tlog: Path, out: Path, mass: float, capsys: pytest.CaptureFixture[str]) -> str:
@@ -75,12 +74,16 @@ def test_the_holdout_vehicle_is_recovered_from_its_identification_flight(
     assert (out / "conditions.yaml").read_text().count("ideal") >= 1  # a tlog: no truth read
 
 
-def test_ardupilot_quad_under_px4_ekf_is_recovered_within_twice_the_tolerance(
+def test_the_holdout_vehicle_under_px4_ekf_is_recovered_within_twice_the_tolerance(
         ekf_tlog: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """GIVEN ArduPilot SITL's quad flown under px4-ekf (estimate noise, bias, 5 ms lag, link
-    latency and jitter) THEN the ratios are within 10 %, the (ideal) motors' lag under 10 ms."""
-    _identify(ekf_tlog, tmp_path / "id", 3.0, capsys)
-    _check(tmp_path / "id" / "vehicle.yaml", shipped("ardupilot-quad"), 2.0)
+    """GIVEN the same vehicle flown under px4-ekf (estimate noise and bias, 5 ms lag, link
+    latency and jitter: the law chatters, its torques swing +-0.5) THEN the ratios are within
+    10 %, the motor lag within 40 % (the rotor-speed actuator model: a lag of each command as it
+    is came out 8-15 % low there)."""
+    out = _identify(ekf_tlog, tmp_path / "id", yaml.safe_load(HOLDOUT.read_text())["mass_kg"],
+                    capsys)
+    _check(tmp_path / "id" / "vehicle.yaml", HOLDOUT, 2.0)
+    assert "rotor speeds lagged" in (tmp_path / "id" / "identification.md").read_text(), out
 
 
 def _cut(tlog: Path, dest: Path, after_air_s: float) -> Path:

@@ -12,7 +12,8 @@ from identify_helpers import SHARED_LOGS, file_ratios, shipped
 
 from smc_offboard.cli.log import main as log_main
 
-PX4_SIH_ULOG = "px4-v1.15-sih-sosmc_hw-attitude-s1.ulg"
+PX4_SIH_ULOGS = ("px4-v1.15-sih-sosmc_hw-attitude-s1.ulg",
+                 "px4-v1.15-sih-sosmc_hw-rates-viviani.ulg")
 ARDUCOPTER_BIN = "arducopter-sitl-smc-offboard-rates-s1.bin"
 PYULOG_SAMPLES = ("px4-pyulog-sample.ulg", "px4-v1.11.2-multicopter-pyulog-sample-log-small.ulg",
                   "px4-auto-takeoff-loiter-rtl-pyulog-sample-events.ulg")
@@ -25,13 +26,15 @@ def _log(name: str) -> Path:
     return path
 
 
-def test_px4_sih_is_recovered_from_its_own_ulog(tmp_path: Path,
+@pytest.mark.parametrize("name", PX4_SIH_ULOGS)
+def test_px4_sih_is_recovered_from_its_own_ulog(name: str, tmp_path: Path,
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    """GIVEN real PX4 1.15 SIH's ULog of a sosmc_hw attitude flight (no mass given: the log's
-    SIH_MASS) THEN the vehicle written has px4-sihsim-quadx's hover fraction, thrust and torque
-    effectiveness within 5 % and its SIH_T_TAU within 20 %; conditions from the SIH truth."""
+    """GIVEN real PX4 1.15 SIH's ULog of a sosmc_hw flight, attitude or rates output (no mass
+    given: the log's SIH_MASS) THEN the vehicle written has px4-sihsim-quadx's hover fraction,
+    thrust and torque effectiveness within 5 % and its SIH_T_TAU within 20 % (the SIH gyro's
+    noise: instrumental variables on the rate setpoint); conditions from the SIH truth."""
     out = tmp_path / "id"
-    rc = log_main(["identify", str(_log(PX4_SIH_ULOG)), "--vehicle", "px4-sihsim-quadx",
+    rc = log_main(["identify", str(_log(name)), "--vehicle", "px4-sihsim-quadx",
                    "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("px4-sihsim-quadx"))
@@ -39,6 +42,8 @@ def test_px4_sih_is_recovered_from_its_own_ulog(tmp_path: Path,
         assert got[k] == pytest.approx(want[k], rel=0.05), k
     assert got["tau"] == pytest.approx(want["tau"], rel=0.2)
     assert "mass_kg: 1  # the log's SIH_MASS" in (out / "vehicle.yaml").read_text()
+    assert "instrumental variables on the rate setpoint" in (
+        out / "identification.md").read_text()
     est = yaml.safe_load((out / "conditions.yaml").read_text())["estimate"]
     assert 0.0 < est["att_sigma_rad"][0] < 0.05 and 0.0 <= est["lag_s"] < 0.05
 

@@ -54,6 +54,21 @@ class FlightData:
     sources: dict[str, str] = field(default_factory=dict)
     #: no motor at its limits (where the log has motor outputs; else all True)
     free: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
+    #: (n, 3) the autopilot's body-rate setpoint (FLU rad/s; NaN where the log has none fast
+    #: enough): the instruments of the rotation fits
+    rate_sp: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+    def rate_noise(self) -> float:
+        """The largest axis's std of the body rates less their 20 ms moving average over the
+        runs (rad/s): the gyro's white noise, where the vehicle's own motion is slower."""
+        w = max(3, int(round(0.02 / self.dt)) | 1)
+        parts = []
+        for a, b in self.runs:
+            r = self.rates[a:b]
+            sm = np.column_stack([np.convolve(r[:, j], np.ones(w) / w, mode="same")
+                                  for j in range(3)])
+            parts.append((r - sm)[w:-w])
+        return float(np.max(np.std(np.concatenate(parts), axis=0)))
 
     def span(self, i0: int, i1: int) -> str:
         return f"t {self.t[i0]:.1f}-{self.t[i1 - 1]:.1f} s"
@@ -239,7 +254,22 @@ def flight_data(raw: RawLog) -> FlightData:
     sources["saturation"] = ("motor outputs within " f"{MOTOR_EDGE:g}..{1 - MOTOR_EDGE:g} "
                              f"({raw.names.get('motors', 'motors')})" if not np.all(free)
                              else "no motor at a limit in the log (or no motor outputs)")
-    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free)
+    rate_sp, sources["instruments"] = _rate_setpoint(raw, tg, tt)
+    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free, rate_sp)
+
+
+def _rate_setpoint(raw: RawLog, tg: np.ndarray, tt: Callable[[Series], np.ndarray]) -> tuple[
+        np.ndarray, str]:
+    """The rate setpoint on the grid if the log has it at :data:`DT_MAX` or faster."""
+    none = np.full((len(tg), 3), np.nan)
+    s = _vehicle_series(raw, "rate_target")
+    if s is None:
+        return none, "none (no rate setpoint in the log): least squares"
+    t = tt(s)
+    if not float(np.median(np.diff(np.sort(t)))) <= DT_MAX:
+        return none, "none (the rate setpoint is logged under 50 Hz): least squares"
+    name = raw.names.get("rate_target", "ATTITUDE_TARGET body rates")
+    return np.column_stack([_hold(tg, t, s.cols[c]) for c in ("p", "q", "r")]), name
 
 
 #: A motor output this close to 0 or 1 is at its limit: the command is not what it gets.

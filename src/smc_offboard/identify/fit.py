@@ -25,6 +25,13 @@ from dataclasses import dataclass
 import numpy as np
 
 SMOOTH_S = 0.08
+#: The instruments' extra delay (s): past the smoothing's reach into the gyro noise.
+IV_SHIFT_S = 0.02
+#: An instrument this weakly correlated with the command is no instrument: least squares.
+MIN_IV_CORR = 0.3
+#: Body rates noisier than this (rad/s, white part) get the instruments (PX4 SIH: 0.029; the
+#: ArduCopter SITL 0.009, the built-in SITL under px4-ekf 0.010, ideal 0.001).
+IV_NOISE_RAD_S = 0.02
 TAU_GRID_S = np.arange(0.0, 0.2001, 0.0025)
 MAX_DELAY_S = 0.08
 #: Commands at or beyond this fraction of full scale may be saturated: left out.
@@ -61,6 +68,25 @@ def lstsq(x: np.ndarray, y: np.ndarray) -> LinearFit:
         se = np.full(k, np.inf)
     tss = float(np.sum((y - y.mean()) ** 2))
     return LinearFit(beta, se, rss, n, n_eff, 1.0 - rss / tss if tss > 0 else 0.0, pred, y)
+
+
+def iv_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> LinearFit:
+    """``y = x beta`` by instrumental variables ``z`` (as many columns as ``x``): beta =
+    (Z'X)^-1 Z'y, covariance s^2 (Z'X)^-1 Z'Z (X'Z)^-1 scaled as :func:`lstsq`'s."""
+    n, k = x.shape
+    zx = z.T @ x
+    beta = np.linalg.solve(zx, z.T @ y)
+    pred = x @ beta
+    res = y - pred
+    rss = float(res @ res)
+    r1 = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if n > 3 and np.std(res) > 0 else 0.0
+    r1 = min(max(r1, 0.0), 0.999)
+    n_eff = max(n * (1.0 - r1) / (1.0 + r1), k + 1.0)
+    inv = np.linalg.inv(zx)
+    cov = rss / max(n - k, 1) * inv @ (z.T @ z) @ inv.T * (n / n_eff)
+    tss = float(np.sum((y - y.mean()) ** 2))
+    return LinearFit(beta, np.sqrt(np.clip(np.diag(cov), 0.0, None)), rss, n, n_eff,
+                     1.0 - rss / tss if tss > 0 else 0.0, pred, y)
 
 
 def smooth(y: np.ndarray, dt: float) -> np.ndarray:
@@ -102,6 +128,7 @@ class AxisRows:
     w: np.ndarray
     u_tau: list[np.ndarray]  # per run: (taus, n_run) lagged, smoothed, not yet delayed
     keep: list[np.ndarray]  # per run: usable sample indices
+    spans: list[tuple[int, int]]  # per run: its grid indices
 
 
 #: Actuator models: ``thrust``, each command lagged as it is (PX4 SIH: SIH_T_TAU on each
@@ -140,7 +167,7 @@ def rotation_rows(rates: np.ndarray, u: np.ndarray, lags: list[np.ndarray | None
     """Rows of one axis where ``free`` (no motor at a limit), its lagged commands from
     ``lags`` (:func:`lag_commands` per run); None without finite commands."""
     cut = edge(dt)
-    wdot, w, u_tau, keep = [], [], [], []
+    wdot, w, u_tau, keep, spans = [], [], [], [], []
     for (a, b), lag in zip(runs, lags, strict=True):
         ur, wr = u[a:b], rates[a:b]
         if b - a <= 2 * cut or lag is None:
@@ -152,26 +179,45 @@ def rotation_rows(rates: np.ndarray, u: np.ndarray, lags: list[np.ndarray | None
         w.append(smooth(wr, dt)[idx])
         u_tau.append(np.array([smooth(row, dt) for row in lag[1 + axis]]))
         keep.append(idx)
+        spans.append((a, b))
     if not keep or sum(len(k) for k in keep) < 50:
         return None
-    return AxisRows(np.concatenate(wdot), np.concatenate(w), u_tau, keep)
+    return AxisRows(np.concatenate(wdot), np.concatenate(w), u_tau, keep, spans)
 
 
-def _u(rows: AxisRows, i_tau: int, k_delay: int) -> np.ndarray:
+def lagged_u(rows: AxisRows, i_tau: int, k_delay: int) -> np.ndarray:
     return np.concatenate([delayed(ut[i_tau], k_delay)[kp] for ut, kp in zip(
         rows.u_tau, rows.keep, strict=True)])
 
 
 def axis_fit(rows: AxisRows, i_tau: int, k_delay: int) -> LinearFit:
     """``omega' = K u~ + b omega + c`` at grid point (tau, delay)."""
-    u = _u(rows, i_tau, k_delay)
+    u = lagged_u(rows, i_tau, k_delay)
     x = np.column_stack((u, rows.w, np.ones(len(u))))
     return lstsq(x, rows.wdot)
 
 
+def instruments(rows: AxisRows, sp: np.ndarray, lag: LagEstimate,
+                dt: float) -> np.ndarray | None:
+    """The rate setpoint ``sp`` (one axis, whole grid) through the identified lag and a further
+    :data:`IV_SHIFT_S`, and as it is, smoothed, on ``rows``' samples (with a constant): what
+    drives the commands but not the gyro's noise. None where it is missing."""
+    z1, z2 = [], []
+    for (a, b), kp in zip(rows.spans, rows.keep, strict=True):
+        s = sp[a:b]
+        if not np.all(np.isfinite(s[kp])):
+            return None
+        s = np.nan_to_num(s)
+        lagged_sp = lagged(s, np.array([max(lag.tau_s, 0.0)]), dt)[0]
+        z1.append(delayed(smooth(lagged_sp, dt), lag.k_delay + int(round(IV_SHIFT_S / dt)))[kp])
+        z2.append(smooth(s, dt)[kp])
+    z = np.column_stack((np.concatenate(z1), np.concatenate(z2), np.ones(len(rows.w))))
+    return z if np.all(np.std(z[:, :2], axis=0) > 0) else None
+
+
 def axis_rss(rows: AxisRows, i_tau: int, k_delay: int) -> float:
     """The residual sum of squares of :func:`axis_fit` (normal equations: the profile's)."""
-    u, w, y = _u(rows, i_tau, k_delay), rows.w, rows.wdot
+    u, w, y = lagged_u(rows, i_tau, k_delay), rows.w, rows.wdot
     n = float(len(u))
     su, sw, sy = u.sum(), w.sum(), y.sum()
     g = np.array([[u @ u, u @ w, su], [u @ w, w @ w, sw], [su, sw, n]])

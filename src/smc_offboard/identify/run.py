@@ -80,9 +80,10 @@ def _rotation(d: FlightData, out: Identified) -> Actuator | None:
                 "no normalised torque commands" if r is None
                 else f"under {MIN_AXIS_S:g} s of flight with torque commands")
             continue
-        f = fit.axis_fit(r, lag.i_tau, lag.k_delay)
+        f, how = _axis(d, r, lag, i)
         out.estimates[f"torque_eff_{ax}"] = Estimate(float(f.beta[0]), float(f.se[0]), seg,
-                                                     f"{src} (r^2 {f.r2:.3f}, n {f.n})", f.r2)
+                                                     f"{src}, {how} (r^2 {f.r2:.3f}, n {f.n})",
+                                                     f.r2)
         out.estimates[f"damping_{ax}"] = Estimate(-float(f.beta[1]), float(f.se[1]), seg,
                                                   "the same fit's rate term", f.r2)
         out.figures[f"rotation_{ax}"] = (f.measured, f.predicted, "rad/s^2")
@@ -91,6 +92,26 @@ def _rotation(d: FlightData, out: Identified) -> Actuator | None:
     for k in ("tau", "delay"):
         out.estimates[k] = replace(out.estimates[k], r2=r2)
     return act
+
+
+def _axis(d: FlightData, rows: fit.AxisRows, lag: fit.LagEstimate, i: int) -> tuple[
+        fit.LinearFit, str]:
+    """The axis's fit at the identified lag: with noisy body rates (the gyro's noise, fed back
+    by the rate loop into the commands, biases least squares low: PX4 SIH 3-8 %), instrumental
+    variables on the rate setpoint when the log has one that drives the commands; else least
+    squares (the efficient one without that noise)."""
+    ls = fit.axis_fit(rows, lag.i_tau, lag.k_delay)
+    noise = d.rate_noise()
+    if noise <= fit.IV_NOISE_RAD_S:
+        return ls, f"least squares (rate noise {noise:.3g} rad/s)"
+    z = fit.instruments(rows, d.rate_sp[:, i], lag, d.dt)
+    if z is None:
+        return ls, f"least squares (rate noise {noise:.3g} rad/s, no rate setpoint)"
+    x = np.column_stack((fit.lagged_u(rows, lag.i_tau, lag.k_delay), rows.w, np.ones(len(rows.w))))
+    if abs(np.corrcoef(z[:, 0], x[:, 0])[0, 1]) < fit.MIN_IV_CORR:
+        return ls, "least squares (the rate setpoint hardly drives the commands)"
+    return fit.iv_fit(x, rows.wdot, z), (f"instrumental variables on the rate setpoint (rate "
+                                         f"noise {noise:.3g} rad/s)")
 
 
 def _stack(d: FlightData, cols: list[np.ndarray]) -> tuple[list[np.ndarray], int]:
