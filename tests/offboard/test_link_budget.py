@@ -104,3 +104,5 @@ def test_the_port_knows_a_serial_baud_and_signing():
     udp = SimpleNamespace(mav=SimpleNamespace(signing=SimpleNamespace(sign_outgoing=False)))
     port = MavlinkPort(udp, None, "udpin:0.0.0.0:14540")
     assert port.serial_baud is None and not port.signed
+    # a radio behind a UDP bridge
+    assert MavlinkPort(udp, None, "udpin:0.0.0.0:14540", link_baud=57600).serial_baud == 57600

@@ -10,16 +10,22 @@ from smc_offboard.wire import link
 class MavlinkPort:
     """A pymavlink connection and the ``.tlog`` that records everything crossing it."""
 
-    def __init__(self, conn: Any, tlog: link.TlogWriter | None, address: str) -> None:
+    def __init__(self, conn: Any, tlog: link.TlogWriter | None, address: str,
+                 link_baud: int | None = None) -> None:
+        """``link_baud``: the baud rate of a serial radio somewhere behind a network
+        connection (a UDP bridge), for the pre-flight link budget."""
         self.conn = conn
         self.tlog = tlog
         self.address = address
+        self.link_baud = link_baud
         self.packer = link.packer()
 
     @property
     def serial_baud(self) -> int | None:
-        """The baud rate of a serial connection (pymavlink's ``mavserial`` keeps it), None for a
-        network one."""
+        """The baud rate the link is limited by: ``link_baud`` if given, else a serial
+        connection's own (pymavlink's ``mavserial`` keeps it); None for a network one."""
+        if self.link_baud is not None:
+            return self.link_baud
         baud = getattr(self.conn, "baud", None)
         try:
             return None if baud is None else int(baud)
