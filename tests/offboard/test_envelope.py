@@ -146,10 +146,11 @@ def _sent_after_breach(tlog: Path, autopilot: int) -> tuple[list[str], bool]:
 
 
 def _fly_into(tmp_path, capsys, argv: list[str], autopilot: int, limit: str,
-              phase: str = "scenario") -> dict:
+              phase: str = "scenario", scored: bool = True) -> dict:
     """Fly ``argv`` (lockstep SITL); assert the hand-back: exit 1, one line naming the limit,
     DO_SET_MODE hold the first thing sent after the breach, nothing of the law's after it, a
-    HEARTBEAT in the hold, metrics.json ``envelope_breach``. Returns it."""
+    HEARTBEAT in the hold, metrics.json ``envelope_breach`` (with the scored rows in
+    history.npz when ``scored``: some of the scenario was flown). Returns it."""
     out = tmp_path / "out"
     rc = main(["--sitl", *argv, "--quiet", "--no-figures", "--out", str(out)])
     err = capsys.readouterr().err
@@ -168,8 +169,7 @@ def _fly_into(tmp_path, capsys, argv: list[str], autopilot: int, limit: str,
     metrics = json.loads((out / "metrics.json").read_text())
     b = metrics["envelope_breach"]
     assert b["limit"] == limit and b["phase"] == phase and metrics["completed"] is False
-    if phase == "scenario":
-        assert (out / "history.npz").exists()
+    assert (out / "history.npz").exists() is scored
     return b
 
 
@@ -231,17 +231,19 @@ def test_arducopter_the_altitude_band_and_a_tilt_limit(tmp_path, capsys):
     assert b["bound"] == 1.8 and 1.8 < b["value"] < 1.9 and b["detail"] == "ceiling"
     (tmp_path / "out" / "metrics.json").unlink()
     b = _fly_into(tmp_path, capsys, [*ARDUCOPTER, "--params", str(d), "--min-altitude", "1.2",
-                                     "--scenario", sc], ARDUPILOT, "altitude")
+                                     "--scenario", sc], ARDUPILOT, "altitude", scored=False)
     assert b["detail"] == "floor" and 0.9 < b["value"] < 1.2 and b["t_s"] > 0
     (tmp_path / "out" / "metrics.json").unlink()
     b = _fly_into(tmp_path, capsys, [*ARDUCOPTER, "--params", str(d), "--max-tilt", "3",
-                                     "--scenario", sc], ARDUPILOT, "tilt", phase="takeoff")
+                                     "--scenario", sc], ARDUPILOT, "tilt", phase="takeoff",
+                  scored=False)
     assert 3.0 < b["value"] < 4.0
 
 
 @pytest.mark.loopback
 def test_px4_1_15_a_gust_it_cannot_follow_trips_tracking_error_and_body_rate(tmp_path, capsys):
-    """GIVEN s1 with an 8 m/s^2 push east for 4 s from 0.5 s (the x-y PD's steady error
+    """GIVEN s1 spawned at its start (the SITL's disturbance clock starts with OFFBOARD) with
+    an 8 m/s^2 push east for 4 s from 0.5 s (the x-y PD's steady error
     8 / kp = 2 m, beyond the default 1.5 m) THEN tracking error once held 1 s; with
     --max-body-rate 20 THEN the body rate as the vehicle leans into the push."""
     d = yaml.safe_load(short_scenario(tmp_path, "s1", 6.0).read_text())
@@ -249,11 +251,12 @@ def test_px4_1_15_a_gust_it_cannot_follow_trips_tracking_error_and_body_rate(tmp
                           "channels": [17]}]
     sc = tmp_path / "gust.yaml"
     sc.write_text(yaml.safe_dump(d))
-    b = _fly_into(tmp_path, capsys, [*PX4_115, "--scenario", str(sc)], PX4, "tracking error")
+    # spawned: the push's clock starts with OFFBOARD; home, the floor's origin, is the spawn
+    spawned = [*PX4_115, "--spawn", "scenario", "--min-altitude", "-5", "--scenario", str(sc)]
+    b = _fly_into(tmp_path, capsys, spawned, PX4, "tracking error")
     assert b["value"] > 1.5 and b["t_s"] > 0
     h = np.load(tmp_path / "out" / "history.npz")
     assert float(h["t_s"][-1]) < 4.5  # handed back while the push went on
     (tmp_path / "out" / "metrics.json").unlink()
-    b = _fly_into(tmp_path, capsys, [*PX4_115, "--max-body-rate", "20", "--scenario", str(sc)],
-                  PX4, "body rate")
+    b = _fly_into(tmp_path, capsys, [*spawned, "--max-body-rate", "20"], PX4, "body rate")
     assert b["value"] > 20.0 and b["bound"] == 20.0

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from smc_offboard.core.params import EnvelopeParams
-from smc_offboard.core.types import Reference, VehicleState
+from smc_offboard.core.types import Reference, Vec3, VehicleState
 
 #: The phases in which the envelope is checked (the law, or the reference, has the vehicle).
 CHECKED_PHASES = ("takeoff", "scenario")
@@ -77,12 +77,17 @@ class Envelope:
         return Breach("law output", math.nan, math.nan, "", s.t_s, phase,
                       f"non-finite command at t = {s.t_s:.3f} s")
 
-    def check(self, s: VehicleState, ref: Reference, clipped: bool, phase: str) -> Breach | None:
-        """The first limit ``s`` (scenario frame: the take-off point at the origin) breaches
-        with the reference ``ref`` and the setpoint's ``clipped`` flag, or None."""
+    def check(self, s: VehicleState, ref: Reference, clipped: bool, phase: str,
+              takeoff_point: Vec3 = (0.0, 0.0, 0.0)) -> Breach | None:
+        """The first limit ``s`` breaches with the reference ``ref`` (both in the scenario's
+        frame) and the setpoint's ``clipped`` flag, or None; heights and the fence are about
+        ``takeoff_point`` (in that frame: its origin once the take-off anchored it)."""
         if phase not in CHECKED_PHASES:
             return None
-        for b in (self._attitude(s, phase), self._position(s, phase),
+        x, y, z = s.pos_enu_m
+        about = s._replace(pos_enu_m=(x - takeoff_point[0], y - takeoff_point[1],
+                                      z - takeoff_point[2]))
+        for b in (self._attitude(s, phase), self._position(about, phase),
                   self._tracking(s, ref, phase), self._saturation(s, clipped, phase)):
             if b is not None:
                 return b

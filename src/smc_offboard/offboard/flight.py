@@ -27,8 +27,9 @@ from collections.abc import Callable
 from dataclasses import replace
 from typing import Any
 
+from smc_offboard.core import frames
 from smc_offboard.core.params import PositionLoopParams, VehicleParams
-from smc_offboard.core.types import Reference, VehicleState
+from smc_offboard.core.types import Reference, Vec3, VehicleState
 from smc_offboard.offboard.actions import AutopilotActions
 from smc_offboard.offboard.ardupilot_actions import NavTakeoff, lockstep_tick
 from smc_offboard.offboard.config import FlightAborted, FlightConfig, NonFiniteCommand
@@ -257,8 +258,8 @@ class OffboardFlight:
             return
         if self.shadow is not None:
             step = self.shadow.step(step, self.phase, self.phase_t0, dt)
-        breach = (None if self.envelope is None else
-                  self.envelope.check(step.s, step.ref, step.sp.clipped, self.phase))
+        breach = (None if self.envelope is None else self.envelope.check(
+            step.s, step.ref, step.sp.clipped, self.phase, self._takeoff_point()))
         if breach is not None:
             self._log_step(step)  # the step that breached; its setpoint is not sent
             self._hand_back(breach, step.s)
@@ -301,12 +302,22 @@ class OffboardFlight:
         if self.phase == "scenario" and not self.scenario_done:
             self.record.log_text(f"{ABORT_PREFIX} {breach.limit} at t="
                                  f"{self._scenario_time():.3f} s")
+        self.session.heartbeat_mode = None  # only a HEARTBEAT after the request confirms
         self.actions.set_mode("hold")
         self._hold_asked_t = s.t_s
         self.phase = "holding"
         # lockstep only: what keeps the simulator's clock going (ignored out of OFFBOARD)
         self.last_setpoint = (lockstep_tick(self.port.packer, s.t_s) if self.actions.ardupilot()
                               else self.control.neutral_message())
+
+    def _takeoff_point(self) -> Vec3:
+        """Where the envelope's heights and fence are measured from, in the scenario's frame:
+        its origin once the take-off anchored it there, else (a flight started in the air,
+        ``--no-takeoff``) home, when the autopilot said it."""
+        home = self.session.home
+        if self.control.anchored or home is None:
+            return (0.0, 0.0, 0.0)
+        return frames.ned_to_enu(home[1])
 
     def _holding_step(self, s: VehicleState) -> None:
         """After a breach: done (FlightAborted, exit 1) once a HEARTBEAT says the hold, or
