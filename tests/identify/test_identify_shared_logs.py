@@ -34,8 +34,8 @@ def test_px4_sih_is_recovered_from_its_own_ulog(name: str, tmp_path: Path,
     thrust and torque effectiveness within 5 % and its SIH_T_TAU within 20 % (the SIH gyro's
     noise: instrumental variables on the rate setpoint); conditions from the SIH truth."""
     out = tmp_path / "id"
-    rc = log_main(["identify", str(_log(name)), "--vehicle", "px4-sihsim-quadx",
-                   "--out", str(out)])
+    rc = log_main(["identify", str(_log(name)), "--out", str(out)])  # the Pelican's base:
+    # a value kept from the base (not identified) cannot pass for px4-sihsim-quadx's
     assert rc == 0, capsys.readouterr().err
     got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("px4-sihsim-quadx"))
     for k in ("hover_fraction", "thrust_eff", "torque_eff_x", "torque_eff_y", "torque_eff_z"):
@@ -55,8 +55,8 @@ def test_arducopter_roll_and_pitch_are_recovered_from_its_dataflash_log(
     pitch effectiveness are ardupilot-quad's within 5 %, the (instant) motors' lag under 10 ms;
     the thrust, saturated throughout, is reported as not identified (exit 1, partial result)."""
     out = tmp_path / "id"
-    rc = log_main(["identify", str(_log(ARDUCOPTER_BIN)), "--mass-kg", "3.0", "--vehicle",
-                   "ardupilot-quad", "--out", str(out)])
+    rc = log_main(["identify", str(_log(ARDUCOPTER_BIN)), "--mass-kg", "3.0", "--out",
+                   str(out)])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and "thrust_eff" in err[0], err
     got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("ardupilot-quad"))

@@ -26,8 +26,10 @@ from dataclasses import dataclass, field
 from smc_offboard.core.params import VehicleParams
 
 #: An estimate counts as identified when its standard error is below this share of its value
-#: and its fit explains at least this share of the variance.
-MAX_RELATIVE_SE, MIN_R2 = 0.25, 0.5
+#: and its fit explains at least this share of the variance (a fit whose model does not hold,
+#: e.g. PX4's torque setpoint logged at 50 Hz in the shared px4_cascade ULog, explains 5-16 %;
+#: a well excited axis 70-99 %, PX4 SIH's weakly excited yaw 30 %).
+MAX_RELATIVE_SE, MIN_R2 = 0.25, 0.25
 
 
 @dataclass(frozen=True)

@@ -40,10 +40,17 @@ ROWS = (("hover_fraction", "", "hover thrust fraction (collective at hover)"),
         ("drag_z", "1/s", "body z linear drag k / m"))
 
 
+def _num(x: float) -> str:
+    """``x`` to 6 digits as YAML reads a float back (``1.0e-07``: YAML 1.1 takes ``1e-07`` for a
+    string)."""
+    s = f"{x:.6g}"
+    return s.replace("e", ".0e") if "e" in s and "." not in s else s
+
+
 def _fmt(v: float | list[float]) -> str:
     if isinstance(v, list):
-        return "[" + ", ".join(f"{x:.6g}" for x in v) + "]"
-    return f"{v:.6g}"
+        return "[" + ", ".join(_num(x) for x in v) + "]"
+    return _num(v)
 
 
 def vehicle_yaml(values: dict[str, Value], log: Path) -> str:
@@ -154,7 +161,7 @@ def markdown(log: Path, idf: Identified, values: dict[str, Value], sources: dict
         e = idf.estimates.get(name)
         if e is not None:
             flag = "" if e.identified or name == "delay" else \
-                " (not identified: SE over 25 % or r^2 under 0.5)"
+                " (not identified: SE over 25 % or r^2 under 0.25)"
             lines.append(f"| {name} | {e.text(unit)}{flag} | {what} | {e.source} |")
     if idf.missing:
         lines += ["", "Not identified (the vehicle file keeps the base file's value):", ""]

@@ -66,7 +66,7 @@ def identify_log(log: Path, out: Path, mass_kg: float | None = None,
     missing = [c for c in CORE if c not in got]
     if missing:
         lines.append(f"{log}: not identified (standard error over 25 % of the value, r^2 under "
-                     f"0.5 or no data): {', '.join(missing)}; kept from {base_path.name}, "
+                     f"0.25 or no data): {', '.join(missing)}; kept from {base_path.name}, "
                      f"partial result in {out}")
         return IdentifyResult(EXIT_PARTIAL, lines, idf, d)
     lines.append(f"wrote {out}/vehicle.yaml, conditions.yaml, identification.md, fit figures")
