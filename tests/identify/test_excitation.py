@@ -94,6 +94,18 @@ def test_the_output_may_be_chosen_after_the_law_is_made() -> None:
     assert st.body_rate_des_flu_rad_s[0] == pytest.approx(0.2 + ex.AMPLITUDES["rates"][0])
 
 
+def test_the_excitation_stops_for_good_beyond_15_degrees_of_tilt() -> None:
+    law = ex.IdentificationExcitation(Hover(), params.load_vehicle(), "rates", segment=0)
+    t = ex.schedule("rates")[0].start_s + 0.1
+    tilted = STATE._replace(euler_rad=(0.2, 0.2, 0.0))  # 16.1 deg
+    assert law.update(t, tilted, REF, 0.004) == (HOVER, STATUS)
+    assert law.stopped_at == pytest.approx(t)
+    assert law.update(t + 0.01, STATE, REF, 0.004) == (HOVER, STATUS)  # level again: still off
+    law.reset()
+    assert law.update(t, STATE._replace(euler_rad=(0.18, 0.18, 0.0)), REF, 0.004) != (
+        HOVER, STATUS)  # 14.5 deg: excited
+
+
 def test_an_output_without_an_excitation_is_refused() -> None:
     with pytest.raises(ValueError, match="position"):
         ex.IdentificationExcitation(Hover(), params.load_vehicle(), "position")

@@ -11,10 +11,13 @@ What is added depends on the output the autopilot takes:
 * ``attitude``: an angle (rad) on the law's attitude reference, the thrust as above.
 
 The amplitudes are small (a doublet of 8 rad/s^2 for 0.2 s opens 0.3 rad without feedback;
-the hover law closes it to a few degrees). The excitation runs on the scenario's clock: the
-offboard restarts its phase clock (the ``t`` each call gets) at the start of every phase, and the
-excitation runs in the ``segment``-th clock after the last :meth:`reset` (1: after the take-off,
-as ``smc-offboard`` flies from the ground; 0: a flight that starts at the scenario).
+the hover law closes it to a few degrees); should the vehicle tilt beyond 15 deg all the same,
+the excitation stops for the rest of the flight and the law flies alone (SystemID's abort).
+
+The excitation runs on the scenario's clock: the offboard restarts its phase clock (the ``t``
+each call gets) at the start of every phase, and the excitation runs in the ``segment``-th
+clock after the last :meth:`reset` (1: after the take-off, as ``smc-offboard`` flies from the
+ground; 0: a flight that starts at the scenario).
 """
 
 from __future__ import annotations
@@ -76,6 +79,9 @@ def doublets_length(shape: tuple[float, ...], gap_s: float) -> float:
     return sum(2.0 * h + gap_s for h in shape)
 
 
+#: The excitation stops for good once the vehicle tilts more than this (rad; 15 deg).
+MAX_TILT_RAD = math.radians(15.0)
+
 #: Default amplitudes per output: (roll, pitch, yaw, thrust); thrust always in m/s^2.
 AMPLITUDES = {"actuator": (8.0, 8.0, 3.0, 1.0), "rates": (0.6, 0.6, 0.5, 1.0),
               "attitude": (0.08, 0.08, 0.15, 1.0)}
@@ -121,10 +127,13 @@ class IdentificationExcitation:
 
     def __init__(self, inner: Controller, vehicle: VehicleParams,
                  output: str | Callable[[], str | None],
-                 bursts: tuple[Burst, ...] | None = None, segment: int = 1) -> None:
+                 bursts: tuple[Burst, ...] | None = None, segment: int = 1,
+                 max_tilt_rad: float = MAX_TILT_RAD) -> None:
         if isinstance(output, str):
             _check_output(output)
-        self.inner, self.segment = inner, segment
+        self.inner, self.segment, self.max_tilt_rad = inner, segment, max_tilt_rad
+        #: scenario time at which the tilt passed ``max_tilt_rad``: no excitation since
+        self.stopped_at: float | None = None
         self._output = output
         self._bursts = bursts
         self.name, self.onboard = inner.name, inner.onboard
@@ -135,7 +144,7 @@ class IdentificationExcitation:
 
     def reset(self) -> None:
         self.inner.reset()
-        self._clock, self._last_t = 0, None
+        self._clock, self._last_t, self.stopped_at = 0, None, None
 
     @property
     def output(self) -> str | None:
@@ -163,7 +172,11 @@ class IdentificationExcitation:
             self._clock += 1
         self._last_t = t
         output = self.output
-        if self._clock != self.segment or output is None:
+        if self._clock != self.segment or output is None or self.stopped_at is not None:
+            return cmd, st
+        phi, theta = s.euler_rad[0], s.euler_rad[1]
+        if math.acos(max(-1.0, min(1.0, math.cos(phi) * math.cos(theta)))) > self.max_tilt_rad:
+            self.stopped_at = t  # as SystemID: out of its envelope, the law alone from here
             return cmd, st
         ex, ey, ez, et = self.excitation(t)
         cmd = cmd._replace(thrust_n=cmd.thrust_n + self._mass * et)
