@@ -134,7 +134,10 @@ def _flights() -> list[Flight]:
 
 def _fly(root: Path, flight: Flight) -> dict[str, float]:
     """``smc-offboard --sitl`` from the ground on the personality and its fitted conditions,
-    in a process of its own: the telemetry RMSE x / y / z."""
+    in a process of its own: the telemetry RMSE x / y / z. PX4 with ``--no-land``: the landing
+    comes after the scored phase and scores nothing (the same figures to the last digit with
+    or without it), and it was a sixth of each flight's CPU. Not ArduCopter: its personality
+    refuses the hold that ``--no-land`` asks for (exit 1)."""
     autopilot, controller, output, scenario, as_flown = flight
     argv, conditions = AUTOPILOT[autopilot]
     out = root / "-".join(map(str, flight))
@@ -142,7 +145,8 @@ def _fly(root: Path, flight: Flight) -> dict[str, float]:
     done = subprocess.run([str(exe), "--sitl", *argv, "--controller", controller, "--output",
                            output, "--scenario", scenario, "--conditions", conditions,
                            "--params", str(_params(root, as_flown)), "--quiet", "--no-figures",
-                           "--out", str(out)], capture_output=True, text=True, timeout=900)
+                           *(["--no-land"] if autopilot == "px4" else []), "--out", str(out)],
+                          capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
     m = json.loads((out / "metrics.json").read_text())
     assert m["completed"], flight
