@@ -215,18 +215,28 @@ def instruments(rows: AxisRows, sp: np.ndarray, lag: LagEstimate,
     return z if np.all(np.std(z[:, :2], axis=0) > 0) else None
 
 
-def axis_rss(rows: AxisRows, i_tau: int, k_delay: int) -> float:
-    """The residual sum of squares of :func:`axis_fit` (normal equations: the profile's)."""
-    u, w, y = lagged_u(rows, i_tau, k_delay), rows.w, rows.wdot
-    n = float(len(u))
-    su, sw, sy = u.sum(), w.sum(), y.sum()
-    g = np.array([[u @ u, u @ w, su], [u @ w, w @ w, sw], [su, sw, n]])
-    r = np.array([u @ y, w @ y, sy])
-    try:
-        beta = np.linalg.solve(g, r)
-    except np.linalg.LinAlgError:
-        return math.inf
-    return float(y @ y - beta @ r)
+def axis_rss(rows: AxisRows, i_tau: int, kmax: int) -> np.ndarray:
+    """The residual sum of squares of :func:`axis_fit` for every delay 0..``kmax`` samples at
+    one lag (normal equations, all delays at once: the profile's)."""
+    ks = np.arange(kmax + 1)[:, None]
+    u = np.concatenate([ut[i_tau][np.maximum(kp[None, :] - ks, 0)] for ut, kp in zip(
+        rows.u_tau, rows.keep, strict=True)], axis=1)  # (delays, n)
+    w, y = rows.w, rows.wdot
+    n = float(len(w))
+    # einsum, not BLAS: OpenBLAS's threads on a busy machine cost 3x the work itself
+    su, uu = u.sum(axis=1), np.einsum("kn,kn->k", u, u)
+    uw, uy = np.einsum("kn,n->k", u, w), np.einsum("kn,n->k", u, y)
+    sw, sy = w.sum(), y.sum()
+    ww, wy, yy = (float(np.einsum("n,n->", a, b)) for a, b in ((w, w), (w, y), (y, y)))
+    out = np.full(kmax + 1, math.inf)
+    for k in range(kmax + 1):
+        g = np.array([[uu[k], uw[k], su[k]], [uw[k], ww, sw], [su[k], sw, n]])
+        r = np.array([uy[k], wy, sy])
+        try:
+            out[k] = yy - np.linalg.solve(g, r) @ r
+        except np.linalg.LinAlgError:
+            pass
+    return out
 
 
 @dataclass(frozen=True)
@@ -246,8 +256,7 @@ def lag_profile(axes: list[AxisRows], dt: float) -> LagEstimate:
     score = np.zeros((len(TAU_GRID_S), kmax + 1))
     total = np.zeros_like(score)
     for rows in axes:
-        rss = np.array([[axis_rss(rows, i, k) for k in range(kmax + 1)]
-                        for i in range(len(TAU_GRID_S))])
+        rss = np.array([axis_rss(rows, i, kmax) for i in range(len(TAU_GRID_S))])
         bi, bk = np.unravel_index(int(np.argmin(rss)), rss.shape)
         best = axis_fit(rows, int(bi), int(bk))
         score += rss / (best.rss / best.n_eff)
