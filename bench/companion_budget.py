@@ -93,7 +93,7 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
             cmd += [] if row.figures else ["--no-figures"]
             cmd += ["--breakdown"] if breakdown else []
             cmd += ["--profile", str(profile)] if profile else []
-            cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}"] if a.sitl_spin_us is not None else []
+            cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}", "--sitl-rt", str(a.sitl_rt)]
             cmd += ["--cache-discretisation"] if row.cache else []
             for m in row.drop:
                 cmd += ["--drop", m]
@@ -182,7 +182,9 @@ def plain_flight(a: argparse.Namespace) -> float:
         sitl = subprocess.Popen([sys.executable, "-m", "smc_sitl.cli", "--realtime", "--quiet",
                                  "--spawn", "scenario", "--scenario", str(sc), "--px4-version",
                                  "1.13", "--gcs-port", "0", "--api-port", "0", "--gcs-remote",
-                                 "127.0.0.1:9", "--api-remote", f"127.0.0.1:{port}"],
+                                 "127.0.0.1:9", "--api-remote", f"127.0.0.1:{port}",
+                                 "--spin-us", f"{a.sitl_spin_us:g}", "--rt-priority",
+                                 str(a.sitl_rt)],
                                 stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             _pid, status, ru = os.wait4(off.pid, 0)
@@ -211,13 +213,19 @@ def main() -> None:
                    help="one more flight under cProfile, its top N functions")
     p.add_argument("--plain", action="store_true",
                    help="one more flight of a plain smc-offboard process: its CPU by wait4")
-    p.add_argument("--sitl-spin-us", type=float, default=None,
-                   help="the SITL's --spin-us (default: its own, one busy core)")
+    p.add_argument("--sitl-spin-us", type=float, default=200.0,
+                   help="the SITL's --spin-us: it sleeps until this long before each plant step "
+                        "(default: %(default)g; 1000 = its own default, never sleeping)")
+    p.add_argument("--sitl-rt", type=int, default=10, metavar="N",
+                   help="the SITL's --rt-priority (SCHED_FIFO N; 0: the normal scheduler) "
+                        "(default: %(default)s): it stands for an autopilot on its own "
+                        "hardware, so that the busy loops delay the offboard, not the telemetry")
     a = p.parse_args()
     if a.seconds < 2.0 or min(a.load, default=0) < 0:
         p.error("--seconds must be >= 2 and --load >= 0")
     print(f"{os.cpu_count()} CPUs, {a.seconds:g} s scored phase per flight, sosmc_hw, "
-          f"SITL PX4 1.13 in real time; goals: p99 <= 1 ms, <= 15 % of a core")
+          f"SITL PX4 1.13 in real time (--spin-us {a.sitl_spin_us:g}, SCHED_FIFO {a.sitl_rt}); "
+          f"goals: p99 <= 1 ms, <= 15 % of a core")
     print(HEADER)
     results = []
     for row in rows_of(a):

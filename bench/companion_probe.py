@@ -314,6 +314,8 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
                 "--gcs-remote", f"127.0.0.1:{sink.getsockname()[1]}"]
         if a.sitl_spin_us is not None:
             sitl += ["--spin-us", f"{a.sitl_spin_us:g}"]
+        if a.sitl_rt:
+            sitl += ["--rt-priority", str(a.sitl_rt)]
         install(probe, sitl, children)
         if a.cache_discretisation:
             cache_discretisation()
@@ -380,7 +382,8 @@ def main() -> None:
                    help="keep the flight's outputs here (default: a temporary directory)")
     p.add_argument("--breakdown", action="store_true",
                    help="time the loop's parts (thread CPU; adds its own cost)")
-    p.add_argument("--sitl-spin-us", type=float, default=None)
+    p.add_argument("--sitl-spin-us", type=float, default=None, help="smc-sitl --spin-us")
+    p.add_argument("--sitl-rt", type=int, default=0, help="smc-sitl --rt-priority (0: none)")
     a = p.parse_args()
     out = run(a)
     ru = resource.getrusage(resource.RUSAGE_SELF)  # the whole process, imports included
