@@ -1,7 +1,8 @@
 """Identification flights of the built-in SITL (items 1 and 2 of issue 25): the excitation on
 sosmc_hw flown through the offboard, then ``smc-log identify`` on its tlog recovers the vehicle
 file's hover fraction, thrust and torque effectiveness within 5 % and its motor time constant
-within 20 % (twice that under px4-ekf), from the written vehicle.yaml's own numbers."""
+within 20 % (twice that under px4-ekf), from the written vehicle.yaml's own numbers, and the
+conditions' estimate noise and lag from the tlog's ground truth."""
 
 from __future__ import annotations
 
@@ -17,6 +18,8 @@ from identify_helpers import HOLDOUT, file_ratios, fly  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard.cli.log import main as log_main  # noqa: E402
+from smc_offboard.conditions.schema import load_conditions  # noqa: E402
+from smc_offboard.core import params  # noqa: E402
 
 RATIOS = ("hover_fraction", "thrust_eff", "torque_eff_x", "torque_eff_y", "torque_eff_z")
 #: A vehicle whose motors are ideal (time constant 0): 20 % of 0 is 0; the lag found must stay
@@ -71,7 +74,8 @@ def test_the_holdout_vehicle_is_recovered_from_its_identification_flight(
     assert "| torque_eff_x |" in md and "Not identified" in md  # drag in x, y: hover only
     assert {p.name for p in out.glob("fit_*.png")} == {
         "fit_rotation_x.png", "fit_rotation_y.png", "fit_rotation_z.png", "fit_thrust.png"}
-    assert (out / "conditions.yaml").read_text().count("ideal") >= 1  # a tlog: no truth read
+    ideal = load_conditions(str(out / "conditions.yaml")).estimate  # the tlog's own truth
+    assert max(ideal.rate_sigma_rad_s) < 1e-3 and ideal.lag_s == 0.0
 
 
 def test_the_holdout_vehicle_under_px4_ekf_is_recovered_within_twice_the_tolerance(
@@ -84,6 +88,12 @@ def test_the_holdout_vehicle_under_px4_ekf_is_recovered_within_twice_the_toleran
                     capsys)
     _check(tmp_path / "id" / "vehicle.yaml", HOLDOUT, 2.0)
     assert "rotor speeds lagged" in (tmp_path / "id" / "identification.md").read_text(), out
+    got = load_conditions(str(tmp_path / "id" / "conditions.yaml")).estimate
+    want = yaml.safe_load((params.PARAMS_DIR / "conditions" / "px4-ekf.yaml").read_text())[
+        "estimate"]
+    assert got.lag_s == pytest.approx(want["lag_s"], abs=0.001)
+    for key in ("rate_sigma_rad_s", "vel_sigma_m_s"):
+        assert getattr(got, key) == pytest.approx(want[key], rel=0.2), key
 
 
 def _cut(tlog: Path, dest: Path, after_air_s: float) -> Path:

@@ -13,14 +13,15 @@ import numpy as np
 
 from smc_offboard.core import params
 from smc_offboard.identify.model import Identified, Value
+from smc_offboard.identify.truth import tlog_truth
 from smc_offboard.logs import estimate_error as ee
 from smc_offboard.logs.estimate_logs import (
-    EstimateInputs,
     NoGroundTruth,
     NoWindow,
     estimate_report,
     read_inputs,
 )
+from smc_offboard.logs.reader import RawLog
 
 #: Estimates in identification.md: (name, unit, what it is).
 ROWS = (("hover_fraction", "", "hover thrust fraction (collective at hover)"),
@@ -68,12 +69,12 @@ def write_vehicle(out: Path, values: dict[str, Value], log: Path) -> Path:
     return path
 
 
-def _lag(inputs: EstimateInputs, window: tuple[float, float], q: str) -> float | None:
+def _lag(pairs: dict[str, ee.Pair], window: tuple[float, float], q: str) -> float | None:
     """The estimate's lag behind the truth (s) in quantity ``q`` (``att``, ``rate``; roll and
     pitch): the shift of the truth that fits it best, 0-100 ms by 1 ms."""
-    if q not in inputs.pairs:
+    if q not in pairs:
         return None
-    t_est, est, t_tru, tru = inputs.pairs[q]
+    t_est, est, t_tru, tru = pairs[q]
     grid = np.arange(window[0] + 0.1, window[1] - 0.1, 0.002)
     if len(grid) < 100:
         return None
@@ -89,28 +90,52 @@ def _lag(inputs: EstimateInputs, window: tuple[float, float], q: str) -> float |
     return lag
 
 
-def conditions(log: Path) -> tuple[dict[str, Any] | None, str]:
-    """(the ``estimate:`` section, how it was measured), None without ground truth."""
+def _from_truth(raw: RawLog) -> tuple[dict[str, Any], dict[str, ee.Pair], tuple[float, float],
+                                       str] | None:
+    """(schema values, pairs, window, what) from the log's ground truth, None without one."""
+    if raw.format == "tlog":
+        got = tlog_truth(raw)
+        if got is None:
+            return None
+        pairs, window = got
+        lag = _lag(pairs, window, "att") or 0.0
+        # the noise and biases of an estimate that lags by ``lag``: against the truth delayed
+        # by it (else the lag of a fast motion counts as noise)
+        later = {q: (te, e, tt + lag, t) for q, (te, e, tt, t) in pairs.items()}
+        measured = ee.measure(later, window)
+        est = ee.schema_values({q: v[0] for q, v in measured.items()})
+        return est, pairs, window, "HIL_STATE_QUATERNION (boot clock; noise and biases after " \
+            "the lag)"
     try:
-        inputs = read_inputs(log)
+        inputs = read_inputs(raw.path)
         rep = estimate_report(inputs, "armed")
-    except (NoGroundTruth, NoWindow, ValueError) as exc:
-        return None, str(exc)
-    est = dict(rep["conditions"]["estimate"])  # type: ignore[index]
+    except (NoGroundTruth, NoWindow, ValueError):
+        return None
     span: list[float] = list(rep["window_s"])  # type: ignore[call-overload]
-    window = (float(span[0]), float(span[1]))
-    lag, rate_lag = (_lag(inputs, window, q) for q in ("att", "rate"))
+    return (dict(rep["conditions"]["estimate"]), inputs.pairs,  # type: ignore[index]
+            (float(span[0]), float(span[1])), "the simulator's truth (smc-log estimate "
+            "--segment armed)")
+
+
+def conditions(raw: RawLog) -> tuple[dict[str, Any] | None, str]:
+    """(the ``estimate:`` section, how it was measured), None without ground truth."""
+    got = _from_truth(raw)
+    if got is None:
+        return None, "no ground truth in the log"
+    est, pairs, window, what = got
+    lag, rate_lag = (_lag(pairs, window, q) for q in ("att", "rate"))
     if lag is not None:
         est["lag_s"] = lag
-    how = (f"the log's estimate against its ground truth over t {window[0]:.1f}-"
-           f"{window[1]:.1f} s (smc-log estimate --segment armed); lag_s: the attitude's")
+    how = (f"the log's estimate against {what} over t {window[0]:.1f}-{window[1]:.1f} s; "
+           "lag_s: the attitude's")
     if rate_lag is not None:
         how += f" (the body rates lag the truth by {1000 * rate_lag:.0f} ms)"
     return est, how
 
 
-def write_conditions(out: Path, log: Path) -> tuple[Path, str]:
-    est, how = conditions(log)
+def write_conditions(out: Path, raw: RawLog) -> tuple[Path, str]:
+    est, how = conditions(raw)
+    log = raw.path
     lines = [f"# From smc-log identify {log.name}: {how}."]
     if est is None:
         lines += ["# No ground truth in the log: the estimate's noise and lag are not measured;",

@@ -58,7 +58,7 @@ def identify_log(log: Path, out: Path, mass_kg: float | None = None,
     out.mkdir(parents=True, exist_ok=True)
     values = vehicle_values(idf, base, base_path.name, mass, mass_from)
     write_vehicle(out, values, log)
-    _, how = write_conditions(out, log)
+    _, how = write_conditions(out, raw)
     figures(out, idf, d.dt)
     (out / "identification.md").write_text(markdown(log, idf, values, d.sources,
                                                     d.segment_text(), how))
