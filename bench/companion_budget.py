@@ -13,7 +13,7 @@ it and kills them after the row. Measured over the scored phase (``SMC start`` .
 * CPU: user + system time of the offboard process (getrusage) / wall time, and per control
   step; it includes the idle spin between steps and the probes' own few us;
 * latency: from the kernel's arrival time of the datagram carrying the newest ATTITUDE /
-  LOCAL_POSITION_NED (``SO_TIMESTAMPNS``) to the return of the ``sendto`` of the setpoint
+  LOCAL_POSITION_NED (``SO_TIMESTAMPNS``) to the call of the ``sendto`` of the setpoint
   computed from it; "py" is from the moment that datagram was parsed to the same ``sendto``;
 * missed: steps whose latency exceeded one control period, plus telemetry samples no setpoint
   answered (a step that skipped one or more periods of autopilot time).
@@ -232,9 +232,10 @@ def main() -> None:
         r = fly(row, a)
         results.append(r)
         print(line(row, r), flush=True)
-    print("missed = late (latency > one period) + skipped (telemetry samples never answered); "
-          "py = parse -> sendto; after s: wall time from the end of the scored phase to exit "
-          "(metrics, history, figures)")
+    print("latency: the datagram's arrival (kernel time) -> the sendto of the setpoint answering "
+          "it; py: parsed -> sendto;\nmissed = late (latency > one period) + skipped (telemetry "
+          "samples never answered); after s: from the scored phase's end to exit (metrics, "
+          "history, figures)")
     if results and "error" not in results[0]:
         print(pi4_note(results[0], rows_of(a)[0].rate))
     if a.breakdown:

@@ -2,7 +2,8 @@
 worker of ``bench/companion_budget.py`` (one table row per run of this script).
 
     .venv/bin/python bench/companion_probe.py --result row.json [--seconds 20] [--rate 250]
-        [--output rates] [--nice 0] [--no-figures] [--profile N] [--sitl-spin-us US]
+        [--output rates] [--nice 0] [--fifo 0] [--no-figures] [--breakdown] [--profile N]
+        [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--cache-discretisation] [--out DIR]
 
 ``smc-offboard`` (``cli.offboard.main``, unchanged) flies ``--connect udpin:127.0.0.1:PORT``
 against an ``smc-sitl --realtime --spawn scenario`` child started as soon as the port is bound
@@ -11,11 +12,11 @@ against an ``smc-sitl --realtime --spawn scenario`` child started as soon as the
 * the UDP socket is replaced by a subclass whose ``recvfrom`` is a ``recvmsg`` asking for
   ``SO_TIMESTAMPNS``: the kernel's time of each datagram's arrival on the socket;
 * ``parse_buffer`` tags every message with that arrival time and the time it was parsed;
-* ``MavlinkPort.send`` stamps each new setpoint (a repeat of the last one is not a control
-  step) after ``sendto`` returned, with the newest ATTITUDE / LOCAL_POSITION_NED it answers and
-  the process CPU time (``time.process_time_ns``: user + system, all threads);
+* its ``sendto`` notes when it was called; ``MavlinkPort.send`` takes that time for each new
+  setpoint (a repeat of the last one is not a control step), with the newest ATTITUDE /
+  LOCAL_POSITION_NED it answers;
 * ``MavlinkPort.log_only`` sees the ``SMC start`` / ``SMC end`` markers: the scored phase is
-  the window measured (and profiled, with ``--profile``).
+  the window measured (CPU: getrusage at both, user + system; profiled with ``--profile``).
 """
 
 from __future__ import annotations
@@ -58,6 +59,15 @@ class StampedSocket(socket.socket):
     (CLOCK_REALTIME ns, ``last_rx_ns``)."""
 
     last_rx_ns = 0
+    #: when the last ``sendto`` was called (CLOCK_REALTIME, perf_counter ns): the moment a
+    #: setpoint leaves the offboard's code (a receiver woken with a higher priority may run
+    #: before ``sendto`` returns)
+    last_tx_ns = 0
+    last_tx_perf_ns = 0
+
+    def sendto(self, data: Any, *args: Any) -> int:  # type: ignore[override]
+        self.last_tx_ns, self.last_tx_perf_ns = time.time_ns(), time.perf_counter_ns()
+        return super().sendto(data, *args)
 
     def recvfrom(self, bufsize: int, flags: int = 0) -> tuple[bytes, Any]:  # type: ignore[override]
         data, anc, _flags, addr = self.recvmsg(bufsize, socket.CMSG_SPACE(_TIMESPEC.size), flags)
@@ -102,16 +112,17 @@ class Probe:
         return msgs
 
     def sent(self, msg: Any) -> None:
-        t_real, t_perf = time.time_ns(), time.perf_counter_ns()
-        if msg.get_type() not in SETPOINTS:
+        t0 = time.perf_counter_ns()
+        if msg.get_type() not in SETPOINTS or self.sock is None:
             return
+        t_real, t_perf = self.sock.last_tx_ns, self.sock.last_tx_perf_ns
         if msg is self.last_sp:
             self.repeats += 1
         elif self.pending is not None:
             rx, parsed, boot = self.pending
             self.steps.append((t_real, t_perf, rx, parsed, boot))
         self.last_sp = msg
-        self.own_ns += time.perf_counter_ns() - t_perf
+        self.own_ns += time.perf_counter_ns() - t0
 
     def logged(self, msg: Any) -> None:
         if msg.get_type() != "STATUSTEXT":
@@ -203,8 +214,8 @@ def summarise(probe: Probe, rate: float) -> dict[str, Any]:
     if len(steps) < 10:
         raise SystemExit(f"only {len(steps)} control steps in the scored phase")
     period_ns = 1e9 / rate
-    lat = sorted((s[0] - s[2]) / 1e6 for s in steps)  # kernel arrival -> sendto returned
-    py = sorted((s[1] - s[3]) / 1e6 for s in steps)  # parsed -> sendto returned
+    lat = sorted((s[0] - s[2]) / 1e6 for s in steps)  # kernel arrival -> sendto called
+    py = sorted((s[1] - s[3]) / 1e6 for s in steps)  # parsed -> sendto called
     gaps = [(b[4] - a[4]) * 1e6 for a, b in zip(steps, steps[1:], strict=False)]
     skipped = sum(max(0, round(g / period_ns) - 1) for g in gaps if g > 1.5 * period_ns)
     late = sum(1 for v in lat if v * 1e6 > period_ns)
