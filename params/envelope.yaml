@@ -13,4 +13,5 @@ fence_half_x_m: 10.0
 fence_half_y_m: 10.0
 max_tracking_error_m: 1.5     # |p - p_ref| in the scenario, held longer than tracking_hold_s
 tracking_hold_s: 1.0
-saturation_hold_s: 1.0        # the setpoint clipped (mixer, thrust) longer than this
+saturation_hold_s: 2.0        # the thrust pinned at one end of its range (mixer, SET_ATTITUDE_TARGET) longer
+                              # than this (the paper's laws pin it up to 1.33 s as s1 starts)

@@ -22,7 +22,8 @@ from offboard_helpers import fast_ekf, main, short_scenario
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core import params
 from smc_offboard.core.types import Command, Reference, VehicleState
-from smc_offboard.offboard.envelope import Envelope
+from smc_offboard.offboard.envelope import Envelope, pinned_side
+from smc_offboard.offboard.outputs import ActuatorSetpoint, AttitudeSetpoint
 from smc_offboard.wire import flight_modes as fm
 from smc_offboard.wire import link
 
@@ -48,49 +49,64 @@ def test_each_limit_on_numbers_names_itself_the_value_and_the_bound():
     """GIVEN the shipped envelope WHEN a state beyond one limit is checked THEN that limit, its
     value and bound; inside every limit, or outside the checked phases: None."""
     env = Envelope(ENV)
-    assert env.check(_state(), _ref(), False, "scenario") is None
+    assert env.check(_state(), _ref(), 0, "scenario") is None
     cases = [(_state(euler=(math.radians(50), 0.0, 0.0)), "tilt", 50.0, 45.0),
              (_state(rates=(0.0, math.radians(650), 0.0)), "body rate", 650.0, 600.0),
              (_state(pos=(0.0, 0.0, 16.0)), "altitude", 16.0, 15.0),
              (_state(pos=(8.0, 7.0, 2.0)), "geofence", math.hypot(8, 7), 10.0)]
     for s, limit, value, bound in cases:
-        b = Envelope(ENV).check(s, _ref(s.pos_enu_m), False, "takeoff")
+        b = Envelope(ENV).check(s, _ref(s.pos_enu_m), 0, "takeoff")
         assert b is not None and b.limit == limit, (limit, b)
         assert b.value == pytest.approx(value) and b.bound == bound
         assert f"by {abs(value - bound):.3f}" in b.text()
     floor = _state(pos=(0.0, 0.0, 0.1))
-    assert Envelope(ENV).check(floor, _ref(floor.pos_enu_m), False, "takeoff") is None
-    assert Envelope(ENV).check(floor, _ref(floor.pos_enu_m), False, "scenario").limit == "altitude"
+    assert Envelope(ENV).check(floor, _ref(floor.pos_enu_m), 0, "takeoff") is None
+    assert Envelope(ENV).check(floor, _ref(floor.pos_enu_m), 0, "scenario").limit == "altitude"
     far = _state(pos=(0.0, 0.0, 40.0), euler=(1.2, 0.0, 0.0))
     for phase in ("prestream", "landing", "nav_takeoff"):
-        assert Envelope(ENV).check(far, _ref(), False, phase) is None
+        assert Envelope(ENV).check(far, _ref(), 0, phase) is None
 
 
 def test_a_box_fence_and_the_held_limits_trip_only_after_their_time():
     """GIVEN a 2 x 1 m box THEN |north| 1.2 m breaches it, east 1.9 does not; tracking error
-    and saturation breach only once held longer than their time, and reset when they end."""
+    and saturation (the thrust at one end) breach only once held longer than their time, and
+    start anew when they end (or the thrust goes to the other end)."""
     box = Envelope(params.replace_checked(ENV, {"fence": "box", "fence_half_x_m": 2.0,
                                                 "fence_half_y_m": 1.0}))
-    assert box.check(_state(pos=(1.9, 0.0, 2.0)), _ref((1.9, 0.0, 2.0)), False, "takeoff") is None
-    b = box.check(_state(pos=(0.0, -1.2, 2.0)), _ref((0.0, -1.2, 2.0)), False, "takeoff")
+    assert box.check(_state(pos=(1.9, 0.0, 2.0)), _ref((1.9, 0.0, 2.0)), 0, "takeoff") is None
+    b = box.check(_state(pos=(0.0, -1.2, 2.0)), _ref((0.0, -1.2, 2.0)), 0, "takeoff")
     assert b is not None and b.limit == "geofence" and "north" in b.detail
     env = Envelope(ENV)
     off = _ref((2.0, 0.0, 2.0))  # 2 m away, beyond 1.5 m
-    assert env.check(_state(t=1.0), off, False, "scenario") is None
-    assert env.check(_state(t=1.9), off, False, "scenario") is None
-    assert env.check(_state(t=2.0), _ref(), False, "scenario") is None  # back: reset
-    assert env.check(_state(t=2.5), off, False, "scenario") is None
-    b = env.check(_state(t=3.6), off, False, "scenario")
+    assert env.check(_state(t=1.0), off, 0, "scenario") is None
+    assert env.check(_state(t=1.9), off, 0, "scenario") is None
+    assert env.check(_state(t=2.0), _ref(), 0, "scenario") is None  # back: reset
+    assert env.check(_state(t=2.5), off, 0, "scenario") is None
+    b = env.check(_state(t=3.6), off, 0, "scenario")
     assert b is not None and b.limit == "tracking error" and b.value == pytest.approx(2.0)
     sat = Envelope(ENV)
-    assert sat.check(_state(t=1.0), _ref(), True, "takeoff") is None
-    assert sat.check(_state(t=1.5), _ref(), False, "takeoff") is None
-    assert sat.check(_state(t=1.6), _ref(), True, "takeoff") is None
-    b = sat.check(_state(t=2.7), _ref(), True, "takeoff")
-    assert b is not None and b.limit == "saturation" and b.value == pytest.approx(1.1)
+    assert sat.check(_state(t=1.0), _ref(), 1, "takeoff") is None
+    assert sat.check(_state(t=1.5), _ref(), 0, "takeoff") is None
+    assert sat.check(_state(t=1.6), _ref(), 1, "takeoff") is None
+    assert sat.check(_state(t=3.5), _ref(), 1, "takeoff") is None  # 1.9 s, within 2 s
+    assert sat.check(_state(t=2.0), _ref(), -1, "takeoff") is None  # the other end: anew
+    assert sat.check(_state(t=3.9), _ref(), -1, "takeoff") is None
+    b = sat.check(_state(t=4.1), _ref(), -1, "takeoff")
+    assert b is not None and b.limit == "saturation" and b.value == pytest.approx(2.1)
+    assert "least thrust" in b.detail
     nan = env.non_finite(_state(t=4.2), "scenario")
     assert nan.limit == "law output" and "non-finite command at t = 4.200 s" in nan.text()
     assert nan.as_json()["value"] is None
+
+
+def test_the_thrust_pinned_at_an_end_of_its_range():
+    """GIVEN clipped setpoints THEN +1 at full, -1 at least thrust, 0 when only a torque was
+    clipped or nothing was."""
+    assert pinned_side(ActuatorSetpoint((0.2, 0.0, 0.0, 1.0), True), (0.0, 1.0)) == 1
+    assert pinned_side(ActuatorSetpoint((1.0, 0.0, 0.0, 0.6), True), (0.0, 1.0)) == 0
+    assert pinned_side(ActuatorSetpoint((0.0, 0.0, 0.0, 1.0), False), (0.0, 1.0)) == 0
+    sp = AttitudeSetpoint(7, (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.08, True)
+    assert pinned_side(sp, (0.08, 1.0)) == -1 and pinned_side(sp, (0.0, 1.0)) == 0
 
 
 def test_bad_envelope_files_and_flags_are_one_line_naming_file_key_or_flag(tmp_path, capsys):

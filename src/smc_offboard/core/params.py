@@ -343,7 +343,7 @@ class EnvelopeParams:
     fence_half_y_m: float = num("m", 0.0, 1e5, lo_open=True, doc="box: |north| at most")
     max_tracking_error_m: float = num("m", 0.0, 1e4, lo_open=True, doc="|p - p_ref|, scenario")
     tracking_hold_s: float = num("s", 0.0, 60.0, doc="... held longer than this")
-    saturation_hold_s: float = num("s", 0.0, 60.0, doc="setpoint clipped longer than this")
+    saturation_hold_s: float = num("s", 0.0, 60.0, doc="thrust pinned at one end longer than this")
     fence: Literal["cylinder", "box"] = field(default="cylinder", metadata=spec(
         "", doc="cylinder (fence_radius_m) or box (fence_half_x_m, fence_half_y_m)"))
 

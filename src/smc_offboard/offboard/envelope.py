@@ -12,8 +12,10 @@ first limit breached (a :class:`Breach`: the limit, the value, the bound), or No
   point;
 - ``tracking error``: |p - p_ref| in the scenario, beyond its bound longer than
   ``tracking_hold_s``;
-- ``law output``: a non-finite command (:meth:`Envelope.non_finite`), or the setpoint clipped
-  (mixer or thrust saturation) longer than ``saturation_hold_s``.
+- ``law output``: a non-finite command (:meth:`Envelope.non_finite`); ``saturation``: the
+  thrust the setpoint carries pinned at the same end of its range (the mixer's throttle, or
+  SET_ATTITUDE_TARGET's thrust range) longer than ``saturation_hold_s`` (:func:`pinned_side`;
+  a law that chatters from one end to the other, as the paper's do, is not held there).
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import Any
 
 from smc_offboard.core.params import EnvelopeParams
 from smc_offboard.core.types import Reference, Vec3, VehicleState
+from smc_offboard.offboard.outputs import ActuatorSetpoint, AttitudeSetpoint, Setpoint
 
 #: The phases in which the envelope is checked (the law, or the reference, has the vehicle).
 CHECKED_PHASES = ("takeoff", "scenario")
@@ -58,6 +61,22 @@ class Breach:
                 "detail": self.detail, "text": self.text()}
 
 
+def pinned_side(sp: Setpoint, thrust_range: tuple[float, float]) -> int:
+    """+1 / -1 when ``sp`` was clipped with its thrust at the top / bottom of its range (the
+    mixer's throttle 0..1, SET_ATTITUDE_TARGET's ``thrust_range``), else 0."""
+    if not sp.clipped:
+        return 0
+    if isinstance(sp, ActuatorSetpoint):
+        thrust, (lo, hi) = sp.controls[3], (0.0, 1.0)
+    elif isinstance(sp, AttitudeSetpoint):
+        thrust, (lo, hi) = sp.thrust, thrust_range
+    else:
+        return 0
+    if thrust >= hi - 1e-9:
+        return 1
+    return -1 if thrust <= lo + 1e-9 else 0
+
+
 def tilt_rad(s: VehicleState) -> float:
     """The body z axis from the vertical."""
     phi, theta, _ = s.euler_rad
@@ -70,25 +89,26 @@ class Envelope:
     def __init__(self, p: EnvelopeParams) -> None:
         self.p = p
         self._tracking_since: float | None = None
-        self._clipped_since: float | None = None
+        self._pinned: tuple[int, float] | None = None  # side, since
 
     def non_finite(self, s: VehicleState, phase: str) -> Breach:
         """The law gave a non-finite command at ``s``."""
         return Breach("law output", math.nan, math.nan, "", s.t_s, phase,
                       f"non-finite command at t = {s.t_s:.3f} s")
 
-    def check(self, s: VehicleState, ref: Reference, clipped: bool, phase: str,
+    def check(self, s: VehicleState, ref: Reference, pinned: int, phase: str,
               takeoff_point: Vec3 = (0.0, 0.0, 0.0)) -> Breach | None:
         """The first limit ``s`` breaches with the reference ``ref`` (both in the scenario's
-        frame) and the setpoint's ``clipped`` flag, or None; heights and the fence are about
-        ``takeoff_point`` (in that frame: its origin once the take-off anchored it)."""
+        frame) and the setpoint's thrust ``pinned`` at an end (:func:`pinned_side`), or None;
+        heights and the fence are about ``takeoff_point`` (in that frame: its origin once the
+        take-off anchored it)."""
         if phase not in CHECKED_PHASES:
             return None
         x, y, z = s.pos_enu_m
         about = s._replace(pos_enu_m=(x - takeoff_point[0], y - takeoff_point[1],
                                       z - takeoff_point[2]))
         for b in (self._attitude(s, phase), self._position(about, phase),
-                  self._tracking(s, ref, phase), self._saturation(s, clipped, phase)):
+                  self._tracking(s, ref, phase), self._saturation(s, pinned, phase)):
             if b is not None:
                 return b
         return None
@@ -134,17 +154,18 @@ class Envelope:
         return Breach("tracking error", err, self.p.max_tracking_error_m, "m", s.t_s, phase,
                       f"for {held:.2f} s")
 
-    def _saturation(self, s: VehicleState, clipped: bool, phase: str) -> Breach | None:
-        if not clipped:
-            self._clipped_since = None
+    def _saturation(self, s: VehicleState, pinned: int, phase: str) -> Breach | None:
+        if pinned == 0:
+            self._pinned = None
             return None
-        if self._clipped_since is None:
-            self._clipped_since = s.t_s
-        held = s.t_s - self._clipped_since
+        if self._pinned is None or self._pinned[0] != pinned:
+            self._pinned = (pinned, s.t_s)
+        held = s.t_s - self._pinned[1]
         if held < self.p.saturation_hold_s:
             return None
+        end = "full" if pinned > 0 else "least"
         return Breach("saturation", held, self.p.saturation_hold_s, "s", s.t_s, phase,
-                      "the law's setpoint clipped (mixer or thrust)")
+                      f"the law's thrust clipped at {end} thrust")
 
 
 __all__ = ["CHECKED_PHASES", "Breach", "Envelope", "tilt_rad"]

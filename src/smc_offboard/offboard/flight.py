@@ -34,7 +34,7 @@ from smc_offboard.offboard.actions import AutopilotActions
 from smc_offboard.offboard.ardupilot_actions import NavTakeoff, lockstep_tick
 from smc_offboard.offboard.config import FlightAborted, FlightConfig, NonFiniteCommand
 from smc_offboard.offboard.control_loop import NO_COMMAND, NO_STATUS, ControlLoop, Step
-from smc_offboard.offboard.envelope import CHECKED_PHASES, Breach, Envelope
+from smc_offboard.offboard.envelope import CHECKED_PHASES, Breach, Envelope, pinned_side
 from smc_offboard.offboard.flight_record import FlightRecord, FlightResult, link_stats, status_text
 from smc_offboard.offboard.outputs import NEUTRAL_POSITION
 from smc_offboard.offboard.parameter_setup import ParameterSetup
@@ -259,7 +259,8 @@ class OffboardFlight:
         if self.shadow is not None:
             step = self.shadow.step(step, self.phase, self.phase_t0, dt)
         breach = (None if self.envelope is None else self.envelope.check(
-            step.s, step.ref, step.sp.clipped, self.phase, self._takeoff_point()))
+            step.s, step.ref, pinned_side(step.sp, self.control.limits.thrust_range), self.phase,
+            self._takeoff_point()))
         if breach is not None:
             self._log_step(step)  # the step that breached; its setpoint is not sent
             self._hand_back(breach, step.s)
