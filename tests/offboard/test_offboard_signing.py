@@ -52,13 +52,15 @@ def _send(conn, key: bytes | None) -> None:
     s.secret_key, s.sign_outgoing = None, False
 
 
-def _acks(conn, wait_s: float) -> list[int]:
-    end, out = time.monotonic() + wait_s, []
+def _acked(conn, command: int, wait_s: float) -> bool:
+    """A COMMAND_ACK for ``command`` within ``wait_s`` (returns at the first: only its absence
+    needs the whole wait)."""
+    end = time.monotonic() + wait_s
     while time.monotonic() < end:
         m = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.1)
-        if m is not None:
-            out.append(m.command)
-    return out
+        if m is not None and m.command == command:
+            return True
+    return False
 
 
 @pytest.mark.loopback
@@ -75,10 +77,10 @@ def test_a_sitl_with_a_key_refuses_unsigned_and_wrongly_signed_and_takes_signed(
             before = _param(conn, "SIM_RX_BADSIG")
             _send(conn, None)
             _send(conn, link.signing_key("wrong horse"))
-            assert REQUEST_MESSAGE not in _acks(conn, 1.5)
+            assert not _acked(conn, REQUEST_MESSAGE, 1.5)
             assert _param(conn, "SIM_RX_BADSIG") - before >= 4
             _send(conn, link.signing_key(KEY))
-            assert REQUEST_MESSAGE in _acks(conn, 1.5)
+            assert _acked(conn, REQUEST_MESSAGE, 1.5)
     finally:
         conn.close()
 
@@ -92,12 +94,14 @@ def test_the_key_is_the_sha256_of_the_passphrase():
 
 
 @pytest.mark.loopback
-def test_the_offboard_flies_a_signed_sitl_signed(tmp_path, capsys):
+def test_the_offboard_flies_a_signed_sitl_signed(tmp_path, capsys, lockstep_params):
     """GIVEN ``--sitl --signing-key`` (the SITL child gets the key) WHEN s1 (5 s) is flown THEN
     exit 0, and every setpoint and command in the log that the offboard sent is signed, as is
-    every message of the SITL's."""
+    every message of the SITL's. On ``lockstep_params`` (the SITL's 2 ms poll per setpoint
+    off: the same flight, a third of the CPU)."""
     out = tmp_path / "out"
     rc = main(["--sitl", "--signing-key", KEY, "--quiet", "--no-figures", "--out", str(out),
+               "--params", str(lockstep_params),
                "--scenario", str(short_scenario(tmp_path, "s1", 5.0))])
     assert rc == 0, capsys.readouterr().err
     ours, theirs = [], []
