@@ -133,7 +133,8 @@ def rows_of(a: argparse.Namespace) -> list[Row]:
             for load in a.load for output in a.output for rate in a.rate for nice in a.nice]
     if a.extra:
         busy = max(a.load) if a.load else 2
-        rows += [Row(busy, figures=False), Row(busy, rate=100.0), Row(busy, nice=-10),
+        rows += [Row(busy, figures=False), Row(0, rate=100.0), Row(busy, rate=100.0),
+                 Row(0, rate=50.0), Row(busy, nice=-10),
                  Row(busy, fifo=10), Row(0, drop=["ATTITUDE_QUATERNION"]),
                  Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, cache=True),
                  Row(busy, cache=True), Row(0, output="actuator")]
