@@ -17,6 +17,13 @@ is measured from the autopilot's timestamps and clamped to [0.5, 2] nominal peri
 Real autopilots (issues 10, 14): the flight waits for the position estimate
 (``ekf_timeout_s``); PX4 1.14+ and ArduPilot switch to OFFBOARD / GUIDED before arming; the
 scenario's origin is the take-off point; the take-off reference waits for a vehicle that lags it.
+
+Issue 24: each control step of the take-off and the scenario is checked against the envelope
+(:mod:`~smc_offboard.offboard.envelope`); a breach asks for the autopilot's position hold at
+that step (phase ``holding``: none of the law's setpoints after it, in lockstep only neutral
+ticks for the simulator's clock) and the flight ends, exit 1, once a HEARTBEAT says the hold.
+``--shadow`` (:mod:`~smc_offboard.offboard.shadow`): the autopilot's cascade flies the reference,
+the law runs beside it.
 """
 
 from __future__ import annotations
