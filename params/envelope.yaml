@@ -3,7 +3,8 @@
 # which limit and by how much (metrics.json "envelope_breach"), and exits 1 once it holds.
 # Checked at every control step on the estimate, in the take-off and the scenario; heights and
 # the fence are about the take-off point. Each has a flag (smc-offboard --help).
-max_tilt_deg: 45.0            # roll/pitch tilt of the body z axis from the vertical
+max_tilt_deg: 60.0            # the body z axis from the vertical (the autopilots cap theirs at 45:
+                              # MPC_TILTMAX_AIR, ANGLE_MAX; ArduCopter's own s3 take-off reached 45.0)
 max_body_rate_deg_s: 600.0    # |omega|, the body-rate vector's magnitude (ArduCopter lifts off at 364)
 min_altitude_m: 0.3           # scenario phase only (the take-off starts on the ground)
 max_altitude_m: 15.0

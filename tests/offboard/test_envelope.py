@@ -50,7 +50,7 @@ def test_each_limit_on_numbers_names_itself_the_value_and_the_bound():
     value and bound; inside every limit, or outside the checked phases: None."""
     env = Envelope(ENV)
     assert env.check(_state(), _ref(), 0, "scenario") is None
-    cases = [(_state(euler=(math.radians(50), 0.0, 0.0)), "tilt", 50.0, 45.0),
+    cases = [(_state(euler=(math.radians(65), 0.0, 0.0)), "tilt", 65.0, 60.0),
              (_state(rates=(0.0, math.radians(650), 0.0)), "body rate", 650.0, 600.0),
              (_state(pos=(0.0, 0.0, 16.0)), "altitude", 16.0, 15.0),
              (_state(pos=(8.0, 7.0, 2.0)), "geofence", math.hypot(8, 7), 10.0)]
@@ -85,6 +85,9 @@ def test_a_box_fence_and_the_held_limits_trip_only_after_their_time():
     b = env.check(_state(t=3.6), off, 0, "scenario")
     assert b is not None and b.limit == "tracking error" and b.value == pytest.approx(2.0)
     sat = Envelope(ENV)
+    assert sat.check(_state(t=0.5, pos=(0.0, 0.0, 0.05)), _ref(), 1, "takeoff") is None
+    b = sat.check(_state(t=3.0, pos=(0.0, 0.0, 0.05)), _ref(), 1, "takeoff")
+    assert b is None  # on the ground in the take-off: the take-off's watchdog's
     assert sat.check(_state(t=1.0), _ref(), 1, "takeoff") is None
     assert sat.check(_state(t=1.5), _ref(), 0, "takeoff") is None
     assert sat.check(_state(t=1.6), _ref(), 1, "takeoff") is None

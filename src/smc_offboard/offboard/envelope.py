@@ -15,7 +15,9 @@ first limit breached (a :class:`Breach`: the limit, the value, the bound), or No
 - ``law output``: a non-finite command (:meth:`Envelope.non_finite`); ``saturation``: the
   thrust the setpoint carries pinned at the same end of its range (the mixer's throttle, or
   SET_ATTITUDE_TARGET's thrust range) longer than ``saturation_hold_s`` (:func:`pinned_side`;
-  a law that chatters from one end to the other, as the paper's do, is not held there).
+  a law that chatters from one end to the other, as the paper's do, is not held there; in
+  the take-off only once :data:`AIRBORNE_M` above the take-off point: a vehicle that does not
+  lift off is the take-off's own watchdog's, ``takeoff_stall_s``).
 """
 
 from __future__ import annotations
@@ -30,6 +32,8 @@ from smc_offboard.offboard.outputs import ActuatorSetpoint, AttitudeSetpoint, Se
 
 #: The phases in which the envelope is checked (the law, or the reference, has the vehicle).
 CHECKED_PHASES = ("takeoff", "scenario")
+#: In the take-off, the thrust pinned at an end counts only this high above the take-off point.
+AIRBORNE_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -108,7 +112,9 @@ class Envelope:
         about = s._replace(pos_enu_m=(x - takeoff_point[0], y - takeoff_point[1],
                                       z - takeoff_point[2]))
         for b in (self._attitude(s, phase), self._position(about, phase),
-                  self._tracking(s, ref, phase), self._saturation(s, pinned, phase)):
+                  self._tracking(s, ref, phase),
+                  self._saturation(s, pinned if phase == "scenario"
+                                   or about.pos_enu_m[2] > AIRBORNE_M else 0, phase)):
             if b is not None:
                 return b
         return None
@@ -168,4 +174,4 @@ class Envelope:
                       f"the law's thrust clipped at {end} thrust")
 
 
-__all__ = ["CHECKED_PHASES", "Breach", "Envelope", "tilt_rad"]
+__all__ = ["AIRBORNE_M", "CHECKED_PHASES", "Breach", "Envelope", "tilt_rad"]
