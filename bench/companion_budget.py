@@ -3,12 +3,15 @@ a telemetry datagram's arrival to the setpoint that answers it, in real time aga
 ``smc-sitl --realtime`` over UDP on loopback, idle and beside busy loops.
 
     .venv/bin/python bench/companion_budget.py [--seconds 20] [--load 0 2] [--rate 250]
-        [--output rates] [--nice 0] [--extra] [--breakdown] [--profile 25]
+        [--output rates] [--nice 0] [--no-figures] [--extra] [--breakdown] [--plain]
+        [--profile 25] [--sitl-spin-us 200] [--sitl-rt 10]
 
-Each row is one flight of the default law (sosmc_hw) flown by ``bench/companion_probe.py``
-in its own process: ``smc-offboard`` unchanged, its SITL a separate process (its CPU, one busy
-core by default, is not counted); ``--load N`` starts N ``python3 -c 'while 1: pass'`` beside
-it and kills them after the row. Measured over the scored phase (``SMC start`` .. ``SMC end``):
+Each row is one flight of the default law (sosmc_hw, s1 cut to ``--seconds``, spawned at its
+start, no take-off or landing) flown by ``bench/companion_probe.py`` in its own process:
+``smc-offboard``'s code unchanged, its SITL (PX4 1.13) a separate process whose CPU is not
+counted; the SITL sleeps between plant steps at SCHED_FIFO 10, standing for an autopilot on its
+own hardware. ``--load N`` starts N ``python3 -c 'while 1: pass'`` beside the flight and kills
+them after the row. Measured over the scored phase (``SMC start`` .. ``SMC end``):
 
 * CPU: user + system time of the offboard process (getrusage) / wall time, and per control
   step; it includes the idle spin between steps and the probes' own few us;
@@ -19,9 +22,12 @@ it and kills them after the row. Measured over the scored phase (``SMC start`` .
   answered (a step that skipped one or more periods of autopilot time).
 
 Goals (issue 24): p99 <= 1 ms and <= 15 % of one core. ``--extra`` adds the rows of what a user
-can change (no figures, 100 Hz, nice -10, SCHED_FIFO, ATTITUDE_QUATERNION not streamed, the
-actuator output); ``--breakdown`` one flight with the loop's parts timed; ``--profile N`` the
-cProfile of one scored phase (its overhead distorts the timing: read it for the shares).
+can change (no figures, 100 / 50 Hz, nice -10, SCHED_FIFO, ATTITUDE_QUATERNION not streamed,
+the actuator output) and what-if rows (the law's filters cached: a patch in the probe process,
+not in the project); ``--breakdown`` one flight with the loop's parts timed; ``--plain`` a
+probe-free ``smc-offboard`` process's CPU for comparison; ``--profile N`` the cProfile of one
+scored phase (its overhead distorts the timing: read it for the shares). The machine's load
+average is printed with each row: other processes change the figures by tens of per cent.
 """
 
 from __future__ import annotations
