@@ -147,15 +147,19 @@ def rows_of(a: argparse.Namespace) -> list[Row]:
     return rows
 
 
-def pi4_note(r: dict[str, Any], rate: float) -> str:
-    """The row's figures scaled to a Raspberry Pi 4: an estimate, CPU-bound parts only."""
-    us = r["cpu_us_per_step"] * PI4_SLOWDOWN
-    py50, py99 = r["py_p50_ms"] * PI4_SLOWDOWN, r["py_p99_ms"] * PI4_SLOWDOWN
-    return (f"Raspberry Pi 4 estimate (x{PI4_SLOWDOWN:g} per core, from the first row): "
-            f"{us:.0f} us CPU per step = {us * rate / 1e4:.0f} % of one core at {rate:g} Hz; "
-            f"compute from parse to sendto p50 {py50:.2f} ms, p99 {py99:.2f} ms "
-            f"(plus the wake-up and the kernel's share); "
-            f"the rate at which one core would be 15 % busy: {0.15e6 / us:.0f} Hz")
+def pi4_notes(flown: list[tuple[Row, dict[str, Any]]]) -> list[str]:
+    """The idle rows scaled to a Raspberry Pi 4: an estimate, the CPU-bound parts only (the
+    wake-up and the kernel's share of the latency are not scaled)."""
+    out = []
+    for row, r in flown:
+        if row.load or row.cache or "error" in r:
+            continue
+        out.append(f"Raspberry Pi 4 estimate (x{PI4_SLOWDOWN:g} per core) for {row.label()}: "
+                   f"{r['cpu_pct'] * PI4_SLOWDOWN:.0f} % of one core, "
+                   f"{r['cpu_us_per_step'] * PI4_SLOWDOWN / 1e3:.2f} ms CPU per step; parse to "
+                   f"sendto p50 {r['py_p50_ms'] * PI4_SLOWDOWN:.2f} ms, "
+                   f"p99 {r['py_p99_ms'] * PI4_SLOWDOWN:.2f} ms")
+    return out
 
 
 def breakdown_table(r: dict[str, Any]) -> str:
@@ -234,17 +238,17 @@ def main() -> None:
           f"SITL PX4 1.13 in real time (--spin-us {a.sitl_spin_us:g}, SCHED_FIFO {a.sitl_rt}); "
           f"goals: p99 <= 1 ms, <= 15 % of a core")
     print(HEADER)
-    results = []
+    flown = []
     for row in rows_of(a):
         r = fly(row, a)
-        results.append(r)
+        flown.append((row, r))
         print(line(row, r), flush=True)
     print("latency: the datagram's arrival (kernel time) -> the sendto of the setpoint answering "
           "it; py: parsed -> sendto;\nmissed = late (latency > one period) + skipped (telemetry "
           "samples never answered); after s: from the scored phase's end to exit (metrics, "
           "history, figures)")
-    if results and "error" not in results[0]:
-        print(pi4_note(results[0], rows_of(a)[0].rate))
+    for note in pi4_notes(flown):
+        print(note)
     if a.breakdown:
         print(breakdown_table(fly(Row(0), a, breakdown=True)))
     if a.plain:
