@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 _Mat2 = tuple[tuple[float, float], tuple[float, float]]
@@ -48,6 +49,34 @@ def _expm(a: list[list[float]]) -> list[list[float]]:
     return result
 
 
+#: distinct (omega, zeta, dt) kept: a flight's dt are a few ms-steps' float differences (~100)
+_CACHE_SIZE = 1024
+
+
+#: (A_d, B_d, what :func:`command_filter_step` takes) of one (omega, zeta, dt)
+_Discretised = tuple[_Mat2, tuple[float, float], FilterStep]
+
+
+@functools.lru_cache(maxsize=_CACHE_SIZE)
+def _cached_discretisation(omega: float, zeta: float, dt: float) -> _Discretised:
+    """:class:`CommandFilter`'s step for ``dt``: the exponential of the augmented
+    ``[[A, B], [0, 0]] dt``, A = [[0, 1], [-w^2, -2 z w]], B = [0, w^2]."""
+    w, z = omega, zeta
+    e = _expm([[0.0, dt, 0.0], [-w * w * dt, -2.0 * z * w * dt, w * w * dt],
+               [0.0, 0.0, 0.0]])
+    return (((e[0][0], e[0][1]), (e[1][0], e[1][1])), (e[0][2], e[1][2]),
+            (e[0][0], e[0][1], e[1][0], e[1][1], e[0][2], e[1][2], w * w, 2.0 * z * w))
+
+
+def _discretisation(omega: float, zeta: float, dt: float) -> _Discretised:
+    """:func:`_cached_discretisation`, cached per exact (omega, zeta, dt) (a dt that changes
+    at every step costs a lookup, not a matrix exponential); a zero dt is not cached, since
+    0.0 and -0.0 are one key but give coefficients of different signs."""
+    if dt == 0.0:
+        return _cached_discretisation.__wrapped__(omega, zeta, dt)
+    return _cached_discretisation(omega, zeta, dt)
+
+
 class CommandFilter:
     """Second-order low-pass on a reference: returns (x, x', x'') after each step."""
 
@@ -66,13 +95,7 @@ class CommandFilter:
         self._v = 0.0
 
     def _discretise(self, dt: float) -> None:
-        w, z = self.omega, self.zeta
-        # augmented [[A, B], [0, 0]] with A = [[0, 1], [-w^2, -2 z w]], B = [0, w^2]
-        e = _expm([[0.0, dt, 0.0], [-w * w * dt, -2.0 * z * w * dt, w * w * dt],
-                   [0.0, 0.0, 0.0]])
-        self._ad = ((e[0][0], e[0][1]), (e[1][0], e[1][1]))
-        self._bd = (e[0][2], e[1][2])
-        self._step = (e[0][0], e[0][1], e[1][0], e[1][1], e[0][2], e[1][2], self._w2, self._2zw)
+        self._ad, self._bd, self._step = _discretisation(self.omega, self.zeta, dt)
         self._dt = dt
 
     def coefficients(self, dt: float) -> tuple[_Mat2, tuple[float, float]]:
