@@ -55,6 +55,9 @@ class RobustDifferentiator:
         return u + self.z
 
 
+#: distinct dt whose observer gains are kept (then forgotten at once)
+PER_DT_CACHE = 1024
+
 #: Bound on the observed bias of the measured velocity (H15b): EKF2 on PX4 SIH 0.1-0.4 m/s.
 VEL_BIAS_MAX_M_S = 2.0
 
@@ -76,6 +79,7 @@ class TranslationObserver:
         self.bias_gain = vel_bias_bw_rad_s**2  # k_b of H15b (1/s^2)
         self._dt = -1.0
         self._k: tuple[tuple[float, float, float], ...] = ()
+        self._per_dt: dict[float, tuple[tuple[float, float, float], ...]] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -85,11 +89,17 @@ class TranslationObserver:
         self.b = [0.0, 0.0, 0.0]  # slow bias of the measured velocity (H15b)
 
     def _gains(self, dt: float) -> tuple[tuple[float, float, float], ...]:
-        """Per axis (k_p, k_v, k_d) of eqs H14-H15 for this step."""
+        """Per axis (k_p, k_v, k_d) of eqs H14-H15 for this step, kept per exact dt."""
         if dt != self._dt:
-            kp = 1.0 - math.exp(-self.pos_bw * dt)
-            pv = [math.exp(-w * dt) for w in self.vel_bw]
-            self._k = tuple((kp, 1.0 - q * q, (1.0 - q) ** 2 / dt) for q in pv)
+            k = self._per_dt.get(dt) if dt != 0.0 else None  # 0.0 and -0.0: one key
+            if k is None:
+                kp = 1.0 - math.exp(-self.pos_bw * dt)
+                pv = [math.exp(-w * dt) for w in self.vel_bw]
+                k = tuple((kp, 1.0 - q * q, (1.0 - q) ** 2 / dt) for q in pv)
+                if len(self._per_dt) >= PER_DT_CACHE:
+                    self._per_dt.clear()
+                self._per_dt[dt] = k
+            self._k = k
             self._dt = dt
         return self._k
 
@@ -100,17 +110,17 @@ class TranslationObserver:
             return pos, vel
         gains = self._gains(dt)
         kb = self.bias_gain * dt
+        half_dt2 = 0.5 * dt * dt
+        p, v, d, b, dmax = self.p, self.v, self.d, self.b, self.dist_max
         for i in range(3):
             kp, kv, kd = gains[i]
-            a = acc[i] + self.d[i]
-            p_pred = self.p[i] + dt * self.v[i] + 0.5 * dt * dt * a
-            v_pred = self.v[i] + dt * a
-            innov = vel[i] - self.b[i] - v_pred
-            self.v[i] = v_pred + kv * innov
-            self.d[i] = clamp(self.d[i] + kd * innov, -self.dist_max, self.dist_max)
-            self.p[i] = p_pred + kp * (pos[i] - p_pred)
+            a = acc[i] + d[i]
+            p_pred = p[i] + dt * v[i] + half_dt2 * a
+            v_pred = v[i] + dt * a
+            innov = vel[i] - b[i] - v_pred
+            v[i] = v_pred + kv * innov
+            d[i] = clamp(d[i] + kd * innov, -dmax, dmax)
+            p[i] = p_pred + kp * (pos[i] - p_pred)
             if kb:
-                self.b[i] = clamp(self.b[i] - kb * (pos[i] - p_pred), -VEL_BIAS_MAX_M_S,
-                                   VEL_BIAS_MAX_M_S)
-        p, v = self.p, self.v
+                b[i] = clamp(b[i] - kb * (pos[i] - p_pred), -VEL_BIAS_MAX_M_S, VEL_BIAS_MAX_M_S)
         return (p[0], p[1], p[2]), (v[0], v[1], v[2])

@@ -126,7 +126,7 @@ import math
 
 from smc_offboard.control import attitude_solve
 from smc_offboard.control.flatmap import PositionLoop
-from smc_offboard.control.observers import RobustDifferentiator, TranslationObserver
+from smc_offboard.control.observers import PER_DT_CACHE, RobustDifferentiator, TranslationObserver
 from smc_offboard.control.saturation import clamp, limit_command
 from smc_offboard.control.super_twisting import SuperTwisting
 from smc_offboard.control.surfaces import SecondOrderSurface
@@ -134,6 +134,9 @@ from smc_offboard.core.frames import wrap_pi
 from smc_offboard.core.params import PositionLoopParams, SOSMCHWGains, VehicleParams
 from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
 from smc_offboard.model import allocation, dynamics
+
+#: the surfaces and boundary layers of one control period (:meth:`HardwareSOSMC._retune`)
+_Tuned = tuple[tuple[SecondOrderSurface, ...], tuple[float, float, float, float]]
 
 
 class HardwareSOSMC:
@@ -169,6 +172,8 @@ class HardwareSOSMC:
         self._rates_less_delta = 1.0  # H17's delta_hat in the rate output (0: left out, H19)
         self._active = self.surfaces
         self._eps = (0.0, 0.0, 0.0, 0.0)
+        #: (surfaces, layers) of :meth:`_retune` per dt
+        self._tuned: dict[float, _Tuned] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -201,6 +206,7 @@ class HardwareSOSMC:
         self._slope_max = attitude_gain
         self._rates_less_delta = 0.0 if integrates_rates else 1.0
         self._dt = -1.0
+        self._tuned.clear()
 
     def linear_horizon(self, dt: float) -> float:
         """The period h* at which the near-zero linear gains are floored (slope <= 1/h*, H12):
@@ -275,11 +281,19 @@ class HardwareSOSMC:
         return cmd, status
 
     def _retune(self, dt: float) -> None:
-        """The surfaces and boundary layers for a new control period (H12, H19)."""
-        h = self.linear_horizon(dt)
-        self._active = tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
-                             zip(self.surfaces, (math.inf, *self._slope_max), strict=True))
-        self._eps = tuple(sta.layer_for(h) for sta in self.sta)  # type: ignore[assignment]
+        """The surfaces and boundary layers for a new control period (H12, H19), kept per
+        exact dt (a dt that changes at every step costs a lookup)."""
+        tuned: _Tuned | None = self._tuned.get(dt) if dt != 0.0 else None  # 0.0, -0.0: one key
+        if tuned is None:
+            h = self.linear_horizon(dt)
+            e0, e1, e2, e3 = (sta.layer_for(h) for sta in self.sta)
+            tuned = (tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
+                           zip(self.surfaces, (math.inf, *self._slope_max), strict=True)),
+                     (e0, e1, e2, e3))
+            if len(self._tuned) >= PER_DT_CACHE:
+                self._tuned.clear()
+            self._tuned[dt] = tuned
+        self._active, self._eps = tuned
         self._dt = dt
 
     def _translation(self, s: VehicleState, r: Reference, dt: float) -> tuple[
@@ -294,12 +308,13 @@ class HardwareSOSMC:
         dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1],
                 ff[2] * d_obs[2] + drag[2])
         acc_ref = r.acc_enu_m_s2
-        r_xy = r._replace(acc_enu_m_s2=(acc_ref[0] - dist[0], acc_ref[1] - dist[1], acc_ref[2]))
+        r_xy = Reference(r.pos_enu_m, r.vel_enu_m_s, (acc_ref[0] - dist[0], acc_ref[1] - dist[1],
+                                                     acc_ref[2]), *r[3:])
         if self._fresh:  # bumpless start: the attitude references leave from the attitude
             self.loop.phi_filter.reset(phi)
             self.loop.theta_filter.reset(th)
             self._fresh = False
-        refs = self.loop.update(s._replace(pos_enu_m=pos, vel_enu_m_s=vel), r_xy, dt)
+        refs = self.loop.update(VehicleState(s.t_s, pos, vel, *s[3:]), r_xy, dt)
         return pos, vel, drag, dist, refs
 
     def _euler_rates(self, s: VehicleState, dt: float) -> tuple[
@@ -315,9 +330,10 @@ class HardwareSOSMC:
         qs_rc = Q * sf + R * cf
         qc_rs = Q * cf - R * sf
         w_omega = (P + qs_rc * tt, qc_rs, qs_rc / ct)
-        phi_d, th_d, psi_d = (o.update(a, u, dt) for o, a, u in
-                              zip(self.observers, s.euler_rad, w_omega, strict=True))
-        return (sf, cf, st, ct), tt, (phi_d, th_d, psi_d)
+        obs = self.observers
+        return (sf, cf, st, ct), tt, (obs[0].update(phi, w_omega[0], dt),
+                                      obs[1].update(th, w_omega[1], dt),
+                                      obs[2].update(s.euler_rad[2], w_omega[2], dt))
 
     def _torque_command(self, thrust: float, trig: tuple[float, float, float, float],
                         rates: Vec3, euler_d: Vec3, demand: Vec3) -> tuple[Command, Vec3] | None:
@@ -369,7 +385,8 @@ class HardwareSOSMC:
                 blocked[i + 1] = -1.0
         for i in range(4):
             self.sta[i].integrate(sigma[i], self._eps[i], dt, blocked[i])
-        self.limited = tuple(b != 0.0 for b in blocked)  # type: ignore[assignment]
+        self.limited = (blocked[0] != 0.0, blocked[1] != 0.0, blocked[2] != 0.0,
+                        blocked[3] != 0.0)
 
     def _rate_output(self, trig: tuple[float, float, float, float],
                      e: tuple[float, float, float, float], phr_d: float, thr_d: float,
