@@ -23,12 +23,12 @@ import math
 import os
 import shutil
 import subprocess
-import sys
 from functools import cache
 from pathlib import Path
 
 import pytest
 import yaml
+from offboard_child import OFFBOARD
 
 os.environ.setdefault("MAVLINK20", "1")
 from smc_offboard.cli.log import main as smc_log  # noqa: E402
@@ -134,15 +134,15 @@ def _flights() -> list[Flight]:
 
 def _fly(root: Path, flight: Flight) -> dict[str, float]:
     """``smc-offboard --sitl`` from the ground on the personality and its fitted conditions,
-    in a process of its own: the telemetry RMSE x / y / z. PX4 with ``--no-land``: the landing
-    comes after the scored phase and scores nothing (the same figures to the last digit with
-    or without it), and it was a sixth of each flight's CPU. Not ArduCopter: its personality
-    refuses the hold that ``--no-land`` asks for (exit 1)."""
+    in a process of its own (its lockstep wait without the poll: ``offboard_child``): the
+    telemetry RMSE x / y / z. PX4 with ``--no-land``: the landing comes after the scored phase
+    and scores nothing (the same figures to the last digit with or without it), and it was a
+    sixth of each flight's CPU. Not ArduCopter: its personality refuses the hold that
+    ``--no-land`` asks for (exit 1)."""
     autopilot, controller, output, scenario, as_flown = flight
     argv, conditions = AUTOPILOT[autopilot]
     out = root / "-".join(map(str, flight))
-    exe = Path(sys.executable).with_name("smc-offboard")
-    done = subprocess.run([str(exe), "--sitl", *argv, "--controller", controller, "--output",
+    done = subprocess.run([*OFFBOARD, "--sitl", *argv, "--controller", controller, "--output",
                            output, "--scenario", scenario, "--conditions", conditions,
                            "--params", str(_params(root, as_flown)), "--quiet", "--no-figures",
                            *(["--no-land"] if autopilot == "px4" else []), "--out", str(out)],
