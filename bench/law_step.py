@@ -9,7 +9,9 @@ autopilot times drawn (seeded) from the histogram measured on real flights (4 ms
 x131, 2 ms x129, 8 ms x104, 5-7 ms a few each) in millisecond timestamps, the dt being what
 ``smc-offboard`` gives the law for them (``_measured_dt``: the nominal period within 5 %, else
 the measured one clamped to [0.5, 2] periods). Each figure is the best of ``--repeat`` runs of
-``--steps`` steps (us per step); the machine's other load changes it by tens of per cent.
+``--steps`` steps (us per step), each with a new law (the command filters' cache is the
+module's: the first run also pays each distinct dt's matrix exponential, and is printed too);
+the machine's other load changes the figures by tens of per cent.
 ``--dump FILE`` writes every output of both runs as float.hex, for a byte-for-byte comparison
 of two versions of the law.
 """
@@ -92,9 +94,10 @@ def main() -> None:
     lines: list[str] = []
     for name, dts in cases.items():
         changes = sum(1 for x, y in zip(dts, dts[1:]) if x != y)
-        best = min(run(dts, None) for _ in range(a.repeat))
-        print(f"{name:8s} dt: {1e6 * best / len(dts):7.1f} us/step  ({len(dts)} steps, "
-              f"{changes} dt changes, {len(set(dts))} distinct dt, best of {a.repeat})")
+        times = [run(dts, None) for _ in range(a.repeat)]
+        print(f"{name:8s} dt: {1e6 * min(times) / len(dts):7.1f} us/step  ({len(dts)} steps, "
+              f"{changes} dt changes, {len(set(dts))} distinct dt, best of {a.repeat}; "
+              f"the first run {1e6 * times[0] / len(dts):.1f})")
         if a.dump is not None:
             lines.append(f"# {name}")
             run(dts, lines)
