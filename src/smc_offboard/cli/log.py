@@ -117,6 +117,8 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 def _say(ev: Evaluation) -> None:
     for line in ev.problems:
         print(f"{PROG}: {ev.raw.path.name}: {line}", file=sys.stderr)
+    if "shadow" in ev.extra:  # smc-offboard --shadow: the go / no-go on a line of its own
+        print(f"{PROG}: {ev.raw.path.name}: {ev.extra['shadow']['line']}", file=sys.stderr)
 
 
 def _headline(ev: Evaluation) -> str:

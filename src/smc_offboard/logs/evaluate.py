@@ -164,9 +164,8 @@ def evaluate(path: Path, progress: Progress | None = None) -> Evaluation:
             if ev.smc is None and v.is_multicopter:
                 _from_telemetry(ev)
     ev.shadow = read_shadow(path)
-    if ev.shadow is not None:  # a shadow flight: its go / no-go said with the report
+    if ev.shadow is not None:  # a shadow flight: its go / no-go, said by smc-log report
         ev.extra["shadow"] = ev.shadow["summary"]
-        ev.problems.append(str(ev.shadow["summary"]["line"]))
     return ev
 
 
