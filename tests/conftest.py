@@ -1,15 +1,17 @@
 """Shared fixtures: the shipped parameter files, loaded once per session; the lockstep SITL's
-parameter directory."""
+parameter directory; the in-process offboard's lockstep wait without its poll."""
 
 from __future__ import annotations
 
 import shutil
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import yaml
 
 from smc_offboard.core import params
+from smc_offboard.offboard import session
 
 
 @pytest.fixture(scope="session")
@@ -47,3 +49,16 @@ def lockstep_params(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("lockstep") / "params"
     shutil.copytree(params.PARAMS_DIR, d)
     return without_lockstep_spin(d)
+
+
+@pytest.fixture(scope="session", autouse=True)
+def offboard_without_lockstep_spin() -> Iterator[None]:
+    """The offboard's side of :func:`without_lockstep_spin`: in lockstep on a UDP link it
+    polls for 2 ms (``session.LOCKSTEP_SPIN_S``) before it sleeps in ``select``. The
+    simulated flight is the same (a PX4 1.15 flight: the same figures to the last digit with
+    it or without), its CPU is not: 21 CPU-s for 3 s of s1 with it, 12 without, on this
+    suite's 2 cores, where the poll takes the core the SITL needs. A child process:
+    ``offboard_child.OFFBOARD``."""
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(session, "LOCKSTEP_SPIN_S", 0.0)
+        yield

@@ -1,6 +1,7 @@
 """``smc-offboard`` as a test's child process, its lockstep wait without the 2 ms poll (the
 in-process flights' ``conftest.offboard_without_lockstep_spin``): the same flight, about half
-the CPU. The CLI's arguments follow :data:`OFFBOARD`."""
+the CPU on a UDP link (PX4's; ArduCopter's TCP link never polls). The CLI's arguments follow
+:data:`OFFBOARD`."""
 
 from __future__ import annotations
 
