@@ -1,5 +1,5 @@
-"""Identification flights of the built-in SITL (lockstep) with the excitation on the default law,
-through the offboard's Python entry point; the vehicle files' own ratios, computed here from
+"""Identification flights of the built-in SITL (lockstep): ``smc-offboard --identify`` through
+its Python entry point; the vehicle files' own ratios, computed here from
 their YAML (not by the identifier)."""
 
 from __future__ import annotations
@@ -7,13 +7,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
 import yaml
 
 from smc_offboard.cli.offboard import main as offboard_main
-from smc_offboard.control import excitation, make_controller
 from smc_offboard.core import params
-from smc_offboard.offboard import control_loop
 
 HERE = Path(__file__).resolve().parent
 HOLDOUT = HERE / "holdout-30.yaml"
@@ -21,39 +18,17 @@ HOLDOUT = HERE / "holdout-30.yaml"
 SHARED_LOGS = HERE.parents[1].parent / "shared" / "data" / "logs"
 
 
-def scenario_file(tmp: Path, output: str) -> Path:
-    """The identification hover as a scenario file the offboard's --scenario takes."""
-    sc = excitation.identification_scenario(excitation.schedule(output))
-    path = tmp / "identify.yaml"
-    path.write_text(yaml.safe_dump({
-        "name": sc.name, "description": sc.description, "duration_s": sc.duration_s,
-        "ts_s": sc.ts_s, "trajectory": {"kind": "hover", "pos_enu_m": list(
-            sc.trajectory.pos_enu_m)}}))
-    return path
-
-
 def fly(tmp: Path, vehicle: Path, params_dir: Path, output: str = "actuator",
-        conditions: str | None = None) -> Path:
-    """One identification flight from the ground (PX4 1.13 personality, ``output``); its tlog.
-
-    The seam: the offboard's law factory (``control_loop.make_controller``) returns the law
-    wrapped in :class:`~smc_offboard.control.excitation.IdentificationExcitation`."""
-    bursts = excitation.schedule(output)
-
-    def factory(name, gains, veh, loop):  # type: ignore[no-untyped-def]
-        return excitation.IdentificationExcitation(make_controller(name, gains, veh, loop), veh,
-                                                   output, bursts)
-
+        conditions: str | None = None, px4_version: str = "1.13") -> Path:
+    """One ``smc-offboard --identify`` flight from the ground (the PX4 ``px4_version``
+    personality, ``output``); its tlog."""
     out = tmp / "flight"
-    argv = ["--sitl", "--lockstep", "--px4-version", "1.13", "--output", output, "--vehicle",
-            str(vehicle), "--params", str(params_dir), "--scenario", str(scenario_file(
-                tmp, output)), "--out", str(out), "--json", "--quiet", "--no-figures"]
+    argv = ["--sitl", "--lockstep", "--identify", "--px4-version", px4_version, "--output",
+            output, "--vehicle", str(vehicle), "--params", str(params_dir), "--out", str(out),
+            "--json", "--quiet", "--no-figures"]
     if conditions:
         argv += ["--conditions", conditions]
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(control_loop, "make_controller", factory)
-        rc = offboard_main(argv)
-    assert rc == 0
+    assert offboard_main(argv) == 0
     assert json.loads((out / "metrics.json").read_text())["completed"]
     return out / "flight.tlog"
 

@@ -46,6 +46,8 @@ from smc_offboard.wire import link
 AUTOPILOTS = ("px4", "ardupilot")
 #: The law flown without --controller: the paper's SOSMC made fit for hardware.
 DEFAULT_CONTROLLER = "sosmc_hw"
+#: ``--identify``'s scenario (excitation.identification_scenario of the default schedule)
+IDENTIFY_SCENARIO = params.PARAMS_DIR / "scenarios" / "identify.yaml"
 PX4_VERSIONS = ("1.13", "1.14", "1.15")
 
 
@@ -114,6 +116,11 @@ def _add_flight_options(p: argparse.ArgumentParser) -> None:
     """What is flown, how, and where its results go."""
     p.add_argument("--scenario", default="s1",
                    help="s1, s2, s3 or a YAML path (default: %(default)s)")
+    p.add_argument("--identify", action="store_true",
+                   help="an identification flight for smc-log identify: hover 2 m above the "
+                        "take-off point, doublets of the law's command on roll, pitch, yaw and "
+                        "a collective step in turn, hover between them, land "
+                        "(params/scenarios/identify.yaml)")
     p.add_argument("--controller", choices=CONTROLLERS, default=DEFAULT_CONTROLLER,
                    help="the law flown from here (default: %(default)s); sosmc_hw: the "
                         "paper's SOSMC made fit for real motors, sosmc: the paper's law as "
@@ -317,6 +324,11 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
     safety = safety_problem(args)
     if safety is not None:
         return safety
+    if args.identify:
+        if args.controller == "px4_cascade" or args.output == "position" or args.shadow:
+            return ("--identify excites the law flown from here: not with --controller "
+                    "px4_cascade, --output position or --shadow")
+        args.scenario = str(IDENTIFY_SCENARIO)
     if args.controller == "px4_cascade":
         if args.output not in (None, "position"):
             return (f"--controller px4_cascade is the autopilot's own cascade flying the "
@@ -420,7 +432,8 @@ def _flight_config(args: argparse.Namespace, inputs: _Inputs) -> FlightConfig:
                         ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options,
                         vehicle_file=args.vehicle or str(args.params / "vehicle.yaml"),
                         check_only=args.check, say_passed_checks=args.check or not args.quiet,
-                        envelope=inputs.envelope, shadow=args.shadow)
+                        envelope=inputs.envelope, shadow=args.shadow,
+                        identify=args.identify)
 
 
 def main(argv: list[str] | None = None) -> int:

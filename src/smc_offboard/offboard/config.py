@@ -78,6 +78,9 @@ class FlightConfig:
     #: ``--shadow``: the autopilot flies the reference (position output); the law runs
     #: beside it and its would-be setpoints are logged (:mod:`~smc_offboard.offboard.shadow`)
     shadow: bool = False
+    #: ``--identify``: the law inside the identification excitation
+    #: (:class:`~smc_offboard.control.excitation.IdentificationExcitation`)
+    identify: bool = False
 
 
 __all__ = ["EXIT_ABORTED", "EXIT_CONTROLLER", "EXIT_LINK", "EXIT_OK", "EXIT_USAGE",

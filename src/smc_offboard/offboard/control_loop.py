@@ -23,6 +23,7 @@ from typing import Any, NamedTuple
 from smc_offboard.autopilots.ardupilot_target import ArduCopterRateTarget, relaxed_s
 from smc_offboard.autopilots.normalisation import FullScale
 from smc_offboard.control import Controller, make_controller
+from smc_offboard.control.excitation import IdentificationExcitation
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core import frames
 from smc_offboard.core.params import PositionLoopParams, VehicleParams
@@ -98,8 +99,7 @@ class ControlLoop:
         #: ArduCopter's integrated attitude target under the rates output, predicted
         self.ap_target: ArduCopterRateTarget | None = None
         self.ctrl: Controller | None = None if (
-            cfg.output == "position" and not cfg.shadow) else make_controller(
-            cfg.controller, gains, vehicle, position_loop)  # type: ignore[arg-type]
+            cfg.output == "position" and not cfg.shadow) else self._make_law(position_loop)
         self.differentiator = EulerRateDifferentiator()
         self.period = 1.0 / cfg.rate_hz
         self.traj = make_trajectory(cfg.scenario.trajectory)
@@ -131,8 +131,17 @@ class ControlLoop:
         """The flat map's tilt clamp at the autopilot's (ANGLE_MAX, MPC_TILTMAX_AIR)."""
         if tilt_rad < self._position_loop.max_tilt_rad and self.ctrl is not None:
             loop = replace(self._position_loop, max_tilt_rad=tilt_rad)
-            self.ctrl = make_controller(self.cfg.controller, self._gains, self.vehicle,
-                                        loop)  # type: ignore[arg-type]
+            self.ctrl = self._make_law(loop)
+
+    def _make_law(self, loop: PositionLoopParams) -> Controller:
+        """The law; with ``--identify`` inside the identification excitation (its doublets in
+        the unit of the output the session picks later, on the scenario's clock only)."""
+        law = make_controller(self.cfg.controller, self._gains, self.vehicle,
+                              loop)  # type: ignore[arg-type]
+        if not self.cfg.identify:
+            return law
+        return IdentificationExcitation(law, self.vehicle, lambda: self.session.output,
+                                        segment=1 if self.cfg.takeoff else 0)
 
     # ------------------------------------------------------------------ frame and phases
     def in_scenario_frame(self, s: VehicleState) -> VehicleState:
@@ -306,11 +315,12 @@ class ControlLoop:
         """The ``attitude`` output's Euler-rate feed-forward, for a controller that gives one
         (``sosmc_hw``): through ArduCopter's body rates, or PX4's yaw rate and the lead of its
         attitude P (:func:`~smc_offboard.offboard.outputs.attitude_feedforward`)."""
-        if self.session.output != "attitude" or not isinstance(self.ctrl, HardwareSOSMC):
+        law = getattr(self.ctrl, "inner", self.ctrl)  # --identify: the law inside
+        if self.session.output != "attitude" or not isinstance(law, HardwareSOSMC):
             return None
         style = ("body_rates" if self.session.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA
                  else "lead")
-        return self.ctrl.euler_rate_ff, self.limits.attitude_gain, style
+        return law.euler_rate_ff, self.limits.attitude_gain, style
 
     def neutral_message(self) -> Any:
         """A neutral setpoint until the first control step: it also starts a lockstep SITL,

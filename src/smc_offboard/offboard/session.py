@@ -159,6 +159,10 @@ class Session:
                              optional=True)
         self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
                              (link.MESSAGE_IDS["EXTENDED_SYS_STATE"], 2e5), optional=True)
+        if self.cfg.identify:  # the rate loop's torques for smc-log identify (if it streams it)
+            self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                 (link.MESSAGE_IDS["ACTUATOR_CONTROL_TARGET"], interval_us),
+                                 optional=True)
 
     def exchange(self, until: Callable[[], bool], budget_s: float) -> None:
         """Serve the link (heartbeat, messages, parameter retries) until ``until()`` or

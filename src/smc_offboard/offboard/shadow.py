@@ -49,7 +49,7 @@ _NAN = math.nan
 #: The law's altitude integral follows the autopilot's thrust with this time constant (s).
 TRACK_S = 0.1
 #: MAVLink common.xml ATTITUDE_TARGET.
-MSG_ID_ATTITUDE_TARGET = 83
+MSG_ID_ATTITUDE_TARGET = link.MESSAGE_IDS["ATTITUDE_TARGET"]
 
 
 def autopilot_target(msg: Any) -> tuple[float, ...]:
