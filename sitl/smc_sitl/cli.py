@@ -112,8 +112,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="extra output link (GCS stream rates; ardupilot: MAV2_, MAV3_ "
                         "stream groups, at most two); repeatable")
     p.add_argument("--serial", type=_serial, metavar="DEVICE[,BAUD]",
-                   help="px4: also serve a serial link (the api profile's default streams, "
-                        "scaled to fit) on DEVICE at BAUD (default 57600), its bandwidth "
+                   help="also serve a serial link (px4: the api profile's default streams, "
+                        "scaled to fit; ardupilot: the next MAVn_ stream groups, the clock "
+                        "starting at its first bytes as at a TCP client's) on DEVICE at BAUD "
+                        "(default 57600), its bandwidth "
                         "modelled: BAUD / 10 bytes/s each way, a message that finds the "
                         "transmit buffer full dropped; DEVICE pty: a new pseudo-terminal, "
                         "the path a client opens printed on stdout as serial:PATH")
@@ -173,16 +175,15 @@ def make_sitl(args: argparse.Namespace) -> Sitl:
                   conditions_source=str(condition_path(args.conditions, args.params)))
     if autopilot == "ardupilot":
         from smc_sitl.personalities.ardupilot.params import load_ardupilot
-
-        if getattr(args, "serial", None):
-            raise ParamError("--serial: only with --autopilot px4")
         from smc_sitl.personalities.ardupilot.sitl import ArduPilotSitl
 
-        if len(args.out) > 2:
-            raise ParamError("--autopilot ardupilot: at most two --out links (MAV2_, MAV3_)")
+        serial = getattr(args, "serial", None)
+        if len(args.out) + bool(serial) > 2:
+            raise ParamError("--autopilot ardupilot: at most two --out and --serial links "
+                             "(MAV2_, MAV3_)")
         return ArduPilotSitl(cfg, vehicle, plant_vehicle, dist, (args.bind, args.tcp),
                              args.out, x0, ap=load_ardupilot(args.params),
-                             params_dir=args.params, signing_key=key, **common)
+                             params_dir=args.params, signing_key=key, serial=serial, **common)
     lk = cfg.link
     local = "127.0.0.1"
     links = [

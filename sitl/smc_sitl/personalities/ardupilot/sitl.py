@@ -1,7 +1,9 @@
 """The SITL as ArduCopter, composed of its parts: link 0 a TCP server (SERIAL0, MAV1_*), the
-``--out`` UDP links MAV2_, MAV3_; the clock starts when the first TCP client connects
-(ArduPilot SITL waits for it); the EKF's timeline (SIM_BOOT_S, SIM_EKF_ORIGIN_S,
-SIM_EKF_WARMUP_S) decides what is sent and what may arm."""
+``--out`` UDP links MAV2_, MAV3_, then a ``--serial`` link (the next MAVn_,
+:class:`smc_sitl.mavlink_serial.SerialLink`); the clock starts when the first TCP client
+connects or the first bytes come on the serial link (ArduPilot SITL waits for its SERIAL0
+client); the EKF's timeline (SIM_BOOT_S, SIM_EKF_ORIGIN_S, SIM_EKF_WARMUP_S) decides what is
+sent and what may arm."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from smc_sitl.clock import Pacer
 from smc_sitl.config import SitlConfig
 from smc_sitl.loops import Loops
 from smc_sitl.mavlink_link import Link, TcpLink
+from smc_sitl.mavlink_serial import SerialLink, attach_serial
 from smc_sitl.personalities.ardupilot.commander import ArduCopterCommander
 from smc_sitl.personalities.ardupilot.ekf import EkfTimeline
 from smc_sitl.personalities.ardupilot.flight import ArduCopterFlight, make_atc
@@ -48,19 +51,23 @@ class ArduVehicle(Vehicle):
 
 
 class ArduLoops(Loops):
-    """The clock as ArduPilot SITL's: nothing runs before the TCP client connects."""
+    """The clock as ArduPilot SITL's: nothing runs before a client is there."""
 
     service: ArduService
 
     def wait_for_client(self) -> bool:
-        """Block until the TCP client connects ("Waiting for connection", as ArduPilot SITL
-        before it boots); False if stopped meanwhile."""
+        """Block until the TCP client connects or bytes come on a serial link ("Waiting for
+        connection", as ArduPilot SITL before it boots; what came is served by the loop);
+        False if stopped meanwhile."""
         tcp = self.service.tcp
+        serial = [lk.fileno() for lk in self.service.links if isinstance(lk, SerialLink)]
         while not self.stop and tcp.client is None:
             try:
-                select.select([tcp.server], [], [], 0.2)
+                ready, _, _ = select.select([tcp.server.fileno(), *serial], [], [], 0.2)
             except InterruptedError:
                 continue
+            if set(ready) & set(serial):
+                break
             tcp._accept()
         return not self.stop
 
@@ -103,7 +110,7 @@ class ArduPilotSitl(Sitl):
                  params_dir: Path = PARAMS_DIR, signing_key: bytes | None = None,
                  airborne: bool = False, lockstep: bool = False,
                  lockstep_steps: int | None = None, conditions: Conditions = IDEAL,
-                 conditions_source: str = "") -> None:
+                 conditions_source: str = "", serial: tuple[str, int] | None = None) -> None:
         pers = ArduCopter()
         cfg = sitl_config(cfg, ap)
         clock, cond, plant = make_plant(cfg, plant_vehicle, disturbance, x0, airborne,
@@ -126,6 +133,9 @@ class ArduPilotSitl(Sitl):
         commander.on_armed = service.on_armed
         self.assemble(service, ArduLoops)
         self.tcp = tcp
+        if serial is not None:  # SERIALn as MAVLink: the next MAVn_ stream groups
+            attach_serial(service, serial, lockstep=lockstep, signing_key=signing_key,
+                          profile=f"mav{len(service.links) + 1}")
 
     def step(self) -> None:
         self.service.timeline()
