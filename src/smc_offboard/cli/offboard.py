@@ -19,7 +19,9 @@ from types import FrameType
 from typing import Any, NamedTuple, NoReturn
 
 from smc_offboard.cli.offboard_options import (
+    add_process_options,
     add_safety_options,
+    apply_process_options,
     envelope_of,
     safety_problem,
     url_problem,
@@ -109,6 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_sitl_options(p)
     _add_link_options(p)
     add_safety_options(p)
+    add_process_options(p)
     return p
 
 
@@ -438,7 +441,7 @@ def _flight_config(args: argparse.Namespace, inputs: _Inputs) -> FlightConfig:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    problem = _usage_problem(args)
+    problem = _usage_problem(args) or apply_process_options(args)
     if problem is not None:
         print(f"smc-offboard: {problem}", file=sys.stderr)
         return EXIT_USAGE

@@ -1,9 +1,11 @@
 """``smc-offboard``'s safety options (``--check``, ``--signing-key``, ``--shadow``, the flight
-envelope and its overrides) and the check of a ``--connect`` string."""
+envelope and its overrides), its process options (``--rt-priority``) and the check of a
+``--connect`` string."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import re
 from pathlib import Path
 from typing import Any
@@ -63,6 +65,30 @@ def _fence(text: str) -> dict[str, Any]:
         return {"fence": "cylinder", "fence_radius_m": float(m.group("r"))}
     return {"fence": "box", "fence_half_x_m": float(m.group("x")),
             "fence_half_y_m": float(m.group("y"))}
+
+
+def add_process_options(p: argparse.ArgumentParser) -> None:
+    """--rt-priority."""
+    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                   help="run the offboard at SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE "
+                        "or root; a SITL child it starts is not given it: smc-sitl has its own "
+                        "--rt-priority) (default: the normal scheduler)")
+
+
+def apply_process_options(args: argparse.Namespace) -> str | None:
+    """Set what :func:`add_process_options` asked for; why not (one line), or None."""
+    if not args.rt_priority:
+        return None
+    if not 1 <= args.rt_priority <= 99:
+        return f"--rt-priority {args.rt_priority}: must be within 1..99"
+    try:  # children started later (a SITL) get the normal scheduler back
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                              os.sched_param(args.rt_priority))
+    except (AttributeError, OSError) as exc:
+        return (f"--rt-priority {args.rt_priority}: SCHED_FIFO not permitted "
+                f"({exc.strerror if isinstance(exc, OSError) and exc.strerror else exc}; "
+                f"needs CAP_SYS_NICE or root)")
+    return None
 
 
 def safety_problem(args: argparse.Namespace) -> str | None:

@@ -204,7 +204,7 @@ class OffboardFlight:
 
     # ------------------------------------------------------------------ spin
     def _spin(self) -> None:
-        now = self.session.serve()
+        now = self.session.serve(self._next_duty())
         self._decide(now)
         self.session.check_link(now)
         self.record.show_status(now, self.phase, self.status_text)
@@ -232,6 +232,18 @@ class OffboardFlight:
                 or (lockstep and tracker.not_newer) or now - self.last_step_wall > 0.1):
             self.port.send(self.last_setpoint)
             self.last_step_wall = now
+
+    def _next_duty(self) -> float:
+        """When (wall clock) :meth:`_decide` acts in real time with no new data: a step on a
+        new attitude alone, the setpoint repeated 0.1 s after the last one sent (none once
+        handed back)."""
+        if self.phase == "holding" and not self.cfg.lockstep:
+            return math.inf
+        resend = self.last_step_wall + 0.1
+        if (self.tracker.has_state() and self.tracker.attitude_is_new()
+                and self.session.estimate_ready()):
+            return min(resend, self.last_step_wall + 1.5 * self.period)
+        return resend
 
     def _realtime_step_due(self, now: float) -> bool:
         return (not self.cfg.lockstep and self.tracker.has_state()

@@ -32,8 +32,23 @@ from smc_offboard.wire import link
 LOCKSTEP_TELEMETRY_TIMEOUT_S = 10.0
 
 #: In lockstep, poll this long for the simulator's answer before sleeping: it comes within a
-#: fraction of a millisecond, and a wake-up from sleep costs about as much on a small VM.
+#: fraction of a millisecond, and a wake-up from sleep costs about as much on a small VM. (Not
+#: 0: without it the same figures, but the first control step answers another instant of the
+#: simulator's start, so the tlog's first messages come in another order.)
 LOCKSTEP_SPIN_S = 0.002
+#: In lockstep, wait for the simulator at most this long between two turns of the spin.
+LOCKSTEP_WAIT_S = 0.002
+#: In real time the spin sleeps until data arrives or its next timed duty is due (the caller's
+#: step deadline, the heartbeat), at most this long: the duties timed elsewhere (TIMESYNC's
+#: requests, the status line, the link's staleness) are due seconds apart, so this costs them
+#: at most 10 ms and the loop about 100 wake-ups a second on top of the telemetry's.
+REALTIME_MAX_WAIT_S = 0.01
+#: ... and while a command waits to be sent or answered (its retries), or when the duty is
+#: overdue (the caller did not act on it), 0.5 ms: never a busy loop.
+POLL_WAIT_S = 0.0005
+#: ATTITUDE_QUATERNION is taken only when no ATTITUDE came for this long (autopilot time): the
+#: two at different rates and phases would make the control steps irregular.
+ATTITUDE_PREFERRED_S = 0.5
 
 #: Say that the position estimate is awaited once it has not come for this long.
 ESTIMATE_NOTE_S = 2.0
@@ -84,6 +99,8 @@ class Session:
         self._estimate_since: float | None = None
         self._first_attitude_t: float | None = None
         self._next_origin_request = -math.inf
+        #: the autopilot time of the newest ATTITUDE (ATTITUDE_QUATERNION is used without one)
+        self._attitude_boot_s = -math.inf
 
     # ------------------------------------------------------------------ connection
     def wait_heartbeat(self) -> None:
@@ -183,11 +200,19 @@ class Session:
             self.port.send(link.heartbeat_onboard())
             self._next_heartbeat = now + 1.0
 
-    def serve(self) -> float:
+    def serve(self, wake_at: float = math.inf) -> float:
         """One turn of the spin's receiving half: our heartbeat, all that has arrived (then one
-        decision, the caller's), the commands' retries; the time of the decision."""
+        decision, the caller's), the commands' retries; the time of the decision. ``wake_at``
+        (wall clock): the caller's next timed duty; in real time the wait for data ends then
+        at the latest (:data:`REALTIME_MAX_WAIT_S`)."""
         self.heartbeat_out()
-        wait, spin = (0.002, LOCKSTEP_SPIN_S) if self.cfg.lockstep else (0.0005, 0.0)
+        if self.cfg.lockstep:
+            wait, spin = LOCKSTEP_WAIT_S, LOCKSTEP_SPIN_S
+        elif self.commands.busy():
+            wait, spin = POLL_WAIT_S, 0.0
+        else:
+            due = min(wake_at, self._next_heartbeat) - self.clock()
+            wait, spin = (min(due, REALTIME_MAX_WAIT_S) if due > 0.0 else POLL_WAIT_S), 0.0
         self.tracker.not_newer = False
         for msg in self.port.receive(wait, spin):
             self.on_message(msg)
@@ -293,6 +318,12 @@ class Session:
                 self._accepted(msg.command, accepted)
 
     def _on_telemetry(self, mtype: str, msg: Any) -> None:
+        boot_s = msg.time_boot_ms * 1e-3
+        if mtype == "ATTITUDE":
+            self._attitude_boot_s = max(self._attitude_boot_s, boot_s)
+        elif (mtype == "ATTITUDE_QUATERNION"
+              and boot_s - self._attitude_boot_s < ATTITUDE_PREFERRED_S):
+            return  # counted, not used: ATTITUDE comes
         now = self.clock()
         if mtype == "LOCAL_POSITION_NED":
             dec = link.local_position_enu(msg)
@@ -302,9 +333,9 @@ class Session:
         if dec is None:
             self.tracker.stats.rejected += 1
         elif mtype == "LOCAL_POSITION_NED":
-            self.tracker.position(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+            self.tracker.position(boot_s, dec[0], dec[1], now)
         else:
-            self.tracker.attitude(msg.time_boot_ms * 1e-3, dec[0], dec[1], now)
+            self.tracker.attitude(boot_s, dec[0], dec[1], now)
 
     def _accepted(self, command: int, p: tuple[float, ...]) -> None:
         if command == link.MAV_CMD_COMPONENT_ARM_DISARM:
