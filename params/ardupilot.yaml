@@ -44,7 +44,7 @@ ekf:
                                #   LOCAL_POSITION_NED / GLOBAL_POSITION_INT, arming in the
                                #   position modes; 41.5 s in the shared log (tests set ~1 s)
 streams:                       # MAVn_* (SRn_* up to 4.6): stream-group rates (Hz) per MAVLink
-                               #   link: MAV1 = the TCP server (SERIAL0), MAV2, MAV3 = --out;
+                               #   link: MAV1 = the TCP server (SERIAL0), MAV2, MAV3 = --out or --serial;
                                #   all 0 in ArduCopter (a GCS asks: REQUEST_DATA_STREAM,
                                #   SET_MESSAGE_INTERVAL)
   mav1: {raw_sens: 0, ext_stat: 0, rc_chan: 0, raw_ctrl: 0, position: 0, extra1: 0, extra2: 0,

@@ -260,7 +260,8 @@ def test_cli_serves_a_pty_and_prints_its_path(tmp_path):
 
 
 @pytest.mark.parametrize("argv", [["--serial", "pty,fast"],
-                                  ["--autopilot", "ardupilot", "--serial", "pty"]])
+                                  ["--autopilot", "ardupilot", "--serial", "pty",
+                                   "--out", "udp:127.0.0.1:1", "--out", "udp:127.0.0.1:2"]])
 def test_bad_serial_options_exit_2(capsys, argv):
     try:
         rc = main(argv)
