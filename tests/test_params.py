@@ -93,7 +93,8 @@ def test_scenario_path_by_name_or_file(tmp_path):
 
 
 def test_an_unknown_scenario_name_lists_the_known_ones():
-    with pytest.raises(ParamError, match=r"unknown scenario 's9' \(known: identify, s1, s2, s3, viviani"):
+    known = r"\(known: identify, s1, s2, s3, viviani"
+    with pytest.raises(ParamError, match=r"unknown scenario 's9' " + known):
         params.scenario_path("s9")
 
 
