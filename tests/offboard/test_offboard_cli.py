@@ -48,7 +48,7 @@ def _one_line(capsys) -> str:
     (["--connect", "udpout:127.0.0.1:70000"], "the port must be a number within 0..65535"),
     (["--connect", "udpin:192.0.2.1:14550"], "cannot open udpin:192.0.2.1:14550"),  # not ours
     (["--scenario", "nosuch"],
-     "unknown scenario 'nosuch' (known: s1, s2, s3, viviani; or a .yaml path)"),
+     "unknown scenario 'nosuch' (known: identify, s1, s2, s3, viviani; or a .yaml path)"),
     (["--rate", "fast"], "argument --rate: invalid float value"),
     (["--heartbeat-timeout", "0"], "--heartbeat-timeout must be > 0 s"),
 ])
