@@ -83,7 +83,8 @@ def tune_md(r: Result) -> str:
     out = [f"# sosmc_hw tuned for `{c.vehicle}` under `{c.conditions}`", "",
            f"Robust objective on {h['draws']} held-out draws (seed {h['seed']}, {flights}, "
            f"{c.rate_hz:g} Hz, motors, differentiated Euler rates): **{_mm(h['objective_before'])}"
-           f" mm → {_mm(h['objective_after'])} mm ({gain:+.1f} % better)**. Tuned with "
+           f" mm → {_mm(h['objective_after'])} mm ({abs(gain):.1f} % "
+           f"{'better' if gain >= 0 else 'worse'})**. Tuned with "
            f"{c.budget} candidate evaluations (popsize {c.popsize}, {c.draws} draws per "
            f"generation, flights cut to {c.tune_duration_s:g} s), seed {c.seed}, "
            f"{r.wall_s:.0f} s on {r.workers} worker(s), cma {r.cma_version}.", "",
