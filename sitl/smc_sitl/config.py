@@ -146,6 +146,9 @@ class StreamRates:
     estimator_status: float = _hz("EST")
     altitude: float = _hz("ALT")
     position_target_local_ned: float = _hz("POS_TGT")
+    #: ACTUATOR_CONTROL_TARGET group 0 (PX4 1.13's actuator_controls_0): off unless a client
+    #: asks (``smc-offboard --identify``); optional in ``params/sitl.yaml``.
+    actuator_control_target: float = field(default=0.0, metadata=_hz("ACT_CTL").metadata)
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}

@@ -34,6 +34,7 @@ STREAM_IDS = {
     "estimator_status": mav2.MAVLINK_MSG_ID_ESTIMATOR_STATUS,
     "altitude": mav2.MAVLINK_MSG_ID_ALTITUDE,
     "position_target_local_ned": mav2.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED,
+    "actuator_control_target": mav2.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
 }
 #: Ground truth (PX4's GROUND_TRUTH stream in simulation): off until a client asks for it.
 MSG_ID_HIL_STATE_QUATERNION = mav2.MAVLINK_MSG_ID_HIL_STATE_QUATERNION
@@ -206,6 +207,13 @@ def _position_target_local_ned(t: Telemetry) -> Message:
         yaw, rate)
 
 
+def _actuator_control_target(t: Telemetry) -> Message:
+    """ACTUATOR_CONTROL_TARGET group 0 as PX4 1.13's stream fills it from actuator_controls_0:
+    roll, pitch, yaw (FRD, -1..1), throttle (0..1), the other four 0."""
+    return mav2.MAVLink_actuator_control_target_message(t.time_boot_us, 0,
+                                                        [*t.command, 0.0, 0.0, 0.0, 0.0])
+
+
 STANDARD_GRAVITY = 9.80665  # the unit of MAVLink's mG
 
 
@@ -251,6 +259,7 @@ ENCODERS: dict[int, Callable[[Telemetry], Message]] = {
     STREAM_IDS["estimator_status"]: _estimator_status,
     STREAM_IDS["altitude"]: _altitude,
     STREAM_IDS["position_target_local_ned"]: _position_target_local_ned,
+    STREAM_IDS["actuator_control_target"]: _actuator_control_target,
 }
 
 #: Messages of the true state (the server gives them the truth, never the estimate).

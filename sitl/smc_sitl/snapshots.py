@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+from smc_offboard.autopilots.normalisation import normalise
 from smc_offboard.core import frames
 from smc_offboard.model.dynamics import State, from_vehicle_state, to_vehicle_state
 from smc_sitl.autopilot import AutoSub, MainMode
@@ -79,4 +80,4 @@ class Snapshots:
             pos_target=v.flight.pos_target if c.armed else None,
             sensors_unhealthy=v.sensors_unhealthy, battery_charge_state=v.battery_state,
             lpos_z_offset_m=0.0 if truth else v.lpos_z_offset,
-            home_position=v.home_position)
+            home_position=v.home_position, command=normalise(v.command, v.flight.fs))

@@ -51,8 +51,8 @@ class Telemetry:
                  wind_ned_m_s: Vec3 = (0.0, 0.0, 0.0), *,
                  pos_target: PositionTarget | None = None, sensors_unhealthy: int = 0,
                  battery_charge_state: int = 1, lpos_z_offset_m: float = 0.0,
-                 home_position: tuple[float, float, float, float, float, float] | None = None
-                 ) -> None:
+                 home_position: tuple[float, float, float, float, float, float] | None = None,
+                 command: Vec4 = (0.0, 0.0, 0.0, 0.0)) -> None:
         self.time_boot_us = time_boot_us
         self.now_us = time_boot_us if now_us is None else now_us
         self.wind_ned_m_s = wind_ned_m_s
@@ -79,6 +79,10 @@ class Telemetry:
         self.lpos_z_offset_m = lpos_z_offset_m
         #: HOME_POSITION: lat, lon (deg), alt AMSL (m), local x, y, z NED (m); None: the origin.
         self.home_position = home_position or (*home, 0.0, 0.0, 0.0)
+        #: The rate loop's output, the mixer's input (PX4's actuator_controls group 0): roll,
+        #: pitch, yaw torque FRD in -1..1 and throttle 0..1
+        #: (:func:`smc_offboard.autopilots.normalisation.normalise`).
+        self.command = command
 
     @_lazy
     def euler_ned_rad(self) -> Vec3:
