@@ -55,19 +55,25 @@ def lstsq(x: np.ndarray, y: np.ndarray) -> LinearFit:
     n, k = x.shape
     beta, *_ = np.linalg.lstsq(x, y, rcond=None)
     pred = x @ beta
+    rss, n_eff, r2 = _residuals(y, pred, k)
+    try:
+        cov = rss / max(n - k, 1) * np.linalg.inv(x.T @ x) * (n / n_eff)
+        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    except np.linalg.LinAlgError:
+        se = np.full(k, np.inf)
+    return LinearFit(beta, se, rss, n, n_eff, r2, pred, y)
+
+
+def _residuals(y: np.ndarray, pred: np.ndarray, k: int) -> tuple[float, float, float]:
+    """The residual sum of squares, the effective sample count (AR(1) of the residuals:
+    n (1 - r1) / (1 + r1), at least k + 1) and r^2 of a fit of ``k`` coefficients."""
+    n = len(y)
     res = y - pred
     rss = float(res @ res)
     r1 = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if n > 3 and np.std(res) > 0 else 0.0
     r1 = min(max(r1, 0.0), 0.999)
-    n_eff = max(n * (1.0 - r1) / (1.0 + r1), k + 1.0)
-    s2 = rss / max(n - k, 1)
-    try:
-        cov = s2 * np.linalg.inv(x.T @ x) * (n / n_eff)
-        se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
-    except np.linalg.LinAlgError:
-        se = np.full(k, np.inf)
     tss = float(np.sum((y - y.mean()) ** 2))
-    return LinearFit(beta, se, rss, n, n_eff, 1.0 - rss / tss if tss > 0 else 0.0, pred, y)
+    return rss, max(n * (1.0 - r1) / (1.0 + r1), k + 1.0), 1.0 - rss / tss if tss > 0 else 0.0
 
 
 def iv_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> LinearFit:
@@ -77,16 +83,10 @@ def iv_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> LinearFit:
     zx = z.T @ x
     beta = np.linalg.solve(zx, z.T @ y)
     pred = x @ beta
-    res = y - pred
-    rss = float(res @ res)
-    r1 = float(np.corrcoef(res[:-1], res[1:])[0, 1]) if n > 3 and np.std(res) > 0 else 0.0
-    r1 = min(max(r1, 0.0), 0.999)
-    n_eff = max(n * (1.0 - r1) / (1.0 + r1), k + 1.0)
+    rss, n_eff, r2 = _residuals(y, pred, k)
     inv = np.linalg.inv(zx)
     cov = rss / max(n - k, 1) * inv @ (z.T @ z) @ inv.T * (n / n_eff)
-    tss = float(np.sum((y - y.mean()) ** 2))
-    return LinearFit(beta, np.sqrt(np.clip(np.diag(cov), 0.0, None)), rss, n, n_eff,
-                     1.0 - rss / tss if tss > 0 else 0.0, pred, y)
+    return LinearFit(beta, np.sqrt(np.clip(np.diag(cov), 0.0, None)), rss, n, n_eff, r2, pred, y)
 
 
 def smooth(y: np.ndarray, dt: float) -> np.ndarray:
