@@ -44,11 +44,16 @@ class Link:
             except OSError:
                 pass
         self.peer = remote
+        self._endpoint_state(system_id, component_id, signing_key, link_id)
+
+    def _endpoint_state(self, system_id: int, component_id: int, signing_key: bytes | None,
+                        link_id: int) -> None:
+        """What every link keeps of its partner and its MAVLink endpoint."""
         #: PX4 keeps the first partner that spoke to the link (``mavlink_receiver``).
         self.partner_set = False
-        #: The partner's socket is gone (ICMP port unreachable came back for what we sent).
+        #: The partner is gone (ICMP port unreachable for what we sent; the TCP client closed).
         self.peer_gone = False
-        #: Wall time (monotonic) of the last valid MAVLink datagram from the partner.
+        #: Wall time (monotonic) of the last valid MAVLink message from the partner.
         self.last_rx_s = -math.inf
         self.mav = endpoint(system_id, component_id, signing_key, link_id)
         self.stats = RxStats()
@@ -157,12 +162,7 @@ class TcpLink(Link):
         self.client: socket.socket | None = None
         self.sock = self.server
         self.peer: tuple[str, int] = ("", 0)
-        self.partner_set = False
-        self.peer_gone = False
-        self.last_rx_s = -math.inf
-        self.mav = endpoint(system_id, component_id, signing_key, link_id)
-        self.stats = RxStats()
-        self._out = bytearray()
+        self._endpoint_state(system_id, component_id, signing_key, link_id)
         self._backlog = bytearray()
 
     @property

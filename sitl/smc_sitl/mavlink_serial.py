@@ -39,7 +39,7 @@ from collections.abc import Callable
 
 from smc_offboard.wire import link_budget as lb
 from smc_sitl.mavlink_dialect import Message
-from smc_sitl.mavlink_endpoint import RxStats, endpoint, read_frames
+from smc_sitl.mavlink_endpoint import read_frames
 from smc_sitl.mavlink_link import Link
 from smc_sitl.service import MavlinkService
 from smc_sitl.streams import StreamSchedule
@@ -149,12 +149,7 @@ class SerialLink(Link):
         self.fd, self.device, self._keep = open_device(device)
         self.baud = baud
         self.peer = (self.device, baud)
-        self.partner_set = False
-        self.peer_gone = False
-        self.last_rx_s = -math.inf
-        self.mav = endpoint(system_id, component_id, signing_key, link_id)
-        self.stats = RxStats()
-        self._out = bytearray()
+        self._endpoint_state(system_id, component_id, signing_key, link_id)
         self.paced = paced
         rate = lb.link_bytes_per_s(baud)
         self.tx = ByteWire(rate, TX_BUFFER_BYTES, now_s, free)
