@@ -123,6 +123,9 @@ class MavlinkService:
         rates = getattr(self.vehicle.cfg.streams, profile).as_dict()
         out = {STREAM_IDS[k]: hz_to_us(v) for k, v in rates.items()}
         out.update(dict.fromkeys(TRUTH_ENCODERS, 0))  # ground truth: off until asked for
+        if not self.vehicle.personality.takes_actuator_controls:
+            # PX4 1.14 removed actuator_controls and its ACTUATOR_CONTROL_TARGET stream (#20837)
+            del out[STREAM_IDS["actuator_control_target"]]
         return out
 
     def apply_stream_defaults(self) -> None:

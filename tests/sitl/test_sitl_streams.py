@@ -83,3 +83,16 @@ def test_stream_rate_parameters_change_the_defaults(start_sitl):
     # AND SET_MESSAGE_INTERVAL 0 ("default") now means the new default
     assert s.api.set_interval(mav.MAVLINK_MSG_ID_ATTITUDE, 0) == mav.MAV_RESULT_ACCEPTED
     assert count(s.api, 1.0)["ATTITUDE"] == pytest.approx(20, rel=0.25)
+
+
+@pytest.mark.parametrize(("version", "served"), [("1.13", True), ("1.15", False)])
+def test_actuator_control_target_is_served_by_px4_1_13_only(start_sitl, version, served):
+    """PX4 1.13 streams ACTUATOR_CONTROL_TARGET (actuator_controls_0) on request; PX4 1.14
+    removed actuator_controls and the stream with it (PX4 PR #20837): SET_MESSAGE_INTERVAL of
+    it is refused there and nothing comes."""
+    s = start_sitl("--px4-version", version)
+    act = mav.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET
+    want = mav.MAV_RESULT_ACCEPTED if served else mav.MAV_RESULT_DENIED
+    assert s.api.set_interval(act, 20_000) == want
+    got = count(s.api, 1.0)["ACTUATOR_CONTROL_TARGET"]
+    assert (got >= 40) if served else (got == 0), got

@@ -145,6 +145,7 @@ class ArduService(MavlinkService):
     def defaults(self, profile: str) -> dict[int, int]:
         groups: StreamGroups = getattr(self.ap.streams, profile)
         out = dict.fromkeys(ENCODERS, 0)
+        del out[STREAM_IDS["actuator_control_target"]]  # ArduPilot has no such stream
         out.update(dict.fromkeys(TRUTH_ENCODERS, 0))
         out[MSG_ID_GPS_GLOBAL_ORIGIN] = 0
         for group, names in GROUP_MESSAGES.items():
