@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smc_offboard.identify.convention import torque_factors
-from smc_offboard.logs import segments
+from smc_offboard.logs import segments, tracks
 from smc_offboard.logs.reader import RawLog, Series
 
 AIRBORNE_M = 0.4
@@ -131,28 +131,21 @@ def _clock(series: list[Series]) -> bool:
     return all(np.all(np.isfinite(s.boot_s)) for s in series)
 
 
-def _interp(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+def _sorted_finite(t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ok = np.isfinite(y) & np.isfinite(t)
-    if np.count_nonzero(ok) < 2:
-        return np.full(len(tg), np.nan)
-    t, y = t[ok], y[ok]
-    order = np.argsort(t, kind="stable")
-    out = np.interp(tg, t[order], y[order])
-    out[(tg < t[order][0]) | (tg > t[order][-1])] = np.nan
-    return out
+    order = np.argsort(t[ok], kind="stable")
+    return t[ok][order], y[ok][order]
+
+
+def _interp(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``y`` at ``tg`` (:func:`~smc_offboard.logs.tracks.interpolate`: NaN outside and in gaps)."""
+    return tracks.interpolate(tg, *_sorted_finite(t, y))
 
 
 def _hold(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Zero-order hold of ``y`` (a command holds until the next)."""
-    ok = np.isfinite(y) & np.isfinite(t)
-    if np.count_nonzero(ok) < 2:
-        return np.full(len(tg), np.nan)
-    t, y = t[ok], y[ok]
-    order = np.argsort(t, kind="stable")
-    t, y = t[order], y[order]
-    i = np.searchsorted(t, tg, side="right") - 1
-    out = y[np.clip(i, 0, len(y) - 1)]
-    return np.where((i < 0) | (tg > t[-1] + 0.1), np.nan, out)
+    """Zero-order hold of ``y`` (a command holds until the next, for at most 0.1 s)."""
+    t, y = _sorted_finite(t, y)
+    return tracks.hold(tg, t, y, age_s=0.1) if len(t) >= 2 else np.full(len(tg), np.nan)
 
 
 def _runs(mask: np.ndarray, dt: float) -> list[tuple[int, int]]:
