@@ -1,7 +1,7 @@
 # A holdout vehicle for `smc-sim tune` (issue 25): every parameter of the Pelican
-# (params/vehicle.yaml) 30 % off, alternately up (x 1.3) and down (x 0.7), the same values as the
-# identification tests' tests/identify/holdout-30.yaml (which adds a motor lag and damping of
-# its own for the identification to find). Gravity is not a vehicle parameter and stays; the
+# (params/vehicle.yaml) 30 % off, alternately up (x 1.3) and down (x 0.7); the identification
+# tests (tests/identify/identify_helpers.py) fly it with a motor lag, drag and damping added for
+# the identification to find. Gravity is not a vehicle parameter and stays; the
 # Pelican's motor time constant is 0 (ideal motors), and 30 % of 0 is 0.
 # Hover: m g = 16.83 N of 4 b Omega_max^2 = 31.35 N, a hover fraction of 0.537 (the Pelican's
 # 0.263): a heavier, weaker vehicle with the roll and pitch inertias 1.86 x apart.

@@ -5,6 +5,7 @@ their YAML (not by the identifier)."""
 from __future__ import annotations
 
 import json
+import tempfile
 from pathlib import Path
 
 import yaml
@@ -13,7 +14,21 @@ from smc_offboard.cli.offboard import main as offboard_main
 from smc_offboard.core import params
 
 HERE = Path(__file__).resolve().parent
-HOLDOUT = HERE / "holdout-30.yaml"
+
+
+def _lagged_holdout() -> Path:
+    """``params/vehicles/holdout-30.yaml`` (every Pelican parameter 30 % off) with what the
+    Pelican lacks for the identification to find: a 30 ms motor lag, linear drag 0.3 N s/m and
+    rotational damping 0.01 N m s/rad (30 % of the Pelican's zeros would be zeros)."""
+    v = yaml.safe_load(params.vehicle_path("holdout-30").read_text())
+    v.update(motor_time_constant_s=0.03, drag_linear_n_s_m=[0.3, 0.3, 0.3],
+             damping_nm_s_rad=[0.01, 0.01, 0.01])
+    path = Path(tempfile.mkdtemp(prefix="smc-identify-")) / "holdout-30-lagged.yaml"
+    path.write_text(yaml.safe_dump(v))
+    return path
+
+
+HOLDOUT = _lagged_holdout()
 #: ``<repo>/../shared/data/logs`` (as tests/logs/smclog_helpers.py).
 SHARED_LOGS = HERE.parents[1].parent / "shared" / "data" / "logs"
 
