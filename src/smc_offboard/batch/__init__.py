@@ -4,10 +4,14 @@ of :func:`smc_offboard.sim.loop.simulate` at once.
 :func:`run_scalar` is the reference (the scalar simulator, one sample); :func:`run_batch`
 steps every batchable sample together on numpy arrays of shape (N,) and gives the same
 :class:`Outcome` per sample (tests: ``tests/test_batch.py``); what it cannot vectorise
-(:func:`batchable` is False) runs through :func:`run_scalar`.
+(:func:`batchable` is False) runs through :func:`run_scalar`. :func:`run_batch_commands` adds,
+per flight, the saturated share of the law's commands and their thrust's total variation (the
+tuner's constraints: :mod:`smc_offboard.batch.commands`).
 """
 
+from smc_offboard.batch.commands import CommandOutcome, run_batch_commands
 from smc_offboard.batch.engine import batchable, run_batch
 from smc_offboard.batch.setup import BOUND_M, Outcome, SimSetup, run_scalar
 
-__all__ = ["BOUND_M", "Outcome", "SimSetup", "batchable", "run_batch", "run_scalar"]
+__all__ = ["BOUND_M", "CommandOutcome", "Outcome", "SimSetup", "batchable", "run_batch",
+           "run_batch_commands", "run_scalar"]

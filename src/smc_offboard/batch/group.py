@@ -31,6 +31,9 @@ from smc_offboard.sim.loop import initial_state
 from smc_offboard.sim.trajectories import make_trajectory
 
 RowHook = Callable[[int, list[Arr]], None]
+#: ``on_command(cmd, samples, k)``: a command (T, tau_x, tau_y, tau_z) the laws computed on
+#: row k for the group's samples ``samples`` (their places in the setups given).
+CommandHook = Callable[[tuple[Arr, Arr, Arr, Arr], Arr, int], None]
 
 #: The control class of each controller that is not one of the paper's sliding laws.
 _CLASSES: dict[str, type[ControlClass]] = {"px4_cascade": CascadeClass,
@@ -92,11 +95,13 @@ class Group:
                                               period, hover)
             self.loops.append(loop)
 
-    def run(self, on_row: RowHook | None = None) -> list[Outcome]:
-        """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests)."""
+    def run(self, on_row: RowHook | None = None,
+            on_command: CommandHook | None = None) -> list[Outcome]:
+        """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests),
+        ``on_command`` every command the laws compute (:data:`CommandHook`); neither changes
+        the flight."""
         with np.errstate(all="ignore"):
-            return _Flight(self, on_row).run()
-
+            return _Flight(self, on_row, on_command).run()
 
 
 class _Flight:
@@ -106,10 +111,11 @@ class _Flight:
     they are an eighth of them (the cascade's law keeps its state elsewhere: its groups fly
     ended samples on instead, and so do those of offboard laws under links)."""
 
-    def __init__(self, group: Group, on_row: RowHook | None) -> None:
+    def __init__(self, group: Group, on_row: RowHook | None,
+                 on_command: CommandHook | None = None) -> None:
         N = group.n_samples
         self.n_samples, self.h, self.n, self.traj = N, group.h, group.n, group.traj
-        self.on_row = on_row
+        self.on_row, self.on_command = on_row, on_command
         self.x0, self.loops = group.x0, group.loops
         self.x = [a.copy() for a in group.x0]
         for lp in self.loops:
@@ -254,7 +260,10 @@ class _Flight:
         return seen if sensor is None else sensor.estimate(k, t, pos, seen)
 
     def _check(self, cmd: tuple[Arr, Arr, Arr, Arr], sel: Arr | None, k: int) -> None:
-        """A non-finite command of the samples at ``sel`` (None: all) ends them at row k."""
+        """A non-finite command of the samples at ``sel`` (None: all) ends them at row k; the
+        command hook sees it."""
+        if self.on_command is not None:
+            self.on_command(cmd, self.orig if sel is None else self.orig[sel], k)
         bad_cmd = ~np.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3])
         if bad_cmd.any():
             dead = self.dead

@@ -18,16 +18,18 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard.batch import SimSetup
-from smc_offboard.core.params import SOSMCHWGains
+from smc_offboard.batch import SimSetup, run_batch_commands
+from smc_offboard.core.params import ParamError, SOSMCHWGains
 from smc_offboard.tune.objective import FlightArrays
-from smc_offboard.tune.probe import run_probed
 
 
 def fly(base: Sequence[SimSetup], gains: Sequence[SOSMCHWGains]) -> dict[str, np.ndarray]:
     """Every candidate on every draw of one scenario: arrays of shape (candidates, draws)."""
     flights = [dataclasses.replace(s, gains=g) for g in gains for s in base]
-    res = run_probed(flights)
+    try:
+        res = run_batch_commands(flights)
+    except ValueError as exc:
+        raise ParamError(f"smc-sim tune: {exc}") from None
     shape = (len(gains), len(base))
     out = {"rmse_xyz": np.array([[r.outcome.rmse[a] for a in "xyz"] for r in res]),
            "bounded": np.array([r.outcome.bounded for r in res]),

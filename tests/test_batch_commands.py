@@ -1,5 +1,5 @@
-"""The probed batch run: the engine's outcomes unchanged, and per flight the saturated share and
-the thrust total variation equal to the scalar simulator's metrics."""
+"""The batch run with command statistics: the engine's outcomes unchanged, and per flight the
+saturated share and the thrust total variation equal to the scalar simulator's metrics."""
 
 from __future__ import annotations
 
@@ -8,10 +8,9 @@ import dataclasses
 import pytest
 
 from smc_offboard.analysis.metrics import compute_metrics
-from smc_offboard.batch import SimSetup, run_batch
+from smc_offboard.batch import SimSetup, run_batch, run_batch_commands
 from smc_offboard.core import params
 from smc_offboard.sim.loop import simulate
-from smc_offboard.tune.probe import run_probed
 
 
 def _setup(controller: str, gains: object, vehicle: params.VehicleParams,
@@ -21,14 +20,14 @@ def _setup(controller: str, gains: object, vehicle: params.VehicleParams,
 
 
 @pytest.mark.parametrize("controller", ["sosmc", "sosmc_hw"])
-def test_probe_matches_the_scalar_metrics(controller: str, gains: dict[str, object],
+def test_command_stats_match_the_scalar_metrics(controller: str, gains: dict[str, object],
                                           vehicle: params.VehicleParams,
                                           position_loop: params.PositionLoopParams) -> None:
     s = _setup(controller, gains[controller], vehicle, position_loop)
     other = dataclasses.replace(s, scenario=dataclasses.replace(
         s.scenario, initial=dataclasses.replace(s.scenario.initial,
                                                 pos_offset_enu_m=(0.0, 0.0, -0.2))))
-    probed = run_probed([s, other])
+    probed = run_batch_commands([s, other])
     assert [p.outcome for p in probed] == run_batch([s, other])
     r = simulate(s.scenario, s.controller, s.gains, s.vehicle, s.position_loop, s.actuator,
                  s.decimation, euler_rates=s.euler_rates)
@@ -38,3 +37,13 @@ def test_probe_matches_the_scalar_metrics(controller: str, gains: dict[str, obje
     if controller == "sosmc":  # the paper's bang-bang thrust saturates the mixer
         assert probed[0].saturated_fraction > 0.05
     assert probed[1].thrust_tv_n_s != probed[0].thrust_tv_n_s
+
+
+def test_a_setup_that_is_not_batchable_is_refused(gains: dict[str, object],
+                                                  vehicle: params.VehicleParams,
+                                                  position_loop: params.PositionLoopParams
+                                                  ) -> None:
+    s = dataclasses.replace(_setup("sosmc_hw", gains["sosmc_hw"], vehicle, position_loop),
+                            actuator="rotor")
+    with pytest.raises(ValueError, match="flight 0 .*not batchable"):
+        run_batch_commands([s])
