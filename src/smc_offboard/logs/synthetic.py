@@ -118,10 +118,10 @@ def write_flight(path: str | Path, h: Mapping[str, np.ndarray],
                 boot_ms, link.MAV_FRAME_LOCAL_NED, 0b100111111000, *p, 0, 0, 0, 0, 0, 0, yaw,
                 0), unix)
         if spec.smc_arrays:
-            vals = {c: r.get(c, 0.0) for c in SMC_FIELDS}
+            vals = {c: float(r.get(c, 0.0)) for c in SMC_FIELDS}
             vals["phase"] = PHASES["scenario"]
             usec = int(round((spec.boot_at_start_s + t) * 1e6))
-            put(off, link.smc_array(usec, vals), unix)
+            put(off, link.smc_array(usec, list(vals.values())), unix)
     if spec.smc_arrays:
         end = END_TEXT if spec.aborted is None else f"{ABORT_PREFIX} {spec.aborted}"
         for msg in link.statustext_chunks(off, MAV_SEVERITY_INFO, end):

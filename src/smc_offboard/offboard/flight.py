@@ -39,6 +39,7 @@ from smc_offboard.core.params import PositionLoopParams, VehicleParams
 from smc_offboard.core.types import Reference, Vec3, VehicleState
 from smc_offboard.offboard.actions import AutopilotActions
 from smc_offboard.offboard.ardupilot_actions import NavTakeoff, lockstep_tick
+from smc_offboard.offboard.collector import StepCollector
 from smc_offboard.offboard.config import FlightAborted, FlightConfig, NonFiniteCommand
 from smc_offboard.offboard.control_loop import NO_COMMAND, NO_STATUS, ControlLoop, Step
 from smc_offboard.offboard.envelope import CHECKED_PHASES, Breach, Envelope, pinned_side
@@ -104,6 +105,7 @@ class OffboardFlight:
         self._hold_asked_t = 0.0
         self.held = False
         self.shadow = Shadow(cfg, self.session, self.control, vehicle) if cfg.shadow else None
+        self._collector: StepCollector | None = None
 
     # ------------------------------------------------------------------ top level
     def run(self) -> FlightResult:
@@ -118,8 +120,9 @@ class OffboardFlight:
             self.shadow.start()
         self.last_setpoint = self.control.neutral_message()
         self.phase = "prestream"
-        while self.phase != "done":
-            self._spin()
+        with StepCollector() as self._collector:
+            while self.phase != "done":
+                self._spin()
         return self.result()
 
     def scored_steps(self) -> int:
@@ -221,6 +224,8 @@ class OffboardFlight:
         if ready and (tracker.ready() or self._realtime_step_due(now)):
             self._control_step(now)
             self.session.commands.poll()  # commands queued by this step leave after it
+            if self._collector is not None:
+                self._collector.after_step()
             return
         # lockstep, waiting for the estimate (ArduPilot's EKF: 40 s of simulated time): a
         # setpoint per tick keeps the simulator's clock at the control rate; a tick with no

@@ -18,7 +18,7 @@ import select
 import socket
 import struct
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -80,12 +80,16 @@ def receive(conn: Any, timeout_s: float, spin_s: float = 0.0) -> list[Message]:
             out.append(msg)
             msg = conn.recv_match(blocking=False)
         return out
-    end = time.perf_counter() + min(spin_s, timeout_s)
-    while not select.select([sock], [], [], 0.0)[0]:
-        if time.perf_counter() >= end:
-            if not select.select([sock], [], [], max(timeout_s - spin_s, 0.0))[0]:
-                return []
-            break
+    if spin_s <= 0.0:  # one wait: a wake-up and a system call per datagram burst
+        if not select.select([sock], [], [], timeout_s)[0]:
+            return []
+    else:
+        end = time.perf_counter() + min(spin_s, timeout_s)
+        while not select.select([sock], [], [], 0.0)[0]:
+            if time.perf_counter() >= end:
+                if not select.select([sock], [], [], max(timeout_s - spin_s, 0.0))[0]:
+                    return []
+                break
     out = []
     while True:
         try:
@@ -301,12 +305,16 @@ def smc_values(msg: Message) -> dict[str, float] | None:
     return dict(zip(SMC_FIELDS, msg.data[:len(SMC_FIELDS)], strict=True))
 
 
-def smc_array(time_usec: int, values: dict[str, float]) -> Message:
-    """A ``DEBUG_FLOAT_ARRAY`` carrying :data:`SMC_FIELDS` (missing ones as 0)."""
-    data = [float(values.get(k, 0.0)) for k in SMC_FIELDS]
-    data += [0.0] * (58 - len(data))
-    return mavlink.MAVLink_debug_float_array_message(time_usec, SMC_ARRAY_NAME.encode(),
-                                                     SMC_ARRAY_ID, data)
+def smc_array(time_usec: int, data: Sequence[float]) -> Message:
+    """A ``DEBUG_FLOAT_ARRAY`` carrying ``data``: :data:`SMC_FIELDS`' values in that order."""
+    if len(data) != len(SMC_FIELDS):
+        raise ValueError(f"{len(data)} values for the {len(SMC_FIELDS)} of SMC_FIELDS")
+    return mavlink.MAVLink_debug_float_array_message(time_usec, _SMC_NAME, SMC_ARRAY_ID,
+                                                     [*data, *_SMC_PAD])
+
+
+_SMC_NAME = SMC_ARRAY_NAME.encode()
+_SMC_PAD = (0.0,) * (58 - len(SMC_FIELDS))
 
 
 STATUSTEXT_LEN = 50
