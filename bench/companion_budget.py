@@ -23,8 +23,7 @@ them after the row. Measured over the scored phase (``SMC start`` .. ``SMC end``
 
 Goals (issue 24): p99 <= 1 ms and <= 15 % of one core. ``--extra`` adds the rows of what a user
 can change (no figures, 100 / 50 Hz, nice -10, SCHED_FIFO, ATTITUDE_QUATERNION not streamed,
-the actuator output) and what-if rows (the law's filters cached: a patch in the probe process,
-not in the project); ``--breakdown`` one flight with the loop's parts timed; ``--plain`` a
+the actuator output); ``--breakdown`` one flight with the loop's parts timed; ``--plain`` a
 probe-free ``smc-offboard`` process's CPU for comparison; ``--profile N`` the cProfile of one
 scored phase (its overhead distorts the timing: read it for the shares). The machine's load
 average is printed with each row: other processes change the figures by tens of per cent.
@@ -63,7 +62,6 @@ class Row:
     fifo: int = 0
     figures: bool = True
     drop: list[str] = field(default_factory=list)
-    cache: bool = False  # what-if: the command filters' discretisation cached per dt
 
     def label(self) -> str:
         bits = [f"load {self.load}", self.output, f"{self.rate:g} Hz"]
@@ -74,8 +72,6 @@ class Row:
         if not self.figures:
             bits.append("no figures")
         bits += [f"no {m}" for m in self.drop]
-        if self.cache:
-            bits.append("what-if: cached filters")
         return ", ".join(bits)
 
 
@@ -100,7 +96,6 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
             cmd += ["--breakdown"] if breakdown else []
             cmd += ["--profile", str(profile)] if profile else []
             cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}", "--sitl-rt", str(a.sitl_rt)]
-            cmd += ["--cache-discretisation"] if row.cache else []
             for m in row.drop:
                 cmd += ["--drop", m]
             done = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -142,8 +137,7 @@ def rows_of(a: argparse.Namespace) -> list[Row]:
         rows += [Row(busy, figures=False), Row(0, rate=100.0), Row(busy, rate=100.0),
                  Row(0, rate=50.0), Row(busy, nice=-10),
                  Row(busy, fifo=10), Row(0, drop=["ATTITUDE_QUATERNION"]),
-                 Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, cache=True),
-                 Row(busy, cache=True), Row(0, output="actuator")]
+                 Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, output="actuator")]
     return rows
 
 
@@ -152,7 +146,7 @@ def pi4_notes(flown: list[tuple[Row, dict[str, Any]]]) -> list[str]:
     wake-up and the kernel's share of the latency are not scaled)."""
     out = []
     for row, r in flown:
-        if row.load or row.cache or "error" in r:
+        if row.load or "error" in r:
             continue
         out.append(f"Raspberry Pi 4 estimate (x{PI4_SLOWDOWN:g} per core) for {row.label()}: "
                    f"{r['cpu_pct'] * PI4_SLOWDOWN:.0f} % of one core, "

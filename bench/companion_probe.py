@@ -3,7 +3,7 @@ worker of ``bench/companion_budget.py`` (one table row per run of this script).
 
     .venv/bin/python bench/companion_probe.py --result row.json [--seconds 20] [--rate 250]
         [--output rates] [--nice 0] [--fifo 0] [--no-figures] [--breakdown] [--profile N]
-        [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--cache-discretisation] [--out DIR]
+        [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--out DIR]
 
 ``smc-offboard`` (``cli.offboard.main``, unchanged) flies ``--connect udpin:127.0.0.1:PORT``
 against an ``smc-sitl --realtime --spawn scenario`` child started as soon as the port is bound
@@ -141,25 +141,6 @@ class Probe:
             (self.profile.enable if start else self.profile.disable)()
         if self.parts is not None:
             self.parts.on = start
-
-
-def cache_discretisation() -> None:
-    """What-if (this process only): the command filters keep their discretisation per dt
-    (rounded to 1 ns) instead of recomputing the matrix exponential at each change of dt."""
-    from smc_offboard.control.filters import CommandFilter
-
-    orig = CommandFilter._discretise
-
-    def cached(self: CommandFilter, dt: float) -> None:
-        cache = self.__dict__.setdefault("_bench_cache", {})
-        key = round(dt, 9)
-        if key not in cache:
-            orig(self, dt)
-            cache[key] = (self._ad, self._bd, self._step)
-        self._ad, self._bd, self._step = cache[key]
-        self._dt = dt
-
-    CommandFilter._discretise = cached  # type: ignore[method-assign]
 
 
 def _default_priority() -> None:
@@ -328,8 +309,6 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
         if a.sitl_rt:
             sitl += ["--rt-priority", str(a.sitl_rt)]
         install(probe, sitl, children)
-        if a.cache_discretisation:
-            cache_discretisation()
         if a.breakdown:
             from smc_offboard.control.sosmc_hw import HardwareSOSMC
 
@@ -387,8 +366,6 @@ def main() -> None:
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile the scored phase, keep the top N functions")
-    p.add_argument("--cache-discretisation", action="store_true",
-                   help="what-if: the law's command filters cache their discretisation per dt")
     p.add_argument("--out", type=Path, default=None,
                    help="keep the flight's outputs here (default: a temporary directory)")
     p.add_argument("--breakdown", action="store_true",
