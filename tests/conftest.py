@@ -1,5 +1,6 @@
 """Shared fixtures: the shipped parameter files, loaded once per session; the lockstep SITL's
-parameter directory; the in-process offboard's lockstep wait without its poll."""
+parameter directory; the in-process offboard's lockstep wait without its poll. The longest test
+files collected first (:data:`FIRST`)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,22 @@ import yaml
 
 from smc_offboard.core import params
 from smc_offboard.offboard import session
+
+TESTS = Path(__file__).resolve().parent
+
+#: The longest test files (1-5 minutes each on 2 cores), longest first, collected before the
+#: rest: the suite runs on two pytest-xdist workers that take whole files in collection order
+#: (pyproject: ``--dist loadfile --no-loadscope-reorder``), and a long file taken last would
+#: run on alone while the other worker idles.
+FIRST = ("offboard/test_personality_fidelity.py", "offboard/test_personality_fidelity_ardupilot.py",
+         "offboard/test_envelope.py", "logs/test_shared_autopilot_logs.py",
+         "offboard/test_offboard_loopback.py", "test_batch_conditions.py", "test_campaign_run.py")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """:data:`FIRST`'s files first, in its order; the rest as collected."""
+    rank = {name: i for i, name in enumerate(FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.relative_to(TESTS).as_posix(), len(FIRST)))
 
 
 @pytest.fixture(scope="session")
