@@ -36,6 +36,8 @@ def test_bounds_are_a_factor_of_span_within_the_schema(hand: params.SOSMCHWGains
     assert np.allclose(lo, v / SPAN)
     i = sp.names.index("delay_margin")
     assert hi[i] == pytest.approx(1.0)  # 0.3 x 5 would leave the schema's (0, 1]
+    k = sp.names.index("obs_dist_max_m_s2")
+    assert hi[k] == pytest.approx(20.0)  # 5 x 5 would leave the schema's [0, 20]
     j = sp.names.index("c.z")
     assert hi[j] == pytest.approx(v[j] * SPAN)
     assert np.allclose(sp.from_unit(np.full(len(KNOBS), 9.0)), hi)  # clipped

@@ -26,16 +26,16 @@ class TuneConfig:
     out: Path
     conditions: str = "field"
     scenarios: tuple[str, ...] = ("s1", "s2", "s3")
-    budget: int = 144
-    popsize: int = 12
-    draws: int = 6
-    holdout_draws: int = 12
+    budget: int = 240
+    popsize: int = 20
+    draws: int = 24
+    holdout_draws: int = 24
     seed: int = 1
     rate_hz: float = 250.0
-    tune_duration_s: float = 6.0
+    tune_duration_s: float = 8.0
     holdout_duration_s: float = 0.0
-    sigma0: float = 0.3
-    workers: int = 2
+    sigma0: float = 0.5
+    workers: int = 3
     scheduler: str | None = None
     params_dir: Path = params.PARAMS_DIR
     start: Path | None = None

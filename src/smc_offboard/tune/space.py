@@ -10,7 +10,9 @@ Tuned (:data:`KNOBS`; roll and pitch share one value, a quadrotor's two tilt axe
   integral bounds ``v_max`` (H6: the largest disturbance held);
 * the x-y loop ``xy_kp_1_s2``, ``xy_kd_1_s`` (H16);
 * the translational observer's bandwidths (position, velocity x-y and z, velocity bias:
-  H13-H15b) and the Euler-rate differentiator's ``observer_lipschitz_rad_s3`` (H9-H11);
+  H13-H15b), its disturbance bound ``obs_dist_max_m_s2`` (H13-H15: the most wind it feeds
+  forward; up to the schema's 20 m/s^2) and the Euler-rate differentiator's
+  ``observer_lipschitz_rad_s3`` (H9-H11);
 * ``delay_margin`` (H12: the delay floor of every near-zero linear gain, the robustness knob
   against latency).
 
@@ -64,6 +66,7 @@ KNOBS: tuple[Knob, ...] = (
     Knob("obs_vel_bw_rad_s.xy", (("obs_vel_bw_rad_s", 0), ("obs_vel_bw_rad_s", 1))),
     Knob("obs_vel_bw_rad_s.z", (("obs_vel_bw_rad_s", 2),)),
     Knob("obs_vel_bias_bw_rad_s", (("obs_vel_bias_bw_rad_s",),)),
+    Knob("obs_dist_max_m_s2", (("obs_dist_max_m_s2",),), upper=20.0),
     Knob("observer_lipschitz_rad_s3", (("observer_lipschitz_rad_s3",),)),
     Knob("delay_margin", (("delay_margin",),), upper=1.0),
 )
