@@ -31,14 +31,19 @@ class StreamSchedule:
             self.set(mid, iv, 0)
 
     def set(self, mid: int, interval_us: int, now_us: int) -> None:
+        """Stream ``mid`` every ``interval_us`` from the next multiple of it (0: off)."""
         self.interval_us[mid] = interval_us
         if interval_us > 0:
-            self.due_us[mid] = now_us
+            self.due_us[mid] = -(-now_us // interval_us) * interval_us
         else:
             self.due_us.pop(mid, None)
         self.next_us = min(self.due_us.values(), default=1 << 62)
 
     def due(self, now_us: int) -> list[int]:
+        """The streams due at ``now_us``. Each is due at the multiples of its interval on the
+        simulated clock, so that streams of one rate leave together, in one loop iteration,
+        as PX4's and ArduPilot's do (ATTITUDE and LOCAL_POSITION_NED within 6 us of each
+        other in the shared real-SITL tlogs), whenever each was asked for."""
         if now_us < self.next_us:
             return []
         out = []
@@ -46,8 +51,7 @@ class StreamSchedule:
             if now_us >= d:
                 out.append(mid)
                 iv = self.interval_us[mid]
-                nd = d + iv
-                self.due_us[mid] = nd if nd > now_us else now_us + iv
+                self.due_us[mid] = (now_us // iv + 1) * iv
         self.next_us = min(self.due_us.values())
         return out
 

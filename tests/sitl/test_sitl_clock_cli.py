@@ -80,6 +80,20 @@ def test_stream_schedule():
     assert all(30 not in s.due(t) for t in range(1_250_000, 1_400_000, 1000))
 
 
+def test_streams_of_one_rate_leave_together_whenever_each_was_asked_for():
+    """GIVEN two 250 Hz streams asked for 1.3 ms apart (the offboard's requests wait for each
+    other's ACK) WHEN the simulator ticks every 0.5 ms THEN both are due on the same ticks, 4 ms
+    apart, as ATTITUDE and LOCAL_POSITION_NED leave the real PX4 and ArduPilot together."""
+    s = _Streams({})
+    s.set(30, 4_000, 10_200)
+    s.set(32, 4_000, 11_500)
+    ticks = {30: [], 32: []}
+    for t in range(10_000, 50_001, 500):
+        for mid in s.due(t):
+            ticks[mid].append(t)
+    assert ticks[30] == ticks[32] == list(range(12_000, 50_001, 4_000))
+
+
 @pytest.mark.parametrize("argv", [["--speed", "0"], ["--out", "tcp:1.2.3.4:5"],
                                   ["--gcs-remote", "nohost"], ["--lockstep", "--realtime"]])
 def test_cli_rejects_bad_flags(argv):
