@@ -1,11 +1,13 @@
 """Shared fixtures: the shipped parameter files, loaded once per session; the lockstep SITL's
 parameter directory; the in-process offboard's lockstep wait without its poll. The longest test
-files collected first (:data:`FIRST`)."""
+files collected first (:data:`FIRST`); ``alone`` tests run while no other test does."""
 
 from __future__ import annotations
 
+import fcntl
 import shutil
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 
 import pytest
@@ -29,6 +31,33 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """:data:`FIRST`'s files first, in its order; the rest as collected."""
     rank = {name: i for i, name in enumerate(FIRST)}
     items.sort(key=lambda item: rank.get(item.path.relative_to(TESTS).as_posix(), len(FIRST)))
+
+
+@contextmanager
+def _flock(path: Path, mode: int) -> Iterator[None]:
+    with path.open("a") as f:
+        fcntl.flock(f, mode)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_protocol(item: pytest.Item) -> Generator[None, object, object]:
+    """On a pytest-xdist worker: an ``alone`` test (a real-time bound that the other worker's
+    flights would load) holds the run's lock exclusively, every other test shares it (set-up
+    and teardown included: a module's flights run in its first test's set-up). A turnstile in
+    front keeps the sharing tests from starving the waiting ``alone`` one. The files are in the
+    run's base temporary directory (the workers' parent)."""
+    if not hasattr(item.config, "workerinput"):
+        return (yield)
+    run = Path(item.config.option.basetemp).parent
+    mode = fcntl.LOCK_EX if item.get_closest_marker("alone") else fcntl.LOCK_SH
+    with ExitStack() as held:
+        with _flock(run / "suite.turnstile", fcntl.LOCK_EX):
+            held.enter_context(_flock(run / "suite.lock", mode))
+        return (yield)
 
 
 @pytest.fixture(scope="session")

@@ -25,7 +25,9 @@ from smc_offboard.core import params  # noqa: E402
 from smc_offboard.wire import link  # noqa: E402
 from smc_offboard.wire.log_schema import END_TEXT, START_PREFIX  # noqa: E402
 
-pytestmark = pytest.mark.loopback
+# alone: a real-time flight's pre-flight round trip (p99 <= 15 ms for PX4 1.13's actuator output)
+# failed with the other xdist worker's lockstep flights beside it (p99 17-105 ms)
+pytestmark = [pytest.mark.loopback, pytest.mark.alone]
 
 _STATUS = re.compile(r"t_flight=\s*([\d.]+) s\s+t_scenario=\s*(\S+)/([\d.]+) s\s+\S+\s+"
                      r"\S+\s+(\w+)")

@@ -98,6 +98,7 @@ def _check(tmp_path: Path, url: str, *args: str) -> int:
     return main(["--connect", url, "--check", "--quiet", "--out", str(tmp_path), *args])
 
 
+@pytest.mark.alone  # the round trip's real-time bound: see conftest
 @pytest.mark.loopback
 @pytest.mark.parametrize("version", ["1.13", "1.15"])
 def test_check_passes_on_the_default_px4_sitl(tmp_path, capsys, version):
@@ -119,6 +120,7 @@ def test_check_passes_on_the_default_px4_sitl(tmp_path, capsys, version):
     assert ARM not in tlog_commands(tmp_path / "check.tlog")
 
 
+@pytest.mark.alone  # the round trip's real-time bound: see conftest
 @pytest.mark.loopback
 def test_check_passes_on_the_default_arducopter_sitl(tmp_path, capsys):
     """GIVEN ArduCopter (real time, EKF origin after 1 s) WHEN ``--check`` with its vehicle
@@ -134,6 +136,7 @@ def test_check_passes_on_the_default_arducopter_sitl(tmp_path, capsys):
     assert "check ok: round trip (TIMESYNC)" in err and "REFUSED" not in err
 
 
+@pytest.mark.alone  # the round trip's real-time bound: see conftest
 @pytest.mark.loopback
 def test_a_vehicle_file_30_percent_heavy_is_refused_before_arming(tmp_path, capsys):
     """GIVEN the default SITL (the Pelican) WHEN flown (no --check) with a vehicle file 30 %
@@ -155,6 +158,7 @@ def test_a_vehicle_file_30_percent_heavy_is_refused_before_arming(tmp_path, caps
     assert ARM not in tlog_commands(tmp_path / "out" / "flight.tlog")
 
 
+@pytest.mark.alone  # the round trip's real-time bound: see conftest
 @pytest.mark.loopback
 def test_a_telemetry_stream_too_slow_for_the_control_rate_is_refused(tmp_path, capsys):
     """GIVEN a SITL whose plant (and so its streams) runs at 100 Hz WHEN checked for a 250 Hz
