@@ -145,6 +145,7 @@ def test_px4_version_picks_the_output(tmp_path, capsys, version, mode, setpoint,
     assert rc == 3  # the fake went silent after the mode switch
 
 
+@pytest.mark.alone  # its 2.3 s wall-clock bound: 2.36 s with the other xdist worker's flights
 def test_px4_without_a_version_falls_back_then_flies_rates_within_the_bound(tmp_path, capsys):
     """GIVEN a PX4 that refuses REQUEST_MESSAGE and never sends AUTOPILOT_VERSION WHEN no
     --output is given THEN REQUEST_AUTOPILOT_CAPABILITIES is tried, and within 2 s (plus a
