@@ -123,7 +123,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     h = res.holdout
     print(f"tune: {cfg.vehicle}: robust objective {1000 * h['objective_before']:.1f} -> "
           f"{1000 * h['objective_after']:.1f} mm on {cfg.holdout_draws} held-out draws "
-          f"({100 * (1 - h['objective_after'] / h['objective_before']):+.1f} %) in "
+          f"({100 * (h['objective_after'] / h['objective_before'] - 1):+.1f} %) in "
           f"{res.wall_s:.0f} s; wrote {args.out}", file=sys.stderr)
     if args.json:
         print(json.dumps(h))
