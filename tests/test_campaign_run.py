@@ -139,9 +139,12 @@ def test_a_partial_directory_is_resumed_flying_only_what_is_missing(reference, t
     assert _cells_without_timing(out) == _cells_without_timing(ref)
 
 
-@pytest.mark.slow  # two CLI processes with a LocalCluster each: about 25 s on 2 busy cores
+@pytest.mark.slow  # two CLI processes with a LocalCluster each: about 40 s on 2 busy cores
 def test_an_interrupted_campaign_resumes_with_the_same_command(reference, tmp_path):
-    n = 12  # one-sample chunks: the interrupt (50 ms after the first) finds 11 still to fly
+    # one-sample chunks, about 0.3 s each: the interrupt, sent once the first is written, finds
+    # most still to fly even when load delays this process by seconds (with 12 all were flown
+    # first beside two busy loops and the other xdist worker)
+    n = 30
     spec = _write_spec(tmp_path / "longer.yaml", samples=n, chunk_size=1, conditions=["ideal"])
     out = tmp_path / "interrupted"
     cmd = [str(Path(sys.executable).with_name("smc-sim")), "campaign", str(spec), "--out",
