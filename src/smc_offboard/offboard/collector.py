@@ -22,9 +22,8 @@ class StepCollector:
 
     def __enter__(self) -> StepCollector:
         self._was_enabled = gc.isenabled()
-        gc.collect()
-        gc.freeze()
         gc.disable()
+        gc.freeze()  # no collection first: over the setup's objects it took 0.1-0.2 s
         return self
 
     def after_step(self) -> None:
