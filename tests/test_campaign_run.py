@@ -139,18 +139,18 @@ def test_a_partial_directory_is_resumed_flying_only_what_is_missing(reference, t
     assert _cells_without_timing(out) == _cells_without_timing(ref)
 
 
-@pytest.mark.slow  # two CLI processes with a LocalCluster each: about 40 s on 2 busy cores
+@pytest.mark.slow  # two CLI processes with a LocalCluster each: about 25 s on 2 busy cores
 def test_an_interrupted_campaign_resumes_with_the_same_command(reference, tmp_path):
-    # one-sample chunks, about 0.3 s each: the interrupt, sent once the first is written, finds
-    # most still to fly even when load delays this process by seconds (with 12 all were flown
-    # first beside two busy loops and the other xdist worker)
-    n = 30
+    n = 12  # one-sample chunks: the interrupt (50 ms after the first) finds 11 still to fly
     spec = _write_spec(tmp_path / "longer.yaml", samples=n, chunk_size=1, conditions=["ideal"])
     out = tmp_path / "interrupted"
     cmd = [str(Path(sys.executable).with_name("smc-sim")), "campaign", str(spec), "--out",
            str(out), "--workers", "1", "--no-figures"]
+    # SIGINT as a terminal's Ctrl-C: a pytest-xdist worker ignores it, and a child would inherit
+    # that (Python then installs no KeyboardInterrupt handler)
     proc = subprocess.Popen([*cmd], stderr=subprocess.PIPE, text=True,
-                            cwd=Path(__file__).parents[1])
+                            cwd=Path(__file__).parents[1],
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not list((out / "chunks").glob("chunk-*.parquet")):
         time.sleep(0.05)
