@@ -23,6 +23,7 @@ from smc_offboard.cli.offboard_options import (
     add_safety_options,
     apply_process_options,
     envelope_of,
+    is_lockstep,
     safety_problem,
     url_problem,
 )
@@ -429,7 +430,7 @@ def _flight_config(args: argparse.Namespace, inputs: _Inputs) -> FlightConfig:
     return FlightConfig(inputs.scenario, args.controller, args.output, args.rate,
                         takeoff=not (args.no_takeoff or args.spawn == "scenario"),
                         land=not args.no_land,
-                        lockstep=args.lockstep or (args.sitl and not args.realtime),
+                        lockstep=is_lockstep(args),
                         euler_rates=args.euler_rates, heartbeat_timeout_s=args.heartbeat_timeout,
                         telemetry_timeout_s=args.telemetry_timeout,
                         ekf_timeout_s=args.ekf_timeout, set_guid_options=args.set_guid_options,

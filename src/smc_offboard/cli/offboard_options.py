@@ -1,17 +1,19 @@
 """``smc-offboard``'s safety options (``--check``, ``--signing-key``, ``--shadow``, the flight
-envelope and its overrides), its process options (``--rt-priority``) and the check of a
-``--connect`` string."""
+envelope and its overrides), its process options (``--rt-priority``, ``--sched-slice-us``) and
+the check of a ``--connect`` string."""
 
 from __future__ import annotations
 
 import argparse
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Any
 
 from smc_offboard.core import params
 from smc_offboard.core.params_check import Where, check_overrides
+from smc_offboard.offboard import scheduling
 
 #: pymavlink connection strings that carry HOST:PORT.
 NETWORK = re.compile(r"^(udpin|udpout|udp|udpbcast|tcp|tcpin):(?P<host>[^:]*):(?P<port>[^:]+)$")
@@ -67,18 +69,39 @@ def _fence(text: str) -> dict[str, Any]:
             "fence_half_y_m": float(m.group("y"))}
 
 
+#: The EEVDF slice a real-time flight asks for by default, us (:mod:`..offboard.scheduling`):
+#: a little longer than a 250 Hz step's CPU on this project's 2-core machine.
+DEFAULT_SLICE_US = 400
+
+
 def add_process_options(p: argparse.ArgumentParser) -> None:
-    """--rt-priority."""
+    """--rt-priority, --sched-slice-us."""
     p.add_argument("--rt-priority", type=int, default=0, metavar="N",
                    help="run the offboard at SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE "
                         "or root; a SITL child it starts is not given it: smc-sitl has its own "
                         "--rt-priority) (default: the normal scheduler)")
+    p.add_argument("--sched-slice-us", type=int, default=None, metavar="US",
+                   help="on the normal scheduler, ask Linux 6.12+ for an EEVDF slice of US "
+                        f"microseconds ({scheduling.SLICE_MIN_US}-{scheduling.SLICE_MAX_US}; "
+                        "no privilege needed), so that a telemetry datagram wakes the offboard "
+                        "at once beside a busy process; about 1.5x a control step's CPU; 0: "
+                        f"the kernel's slice (default: {DEFAULT_SLICE_US} in real time, the "
+                        "kernel's in lockstep)")
 
 
 def apply_process_options(args: argparse.Namespace) -> str | None:
-    """Set what :func:`add_process_options` asked for; why not (one line), or None."""
+    """Set what :func:`add_process_options` asked for; why not (one line), or None. A slice
+    asked for that the kernel does not take (before Linux 6.12) is said on stderr and flown
+    without."""
+    if args.sched_slice_us is not None and args.sched_slice_us != 0 and not (
+            scheduling.SLICE_MIN_US <= args.sched_slice_us <= scheduling.SLICE_MAX_US):
+        return (f"--sched-slice-us {args.sched_slice_us}: must be 0 or within "
+                f"{scheduling.SLICE_MIN_US}..{scheduling.SLICE_MAX_US}")
     if not args.rt_priority:
+        _apply_slice(args)
         return None
+    if args.sched_slice_us:
+        return "--sched-slice-us is the normal scheduler's: not with --rt-priority"
     if not 1 <= args.rt_priority <= 99:
         return f"--rt-priority {args.rt_priority}: must be within 1..99"
     try:  # children started later (a SITL) get the normal scheduler back
@@ -89,6 +112,26 @@ def apply_process_options(args: argparse.Namespace) -> str | None:
                 f"({exc.strerror if isinstance(exc, OSError) and exc.strerror else exc}; "
                 f"needs CAP_SYS_NICE or root)")
     return None
+
+
+def is_lockstep(args: argparse.Namespace) -> bool:
+    """The autopilot is a lockstep simulator: ``--lockstep``, or ``--sitl`` without
+    ``--realtime``."""
+    return bool(args.lockstep or (args.sitl and not args.realtime))
+
+
+def _apply_slice(args: argparse.Namespace) -> None:
+    """The slice asked for, or by default in real time (a lockstep flight waits for its
+    simulator, not for the CPU)."""
+    slice_us = args.sched_slice_us
+    if slice_us is None:
+        slice_us = 0 if is_lockstep(args) else DEFAULT_SLICE_US
+    if not slice_us:
+        return
+    why = scheduling.request_slice(slice_us, os.getpriority(os.PRIO_PROCESS, 0))
+    if why is not None and args.sched_slice_us is not None:
+        print(f"smc-offboard: --sched-slice-us {slice_us}: {why}; flying without",
+              file=sys.stderr)
 
 
 def safety_problem(args: argparse.Namespace) -> str | None:
