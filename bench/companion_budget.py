@@ -3,7 +3,7 @@ a telemetry datagram's arrival to the setpoint that answers it, in real time aga
 ``smc-sitl --realtime`` over UDP on loopback, idle and beside busy loops.
 
     .venv/bin/python bench/companion_budget.py [--seconds 20] [--load 0 2] [--rate 250]
-        [--output rates] [--nice 0] [--no-figures] [--extra] [--breakdown] [--plain]
+        [--output rates] [--nice 0] [--slice-us US] [--no-figures] [--extra] [--breakdown] [--plain]
         [--profile 25] [--sitl-spin-us 200] [--sitl-rt 10]
 
 Each row is one flight of the default law (sosmc_hw, s1 cut to ``--seconds``, spawned at its
@@ -60,6 +60,8 @@ class Row:
     output: str = "rates"
     nice: int = 0
     fifo: int = 0
+    #: smc-offboard's --sched-slice-us (None: its default, 0: the kernel's slice)
+    slice_us: int | None = None
     figures: bool = True
     drop: list[str] = field(default_factory=list)
 
@@ -69,6 +71,8 @@ class Row:
             bits.append(f"nice {self.nice}")
         if self.fifo:
             bits.append(f"FIFO {self.fifo}")
+        if self.slice_us is not None:
+            bits.append(f"slice {self.slice_us} us" if self.slice_us else "kernel's slice")
         if not self.figures:
             bits.append("no figures")
         bits += [f"no {m}" for m in self.drop]
@@ -93,6 +97,8 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
                    f"{a.seconds:g}", "--rate", f"{row.rate:g}", "--output", row.output,
                    "--nice", str(row.nice), "--fifo", str(row.fifo)]
             cmd += [] if row.figures else ["--no-figures"]
+            if row.slice_us is not None:
+                cmd += ["--sched-slice-us", str(row.slice_us)]
             cmd += ["--breakdown"] if breakdown else []
             cmd += ["--profile", str(profile)] if profile else []
             cmd += ["--sitl-spin-us", f"{a.sitl_spin_us:g}", "--sitl-rt", str(a.sitl_rt)]
@@ -130,13 +136,15 @@ def line(row: Row, r: dict[str, Any]) -> str:
 
 
 def rows_of(a: argparse.Namespace) -> list[Row]:
-    rows = [Row(load, rate, output, nice, figures=not a.no_figures)
-            for load in a.load for output in a.output for rate in a.rate for nice in a.nice]
+    rows = [Row(load, rate, output, nice, slice_us=slice_us, figures=not a.no_figures)
+            for load in a.load for output in a.output for rate in a.rate for nice in a.nice
+            for slice_us in a.slice_us]
     if a.extra:
         busy = max(a.load) if a.load else 2
         rows += [Row(busy, figures=False), Row(0, rate=100.0), Row(busy, rate=100.0),
                  Row(0, rate=50.0), Row(busy, nice=-10),
-                 Row(busy, fifo=10), Row(0, drop=["ATTITUDE_QUATERNION"]),
+                 Row(busy, fifo=10), Row(0, slice_us=0), Row(busy, slice_us=0),
+                 Row(0, drop=["ATTITUDE_QUATERNION"]),
                  Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, output="actuator")]
     return rows
 
@@ -211,6 +219,9 @@ def main() -> None:
     p.add_argument("--output", nargs="+", default=["rates"],
                    choices=("rates", "attitude", "actuator"))
     p.add_argument("--nice", type=int, nargs="+", default=[0])
+    p.add_argument("--slice-us", type=int, nargs="+", default=[None], metavar="US",
+                   help="smc-offboard's --sched-slice-us per row (0: the kernel's slice; "
+                        "default: smc-offboard's own)")
     p.add_argument("--no-figures", action="store_true", help="the base rows without figures")
     p.add_argument("--extra", action="store_true", help="add the rows of what a user can change")
     p.add_argument("--breakdown", action="store_true", help="one more flight, its parts timed")

@@ -2,8 +2,8 @@
 worker of ``bench/companion_budget.py`` (one table row per run of this script).
 
     .venv/bin/python bench/companion_probe.py --result row.json [--seconds 20] [--rate 250]
-        [--output rates] [--nice 0] [--fifo 0] [--no-figures] [--breakdown] [--profile N]
-        [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--out DIR]
+        [--output rates] [--nice 0] [--fifo 0] [--sched-slice-us US] [--no-figures]
+        [--breakdown] [--profile N] [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--out DIR]
 
 ``smc-offboard`` (``cli.offboard.main``, unchanged) flies ``--connect udpin:127.0.0.1:PORT``
 against an ``smc-sitl --realtime --spawn scenario`` child started as soon as the port is bound
@@ -319,6 +319,8 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
                 "--out", str(a.out or tmp / "out")]
         if a.no_figures:
             argv.append("--no-figures")
+        if a.sched_slice_us is not None:
+            argv += ["--sched-slice-us", str(a.sched_slice_us)]
         if a.nice:
             os.setpriority(os.PRIO_PROCESS, 0, a.nice)  # this process only (not the SITL's)
         if a.fifo:
@@ -363,6 +365,8 @@ def main() -> None:
     p.add_argument("--drop", action="append", default=[], metavar="MSG",
                    help="discard this message type on arrival, as if it were not streamed")
     p.add_argument("--nice", type=int, default=0, help="setpriority of this process")
+    p.add_argument("--sched-slice-us", type=int, default=None, metavar="US",
+                   help="smc-offboard's --sched-slice-us (default: its own)")
     p.add_argument("--no-figures", action="store_true")
     p.add_argument("--profile", type=int, default=0, metavar="N",
                    help="cProfile the scored phase, keep the top N functions")
