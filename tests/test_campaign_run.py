@@ -23,6 +23,7 @@ from smc_offboard.campaign import run_campaign
 from smc_offboard.campaign import runner as campaign_runner
 from smc_offboard.campaign.spec import draw, load_plan, setups
 from smc_offboard.cli.sim import main
+from smc_offboard.core.params_check import ParamError
 
 SPEC = {"name": "tiny", "scenarios": ["s2", "s3"], "controllers": ["sosmc", "sosmc_hga"],
         "conditions": ["ideal", "px4-ekf"], "samples": 8, "seed": 11, "chunk_size": 2,
@@ -94,13 +95,48 @@ def test_two_workers_give_the_rows_of_one_and_the_json_contract(reference, tmp_p
         assert (out / f).stat().st_size > 0
 
 
+def _layout(plan) -> list[int]:
+    """The samples in chunk order as the layout says: by scenario (index mod 2), then by
+    control rate fastest first (decimation 1000 / rate), then by index."""
+    rate = {i: draw(plan, i)["control_rate_hz"] for i in range(SPEC["samples"])}
+    return sorted(rate, key=lambda i: (i % 2, 1000.0 / rate[i], i))
+
+
+def test_a_chunk_holds_samples_alike_in_scenario_and_rate_and_rows_read_by_sample(reference):
+    spec, ref = reference
+    plan = load_plan(spec)
+    order = _layout(plan)
+    assert order != sorted(order)  # the draws do reorder these samples
+    keys = {"controller": SPEC["controllers"], "condition": SPEC["conditions"]}
+    flights = [(c, d) for c in keys["controller"] for d in keys["condition"]]
+    for c, table in enumerate(_tables(ref)):
+        got = table.to_pydict()
+        mine = sorted(order[2 * c:2 * c + 2])
+        assert got["sample"] == [i for i in mine for _ in flights]
+        assert list(zip(got["controller"], got["condition"], strict=True)) == flights * 2
+    rows = campaign_runner.read_rows(plan, ref)
+    assert rows["sample"].tolist() == [i for i in range(8) for _ in flights]
+    assert list(zip(rows["controller"], rows["condition"], strict=True)) == flights * 8
+
+
+def test_a_directory_of_another_chunk_layout_is_refused(reference, tmp_path, monkeypatch):
+    spec, ref = reference
+    out = tmp_path / "layout"
+    shutil.copytree(ref, out)
+    plan = load_plan(spec)
+    assert campaign_runner.check_dir(plan, out)
+    monkeypatch.setattr(campaign_runner, "CHUNK_LAYOUT", "samples in index order")
+    with pytest.raises(ParamError, match="holds another campaign"):
+        campaign_runner.check_dir(plan, out)
+
+
 def test_a_row_is_reproduced_by_flying_its_sample_alone(reference):
     spec, ref = reference
     plan = load_plan(spec)
     rows = pq.read_table(ref / "chunks" / "chunk-000002.parquet").to_pylist()
     row = next(r for r in rows if r["condition"] == "px4-ekf" and r["controller"] == "sosmc")
     i = row["sample"]
-    assert i in (4, 5)
+    assert i in _layout(plan)[4:6]
     assert {k: row[k] for k in draw(plan, i)} == draw(plan, i)
     flight = next(f for f in setups(plan, i)
                   if f.controller == "sosmc" and f.condition == "px4-ekf")

@@ -1,12 +1,13 @@
 """Run a campaign's chunks on Dask and write them as they finish.
 
-A chunk is ``chunk_size`` consecutive samples (all their flights); a Dask task builds its
+A chunk is ``chunk_size`` samples (all their flights), alike in scenario and control rate
+(:data:`~smc_offboard.campaign.spec.CHUNK_LAYOUT`: few, large batch groups); a Dask task builds its
 setups from the plan (which carries every loaded parameter object, so a worker reads no file)
 and flies them with :func:`smc_offboard.batch.run_batch`. The client writes each finished
 chunk to ``DIR/chunks/chunk-NNNNNN.parquet`` (a temporary file, then an atomic rename), so a
 campaign interrupted and run again with the same command flies only the chunks that are not
 there. ``DIR/campaign.json`` holds the fingerprint of the plan (spec and every parameter
-file's values): a different campaign under the same DIR is refused.
+file's values) and of the chunks' layout: a different campaign under the same DIR is refused.
 
 Each chunk depends only on (plan, chunk index), so the rows are the same bit for bit whatever
 the number of workers or the cluster.
@@ -29,9 +30,11 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from smc_offboard.batch import run_batch
 from smc_offboard.batch.setup import AXES
-from smc_offboard.campaign.spec import Plan, setups
+from smc_offboard.campaign.spec import CHUNK_LAYOUT, Plan, setups
 from smc_offboard.core.params_check import ParamError
 
 #: Per-row metric columns after the parameters.
@@ -41,8 +44,10 @@ CONNECT_TIMEOUT_S = 10.0
 
 
 def fingerprint(plan: Plan) -> str:
-    """What the rows depend on: the plan's values (not the spec file's path)."""
-    return hashlib.sha256(repr(replace(plan, source="")).encode()).hexdigest()
+    """What the rows and the chunks' files depend on: the plan's values (not the spec file's
+    path) and the chunks' layout."""
+    text = f"{replace(plan, source='')!r}\nchunks: {CHUNK_LAYOUT}"
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def success(plan: Plan, bounded: bool, rmse: dict[str, float]) -> bool:
@@ -258,6 +263,7 @@ def run(plan: Plan, out: Path, workers: int | None = None, scheduler: str | None
         with dask_client(workers, scheduler, CONNECT_TIMEOUT_S) as client:
             prepare(plan, out)
             n_workers = len(client.scheduler_info()["workers"])
+            plan.order  # noqa: B018 - the layout computed once, sent with the plan
             remote = client.scatter(plan, broadcast=True)
             futures = {client.submit(run_chunk, remote, c, pure=False): c for c in todo}
             new = 0
@@ -273,7 +279,8 @@ def run(plan: Plan, out: Path, workers: int | None = None, scheduler: str | None
 
 
 def read_rows(plan: Plan, out: Path) -> dict[str, Any]:
-    """Every row of a finished campaign as numpy columns, in (chunk, row) order."""
+    """Every row of a finished campaign as numpy columns, by sample (each sample's flights
+    in their order in the chunk)."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -281,5 +288,6 @@ def read_rows(plan: Plan, out: Path) -> dict[str, Any]:
     if missing:
         raise ParamError(f"{out}: chunk {missing[0]} missing; run the campaign again to finish")
     table = pa.concat_tables([pq.read_table(chunk_path(out, c)) for c in range(plan.n_chunks)])
+    table = table.take(np.argsort(table.column("sample").to_numpy(), kind="stable"))
     return {name: table.column(name).to_numpy(zero_copy_only=False)
             for name in table.column_names}

@@ -33,6 +33,7 @@ vehicles and the same noise).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import re
 import zlib
@@ -54,6 +55,11 @@ DISTRIBUTIONS = ("uniform", "normal", "log_uniform", "choice")
 ROOTS = ("plant", "vehicle", "scenario", "conditions", "gains", "position_loop",
          "control_rate_hz")
 CAMPAIGNS_DIR = params.PARAMS_DIR / "campaigns"
+#: Which samples share a chunk (part of a campaign directory's fingerprint): the samples sorted
+#: by scenario and control rate (:func:`chunk_key`), ``chunk_size`` at a time, so that a
+#: chunk's batch groups and control classes are few and large. A row depends on its sample
+#: only, so the layout changes no row.
+CHUNK_LAYOUT = "samples sorted by (scenario, control decimation, index), chunk_size at a time"
 _NUMBER = r"(\d+(?:\.\d*)?|\.\d+)"
 _PERCENT = re.compile(rf"^\s*(?:±|\+-|\+/-)\s*{_NUMBER}\s*%\s*$")
 _FACTORS = re.compile(rf"^\s*[×x]\s*{_NUMBER}\s*(?:-|–|\.\.)\s*[×x]\s*{_NUMBER}\s*$")
@@ -148,9 +154,15 @@ class Plan:
     def n_chunks(self) -> int:
         return -(-self.spec.samples // self.spec.chunk_size)
 
-    def chunk(self, c: int) -> range:
+    @functools.cached_property
+    def order(self) -> tuple[int, ...]:
+        """Every sample, sorted by :func:`chunk_key` (then index): the chunks' layout."""
+        return tuple(sorted(range(self.spec.samples), key=lambda i: chunk_key(self, i)))
+
+    def chunk(self, c: int) -> list[int]:
+        """The samples of chunk ``c`` (:data:`CHUNK_LAYOUT`), ascending."""
         size = self.spec.chunk_size
-        return range(c * size, min(self.spec.samples, (c + 1) * size))
+        return sorted(self.order[c * size:(c + 1) * size])
 
 
 # --------------------------------------------------------------------------------------------
@@ -335,28 +347,41 @@ def conditions_seed(plan: Plan, index: int) -> int:
     return int(np.random.SeedSequence([plan.spec.seed, index]).generate_state(1)[0])
 
 
+def _value(plan: Plan, p: Param, index: int) -> float:
+    """Parameter ``p`` of sample ``index`` (see :func:`draw`)."""
+    rng = _rng(plan.spec.seed, index, zlib.crc32(p.name.encode()))
+    for _ in range(1000):
+        v = p.draw(rng)
+        try:
+            _check_param(plan, p, v, Where(plan.source, p.name))
+            break
+        except ParamError:
+            if p.dist != "normal":
+                raise
+    else:
+        raise ParamError(f"{plan.source}: parameters.{p.name}: 1000 draws outside the "
+                         "target's bounds")
+    if p.root == "control_rate_hz":
+        sc = scenario_of(plan, index)
+        v = _plant_hz(sc) / snapped_decimation(sc, v)
+    return v
+
+
 def draw(plan: Plan, index: int) -> dict[str, float]:
     """The parameter values of sample ``index`` (factors for relative forms; the effective
     rate for ``control_rate_hz``)."""
-    out: dict[str, float] = {}
+    return {p.name: _value(plan, p, index) for p in plan.parameters}
+
+
+def chunk_key(plan: Plan, index: int) -> tuple[int, int]:
+    """(scenario, control decimation of the nominal scenario) of sample ``index``: samples
+    alike share a batch group and a control class (:data:`CHUNK_LAYOUT`)."""
     sc = scenario_of(plan, index)
+    dec = (decimation_for(sc, plan.spec.control_rate_hz) if plan.spec.control_rate_hz else 1)
     for p in plan.parameters:
-        rng = _rng(plan.spec.seed, index, zlib.crc32(p.name.encode()))
-        for _ in range(1000):
-            v = p.draw(rng)
-            try:
-                _check_param(plan, p, v, Where(plan.source, p.name))
-                break
-            except ParamError:
-                if p.dist != "normal":
-                    raise
-        else:
-            raise ParamError(f"{plan.source}: parameters.{p.name}: 1000 draws outside the "
-                             "target's bounds")
         if p.root == "control_rate_hz":
-            v = _plant_hz(sc) / snapped_decimation(sc, v)
-        out[p.name] = v
-    return out
+            dec = snapped_decimation(sc, _value(plan, p, index))
+    return index % len(plan.scenarios), dec
 
 
 def scenario_of(plan: Plan, index: int) -> params.Scenario:
