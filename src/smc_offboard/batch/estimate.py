@@ -111,7 +111,7 @@ class EstimateArrays:
         for i in j[cur[j] >= BLOCK].tolist():
             self.buf[i] = self.rngs[i].standard_normal((BLOCK, 12))
             cur[i] = 0
-        out = self.buf[j, cur[j]]
+        out = self.buf.reshape(-1, 12)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out.T
 
@@ -137,13 +137,16 @@ class EstimateArrays:
         at row k (None when the truth was pushed)."""
         s = self._lagged(k, pos, now)
         j = np.arange(self.n_samples) if pos is None else np.asarray(pos)
-        if not self.noisy[j].any():
+        is_noisy = self.noisy[j]
+        if not is_noisy.any():
             return Seen.of_stack(s)
-        self._walk(t, j[self.walks[j]])
-        noisy = j[self.noisy[j]]
+        walks = self.walks[j]
+        self._walk(t, j if walks.all() else j[walks])
+        every = bool(is_noisy.all())
+        noisy = j if every else j[is_noisy]
         n = self.sigma[:, noisy] * self._normals(noisy)
         b = self.walked[:, noisy] + self.offset[:, noisy]
-        est = s[:, self.noisy[j]]
+        est = s if every else s[:, is_noisy]  # s is a new array: written in place
         for i in range(9):  # position, velocity, attitude: + noise + bias
             est[i] = est[i] + n[i] + b[i]
         est[8] = arrays.wrap_pi(est[8])
@@ -151,7 +154,8 @@ class EstimateArrays:
         est[9:12] = est[9:12] + rn
         if len(est) == 15:
             est[12:15] = est[12:15] + rn
-        s[:, self.noisy[j]] = est
+        if est is not s:
+            s[:, is_noisy] = est
         return Seen.of_stack(s)
 
     def _walk(self, t: float, w: Arr) -> None:

@@ -37,6 +37,11 @@ def _col(vals: Sequence[Any]) -> Arr:
     return np.array(vals, dtype=float)
 
 
+def _where(mask: Arr, a: Arr, b: Any) -> Arr:
+    """``np.where(mask, a, b)``; ``a`` itself where every sample is in ``mask``."""
+    return a if mask.all() else np.where(mask, a, b)
+
+
 class WorldArrays:
     """Every sample's :class:`~smc_offboard.conditions.World`; :meth:`begin_step` per plant
     step gives the input and the extra terms (None where a sample has none)."""
@@ -123,7 +128,7 @@ class WorldArrays:
         for i in j[cur[j] >= BLOCK].tolist():
             self.buf[i] = self.rngs[i].standard_normal((BLOCK, 3))
             cur[i] = 0
-        out = self.buf[j, cur[j]]
+        out = self.buf.reshape(-1, 3)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out.T
 
@@ -155,11 +160,15 @@ class WorldArrays:
     def begin_step(self, t: float, x: list[Arr], u: Any) -> tuple[Any, list[Arr] | None]:
         """World.begin_step of every sample: (the input, the 12 extra terms or None)."""
         if self.battery.any():
-            k = np.where(self.battery, np.maximum(0.05, self.scale0 - self.drop * t), 1.0)
-            sk = np.sqrt(k)
+            k = np.maximum(0.05, self.scale0 - self.drop * t)
             b = self.battery
-            u = _PlantInput(*(np.where(b, a * k, a) for a in u[:4]),
-                            np.where(b, u[4] * sk, u[4]))
+            if b.all():
+                u = _PlantInput(*(a * k for a in u[:4]), u[4] * np.sqrt(k))
+            else:
+                k = np.where(b, k, 1.0)
+                sk = np.sqrt(k)
+                u = _PlantInput(*(np.where(b, a * k, a) for a in u[:4]),
+                                np.where(b, u[4] * sk, u[4]))
         if not self.extra.any():
             return u, None
         zero = np.zeros(len(self.mass))
@@ -169,14 +178,15 @@ class WorldArrays:
             r = _rotation(x[9], x[10], x[11], np.sin, np.cos)
             wb = [r[0][j] * w[0] + r[1][j] * w[1] + r[2][j] * w[2] for j in range(3)]
             for i in (3, 4):
-                extra[i] = np.where(self.windy, -self.k_drag * (x[i] - wb[i - 3]), 0.0)
+                extra[i] = _where(self.windy, -self.k_drag * (x[i] - wb[i - 3]), 0.0)
             if self.airframe.any():
+                both = self.windy & self.airframe
                 for i in (3, 4, 5):
                     lin, quad = self.lin[i - 3], self.quad[i - 3]
                     air = (_axis_drag(lin, quad, x[i] - wb[i - 3]) - _axis_drag(lin, quad, x[i])
                            ) / self.mass
-                    extra[i] = np.where(self.windy & self.airframe, extra[i] + air, extra[i])
+                    extra[i] = _where(both, extra[i] + air, extra[i])
         if self.cog.any():
-            extra[6] = np.where(self.cog, -self.ry * u[0] * self.inv_ix, 0.0)
-            extra[7] = np.where(self.cog, self.rx * u[0] * self.inv_iy, 0.0)
+            extra[6] = _where(self.cog, -self.ry * u[0] * self.inv_ix, 0.0)
+            extra[7] = _where(self.cog, self.rx * u[0] * self.inv_iy, 0.0)
         return u, extra
