@@ -95,13 +95,15 @@ class Group:
                                               period, hover)
             self.loops.append(loop)
 
-    def run(self, on_row: RowHook | None = None,
-            on_command: CommandHook | None = None) -> list[Outcome]:
+    def run(self, on_row: RowHook | None = None, on_command: CommandHook | None = None,
+            bound_m: float = BOUND_M) -> list[Outcome]:
         """Fly every sample; ``on_row(k, x)`` sees the plant state of each row (tests),
         ``on_command`` every command the laws compute (:data:`CommandHook`); neither changes
-        the flight."""
+        the flight. ``bound_m``: the position error that ends a sample (``math.inf``: only a
+        non-finite state or command does, as in ``sim.simulate``; the outcome's RMSE and
+        maxima then cover flights beyond :data:`BOUND_M`)."""
         with np.errstate(all="ignore"):
-            return _Flight(self, on_row, on_command).run()
+            return _Flight(self, on_row, on_command, bound_m).run()
 
 
 class _Flight:
@@ -112,8 +114,9 @@ class _Flight:
     ended samples on instead, and so do those of offboard laws under links)."""
 
     def __init__(self, group: Group, on_row: RowHook | None,
-                 on_command: CommandHook | None = None) -> None:
+                 on_command: CommandHook | None = None, bound_m: float = BOUND_M) -> None:
         N = group.n_samples
+        self.bound2 = bound_m * bound_m
         self.n_samples, self.h, self.n, self.traj = N, group.h, group.n, group.traj
         self.on_row, self.on_command = on_row, on_command
         self.x0, self.loops = group.x0, group.loops
@@ -338,8 +341,7 @@ class _Flight:
         total = x[0] + x[1]
         for a in x[2:]:
             np.add(total, a, out=total)
-        bound2 = BOUND_M * BOUND_M
-        ok = (ex * ex + ey * ey + ez * ez <= bound2) & np.isfinite(total)
+        ok = (ex * ex + ey * ey + ez * ez <= self.bound2) & np.isfinite(total)
         if not ok.all():
             dead[(dead < 0) & ~ok] = k
         if self.on_row is not None:

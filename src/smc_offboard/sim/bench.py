@@ -1,15 +1,21 @@
 """``smc-sim bench``: every scenario x controller x condition, several seeds per noisy cell.
 
-A run is one :func:`smc_offboard.sim.loop.simulate` call; its record is the metrics object plus the
-95th percentile of |e| per output and the command power above 20 Hz (Welch PSD of the commands,
-:mod:`smc_offboard.analysis.spectra`), on the plant's true state. A cell aggregates its seeds
-(mean, and min..max of the position RMSE). The same seeds are used for every controller of a
-condition, so controllers are compared on the same noise and the same gusts. Runs go to a
-process pool; each is fully determined by (scenario, controller, condition, seed), so the
-result does not depend on the number of workers.
+A run is one :func:`smc_offboard.sim.loop.simulate` call (:func:`run_one`); its record
+(:func:`record`) is the metrics object plus the 95th percentile of |e| per output and the
+command power above 20 Hz (Welch PSD of the commands, :mod:`smc_offboard.analysis.spectra`), on
+the plant's true state. A cell aggregates its seeds (mean, and min..max of the position RMSE).
+The same seeds are used for every controller of a condition, so controllers are compared on the
+same noise and the same gusts. Runs go to a process pool; each is fully determined by
+(scenario, controller, condition, seed), so the result does not depend on the number of
+workers.
 
-Runs are not given to :func:`smc_offboard.batch.run_batch`: a record is computed from the
-whole history (:func:`run_one`), which the batch engine's ``Outcome`` does not carry.
+The batch engine flies the same grid to the same records (:mod:`smc_offboard.batch.bench_runs`:
+each run's history from ``batch.history``; bit for bit but ``px4_cascade``'s, equal to
+rounding; ``tests/test_bench_batch.py``). ``smc-sim bench`` stays on :func:`simulate`: on this
+grid, 13 samples per control class, the engine's fixed cost per row and class (links, laws,
+mixer) outweighs its vector width, so it takes more CPU than the scalar loop (195 runs: 508
+CPU-s against 271, ``bench/bench_speed.py``, 2026-12-24); and ``sim`` does not import
+``batch`` (docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,33 +111,19 @@ def check(spec: BenchSpec) -> None:
         params.load_gains(c, spec.params_dir)
 
 
-def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
-    """One run's record (no history): metrics, p95 |e|, power above 20 Hz, thrust PSD.
-
-    All of it comes from the run's history and :class:`SimulationDiverged`'s message; the batch
-    engine's ``Outcome`` has only RMSE and max |e| (summed in another order: equal to rounding,
-    not bit for bit), a 10 m bound and the steps flown, so the run stays on :func:`simulate`.
-    """
-    d = spec.params_dir
-    sc = params.load_scenario(key.scenario, d)
-    cname, vehicle = split_condition(key.condition)
-    cond = load_conditions(cname, d)
-    rec: dict[str, Any] = {**dataclasses.asdict(key), "scenario": sc.name}
-    try:
-        res = simulate(sc, key.controller, params.load_gains(key.controller, d),
-                       params.load_vehicle(d, vehicle or spec.vehicle),
-                       params.load_position_loop(d),
-                       spec.actuator, decimation_for(sc, spec.rate_hz),
-                       euler_rates=spec.euler_rates,
-                       conditions=cond, seed=key.seed)
-    except SimulationDiverged as exc:
-        rec.update(metrics=None, failed=str(exc))
+def record(key: RunKey, spec: BenchSpec, h: Mapping[str, np.ndarray] | None, failed: str | None,
+           wall_s: float, control_rate_hz: float, link: dict[str, int]) -> dict[str, Any]:
+    """One run's record (no history) from its history ``h`` (None with ``failed``, the
+    divergence's text): metrics, p95 |e|, power above 20 Hz, thrust and tau_x PSD."""
+    sc = params.load_scenario(key.scenario, spec.params_dir)
+    name = sc.name
+    rec: dict[str, Any] = {**dataclasses.asdict(key), "scenario": name}
+    if h is None or failed is not None:
+        rec.update(metrics=None, failed=failed)
         return rec
-    h = res.history
-    m = compute_metrics(h, sc.name, key.controller, res.wall_s)
-    m.update(actuator=spec.actuator, control_rate_hz=res.control_rate_hz,
-             euler_rates=spec.euler_rates, conditions=key.condition, seed=key.seed,
-             link=res.link)
+    m = compute_metrics(h, name, key.controller, wall_s)
+    m.update(actuator=spec.actuator, control_rate_hz=control_rate_hz,
+             euler_rates=spec.euler_rates, conditions=key.condition, seed=key.seed, link=link)
     errors = tracking_errors(h)
     m["p95_abs_error"] = {k: float(np.percentile(np.abs(errors[k]), 95)) for k in OUTPUTS}
     fs = 1.0 / sc.ts_s
@@ -145,6 +137,22 @@ def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
     m["power_above_20hz"] = power
     rec.update(metrics=m, failed=None, psd_f_hz=f.tolist(), psd=psd)
     return rec
+
+
+def run_one(key: RunKey, spec: BenchSpec) -> dict[str, Any]:
+    """One run's record through :func:`simulate`."""
+    d = spec.params_dir
+    sc = params.load_scenario(key.scenario, d)
+    cname, vehicle = split_condition(key.condition)
+    try:
+        res = simulate(sc, key.controller, params.load_gains(key.controller, d),
+                       params.load_vehicle(d, vehicle or spec.vehicle),
+                       params.load_position_loop(d), spec.actuator,
+                       decimation_for(sc, spec.rate_hz), euler_rates=spec.euler_rates,
+                       conditions=load_conditions(cname, d), seed=key.seed)
+    except SimulationDiverged as exc:
+        return record(key, spec, None, str(exc), 0.0, 0.0, {})
+    return record(key, spec, res.history, None, res.wall_s, res.control_rate_hz, res.link)
 
 
 def _mean(values: Sequence[float | None]) -> float | None:
@@ -217,7 +225,8 @@ def goal_checks(cells: Sequence[dict[str, Any]], controller: str = "sosmc_hw") -
 
 def run(spec: BenchSpec, workers: int | None = None,
         progress: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
-    """Every run of the grid, in grid order."""
+    """Every run of the grid, in grid order, each through :func:`run_one` (the reference of
+    :func:`smc_offboard.batch.bench_runs.run`), on a process pool of ``workers``."""
     check(spec)
     keys = run_keys(spec)
     workers = workers or os.cpu_count() or 1
