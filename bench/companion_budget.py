@@ -3,15 +3,18 @@ a telemetry datagram's arrival to the setpoint that answers it, in real time aga
 ``smc-sitl --realtime`` over UDP on loopback, idle and beside busy loops.
 
     .venv/bin/python bench/companion_budget.py [--seconds 20] [--load 0 2] [--rate 250]
-        [--output rates] [--nice 0] [--slice-us US] [--no-figures] [--extra] [--breakdown] [--plain]
-        [--profile 25] [--sitl-spin-us 200] [--sitl-rt 10]
+        [--sitl px4-1.13 px4-1.15 ardupilot] [--output rates] [--nice 0] [--slice-us US]
+        [--no-figures] [--extra] [--breakdown] [--plain] [--profile 25] [--sitl-spin-us 200]
+        [--sitl-rt 10]
 
 Each row is one flight of the default law (sosmc_hw, s1 cut to ``--seconds``, spawned at its
 start, no take-off or landing) flown by ``bench/companion_probe.py`` in its own process:
-``smc-offboard``'s code unchanged, its SITL (PX4 1.13) a separate process whose CPU is not
-counted; the SITL sleeps between plant steps at SCHED_FIFO 10, standing for an autopilot on its
-own hardware. ``--load N`` starts N ``python3 -c 'while 1: pass'`` beside the flight and kills
-them after the row. Measured over the scored phase (``SMC start`` .. ``SMC end``):
+``smc-offboard``'s code unchanged, its SITL (PX4 1.13; ``--sitl px4-1.15`` or ``ardupilot``
+with their own vehicle files, ArduCopter's on a UDP ``--out`` link while a GCS process holds its
+TCP link) a separate process whose CPU is not counted; the SITL sleeps between plant steps at
+SCHED_FIFO 10, standing for an autopilot on its own hardware. ``--load N`` starts N
+``python3 -c 'while 1: pass'`` beside the flight and kills them after the row. Measured over
+the scored phase (``SMC start`` .. ``SMC end``):
 
 * CPU: user + system time of the offboard process (getrusage) / wall time, and per control
   step; it includes the idle spin between steps and the probes' own few us;
@@ -51,11 +54,16 @@ PROBE = Path(__file__).with_name("companion_probe.py")
 PI4_SLOWDOWN = 3.0
 
 
+SITLS = ("px4-1.13", "px4-1.15", "ardupilot")
+
+
 @dataclass
 class Row:
     """One flight's settings."""
 
     load: int = 0
+    #: the SITL's personality: px4-1.13 (the actuator output's), px4-1.15, ardupilot
+    sitl: str = "px4-1.13"
     rate: float = 250.0
     output: str = "rates"
     nice: int = 0
@@ -67,6 +75,8 @@ class Row:
 
     def label(self) -> str:
         bits = [f"load {self.load}", self.output, f"{self.rate:g} Hz"]
+        if self.sitl != "px4-1.13":
+            bits.insert(0, self.sitl)
         if self.nice:
             bits.append(f"nice {self.nice}")
         if self.fifo:
@@ -96,6 +106,8 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
             cmd = [sys.executable, str(PROBE), "--result", str(result), "--seconds",
                    f"{a.seconds:g}", "--rate", f"{row.rate:g}", "--output", row.output,
                    "--nice", str(row.nice), "--fifo", str(row.fifo)]
+            cmd += (["--autopilot", "ardupilot"] if row.sitl == "ardupilot"
+                    else ["--px4-version", row.sitl.removeprefix("px4-")])
             cmd += [] if row.figures else ["--no-figures"]
             if row.slice_us is not None:
                 cmd += ["--sched-slice-us", str(row.slice_us)]
@@ -136,9 +148,9 @@ def line(row: Row, r: dict[str, Any]) -> str:
 
 
 def rows_of(a: argparse.Namespace) -> list[Row]:
-    rows = [Row(load, rate, output, nice, slice_us=slice_us, figures=not a.no_figures)
-            for load in a.load for output in a.output for rate in a.rate for nice in a.nice
-            for slice_us in a.slice_us]
+    rows = [Row(load, sitl, rate, output, nice, slice_us=slice_us, figures=not a.no_figures)
+            for sitl in a.sitl for load in a.load for output in a.output for rate in a.rate
+            for nice in a.nice for slice_us in a.slice_us]
     if a.extra:
         busy = max(a.load) if a.load else 2
         rows += [Row(busy, figures=False), Row(0, rate=100.0), Row(busy, rate=100.0),
@@ -215,6 +227,9 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=20.0, help="scored phase of each flight")
     p.add_argument("--load", type=int, nargs="+", default=[0, 2],
                    help="busy loops beside the flight, one row each (default: 0 2)")
+    p.add_argument("--sitl", nargs="+", choices=SITLS, default=[SITLS[0]],
+                   help="the SITL personalities flown (default: %(default)s; px4-1.15 and "
+                        "ardupilot fly their own vehicle files and the rates output)")
     p.add_argument("--rate", type=float, nargs="+", default=[250.0])
     p.add_argument("--output", nargs="+", default=["rates"],
                    choices=("rates", "attitude", "actuator"))
@@ -240,7 +255,8 @@ def main() -> None:
     if a.seconds < 2.0 or min(a.load, default=0) < 0:
         p.error("--seconds must be >= 2 and --load >= 0")
     print(f"{os.cpu_count()} CPUs, {a.seconds:g} s scored phase per flight, sosmc_hw, "
-          f"SITL PX4 1.13 in real time (--spin-us {a.sitl_spin_us:g}, SCHED_FIFO {a.sitl_rt}); "
+          f"SITL {'/'.join(a.sitl)} in real time (--spin-us {a.sitl_spin_us:g}, "
+          f"SCHED_FIFO {a.sitl_rt}); "
           f"goals: p99 <= 1 ms, <= 15 % of a core")
     print(HEADER)
     flown = []

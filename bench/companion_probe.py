@@ -150,6 +150,14 @@ def _default_priority() -> None:
     os.setpriority(os.PRIO_PROCESS, 0, 0)
 
 
+#: A GCS on ArduCopter's TCP link in its own process, reading and dropping what comes: like
+#: ArduPilot SITL, the personality starts when its SERIAL0 (TCP) link has a client; the
+#: offboard flies on its UDP ``--out`` link.
+_GCS_DRAIN = ("import socket, sys; h, p = sys.argv[1].split(':')[1:]; "
+              "s = socket.create_connection((h, int(p))); "
+              "exec('while s.recv(65536): pass')")
+
+
 def install(probe: Probe, sitl_cmd: list[str], children: list[subprocess.Popen[bytes]]) -> None:
     """The probes around ``link.connect`` (which then starts the SITL child, speaking to the
     bound port) and around ``MavlinkPort.send`` / ``log_only``."""
@@ -165,9 +173,19 @@ def install(probe: Probe, sitl_cmd: list[str], children: list[subprocess.Popen[b
         parse = conn.mav.parse_buffer
         conn.mav.parse_buffer = lambda data: probe.tag(parse(data))
         port = sock.getsockname()[1]
-        children.append(subprocess.Popen(
-            [*sitl_cmd, "--api-remote", f"127.0.0.1:{port}"], stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL, preexec_fn=_default_priority))
+        if "ardupilot" not in sitl_cmd:
+            children.append(subprocess.Popen(
+                [*sitl_cmd, "--api-remote", f"127.0.0.1:{port}"], stdin=subprocess.DEVNULL,
+                stdout=subprocess.DEVNULL, preexec_fn=_default_priority))
+            return conn
+        sitl = subprocess.Popen([*sitl_cmd, "--out", f"udp:127.0.0.1:{port}"],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                preexec_fn=_default_priority)
+        children.append(sitl)
+        assert sitl.stdout is not None
+        tcp = sitl.stdout.readline().decode().strip()  # tcp:HOST:PORT
+        children.append(subprocess.Popen([sys.executable, "-c", _GCS_DRAIN, tcp],
+                                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL))
         return conn
 
     def probed_send(self: MavlinkPort, msg: Any) -> None:
@@ -281,6 +299,16 @@ def install_parts(parts: Parts, controller_cls: Any) -> None:
         parts.wrap(owner, name, label)
 
 
+def _personality(a: argparse.Namespace, sink_port: int) -> list[str]:
+    """The SITL's autopilot and vehicle: PX4 (its GCS link to ``sink_port``, the offboard on
+    its API link) or ArduCopter (the offboard on an ``--out`` link, its TCP port free)."""
+    if a.autopilot == "ardupilot":
+        return ["--autopilot", "ardupilot", "--vehicle", "ardupilot-quad", "--tcp", "0"]
+    vehicle = ["--vehicle", "px4-sihsim-quadx"] if a.px4_version != "1.13" else []
+    return ["--px4-version", a.px4_version, *vehicle, "--gcs-port", "0", "--api-port", "0",
+            "--gcs-remote", f"127.0.0.1:{sink_port}"]
+
+
 def _scenario_file(tmp: Path, seconds: float) -> Path:
     d = yaml.safe_load(params.scenario_path("s1").read_text())
     d["duration_s"] = seconds
@@ -300,10 +328,11 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         sc = _scenario_file(tmp, a.seconds)
+        # PX4 1.14+'s estimator origin is not the ground: it is anchored by a take-off
+        airborne = a.autopilot == "ardupilot" or a.px4_version == "1.13"
         sitl = [sys.executable, "-m", "smc_sitl.cli", "--realtime", "--quiet", "--spawn",
-                "scenario", "--scenario", str(sc), "--px4-version", a.px4_version,
-                "--gcs-port", "0", "--api-port", "0",
-                "--gcs-remote", f"127.0.0.1:{sink.getsockname()[1]}"]
+                "scenario" if airborne else "ground", "--scenario", str(sc),
+                *_personality(a, sink.getsockname()[1])]
         if a.sitl_spin_us is not None:
             sitl += ["--spin-us", f"{a.sitl_spin_us:g}"]
         if a.sitl_rt:
@@ -314,9 +343,14 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
 
             probe.parts = Parts()
             install_parts(probe.parts, HardwareSOSMC)
-        argv = ["--connect", "udpin:127.0.0.1:0", "--no-takeoff", "--no-land", "--quiet",
+        argv = ["--connect", "udpin:127.0.0.1:0", *(["--no-takeoff"] if airborne else []),
+                "--no-land", "--quiet",
                 "--rate", f"{a.rate:g}", "--output", a.output, "--scenario", str(sc),
                 "--out", str(a.out or tmp / "out")]
+        if a.autopilot == "ardupilot":
+            argv += ["--vehicle", "ardupilot-quad", "--set-guid-options"]
+        elif a.px4_version != "1.13":
+            argv += ["--vehicle", "px4-sihsim-quadx"]
         if a.no_figures:
             argv.append("--no-figures")
         if a.sched_slice_us is not None:
@@ -356,10 +390,13 @@ def main() -> None:
     p.add_argument("--seconds", type=float, default=20.0, help="scored phase length")
     p.add_argument("--rate", type=float, default=250.0)
     p.add_argument("--output", default="rates", choices=("rates", "attitude", "actuator"))
+    p.add_argument("--autopilot", choices=("px4", "ardupilot"), default="px4",
+                   help="the SITL's personality: PX4 (--px4-version) or ArduCopter (vehicle "
+                        "ardupilot-quad, the rates output)")
     p.add_argument("--px4-version", default="1.13",
                    help="the SITL's PX4 (default: smc-sitl's, 1.13; 1.14+ takes no actuator "
-                        "output, and 1.15's estimator origin 1.85 m off the ground is not "
-                        "anchored with --no-takeoff: a 2.85 m climb at the start)")
+                        "output, and its estimator origin is not the ground: 1.14+ flights "
+                        "start on the ground and take off before the scored phase)")
     p.add_argument("--fifo", type=int, default=0, metavar="N",
                    help="SCHED_FIFO priority N for this process (0: the normal scheduler)")
     p.add_argument("--drop", action="append", default=[], metavar="MSG",

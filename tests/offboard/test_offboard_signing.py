@@ -93,15 +93,24 @@ def test_the_key_is_the_sha256_of_the_passphrase():
     assert len(link.signing_key("x")) == 32
 
 
+#: the personalities the issue names, beside the default SITL (PX4 1.13)
+AUTOPILOTS = {"px4-1.13": [],
+              "px4-1.15": ["--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx"],
+              "arducopter": ["--autopilot", "ardupilot", "--vehicle", "ardupilot-quad",
+                             "--set-guid-options"]}
+
+
 @pytest.mark.loopback
-def test_the_offboard_flies_a_signed_sitl_signed(tmp_path, capsys, lockstep_params):
-    """GIVEN ``--sitl --signing-key`` (the SITL child gets the key) WHEN s1 (5 s) is flown THEN
-    exit 0, and every setpoint and command in the log that the offboard sent is signed, as is
-    every message of the SITL's. On ``lockstep_params`` (the SITL's 2 ms poll per setpoint
-    off: the same flight, a third of the CPU)."""
+@pytest.mark.parametrize("autopilot", sorted(AUTOPILOTS))
+def test_the_offboard_flies_a_signed_sitl_signed(autopilot, tmp_path, capsys, lockstep_params):
+    """GIVEN ``--sitl --signing-key`` (the SITL child gets the key), on PX4 1.13, PX4 1.15 and
+    ArduCopter WHEN s1 (5 s) is flown THEN exit 0, and every setpoint and command in the log
+    that the offboard sent is signed, as is every HEARTBEAT of the autopilot's. On
+    ``lockstep_params`` (the SITL's 2 ms poll per setpoint off: the same flight, a third of
+    the CPU)."""
     out = tmp_path / "out"
     rc = main(["--sitl", "--signing-key", KEY, "--quiet", "--no-figures", "--out", str(out),
-               "--params", str(lockstep_params),
+               "--params", str(lockstep_params), *AUTOPILOTS[autopilot],
                "--scenario", str(short_scenario(tmp_path, "s1", 5.0))])
     assert rc == 0, capsys.readouterr().err
     ours, theirs = [], []
