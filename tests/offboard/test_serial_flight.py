@@ -9,7 +9,7 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
 import pytest
@@ -25,16 +25,19 @@ PLANT_HZ = 1000  # params/sitl.yaml SIM_RATE
 
 @pytest.fixture
 def serial_sitl(lockstep_params: Path) -> Iterator[Callable[..., str]]:
-    """``start(baud, scenario, rate)``: ``smc-sitl --serial pty,BAUD`` in lockstep, spawned at
-    the scenario's initial state; the pseudo-terminal path a client opens."""
+    """``start(baud, scenario, rate, personality, spawn)``: ``smc-sitl --serial pty,BAUD`` in
+    lockstep, spawned at the scenario's initial state (or on the ground); the pseudo-terminal
+    path a client opens."""
     children: list[subprocess.Popen[bytes]] = []
 
-    def start(baud: int, scenario: Path, rate: float) -> str:
+    def start(baud: int, scenario: Path, rate: float, personality: Sequence[str] = (),
+              spawn: str = "scenario") -> str:
         proc = subprocess.Popen(
             [sys.executable, "-m", "smc_sitl.cli", "--params", str(lockstep_params),
              "--serial", f"pty,{baud}", "--lockstep", "--lockstep-steps",
-             str(round(PLANT_HZ / rate)), "--scenario", str(scenario), "--spawn", "scenario",
-             "--gcs-port", "0", "--api-port", "0", "--api-remote", "127.0.0.1:9", "--quiet"],
+             str(round(PLANT_HZ / rate)), "--scenario", str(scenario), "--spawn", spawn,
+             *personality, "--gcs-port", "0", "--api-port", "0", "--api-remote",
+             "127.0.0.1:9", "--quiet"],
             stdin=subprocess.DEVNULL, stdout=subprocess.PIPE)
         children.append(proc)
         assert proc.stdout is not None
@@ -78,21 +81,34 @@ def _autopilot_seq_gaps(tlog: Path) -> int:
     return gaps
 
 
-def test_921600_baud_flies_and_scores_like_the_udp_flight(capsys, tmp_path, lockstep_params,
-                                                          serial_sitl):
-    """GIVEN s1 cut to 2 s from its initial state at 250 Hz WHEN flown through a pty at
-    921,600 baud (the budget check passes: 39 kB/s of the 46 kB/s planned) THEN it completes with no
-    message lost, and its RMSE are the UDP lockstep flight's."""
+#: (the SITL's flags, the vehicle last; spawned at the scenario's start): PX4 1.13 from its
+#: start; PX4 1.15 with its SIH airframe from the ground (its estimator origin is not the
+#: ground: a take-off anchors it)
+PERSONALITIES = {"px4-1.13": ((), True),
+                 "px4-1.15": (("--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx"), False)}
+
+
+@pytest.mark.parametrize("personality", sorted(PERSONALITIES))
+def test_921600_baud_flies_and_scores_like_the_udp_flight(personality, capsys, tmp_path,
+                                                          lockstep_params, serial_sitl):
+    """GIVEN s1 cut to 2 s at 250 Hz, on PX4 1.13 (from its initial state) and PX4 1.15 (from
+    the ground) WHEN flown through a pty at 921,600 baud (the budget check passes: 39 kB/s of
+    the 46 kB/s planned) THEN it completes with no message lost, and its RMSE are the UDP
+    lockstep flight's."""
+    flags, airborne = PERSONALITIES[personality]
+    spawn = "scenario" if airborne else "ground"
+    start = ["--no-takeoff"] if airborne else []
     sc = short_scenario(tmp_path, "s1", 2.0)
-    path = serial_sitl(921600, sc, 250.0)
+    path = serial_sitl(921600, sc, 250.0, flags, spawn)
     rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "serial",
-                             ["--connect", f"{path},921600", "--lockstep", "--no-takeoff"],
+                             ["--connect", f"{path},921600", "--lockstep", *start,
+                              *flags[-2:]],  # the vehicle (the autopilot says what it is)
                              sc, 250.0)
     assert rc == 0, err
     assert f"check ok: link budget: {path} at 921600 baud carries 92160 B/s" in err
     serial = _metrics(out)
     rc, out, err = _offboard(capsys, lockstep_params, tmp_path / "udp",
-                             ["--sitl", "--spawn", "scenario"], sc, 250.0)
+                             ["--sitl", "--spawn", spawn, *start, *flags], sc, 250.0)
     assert rc == 0, err
     assert "link budget" not in err  # a network link: nothing to check
     udp = _metrics(out)
