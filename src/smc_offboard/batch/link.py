@@ -72,31 +72,46 @@ class LinkArrays:
         for i in j[cur[j] >= BLOCK].tolist():
             self.buf[i] = self.rngs[i].random(BLOCK)
             cur[i] = 0
-        out = self.buf[j, cur[j]]
+        out = self.buf.reshape(-1)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out
 
     def send(self, j: Arr, t: float, msg: Arr) -> None:
         """DelayLine.send(t, msg) of the samples at ``j`` (``msg``: (size, len(j)))."""
         self.sent[j] += 1
-        keep = np.ones(len(j), dtype=bool)
-        may_lose = self.loss[j] > 0.0
-        if may_lose.any():
+        loss = self.loss[j]
+        may_lose = loss > 0.0
+        if may_lose.all():  # as below, without the selections
+            keep = ~(self._uniforms(j) < loss)
+            self.lost[j[~keep]] += 1
+        elif may_lose.any():
+            keep = np.ones(len(j), dtype=bool)
             lossy = j[may_lose]
             keep[may_lose] = ~(self._uniforms(lossy) < self.loss[lossy])
             self.lost[j[~keep]] += 1
-        j, msg = j[keep], msg[:, keep]
+        else:
+            keep = None
+        if keep is not None and not keep.all():
+            j, msg = j[keep], msg[:, keep]
+        if not len(j):
+            return
         delay = self.latency[j]
-        shaky = self.jitter[j] > 0.0
-        if shaky.any():
+        jitter = self.jitter[j]
+        shaky = jitter > 0.0
+        if shaky.all():
+            delay = delay + jitter * self._uniforms(j)
+        elif shaky.any():
             js = j[shaky]
             delay[shaky] = delay[shaky] + self.jitter[js] * self._uniforms(js)
         arrival = t + delay
         row = np.floor((arrival - 1e-12) / self.h).astype(int) - 1  # never after its arrival
-        for r in np.unique(row).tolist():
-            sel = row == r
-            self.pending.setdefault(r, []).append((j[sel], arrival[sel], np.full(
-                int(np.count_nonzero(sel)), t), msg[:, sel]))
+        order = np.argsort(row, kind="stable")  # by row, each row's messages in send order
+        rows = row[order]
+        cut = np.flatnonzero(rows[1:] != rows[:-1]) + 1
+        j, arrival, msg = j[order], arrival[order], msg[:, order]
+        for lo, hi in zip([0, *cut.tolist()], [*cut.tolist(), len(j)], strict=True):
+            self.pending.setdefault(int(rows[lo]), []).append(
+                (j[lo:hi], arrival[lo:hi], np.full(hi - lo, t), msg[:, lo:hi]))
 
     def receive(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
@@ -115,14 +130,14 @@ class LinkArrays:
             later = ~arrived
             self.pending.setdefault(top, []).append((j[later], arrival[later], sent[later],
                                                      msg[:, later]))
-        fresh = arrived & (sent > self.last_sent[j])
-        j, sent, msg = j[fresh], sent[fresh], msg[:, fresh]
-        order = np.lexsort((sent, j))  # the newest of each sample last
-        j, sent, msg = j[order], sent[order], msg[:, order]
-        newest = np.ones(len(j), dtype=bool)
-        newest[:-1] = j[1:] != j[:-1]
-        j = j[newest]
+        pick = np.flatnonzero(arrived & (sent > self.last_sent[j]))  # the fresh messages
+        pick = pick[np.lexsort((sent[pick], j[pick]))]  # the newest of each sample last
+        mine = j[pick]
+        newest = np.ones(len(pick), dtype=bool)
+        newest[:-1] = mine[1:] != mine[:-1]
+        pick = pick[newest]
+        j = j[pick]
         took[j] = True
-        self.last_sent[j] = sent[newest]
-        out[:, j] = msg[:, newest]
+        self.last_sent[j] = sent[pick]
+        out[:, j] = msg[:, pick]
         return took, out
