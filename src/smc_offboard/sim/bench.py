@@ -13,9 +13,10 @@ The batch engine flies the same grid to the same records (:mod:`smc_offboard.bat
 each run's history from ``batch.history``; bit for bit but ``px4_cascade``'s, equal to
 rounding; ``tests/test_bench_batch.py``). ``smc-sim bench`` stays on :func:`simulate`: on this
 grid, 13 samples per control class, the engine's fixed cost per row and class (links, laws,
-mixer) outweighs its vector width, so it takes more CPU than the scalar loop (195 runs: 508
-CPU-s against 271, ``bench/bench_speed.py``, 2026-12-24); and ``sim`` does not import
-``batch`` (docs/architecture.md).
+mixer) outweighs its vector width, so it is no faster than the scalar loop (the default 195
+runs on 2 workers, ``bench/bench_speed.py``, 2026-12-24, the machine loaded 3-4: 455 s against
+420 s; apart, 508 CPU-s against 271); and ``sim`` does not import ``batch``
+(docs/architecture.md).
 """
 
 from __future__ import annotations
