@@ -146,6 +146,26 @@ def test_bench_writes_its_files_and_does_not_depend_on_the_workers(tmp_path, cap
         assert (tmp_path / "a" / f"{name}.png").stat().st_size > 10_000
 
 
+def test_bench_on_the_batch_engine_writes_the_scalar_engine_s_cells(tmp_path, capsys):
+    """GIVEN a small grid (1 s of a scenario, a paper law and sosmc_hw, ideal and field, 2
+    seeds) WHEN run with --engine batch and --engine scalar THEN both exit 0 and bench.json's
+    runs are the same but their wall times (the laws of this grid are bit for bit:
+    tests/test_bench_batch.py)."""
+    sc = str(_scenario(tmp_path, duration_s=1.0))
+    args = ["bench", "--scenarios", sc, "--controllers", "sosmc,sosmc_hw", "--conditions",
+            "ideal,field", "--seeds", "2", "--quiet", "--no-figures", "--workers", "2"]
+    cells = {}
+    for engine in ("batch", "scalar"):
+        assert main([*args, "--engine", engine, "--out", str(tmp_path / engine)]) == 0
+        cells[engine] = json.loads((tmp_path / engine / "bench.json").read_text())["cells"]
+    capsys.readouterr()
+    assert len(cells["batch"]) == len(cells["scalar"]) == 4
+    for ca, cb in zip(cells["batch"], cells["scalar"], strict=True):
+        assert ca["rmse"] == cb["rmse"] and ca["seeds"] == cb["seeds"]
+        for ra, rb in zip(ca["runs"], cb["runs"], strict=True):
+            assert {**ra, "wall_s": 0} == {**rb, "wall_s": 0}
+
+
 @pytest.mark.parametrize("extra, why", [
     (["--controllers", "sosmc,nosuch"], "unknown 'nosuch'"),
     (["--conditions", "ideal,stormy"], "unknown conditions 'stormy'"),

@@ -153,6 +153,12 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=int, default=None,
                    help="processes (default: one per core)")
     b.add_argument("--json", action="store_true", help="print bench.json's cells last on stdout")
+    b.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
+                   help="scalar: each run through the simulator's loop on a process pool; "
+                        "batch: the runs of a scenario stepped together in the batch engine "
+                        "(the same records: bit for bit, px4_cascade's to rounding; on the "
+                        "default grid about as fast, each law's class being 13 samples) "
+                        "(default: %(default)s)")
     _flight_path(b, "motors", "differentiated", 250.0)
     _common(b)
     camp = sub.add_parser("campaign", help="Monte Carlo robustness campaign (Dask)",
@@ -304,7 +310,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         elif done == total or done % max(1, total // 10) == 0:
             print(line, file=sys.stderr, flush=True)
 
-    records = bench.run(spec, args.workers, progress)
+    if args.engine == "batch":
+        from smc_offboard.batch import bench_runs
+
+        records = bench_runs.run(spec, args.workers, progress)
+    else:
+        records = bench.run(spec, args.workers, progress)
     obj = bench.summary(spec, records, time.perf_counter() - started)
     args.out.mkdir(parents=True, exist_ok=True)
     bench.write_json(args.out / "bench.json", obj)
