@@ -167,7 +167,9 @@ class _Flight:
             elif dead_count:
                 self._restart_ended(dead_count)
             if self.world is not None:
-                self.u_world, self.extra = self.world.begin_step(t, self.x, self.u)
+                trig = self.trig  # the row's: the world rotates by the same sines
+                self.u_world, self.extra = self.world.begin_step(t, self.x, self.u, trig.sin,
+                                                                 trig.cos)
             self.x = _rk4_step(self._rhs, t, self.x, h)
         return self._outcomes()
 
@@ -197,10 +199,12 @@ class _Flight:
             for i, val in dist.items():
                 dx[i] = dx[i] + val
             return dx
+        every = bool(world.active.all())
         for i in range(12):  # a world's sample: + (d + extra) on every channel, as sim.loop
             d = dist.get(i, 0.0)
             full = dx[i] + (d if extra is None else d + extra[i])
-            dx[i] = np.where(world.active, full, dx[i] + d if i in dist else dx[i])
+            dx[i] = full if every else np.where(world.active, full,
+                                                dx[i] + d if i in dist else dx[i])
         return dx
 
     def _control(self, lp: ControlClass, k: int, t: float, ref: Any) -> None:

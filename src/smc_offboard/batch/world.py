@@ -157,8 +157,10 @@ class WorldArrays:
         e[2][j] = m[2][j] + w
         return e[0], e[1], e[2]
 
-    def begin_step(self, t: float, x: list[Arr], u: Any) -> tuple[Any, list[Arr] | None]:
-        """World.begin_step of every sample: (the input, the 12 extra terms or None)."""
+    def begin_step(self, t: float, x: list[Arr], u: Any, sin: Any = np.sin,
+                   cos: Any = np.cos) -> tuple[Any, list[Arr] | None]:
+        """World.begin_step of every sample: (the input, the 12 extra terms or None);
+        ``sin``, ``cos``: numpy's, or those of the row's angles computed once (``Trig``)."""
         if self.battery.any():
             k = np.maximum(0.05, self.scale0 - self.drop * t)
             b = self.battery
@@ -175,7 +177,7 @@ class WorldArrays:
         extra = [zero] * 12
         if self.windy.any():
             w = self._wind()
-            r = _rotation(x[9], x[10], x[11], np.sin, np.cos)
+            r = _rotation(x[9], x[10], x[11], sin, cos)
             wb = [r[0][j] * w[0] + r[1][j] * w[1] + r[2][j] * w[2] for j in range(3)]
             for i in (3, 4):
                 extra[i] = _where(self.windy, -self.k_drag * (x[i] - wb[i - 3]), 0.0)
