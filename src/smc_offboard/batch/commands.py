@@ -13,12 +13,11 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
 from smc_offboard.batch.arrays import Arr, VehicleArrays, inverse
-from smc_offboard.batch.engine import CHUNK, batchable, group_key
+from smc_offboard.batch.engine import CHUNK, batch_groups
 from smc_offboard.batch.group import Group
 from smc_offboard.batch.setup import Outcome, SimSetup
 from smc_offboard.core.params import plant_params
@@ -73,12 +72,7 @@ def run_batch_commands(setups: Sequence[SimSetup]) -> list[CommandOutcome]:
     outcomes, in order. Every setup must be batchable (ValueError naming the first that is
     not: the scalar simulator has no such hook)."""
     out: list[CommandOutcome | None] = [None] * len(setups)
-    groups: dict[tuple[Any, ...], list[int]] = {}
-    for i, s in enumerate(setups):
-        if not batchable(s):
-            raise ValueError(f"flight {i} ({s.controller}, {s.actuator}) is not batchable")
-        groups.setdefault(group_key(s), []).append(i)
-    for idx in groups.values():
+    for idx in batch_groups(setups):
         for lo in range(0, len(idx), CHUNK):
             part = idx[lo:lo + CHUNK]
             for i, r in zip(part, _run_group([setups[i] for i in part]), strict=True):

@@ -81,6 +81,18 @@ def group_key(s: SimSetup) -> tuple[Any, ...]:
             tuple((type(d).__name__, d.channels) for d in sc.disturbances))
 
 
+def batch_groups(setups: Sequence[SimSetup]) -> list[list[int]]:
+    """The indices of ``setups`` by :func:`group_key`, for a hook that needs every flight in
+    the batch engine (the scalar simulator has no hooks): ValueError naming the first setup
+    that is not :func:`batchable`."""
+    groups: dict[tuple[Any, ...], list[int]] = {}
+    for i, s in enumerate(setups):
+        if not batchable(s):
+            raise ValueError(f"flight {i} ({s.controller}, {s.actuator}) is not batchable")
+        groups.setdefault(group_key(s), []).append(i)
+    return list(groups.values())
+
+
 def run_batch(setups: Sequence[SimSetup], threads: int = 1) -> list[Outcome]:
     """The :class:`Outcome` of every setup, in order: batchable ones stepped together (group by
     group, see the module docstring, in chunks of at most :data:`CHUNK`), the others through

@@ -25,7 +25,7 @@ import numpy as np
 
 from smc_offboard.batch.arrays import Arr, VehicleArrays, inverse
 from smc_offboard.batch.cascade_class import CascadeClass
-from smc_offboard.batch.engine import batchable, group_key
+from smc_offboard.batch.engine import batch_groups
 from smc_offboard.batch.group import Group
 from smc_offboard.batch.setup import Outcome, SimSetup
 from smc_offboard.core.history import COMMAND_COLUMNS
@@ -182,12 +182,7 @@ def run_batch_histories(setups: Sequence[SimSetup]) -> list[FlightHistory]:
     in memory, 9 x 8 bytes per sample and row). Every setup must be batchable (ValueError
     naming the first that is not)."""
     out: list[FlightHistory | None] = [None] * len(setups)
-    groups: dict[tuple[Any, ...], list[int]] = {}
-    for i, s in enumerate(setups):
-        if not batchable(s):
-            raise ValueError(f"flight {i} ({s.controller}, {s.actuator}) is not batchable")
-        groups.setdefault(group_key(s), []).append(i)
-    for idx in groups.values():
+    for idx in batch_groups(setups):
         for i, f in zip(idx, fly_group([setups[i] for i in idx]), strict=True):
             out[i] = f
     return [f for f in out if f is not None]
