@@ -20,6 +20,12 @@ _PROBE = ("import os; os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON
           "os.sched_param(1))")
 
 
+def _policy() -> int:
+    """This thread's policy without the reset-on-fork flag (an in-process real-time flight
+    before, in this worker, asked for its EEVDF slice with it: test_sched_slice)."""
+    return os.sched_getscheduler(0) & ~os.SCHED_RESET_ON_FORK
+
+
 def _fifo_permitted() -> bool:
     """Whether this machine lets a process take SCHED_FIFO (root or CAP_SYS_NICE, and no
     container policy against it): tried in a child, so this process is untouched."""
@@ -42,7 +48,7 @@ def test_a_priority_outside_1_to_99_is_refused(value: str, tmp_path: Path,
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2
     assert len(err) == 1 and "--rt-priority" in err[0] and "1..99" in err[0], err
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER
+    assert _policy() == os.SCHED_OTHER
 
 
 def test_a_priority_that_is_not_a_number_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
@@ -73,7 +79,7 @@ def test_the_priority_is_taken_with_reset_on_fork_or_refused_where_not_permitted
         assert int(child.stdout) == os.SCHED_OTHER
     else:
         assert "--rt-priority 7" in err[0] and "not permitted" in err[0], err
-        assert os.sched_getscheduler(0) == os.SCHED_OTHER
+        assert _policy() == os.SCHED_OTHER
 
 
 def test_a_refused_scheduler_change_is_one_line_and_exit_2(

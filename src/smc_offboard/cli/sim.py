@@ -99,6 +99,34 @@ def _conditions_arg(p: argparse.ArgumentParser) -> None:
                    help="random seed of the conditions (default: the condition file's)")
 
 
+def _add_bench_parser(sub: Any) -> None:
+    """``smc-sim bench``'s options."""
+    b = sub.add_parser("bench", help="scenarios x controllers x conditions x seeds",
+                       description="Every scenario x controller x condition, several seeds per "
+                                   "noisy condition, in one run: bench.json, bench.md, "
+                                   "rmse_bars.png, command_psd.png.", epilog=EPILOG)
+    b.add_argument("--scenarios", type=_list, default=["s1", "s2", "s3"],
+                   help="comma-separated (default: s1,s2,s3)")
+    b.add_argument("--controllers", type=_list, default=list(CONTROLLERS),
+                   help="comma-separated (default: all: " + ",".join(CONTROLLERS) + ")")
+    b.add_argument("--conditions", type=_list, default=list(bench.DEFAULT_CONDITIONS),
+                   help="comma-separated; NAME@VEHICLE flies that condition on that vehicle "
+                        "file (default: " + ",".join(bench.DEFAULT_CONDITIONS) + ")")
+    b.add_argument("--seeds", type=int, default=3,
+                   help="seeds per noisy condition (default: %(default)s)")
+    b.add_argument("--workers", type=int, default=None,
+                   help="processes (default: one per core)")
+    b.add_argument("--json", action="store_true", help="print bench.json's cells last on stdout")
+    b.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
+                   help="scalar: each run through the simulator's loop on a process pool; "
+                        "batch: the runs of a scenario stepped together in the batch engine "
+                        "(the same records: bit for bit, px4_cascade's to rounding; on the "
+                        "default grid about as fast, each law's class being 13 samples) "
+                        "(default: %(default)s)")
+    _flight_path(b, "motors", "differentiated", 250.0)
+    _common(b)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="smc-sim", description=__doc__.splitlines()[0],
                                      epilog=EPILOG)
@@ -137,30 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     _python_loop(tab)
     _conditions_arg(tab)
     _common(tab)
-    b = sub.add_parser("bench", help="scenarios x controllers x conditions x seeds",
-                       description="Every scenario x controller x condition, several seeds per "
-                                   "noisy condition, in one run: bench.json, bench.md, "
-                                   "rmse_bars.png, command_psd.png.", epilog=EPILOG)
-    b.add_argument("--scenarios", type=_list, default=["s1", "s2", "s3"],
-                   help="comma-separated (default: s1,s2,s3)")
-    b.add_argument("--controllers", type=_list, default=list(CONTROLLERS),
-                   help="comma-separated (default: all: " + ",".join(CONTROLLERS) + ")")
-    b.add_argument("--conditions", type=_list, default=list(bench.DEFAULT_CONDITIONS),
-                   help="comma-separated; NAME@VEHICLE flies that condition on that vehicle "
-                        "file (default: " + ",".join(bench.DEFAULT_CONDITIONS) + ")")
-    b.add_argument("--seeds", type=int, default=3,
-                   help="seeds per noisy condition (default: %(default)s)")
-    b.add_argument("--workers", type=int, default=None,
-                   help="processes (default: one per core)")
-    b.add_argument("--json", action="store_true", help="print bench.json's cells last on stdout")
-    b.add_argument("--engine", choices=("scalar", "batch"), default="scalar",
-                   help="scalar: each run through the simulator's loop on a process pool; "
-                        "batch: the runs of a scenario stepped together in the batch engine "
-                        "(the same records: bit for bit, px4_cascade's to rounding; on the "
-                        "default grid about as fast, each law's class being 13 samples) "
-                        "(default: %(default)s)")
-    _flight_path(b, "motors", "differentiated", 250.0)
-    _common(b)
+    _add_bench_parser(sub)
     camp = sub.add_parser("campaign", help="Monte Carlo robustness campaign (Dask)",
                           description="Fly a campaign spec (params/campaigns/*.yaml: scenarios, "
                                       "controllers, conditions, samples, seed, tolerance, "
