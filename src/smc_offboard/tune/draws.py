@@ -13,6 +13,11 @@ the conditions file has:
 * each link latency log-U(×0.5-×3) of the file's, if not zero.
 
 The control rate is fixed (``--rate``, the rate the gains will fly at).
+
+Only the draws within the vehicle's authority are flown (:mod:`.authority`: the steady drag at
+the draw's wind plus a gust margin against the position loop's tilt limit, from the vehicle file
+and the draw alone): :func:`make_draws` scans the seed's indices in order and keeps the first
+``count`` of them that every scenario's plant can hold, counting those it skipped.
 """
 
 from __future__ import annotations
@@ -31,6 +36,10 @@ from smc_offboard.batch import SimSetup
 from smc_offboard.campaign.spec import Plan, load_plan, setups
 from smc_offboard.conditions import Conditions
 from smc_offboard.core import params
+from smc_offboard.tune.authority import authority
+
+#: The scan gives up after this many indices per draw asked for (conditions no vehicle holds).
+SCAN_PER_DRAW = 200
 
 
 def draw_parameters(cond: Conditions) -> dict[str, Any]:
@@ -61,20 +70,43 @@ def _spec_ref(name_or_file: str) -> str:
 
 @dataclass(frozen=True)
 class Draws:
-    """One campaign plan per scenario (``plans[k]`` flies ``scenarios[k]``)."""
+    """One campaign plan per scenario (``plans[k]`` flies ``scenarios[k]``); ``indices``: the
+    campaign samples within authority, in order; ``excluded``: those skipped to find them."""
 
     scenarios: tuple[str, ...]
     plans: tuple[Plan, ...]
+    indices: tuple[int, ...]
+    excluded: int
 
-    def base_setups(self, indices: Sequence[int]) -> list[list[SimSetup]]:
-        """Per scenario, the hand-gain setup of each draw index (gains replaced later)."""
-        return [[setups(plan, i)[0].setup for i in indices] for plan in self.plans]
+    def base_setups(self, positions: Sequence[int]) -> list[list[SimSetup]]:
+        """Per scenario, the hand-gain setup of each draw (``positions`` into :attr:`indices`;
+        gains replaced later)."""
+        return [[setups(plan, self.indices[k])[0].setup for k in positions]
+                for plan in self.plans]
+
+
+def within_authority(plans: Sequence[Plan], count: int, source: str) -> tuple[list[int], int]:
+    """The first ``count`` sample indices every plan's plant can hold, and how many were
+    skipped; one :class:`ParamError` if the scan finds none within ``SCAN_PER_DRAW`` each."""
+    kept: list[int] = []
+    i = 0
+    while len(kept) < count:
+        if i >= SCAN_PER_DRAW * count:
+            raise params.ParamError(
+                f"{source}: {len(kept)} of {i} draws within the vehicle's authority (its drag "
+                "at the drawn wind beyond the position loop's tilt limit); need "
+                f"{count}: give calmer --conditions")
+        if all(authority(setups(plan, i)[0].setup).within for plan in plans):
+            kept.append(i)
+        i += 1
+    return kept, i - len(kept)
 
 
 def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
                scenarios: Sequence[str], seed: int, rate_hz: float, duration_s: float,
-               params_dir: Path) -> Draws:
-    """The plans of the draws of ``seed``; flights cut to ``duration_s`` (0: whole)."""
+               params_dir: Path, count: int) -> Draws:
+    """The plans of the first ``count`` draws of ``seed`` within authority; flights cut to
+    ``duration_s`` (0: whole)."""
     plans: list[Plan] = []
     with tempfile.TemporaryDirectory(prefix="smc-tune-") as tmp:
         for sc in scenarios:
@@ -90,7 +122,8 @@ def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
             # any number of samples: the draws are indexed past the spec's one
             plans.append(dataclasses.replace(plan, spec=dataclasses.replace(
                 plan.spec, samples=10_000_000)))
-    return Draws(tuple(scenarios), tuple(plans))
+    kept, excluded = within_authority(plans, count, f"--conditions {conditions_ref}")
+    return Draws(tuple(scenarios), tuple(plans), tuple(kept), excluded)
 
 
 def check_scenario(name: str, params_dir: Path) -> str:

@@ -30,6 +30,8 @@ def provenance(r: Result) -> dict[str, Any]:
     return {"vehicle": c.vehicle, "conditions": c.conditions, "scenarios": list(c.scenarios),
             "budget": c.budget, "popsize": c.popsize, "draws": c.draws,
             "holdout_draws": c.holdout_draws, "tuning_seed": c.seed, "holdout_seed": h["seed"],
+            "beyond_authority_skipped": {"tuning": h["tuning_excluded"],
+                                         "holdout": h["excluded"]},
             "rate_hz": c.rate_hz, "tune_duration_s": c.tune_duration_s,
             "holdout_duration_s": c.holdout_duration_s,
             "start": str(c.start) if c.start else "the project's hand gains (params/gains)",
@@ -75,6 +77,17 @@ def _side(s: dict[str, Any]) -> str:
             f"{100 * s['saturated_fraction']:.2f} % | {s['thrust_tv_1_s']:.2f}")
 
 
+def _ranges(indices: list[int]) -> str:
+    """[0, 1, 2, 5, 7, 8] -> '0-2, 5, 7-8'."""
+    runs: list[list[int]] = []
+    for i in indices:
+        if runs and i == runs[-1][-1] + 1:
+            runs[-1].append(i)
+        else:
+            runs.append([i])
+    return ", ".join(f"{r[0]}-{r[-1]}" if len(r) > 1 else f"{r[0]}" for r in runs)
+
+
 def tune_md(r: Result) -> str:
     c, h = r.problem.cfg, r.holdout
     gain = 100.0 * (1.0 - h["objective_after"] / h["objective_before"])
@@ -88,6 +101,10 @@ def tune_md(r: Result) -> str:
            f"{c.budget} candidate evaluations (popsize {c.popsize}, {c.draws} draws per "
            f"generation, flights cut to {c.tune_duration_s:g} s), seed {c.seed}, "
            f"{r.wall_s:.0f} s on {r.workers} worker(s), cma {r.cma_version}.", "",
+           f"Draws within the vehicle's authority only (drag at the drawn wind plus one gust "
+           f"sigma against g tan of the tilt limit): {h['excluded']} held-out and "
+           f"{h['tuning_excluded']} tuning draws beyond it skipped, "
+           f"held-out draws {_ranges(h['indices'])} of the seed flown.", "",
            "Robust: mean + 2 std over the draws of max(RMSE x, y, z), mm. RMSE: mean over the "
            "bounded draws, mm. Saturated: share of the law's commands the mixer had to change. "
            "Thrust TV: total variation of the thrust command / (m g), per second.", "",

@@ -11,7 +11,8 @@ and is the usual choice for tuning controllers in simulation. ``cma`` is pure Py
 Each generation flies popsize candidates, the distribution's mean and the starting gains, all on
 the same draws (common random numbers: the ranking compares vehicles and noise alike; the mean
 and the start give the convergence figure a like-for-like baseline). Draws differ between
-generations (indices g D .. g D + D - 1 of the tuning seed), so the search does not fit a fixed
+generations (the draws g D .. g D + D - 1 of the tuning seed's within the vehicle's authority,
+:mod:`.authority`), so the search does not fit a fixed
 sample; the result is the distribution's final mean, scored on draws of another seed
 (:data:`HOLDOUT_OFFSET`) on whole flights.
 """
@@ -79,12 +80,18 @@ def load_problem(cfg: TuneConfig) -> Problem:
     start = hand if cfg.start is None else params.load(cfg.start, SOSMCHWGains)
     space = Space(hand)
 
-    def draws(seed: int, duration: float) -> Draws:
+    def draws(seed: int, duration: float, count: int) -> Draws:
         return make_draws(cfg.vehicle, conditions, cfg.conditions, cfg.scenarios, seed,
-                          cfg.rate_hz, duration, cfg.params_dir)
+                          cfg.rate_hz, duration, cfg.params_dir, count)
 
-    return Problem(cfg, vehicle, hand, start, space, draws(cfg.seed, cfg.tune_duration_s),
-                   draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s))
+    tuning = draws(cfg.seed, cfg.tune_duration_s, generations(cfg) * cfg.draws)
+    return Problem(cfg, vehicle, hand, start, space, tuning,
+                   draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s, cfg.holdout_draws))
+
+
+def generations(cfg: TuneConfig) -> int:
+    """CMA-ES generations the budget pays for."""
+    return math.ceil(cfg.budget / cfg.popsize)
 
 
 @dataclass
@@ -124,7 +131,7 @@ def search(p: Problem, ev: Evaluator, tick: Tick) -> tuple[np.ndarray, list[Gene
             "popsize": cfg.popsize, "seed": cfg.seed, "verbose": -9,
             "maxfevals": cfg.budget, "tolfun": 0.0, "tolx": 1e-6}
     es = cma.CMAEvolutionStrategy(x0.tolist(), cfg.sigma0, opts)
-    gens = math.ceil(cfg.budget / cfg.popsize)
+    gens = generations(cfg)
     history: list[Generation] = []
     tick(0, gens, None)
     for g in range(gens):
@@ -162,6 +169,8 @@ def holdout_table(p: Problem, arrays: list[FlightArrays]) -> dict[str, Any]:
                           "thrust_tv_1_s": float(one.thrust_tv[c])}
         rows.append(row)
     return {"draws": p.cfg.holdout_draws, "seed": p.cfg.seed + HOLDOUT_OFFSET,
+            "indices": list(p.holdout.indices), "excluded": p.holdout.excluded,
+            "tuning_excluded": p.tuning.excluded,
             "objective_before": float(sc.objective[0]), "objective_after": float(sc.objective[1]),
             "penalised_before": float(sc.penalised[0]), "penalised_after": float(sc.penalised[1]),
             "scenarios": rows}
