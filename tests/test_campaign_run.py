@@ -119,6 +119,28 @@ def test_a_chunk_holds_samples_alike_in_scenario_and_rate_and_rows_read_by_sampl
     assert list(zip(rows["controller"], rows["condition"], strict=True)) == flights * 8
 
 
+def test_no_chunk_spans_two_scenarios_and_none_exceeds_chunk_size(tmp_path):
+    # 7 samples on 2 scenarios: 0, 2, 4, 6 fly s2 and 1, 3, 5 s3; 3 at a time within each:
+    # chunks of 3 and 1 for s2, of 3 for s3 (index order would mix them: 0-2, 3-5, 6)
+    plan = load_plan(_write_spec(tmp_path / "seven.yaml", samples=7, chunk_size=3))
+    chunks = [plan.chunk(c) for c in range(plan.n_chunks)]
+    assert sorted(len(c) for c in chunks) == [1, 3, 3]
+    assert sorted(i for c in chunks for i in c) == list(range(7))
+    assert all(len({i % 2 for i in c}) == 1 for c in chunks)
+
+
+def test_the_costliest_chunks_are_submitted_first(tmp_path):
+    # one sample per chunk: s1 flies 20 s, s2 and s3 40 s, so s1's chunk costs half the others
+    plan = load_plan(_write_spec(tmp_path / "cost.yaml", scenarios=["s1", "s2", "s3"],
+                                 samples=3, chunk_size=1, duration_s=0.0,
+                                 parameters={"plant.mass_kg": {"uniform": "±20 %"}}))
+    costs = [campaign_runner.chunk_cost(plan, c) for c in range(3)]
+    assert [plan.chunk(c) for c in range(3)] == [[0], [1], [2]]
+    assert costs[1] == costs[2] == pytest.approx(2 * costs[0], rel=1e-12)
+    assert campaign_runner.submission_order(plan, [0, 1, 2]) == [1, 2, 0]
+    assert campaign_runner.submission_order(plan, [0, 2]) == [2, 0]
+
+
 def test_a_directory_of_another_chunk_layout_is_refused(reference, tmp_path, monkeypatch):
     spec, ref = reference
     out = tmp_path / "layout"

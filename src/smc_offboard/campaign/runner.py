@@ -34,13 +34,19 @@ import numpy as np
 
 from smc_offboard.batch import run_batch
 from smc_offboard.batch.setup import AXES
-from smc_offboard.campaign.spec import CHUNK_LAYOUT, Plan, setups
+from smc_offboard.campaign.spec import CHUNK_LAYOUT, Plan, chunk_key, scenario_of, setups
 from smc_offboard.core.params_check import ParamError
 
 #: Per-row metric columns after the parameters.
 METRIC_COLUMNS = ("bounded", "success", "steps", *(f"rmse_{a}" for a in AXES),
                   *(f"max_abs_{a}" for a in AXES))
 CONNECT_TIMEOUT_S = 10.0
+#: A chunk's cost model (:func:`chunk_cost`, in a flight's plant steps): a control step costs
+#: LAW_STEP_COST plant steps and each row of a batch group GROUP_ROW_COST, whatever its number
+#: of flights (the engine's per-row work). Fitted to field.yaml's eight chunks' times
+#: (2026-12-24): 1.2 us per flight-step, 2.9 us per control step, 1.9 ms per group row.
+LAW_STEP_COST = 2.5
+GROUP_ROW_COST = 1600.0
 
 
 def fingerprint(plan: Plan) -> str:
@@ -76,6 +82,28 @@ def run_chunk(plan: Plan, c: int) -> dict[str, list[Any]]:
             cols[f"rmse_{a}"].append(float(o.rmse[a]))
             cols[f"max_abs_{a}"].append(float(o.max_abs[a]))
     return cols
+
+
+def chunk_cost(plan: Plan, c: int) -> float:
+    """Chunk ``c``'s predicted CPU time in flight-steps: each flight's plant steps x
+    (1 + LAW_STEP_COST / decimation) and GROUP_ROW_COST per row of each scenario's group."""
+    per_sample = len(plan.spec.controllers) * len(plan.spec.conditions)
+    rows: dict[int, int] = {}
+    cost = 0.0
+    for i in plan.chunk(c):
+        sc = scenario_of(plan, i)
+        s, dec = chunk_key(plan, i)
+        steps = round(sc.duration_s / sc.ts_s)
+        rows[s] = max(rows.get(s, 0), steps)
+        cost += per_sample * steps * (1.0 + LAW_STEP_COST / dec)
+    return cost + GROUP_ROW_COST * sum(rows.values())
+
+
+def submission_order(plan: Plan, todo: list[int]) -> list[int]:
+    """The chunks to fly, the costliest first (:func:`chunk_cost`; longest processing time
+    first): the last to finish are short ones, so no worker idles long at the end."""
+    cost = {c: chunk_cost(plan, c) for c in todo}
+    return sorted(todo, key=lambda c: (-cost[c], c))
 
 
 def rows_per_chunk(plan: Plan, c: int) -> int:
@@ -263,9 +291,12 @@ def run(plan: Plan, out: Path, workers: int | None = None, scheduler: str | None
         with dask_client(workers, scheduler, CONNECT_TIMEOUT_S) as client:
             prepare(plan, out)
             n_workers = len(client.scheduler_info()["workers"])
-            plan.order  # noqa: B018 - the layout computed once, sent with the plan
+            plan.chunks  # noqa: B018 - the layout computed once, sent with the plan
             remote = client.scatter(plan, broadcast=True)
-            futures = {client.submit(run_chunk, remote, c, pure=False): c for c in todo}
+            order = submission_order(plan, todo)
+            futures = {client.submit(run_chunk, remote, c, pure=False,
+                                     priority=len(order) - rank): c
+                       for rank, c in enumerate(order)}
             new = 0
             progress(n_done, 0)
             for fut in as_completed(futures):

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import itertools
 import math
 import re
 import zlib
@@ -56,10 +57,11 @@ ROOTS = ("plant", "vehicle", "scenario", "conditions", "gains", "position_loop",
          "control_rate_hz")
 CAMPAIGNS_DIR = params.PARAMS_DIR / "campaigns"
 #: Which samples share a chunk (part of a campaign directory's fingerprint): the samples sorted
-#: by scenario and control rate (:func:`chunk_key`), ``chunk_size`` at a time, so that a
-#: chunk's batch groups and control classes are few and large. A row depends on its sample
-#: only, so the layout changes no row.
-CHUNK_LAYOUT = "samples sorted by (scenario, control decimation, index), chunk_size at a time"
+#: by scenario and control rate (:func:`chunk_key`), ``chunk_size`` at a time within each
+#: scenario, so that a chunk is one batch group (a chunk across two scenarios steps two) with
+#: few, large control classes. A row depends on its sample only, so the layout changes no row.
+CHUNK_LAYOUT = ("samples sorted by (scenario, control decimation, index), chunk_size at a time "
+                "within each scenario")
 _NUMBER = r"(\d+(?:\.\d*)?|\.\d+)"
 _PERCENT = re.compile(rf"^\s*(?:±|\+-|\+/-)\s*{_NUMBER}\s*%\s*$")
 _FACTORS = re.compile(rf"^\s*[×x]\s*{_NUMBER}\s*(?:-|–|\.\.)\s*[×x]\s*{_NUMBER}\s*$")
@@ -152,17 +154,24 @@ class Plan:
 
     @property
     def n_chunks(self) -> int:
-        return -(-self.spec.samples // self.spec.chunk_size)
+        return len(self.chunks)
 
     @functools.cached_property
-    def order(self) -> tuple[int, ...]:
-        """Every sample, sorted by :func:`chunk_key` (then index): the chunks' layout."""
-        return tuple(sorted(range(self.spec.samples), key=lambda i: chunk_key(self, i)))
+    def chunks(self) -> tuple[tuple[int, ...], ...]:
+        """Every chunk's samples, ascending (:data:`CHUNK_LAYOUT`): the samples sorted by
+        :func:`chunk_key` (then index), cut every ``chunk_size`` and where the scenario
+        changes."""
+        size, n_sc = self.spec.chunk_size, len(self.scenarios)
+        order = sorted(range(self.spec.samples), key=lambda i: chunk_key(self, i))
+        out: list[tuple[int, ...]] = []
+        for _, alike in itertools.groupby(order, key=lambda i: i % n_sc):
+            mine = list(alike)
+            out += [tuple(sorted(mine[j:j + size])) for j in range(0, len(mine), size)]
+        return tuple(out)
 
     def chunk(self, c: int) -> list[int]:
         """The samples of chunk ``c`` (:data:`CHUNK_LAYOUT`), ascending."""
-        size = self.spec.chunk_size
-        return sorted(self.order[c * size:(c + 1) * size])
+        return list(self.chunks[c])
 
 
 # --------------------------------------------------------------------------------------------
