@@ -57,8 +57,8 @@ def test_the_plant_with_the_mismatch_is_what_must_hold() -> None:
                                 mass_fraction=0.15)).within
 
 
-def test_one_gust_sigma_is_added_to_the_wind() -> None:
-    v = LIMITS["ardupilot-quad"] - SIGMA_U
+def test_two_gust_sigmas_are_added_to_the_wind() -> None:
+    v = LIMITS["ardupilot-quad"] - 2.0 * SIGMA_U  # 2.011 m/s
     assert authority(_setup("ardupilot-quad", v - 0.02, w20=15.4)).within
     assert not authority(_setup("ardupilot-quad", v + 0.02, w20=15.4)).within
 
@@ -76,7 +76,7 @@ def test_draws_keep_the_first_within_authority_and_count_the_rest() -> None:
         m = s.scenario.plant["mass_kg"] * 1.15
         w = s.conditions.wind
         sigma = 0.1 * w.turbulence.w20_m_s / (0.177 + 0.000823 * 2.5 / 0.3048) ** 0.4
-        v = math.hypot(w.mean_enu_m_s[0], w.mean_enu_m_s[1]) + sigma
+        v = math.hypot(w.mean_enu_m_s[0], w.mean_enu_m_s[1]) + 2.0 * sigma
         assert ((0.15 + 1.0 / m) * v <= 9.80665 * math.tan(0.5)) == (i in d.indices)
     assert d.excluded > 0  # field's U(0, 10 m/s) wind is beyond this vehicle on some draws
 

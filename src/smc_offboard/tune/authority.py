@@ -14,12 +14,15 @@ most theta_max, which gives at most (T cos theta = m g)
 The air speed a draw asks the vehicle to hold is its steady wind plus ``GUST_SIGMAS`` times the
 Dryden longitudinal intensity at the draw's altitude and W20 (MIL-F-8785C,
 :func:`smc_offboard.conditions.dryden_low_altitude`): V = |w_xy| + GUST_SIGMAS sigma_u. At field's
-altitude L_u / V is several seconds, so a one-sigma gust lasts long enough that the vehicle must
-hold it, not ride it out. A draw is within authority if a_req(V) <= a_max for the plant it flies
-(the drawn mass, the conditions' mismatch). Only the vehicle file, the position loop's tilt
-limit and the draw decide it, never the gains, so the before and the after gains are scored on
-the same draws. The trajectory's own speed and acceleration are not counted (they are the
-scenario's, the same for every draw).
+altitude the gust's correlation time L_u / V is several seconds, so a flight of 20-40 s sees
+about ten of them and its largest gust is about 2 sigma (sigma sqrt(2 ln 10)), held for seconds:
+the vehicle must hold that, not ride it out. (With 1 sigma, the held-out draws of
+``ardupilot-quad`` that stayed within 10 m but drifted 1-4 m, with the hand and the tuned gains
+alike, were all of W20 18-22 m/s.) A draw is within authority if a_req(V) <= a_max for the
+plant it flies (the drawn mass, the conditions' mismatch). Only the vehicle file, the position
+loop's tilt limit and the draw decide it, never the gains, so the before and the after gains are
+scored on the same draws. The trajectory's own speed and acceleration are not counted (they are
+the scenario's, the same for every draw).
 """
 
 from __future__ import annotations
@@ -31,8 +34,8 @@ from smc_offboard.batch import SimSetup
 from smc_offboard.conditions import Conditions, dryden_low_altitude, real_vehicle
 from smc_offboard.core.params import VehicleParams, plant_params
 
-#: Gust margin: the Dryden longitudinal sigmas added to the steady wind.
-GUST_SIGMAS = 1.0
+#: Gust margin: the Dryden longitudinal sigmas added to the steady wind (the flight's peak gust).
+GUST_SIGMAS = 2.0
 
 
 def air_speed_m_s(c: Conditions) -> float:

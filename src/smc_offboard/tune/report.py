@@ -101,8 +101,8 @@ def tune_md(r: Result) -> str:
            f"{c.budget} candidate evaluations (popsize {c.popsize}, {c.draws} draws per "
            f"generation, flights cut to {c.tune_duration_s:g} s), seed {c.seed}, "
            f"{r.wall_s:.0f} s on {r.workers} worker(s), cma {r.cma_version}.", "",
-           f"Draws within the vehicle's authority only (drag at the drawn wind plus one gust "
-           f"sigma against g tan of the tilt limit): {h['excluded']} held-out and "
+           f"Draws within the vehicle's authority only (drag at the drawn wind plus two gust "
+           f"sigmas against g tan of the tilt limit): {h['excluded']} held-out and "
            f"{h['tuning_excluded']} tuning draws beyond it skipped, "
            f"held-out draws {_ranges(h['indices'])} of the seed flown.", "",
            "Robust: mean + 2 std over the draws of max(RMSE x, y, z), mm. RMSE: mean over the "
