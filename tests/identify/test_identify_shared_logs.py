@@ -48,22 +48,29 @@ def test_px4_sih_is_recovered_from_its_own_ulog(name: str, tmp_path: Path,
     assert 0.0 < est["att_sigma_rad"][0] < 0.05 and 0.0 <= est["lag_s"] < 0.05
 
 
-def test_arducopter_roll_and_pitch_are_recovered_from_its_dataflash_log(
+def test_arducopter_is_recovered_from_its_dataflash_log(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """GIVEN real ArduCopter SITL's DataFlash log (RATE at 400 Hz) of the flight that lost
-    attitude control (README section 4: thrust at its limits most of the time) THEN roll and
-    pitch effectiveness are ardupilot-quad's within 5 %, the (instant) motors' lag under 10 ms;
-    the thrust, saturated throughout, is reported as not identified (exit 1, partial result)."""
+    attitude control (README section 4: the commanded collective 0 or 1 all flight) THEN the
+    hover fraction and thrust effectiveness, from the collective the mixer applied (MOTB ThrOut
+    through its compensation gain), and roll and pitch effectiveness are ardupilot-quad's within
+    5 %; yaw, fitted where the mixer applied it, within 10 % (its SE is 16 %); the (instant)
+    motors' lag, with INS_GYRO_FILTER's known lag in the model, under 2.5 ms and the delay one
+    2.5 ms loop at most."""
     out = tmp_path / "id"
     rc = log_main(["identify", str(_log(ARDUCOPTER_BIN)), "--mass-kg", "3.0", "--out",
                    str(out)])
-    err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 1 and len(err) == 1 and "thrust_eff" in err[0], err
+    assert rc == 0, capsys.readouterr().err
     got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("ardupilot-quad"))
-    for k in ("torque_eff_x", "torque_eff_y"):
+    for k in ("hover_fraction", "thrust_eff", "torque_eff_x", "torque_eff_y"):
         assert got[k] == pytest.approx(want[k], rel=0.05), k
-    assert got["tau"] < 0.01
-    assert "thrust_eff: under 3 s of flight" in (out / "identification.md").read_text()
+    assert got["torque_eff_z"] == pytest.approx(want["torque_eff_z"], rel=0.10)
+    assert got["tau"] < 0.0025
+    md = (out / "identification.md").read_text()
+    assert "MOTB ThrOut x compensation gain" in md and "INS_GYRO_FILTER 20 Hz" in md
+    assert "yaw where the mixer applied it" in md
+    delay = next(line for line in md.splitlines() if line.startswith("| delay |"))
+    assert float(delay.split("|")[2].split("±")[0]) <= 0.0026
 
 
 @pytest.mark.parametrize("name", PYULOG_SAMPLES)
@@ -82,3 +89,15 @@ def test_the_pyulog_samples_of_real_vehicles_are_reported_without_a_traceback(
         assert captured.out.startswith("identified: ")
         md = (out / "identification.md").read_text()
         assert md.count(" ± ") >= 4
+
+
+@pytest.mark.parametrize("name", ("arducopter-sitl-sosmc_hw-attitude-s1.bin",
+                                  "arducopter-sitl-sosmc_hw-rates-viviani.bin"))
+def test_arducopter_logs_with_rate_at_10_hz_are_refused_in_one_line(
+        name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """GIVEN the sosmc_hw ArduCopter logs (RATE logged every 0.1 s) THEN exit 2 and one line
+    saying the body rates are too slow to differentiate, no traceback."""
+    rc = log_main(["identify", str(_log(name)), "--mass-kg", "3.0", "--out",
+                   str(tmp_path / "id")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "body rates logged every 0.1 s" in err[0], err

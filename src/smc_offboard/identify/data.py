@@ -23,8 +23,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from smc_offboard.autopilots.ardupilot_atc import _LowPass2p, mix_plus
 from smc_offboard.identify.convention import torque_factors
 from smc_offboard.logs import segments, tracks
+from smc_offboard.logs.dataflash import MIXER_THRUST
 from smc_offboard.logs.reader import RawLog, Series
 
 AIRBORNE_M = 0.4
@@ -57,6 +59,16 @@ class FlightData:
     #: (n, 3) the autopilot's body-rate setpoint (FLU rad/s; NaN where the log has none fast
     #: enough): the instruments of the rotation fits
     rate_sp: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    #: the thrust's own sample step (s) when it is slower than the grid (then NaN between its
+    #: samples, each at its nearest grid point); 0 when it is held on the grid
+    thrust_step: float = 0.0
+    #: where the mixer applied the commanded yaw (ArduCopter: :func:`_yaw_applied`; empty:
+    #: everywhere)
+    yaw_free: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
+
+    def free_axis(self, i: int) -> np.ndarray:
+        """The samples of axis ``i`` with no motor at a limit and (yaw) no yaw cut."""
+        return self.free & self.yaw_free if i == 2 and len(self.yaw_free) else self.free
 
     def rate_noise(self) -> float:
         """The largest axis's std of the body rates less their 20 ms moving average over the
@@ -113,6 +125,9 @@ def _commands(raw: RawLog) -> tuple[Series | None, str]:
 
 def _thrust_series(raw: RawLog, cmd: Series | None) -> tuple[Series | None, str, str]:
     """(series, column, name) of the collective thrust 0..1."""
+    mixer = raw.series.get(MIXER_THRUST)
+    if mixer is not None and np.count_nonzero(np.isfinite(mixer.cols["thrust"])) >= 8:
+        return mixer, "thrust", raw.names.get(MIXER_THRUST, MIXER_THRUST)
     if cmd is not None and np.count_nonzero(np.isfinite(cmd.cols.get(
             "throttle", np.zeros(0)))) >= 8:
         return cmd, "throttle", "throttle of the torque commands"
@@ -146,6 +161,27 @@ def _hold(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     """Zero-order hold of ``y`` (a command holds until the next, for at most 0.1 s)."""
     t, y = _sorted_finite(t, y)
     return tracks.hold(tg, t, y, age_s=0.1) if len(t) >= 2 else np.full(len(tg), np.nan)
+
+
+def _at_samples(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``y`` at the grid point nearest each of its samples inside the grid, NaN elsewhere."""
+    t, y = _sorted_finite(t, y)
+    out = np.full(len(tg), np.nan)
+    inside = (t >= tg[0]) & (t <= tg[-1]) if len(tg) else np.zeros(len(t), bool)
+    idx = np.clip(np.searchsorted(tg, t[inside]), 0, len(tg) - 1)
+    prev = np.clip(idx - 1, 0, len(tg) - 1)
+    idx = np.where(np.abs(tg[prev] - t[inside]) < np.abs(tg[idx] - t[inside]), prev, idx)
+    out[idx] = y[inside]
+    return out
+
+
+def _thrust_on_grid(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
+    """(thrust on the grid, its sample step if slower than :data:`DT_MAX`, else 0)."""
+    ts = np.sort(t[np.isfinite(t)])
+    step = float(np.median(np.diff(ts))) if len(ts) > 1 else 0.0
+    if step > DT_MAX:
+        return _at_samples(tg, t, y), step
+    return _hold(tg, t, y), 0.0
 
 
 def _runs(mask: np.ndarray, dt: float) -> list[tuple[int, int]]:
@@ -223,7 +259,9 @@ def flight_data(raw: RawLog) -> FlightData:
     torque = (np.full((len(tg), 3), np.nan) if cmd is None else np.column_stack(
         [_hold(tg, tt(cmd), cmd.cols[c]) * k for c, k in zip(("roll", "pitch", "yaw"), factors,
                                                               strict=True)]))
-    thrust = np.full(len(tg), np.nan) if thr is None else _hold(tg, tt(thr), thr.cols[thr_col])
+    torque, sources_gyro = _gyro_lag(raw, torque, dt)
+    thrust, thrust_step = ((np.full(len(tg), np.nan), 0.0) if thr is None else
+                           _thrust_on_grid(tg, tt(thr), thr.cols[thr_col]))
     armed, armed_how = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
     if not np.any(armed):
         raise NoFlight(f"{name}: no flight (never armed in OFFBOARD / GUIDED, where the "
@@ -248,7 +286,59 @@ def flight_data(raw: RawLog) -> FlightData:
                              f"({raw.names.get('motors', 'motors')})" if not np.all(free)
                              else "no motor at a limit in the log (or no motor outputs)")
     rate_sp, sources["instruments"] = _rate_setpoint(raw, tg, tt)
-    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free, rate_sp)
+    if sources_gyro:
+        sources["gyro filter"] = sources_gyro
+    yaw_free, yaw_how = _yaw_applied(raw, cmd, tg, tt)
+    if yaw_how:
+        sources["yaw"] = yaw_how
+    return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free, rate_sp,
+                      thrust_step, yaw_free)
+
+
+def _gyro_lag(raw: RawLog, torque: np.ndarray, dt: float) -> tuple[np.ndarray, str]:
+    """An ArduPilot DataFlash log's rates (RATE R/P/Y) are INS_GYRO_FILTER's output, a known
+    2nd-order Butterworth low-pass H (LowPassFilter2p: about 11 ms of lag at 20 Hz): the
+    commands go through the same H (the project's :class:`~smc_offboard.autopilots.
+    ardupilot_atc._LowPass2p`, restarted after each gap), so that the measured w' = K H u - D w
+    holds and the fit's lag is the actuator's alone. Else unchanged, with ""."""
+    fc = raw.params.get("INS_GYRO_FILTER", 0.0) if raw.format == "dataflash" else 0.0
+    if not fc > 0.0 or not len(torque):
+        return torque, ""
+    out = np.full_like(torque, np.nan)
+    lpf, going = _LowPass2p(fc), False
+    for i in np.flatnonzero(np.all(np.isfinite(torque), axis=1)):
+        if not going or not np.isfinite(out[i - 1, 0]):
+            lpf.reset()
+        out[i] = lpf.apply((torque[i, 0], torque[i, 1], torque[i, 2]), dt)
+        going = True
+    return out, (f"the commands through INS_GYRO_FILTER {fc:g} Hz (LowPassFilter2p), the lag "
+                 "the logged rates have")
+
+
+def _yaw_applied(raw: RawLog, cmd: Series | None, tg: np.ndarray,
+                 tt: Callable[[Series], np.ndarray]) -> tuple[np.ndarray, str]:
+    """(where ArduCopter's mixer applied the commanded yaw, how known): the project's model of
+    AP_MotorsMatrix::output_armed_stabilizing (:func:`~smc_offboard.autopilots.ardupilot_atc.
+    mix_plus`: yaw beyond the headroom left by roll, pitch and throttle is cut, all three axes
+    scaled when the outputs do not fit) on the logged inputs (RATE ROut, POut, YOut, AOut) and
+    state (MOTB ThrAvMx, the compensation gain, held), all times the gain. Empty and "" for a
+    log without them or of a frame other than QUAD/PLUS."""
+    mix = raw.series.get(MIXER_THRUST)
+    if (cmd is None or mix is None or len(mix) < 8 or raw.params.get("FRAME_CLASS") != 1
+            or raw.params.get("FRAME_TYPE") != 0):
+        return np.ones(0, bool), ""
+    c, tc, tm = cmd.cols, tt(cmd), tt(mix)
+    avg, gain = (tracks.hold(tg, *_sorted_finite(tm, mix.cols[k]), age_s=0.2)
+                 for k in ("avg_max", "gain"))
+    frd = [_hold(tg, tc, v) * gain for v in (c["roll"], -c["pitch"], -c["yaw"], c["throttle"])]
+    headroom = raw.params.get("MOT_YAW_HEADROOM", 200.0)
+    ok = np.zeros(len(tg), bool)
+    for i in np.flatnonzero(np.all(np.isfinite(np.column_stack((*frd, avg))), axis=1)):
+        ok[i] = not mix_plus(frd[0][i], frd[1][i], frd[2][i], frd[3][i], avg[i] * gain[i],
+                             headroom)[1].yaw
+    return ok, (f"yaw where the mixer applied it ({np.mean(ok):.0%} of the log, "
+                "AP_MotorsMatrix's headroom and scaling on RATE ROut/POut/YOut/AOut, MOTB "
+                "ThrAvMx)")
 
 
 def _rate_setpoint(raw: RawLog, tg: np.ndarray, tt: Callable[[Series], np.ndarray]) -> tuple[

@@ -89,9 +89,9 @@ def iv_fit(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> LinearFit:
     return LinearFit(beta, np.sqrt(np.clip(np.diag(cov), 0.0, None)), rss, n, n_eff, r2, pred, y)
 
 
-def smooth(y: np.ndarray, dt: float) -> np.ndarray:
-    """Centred moving average over :data:`SMOOTH_S` (odd width >= 3), edges kept short."""
-    w = max(3, int(round(SMOOTH_S / dt)) | 1)
+def smooth(y: np.ndarray, dt: float, width_s: float = SMOOTH_S) -> np.ndarray:
+    """Centred moving average over ``width_s`` (odd width >= 3), edges kept short."""
+    w = max(3, int(round(width_s / dt)) | 1)
     k = np.ones(w) / w
     return np.convolve(y, k, mode="same")
 
@@ -309,12 +309,14 @@ def body_axes(euler: np.ndarray) -> np.ndarray:
     return r
 
 
-def specific_force(vel: np.ndarray, euler: np.ndarray, g: float, dt: float) -> tuple[
-        np.ndarray, np.ndarray]:
-    """(body specific force, body velocity), both (n, 3) and smoothed like the rotation."""
-    acc = np.column_stack([smooth(np.gradient(vel[:, j], dt), dt) for j in range(3)])
+def specific_force(vel: np.ndarray, euler: np.ndarray, g: float, dt: float,
+                   width_s: float = SMOOTH_S) -> tuple[np.ndarray, np.ndarray]:
+    """(body specific force, body velocity), both (n, 3) and smoothed over ``width_s`` (that
+    of the rotation by default)."""
+    acc = np.column_stack([smooth(np.gradient(vel[:, j], dt), dt, width_s) for j in range(3)])
     acc[:, 2] += g
     r = body_axes(euler)
     f = np.einsum("nji,nj->ni", r, acc)
-    vb = np.einsum("nji,nj->ni", r, np.column_stack([smooth(vel[:, j], dt) for j in range(3)]))
+    vb = np.einsum("nji,nj->ni", r, np.column_stack([smooth(vel[:, j], dt, width_s)
+                                                      for j in range(3)]))
     return f, vb

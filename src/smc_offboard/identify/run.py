@@ -16,10 +16,15 @@ from smc_offboard.identify.model import Estimate, Identified
 MIN_AXIS_S = 3.0
 #: Drag is fitted only when the body speed spreads this much (m/s std).
 MIN_SPEED_STD = 0.3
+#: Against a thrust known only at its own (slower) samples, the specific force at each is the
+#: velocity's derivative over this window (one step of a 50 Hz velocity, e.g. XKF1), not
+#: :data:`fit.SMOOTH_S`: a longer mean of a thrust that changes within it biases the slope low.
+SAMPLED_FORCE_S = 0.02
 
 
 def _rows(d: FlightData, lags: list[np.ndarray | None]) -> list[fit.AxisRows | None]:
-    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], lags, i, d.runs, d.dt, d.free)
+    return [fit.rotation_rows(d.rates[:, i], d.torque[:, i], lags, i, d.runs, d.dt,
+                              d.free_axis(i))
             for i in range(3)]
 
 
@@ -130,14 +135,21 @@ def _thrust(d: FlightData, act: Actuator | None, g: float, out: Identified,
         out.missing["thrust_eff"] = "no collective thrust command in the log"
         return
     thr = d.thrust
-    if act is not None:
-        thr = np.where(np.isfinite(d.thrust), fit.lagged_thrust(len(d.thrust), d.runs, act.lags,
-                                                                act.lag), np.nan)
-    thr = fit.smooth(np.nan_to_num(thr), d.dt) * np.where(np.isfinite(thr), 1.0, np.nan)
+    if not d.thrust_step:  # a sampled thrust is the applied one at its instant: taken as it is
+        if act is not None:
+            thr = np.where(np.isfinite(d.thrust), fit.lagged_thrust(
+                len(d.thrust), d.runs, act.lags, act.lag), np.nan)
+        thr = fit.smooth(np.nan_to_num(thr), d.dt) * np.where(np.isfinite(thr), 1.0, np.nan)
+    _fit_thrust(d, g, out, thr, f_body, v_body)
+
+
+def _fit_thrust(d: FlightData, g: float, out: Identified, thr: np.ndarray, f_body: np.ndarray,
+                v_body: np.ndarray) -> None:
+    """f_z = K t - k_z v_z (and the quadratic curve) over the flying, unsaturated samples."""
     (t, fz, vz), n = _stack(d, [thr, f_body[:, 2], v_body[:, 2]])
     ok = (t > 1.0 - fit.SATURATED) & (t < fit.SATURATED)
     t, fz, vz = t[ok], fz[ok], vz[ok]
-    if len(t) * d.dt < MIN_AXIS_S:
+    if len(t) * (d.thrust_step or d.dt) < MIN_AXIS_S:
         out.missing["thrust_eff"] = f"under {MIN_AXIS_S:g} s of flight with thrust commands"
         return
     seg = d.segment_text()
@@ -181,10 +193,15 @@ def identify(d: FlightData, g: float) -> Identified:
     out = Identified()
     act = _rotation(d, out)
     if np.any(np.all(np.isfinite(d.vel), axis=1)):
-        f_body, v_body = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt)
         bad = ~np.all(np.isfinite(d.vel), axis=1)
+        f_body, v_body = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt)
         f_body[bad], v_body[bad] = np.nan, np.nan
-        _thrust(d, act, g, out, f_body, v_body)
+        f_thr, v_thr = f_body, v_body
+        if d.thrust_step:
+            f_thr, v_thr = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt,
+                                              SAMPLED_FORCE_S)
+            f_thr[bad], v_thr[bad] = np.nan, np.nan
+        _thrust(d, act, g, out, f_thr, v_thr)
         _drag(d, out, f_body, v_body)
     else:
         out.missing["thrust_eff"] = "no velocity in the log"

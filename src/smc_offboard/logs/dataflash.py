@@ -13,7 +13,9 @@ formats and multipliers (``tests/logs/test_dataflash.py`` pins the values to DFR
 * local_position: XKF1 (core 0) PN, PE, PD, VN, VE, VD, else PSCN/PSCE/PSCD; position_target:
   PSCN/PSCE/PSCD TPN, TPE, TPD, TVN, TVE, TVD (only while the position controller runs);
 * altitude: CTUN DAlt, Alt, ThO; servo_output, motors: RCOU C1..C8 (us), the motors over
-  MOT_PWM_MIN..MAX.
+  MOT_PWM_MIN..MAX;
+* mixer_thrust (:data:`MIXER_THRUST`, DataFlash only): the collective the mixer applied, MOTB
+  ThrOut times ArduPilot's compensation gain (:func:`compensation_gain`).
 
 Modes (MODE ModeNum) and arming (ARM, EV 10/11) become synthetic HEARTBEATs, MSG becomes
 STATUSTEXT. Times: ``t`` is TimeUS minus the first TimeUS, ``boot_s`` TimeUS itself.
@@ -46,6 +48,14 @@ _NP = {"b": "i1", "B": "u1", "h": "i2", "H": "u2", "i": "i4", "I": "u4", "f": "f
        "q": "i8", "Q": "u8", "e": "f2", "s": "S"}
 _TOKEN = re.compile(r"(\d*)([a-zA-Z])")
 Progress = Callable[[int], None]
+
+
+#: The kind of the applied collective (column ``thrust``, total rotor thrust over full thrust;
+#: also ``avg_max``, MOTB ThrAvMx, and ``gain``, the compensation gain: the mixer's state).
+MIXER_THRUST = "mixer_thrust"
+#: ISA troposphere: sea-level temperature (K), lapse rate (K/m) and the density's exponent
+#: g / (R L) - 1 (ArduPilot's AP_Baro_atmosphere.cpp, the 1976 standard atmosphere).
+ISA_T0_K, ISA_LAPSE_K_M, ISA_DENSITY_EXP = 288.15, 0.0065, 4.25588
 
 
 class NotDataFlash(Exception):
@@ -316,6 +326,42 @@ def _outputs(ix: _Index, series: dict[str, Series], t0: int, names: dict[str, st
                                              f"{lo:g}..{hi:g} us")
 
 
+def compensation_gain(lift_max: np.ndarray, alt_amsl_m: np.ndarray | None) -> np.ndarray:
+    """AP_MotorsMulticopter::get_compensation_gain: 1 / lift_max (battery sag), times 1 / the
+    air density ratio rho / rho_0 when it is within 0.3..1.5 (clamped to 0.5..1.25), rho / rho_0
+    = (1 - L h / T_0)^4.256 at the baro's altitude h AMSL (ISA). The mixer's output ThrOut
+    times this gain is each motor's mean thrust over its full thrust (output_armed_stabilizing:
+    thrust_rpyt_out = throttle_thrust_best_rpy + thr_adj + rpy terms that sum to zero)."""
+    gain = np.where(lift_max > 0.0, 1.0 / np.where(lift_max > 0.0, lift_max, 1.0), 1.0)
+    if alt_amsl_m is None:
+        return gain
+    ratio = (1.0 - ISA_LAPSE_K_M * alt_amsl_m / ISA_T0_K) ** ISA_DENSITY_EXP
+    ok = (ratio > 0.3) & (ratio < 1.5)
+    return np.where(ok, gain / np.clip(ratio, 0.5, 1.25), gain)
+
+
+def _mixer_thrust(ix: _Index, series: dict[str, Series], t0: int,
+                  names: dict[str, str]) -> None:
+    motb, baro = ix.decode("MOTB"), ix.decode("BARO")
+    if motb is None or "ThrOut" not in motb or "LiftMax" not in motb:
+        return
+    tm = motb["TimeUS"].astype(np.int64)
+    alt = None
+    if baro is not None and "AltAMSL" in baro:
+        own = baro["I"] == 0 if "I" in baro else np.ones(len(baro["TimeUS"]), bool)
+        tb = baro["TimeUS"][own].astype(float)
+        if len(tb) >= 2:
+            alt = np.interp(tm.astype(float), tb, baro["AltAMSL"][own].astype(float))
+    gain = compensation_gain(motb["LiftMax"].astype(float), alt)
+    boot = tm * 1e-6
+    series[MIXER_THRUST] = Series(boot - t0 * 1e-6, np.full(len(boot), 257), boot,
+                                  {"thrust": motb["ThrOut"].astype(float) * gain, "gain": gain,
+                                   "avg_max": motb["ThrAvMx"].astype(float) if "ThrAvMx" in
+                                   motb else np.full(len(boot), np.nan)})
+    names[MIXER_THRUST] = ("MOTB ThrOut x compensation gain (1 / LiftMax" + (
+        ", 1 / ISA density ratio at BARO AltAMSL)" if alt is not None else ")"))
+
+
 def _empty_series() -> dict[str, Series]:
     e = np.zeros(0)
     return {k: Series(e, e.astype(int), e, {c: e for c in cols})
@@ -377,6 +423,7 @@ def _fill(raw: RawLog, ix: _Index) -> RawLog:
     _attitude_and_rates(ix, series, t0, names)
     _position(ix, series, t0, names)
     _outputs(ix, series, t0, names, raw.params, n_motors or 4)
+    _mixer_thrust(ix, series, t0, names)
     raw.series = {**_empty_series(), **series}
     raw.names = names
     raw.corrupt = corrupt
