@@ -93,11 +93,18 @@ def test_the_pyulog_samples_of_real_vehicles_are_reported_without_a_traceback(
 
 @pytest.mark.parametrize("name", ("arducopter-sitl-sosmc_hw-attitude-s1.bin",
                                   "arducopter-sitl-sosmc_hw-rates-viviani.bin"))
-def test_arducopter_logs_with_rate_at_10_hz_are_refused_in_one_line(
+def test_arducopters_hover_is_recovered_from_its_10_hz_logs(
         name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """GIVEN the sosmc_hw ArduCopter logs (RATE logged every 0.1 s) THEN exit 2 and one line
-    saying the body rates are too slow to differentiate, no traceback."""
-    rc = log_main(["identify", str(_log(name)), "--mass-kg", "3.0", "--out",
-                   str(tmp_path / "id")])
+    """GIVEN the sosmc_hw ArduCopter logs (RATE, ANG, MOTB and XKF1 core 0 at 10 Hz) THEN the
+    hover fraction and thrust effectiveness are ardupilot-quad's within 5 % (the applied
+    collective against XKF1's velocity); the rotation, its rates too slow to differentiate, is
+    reported as not identified (exit 1, partial result, no traceback)."""
+    out = tmp_path / "id"
+    rc = log_main(["identify", str(_log(name)), "--mass-kg", "3.0", "--out", str(out)])
     err = capsys.readouterr().err.strip().splitlines()
-    assert rc == 2 and len(err) == 1 and "body rates logged every 0.1 s" in err[0], err
+    assert rc == 1 and len(err) == 1 and "torque_eff_x" in err[0], err
+    got, want = file_ratios(out / "vehicle.yaml"), file_ratios(shipped("ardupilot-quad"))
+    for k in ("hover_fraction", "thrust_eff"):
+        assert got[k] == pytest.approx(want[k], rel=0.05), k
+    assert "torque_eff_x: body rates logged every 0.1 s" in (
+        out / "identification.md").read_text()

@@ -10,6 +10,14 @@ over the spans where the vehicle flies.
   and CTUN ThO (DataFlash); a missing collective falls back on the thrust of the rate or
   attitude setpoints.
 
+A DataFlash log's applied collective (MOTB ThrOut through the mixer's compensation gain,
+:data:`~smc_offboard.logs.dataflash.MIXER_THRUST`) comes first: the commanded one (RATE AOut,
+CTUN ThO) is the mixer's input, which it lowers to keep attitude authority; logged at 10 Hz, it
+is kept only at its own samples (``thrust_step``), and with it the thrust is fitted even where
+the rates are too slow for the rotation. Its commands go through INS_GYRO_FILTER (the rates'
+known lag, :func:`_gyro_lag`) and its yaw is fitted only where the mixer applied it
+(:func:`_yaw_applied`).
+
 Every series is put on the sender's clock (``boot_s``) when all of them have one, else on the
 log's time. Flying: armed, at least :data:`AIRBORNE_M` above the lowest height of the armed
 time, :data:`TRIM_S` cut at each end of a run, runs of at least :data:`MIN_RUN_S` kept.
@@ -35,6 +43,8 @@ MIN_RUN_S = 2.0
 #: The grid step: the rate series' median step, split to at most :data:`DT_FINE` (the delay's
 #: resolution); a rate series logged slower than :data:`DT_MAX` cannot be differentiated.
 DT_FINE, DT_MAX = 0.004, 0.02
+#: A thrust-only fit (rates too slow) takes a velocity logged this often (s) or faster.
+DT_MAX_VELOCITY = 0.1
 
 
 class NoFlight(Exception):
@@ -62,6 +72,10 @@ class FlightData:
     #: the thrust's own sample step (s) when it is slower than the grid (then NaN between its
     #: samples, each at its nearest grid point); 0 when it is held on the grid
     thrust_step: float = 0.0
+    #: why the rotation cannot be fitted though the thrust can (rates too slow), else ""
+    rates_why: str = ""
+    #: the velocity's own sample step (s)
+    vel_step: float = 0.0
     #: where the mixer applied the commanded yaw (ArduCopter: :func:`_yaw_applied`; empty:
     #: everywhere)
     yaw_free: np.ndarray = field(default_factory=lambda: np.ones(0, bool))
@@ -239,16 +253,15 @@ def flight_data(raw: RawLog) -> FlightData:
     def tt(s: Series) -> np.ndarray:
         return s.boot_s if boot else s.t
 
-    tr = tt(rates_s)
-    step = float(np.median(np.diff(np.sort(tr)))) if len(tr) > 1 else math.inf
-    if not step <= DT_MAX:
-        raise NoFlight(f"{name}: body rates logged every {step:.3g} s, over the {DT_MAX:g} s "
-                       "(50 Hz) an identification needs")
+    base, rates_why = _time_base(name, rates_s, pos, thr is raw.series.get(MIXER_THRUST), tt)
+    tr = tt(base)
+    step = _step(tr)
     dt = step / math.ceil(step / DT_FINE - 1e-9) if step > DT_FINE else max(step, 1e-4)
     tg = np.arange(np.nanmin(tr), np.nanmax(tr), dt)
     order = np.argsort(tr, kind="stable")
-    t_log = np.interp(tg, tr[order], rates_s.t[order])  # lockstep: sim time is not wall time
-    rates = np.column_stack([_interp(tg, tr, rates_s.cols[c]) for c in ("p", "q", "r")])
+    t_log = np.interp(tg, tr[order], base.t[order])  # lockstep: sim time is not wall time
+    rates = np.column_stack([_interp(tg, tt(rates_s), rates_s.cols[c]) if not rates_why else
+                             np.full(len(tg), np.nan) for c in ("p", "q", "r")])
     ta = tt(att)
     euler = np.column_stack([_interp(tg, ta, att.cols["phi"]), _interp(tg, ta, att.cols[
         "theta"]), _interp(tg, ta, np.unwrap(np.nan_to_num(att.cols["psi"])))])
@@ -267,7 +280,8 @@ def flight_data(raw: RawLog) -> FlightData:
         raise NoFlight(f"{name}: no flight (never armed in OFFBOARD / GUIDED, where the "
                        "commands in the log are those the vehicle flew)")
     ground = float(np.nanpercentile(z[armed], 2)) if np.any(np.isfinite(z[armed])) else np.nan
-    finite = np.all(np.isfinite(rates), axis=1) & np.all(np.isfinite(euler), axis=1)
+    finite = ((np.all(np.isfinite(rates), axis=1) | bool(rates_why))
+              & np.all(np.isfinite(euler), axis=1))
     with np.errstate(invalid="ignore"):
         flying = armed & finite & (z - ground > AIRBORNE_M)
     runs = _runs(flying, dt)
@@ -292,7 +306,29 @@ def flight_data(raw: RawLog) -> FlightData:
     if yaw_how:
         sources["yaw"] = yaw_how
     return FlightData(t_log, dt, rates, euler, vel, torque, thrust, runs, sources, free, rate_sp,
-                      thrust_step, yaw_free)
+                      thrust_step=thrust_step, yaw_free=yaw_free, rates_why=rates_why,
+                      vel_step=_step(tp))
+
+
+def _step(t: np.ndarray) -> float:
+    return float(np.median(np.diff(np.sort(t)))) if len(t) > 1 else math.inf
+
+
+def _time_base(name: str, rates_s: Series, pos: Series, applied_thrust: bool,
+               tt: Callable[[Series], np.ndarray]) -> tuple[Series, str]:
+    """(the series the grid follows, why the rotation cannot be fitted): the body rates; with
+    rates logged under 50 Hz (they cannot be differentiated) but the mixer's applied collective
+    and a velocity at :data:`DT_MAX_VELOCITY` (a DataFlash log), the velocity, for the thrust
+    fit alone; else
+    :class:`NoFlight`."""
+    step = _step(tt(rates_s))
+    if step <= DT_MAX:
+        return rates_s, ""
+    why = (f"body rates logged every {step:.3g} s, over the {DT_MAX:g} s (50 Hz) an "
+           "identification needs")
+    if applied_thrust and _step(tt(pos)) <= DT_MAX_VELOCITY * 1.01:
+        return pos, why
+    raise NoFlight(f"{name}: {why}")
 
 
 def _gyro_lag(raw: RawLog, torque: np.ndarray, dt: float) -> tuple[np.ndarray, str]:

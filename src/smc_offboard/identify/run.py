@@ -17,7 +17,8 @@ MIN_AXIS_S = 3.0
 #: Drag is fitted only when the body speed spreads this much (m/s std).
 MIN_SPEED_STD = 0.3
 #: Against a thrust known only at its own (slower) samples, the specific force at each is the
-#: velocity's derivative over this window (one step of a 50 Hz velocity, e.g. XKF1), not
+#: velocity's derivative over this window (one step of a 50 Hz velocity, e.g. XKF1; two steps
+#: of a slower one), not
 #: :data:`fit.SMOOTH_S`: a longer mean of a thrust that changes within it biases the slope low.
 SAMPLED_FORCE_S = 0.02
 
@@ -62,6 +63,11 @@ def _enough(rows: fit.AxisRows | None, dt: float) -> bool:
 
 
 def _rotation(d: FlightData, out: Identified) -> Actuator | None:
+    if d.rates_why:
+        for ax in "xyz":
+            out.missing[f"torque_eff_{ax}"] = d.rates_why
+        out.missing["tau"] = d.rates_why
+        return None
     act, rows = _actuator(d)
     seg = d.segment_text()
     src = f"{d.sources['torque']} vs {d.sources['rates']}"
@@ -199,7 +205,7 @@ def identify(d: FlightData, g: float) -> Identified:
         f_thr, v_thr = f_body, v_body
         if d.thrust_step:
             f_thr, v_thr = fit.specific_force(np.nan_to_num(d.vel), d.euler, g, d.dt,
-                                              SAMPLED_FORCE_S)
+                                              max(SAMPLED_FORCE_S, 2.0 * d.vel_step))
             f_thr[bad], v_thr[bad] = np.nan, np.nan
         _thrust(d, act, g, out, f_thr, v_thr)
         _drag(d, out, f_body, v_body)
