@@ -189,11 +189,12 @@ def _at_samples(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return out
 
 
-def _thrust_on_grid(tg: np.ndarray, t: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, float]:
-    """(thrust on the grid, its sample step if slower than :data:`DT_MAX`, else 0)."""
-    ts = np.sort(t[np.isfinite(t)])
-    step = float(np.median(np.diff(ts))) if len(ts) > 1 else 0.0
-    if step > DT_MAX:
+def _thrust_on_grid(tg: np.ndarray, t: np.ndarray, y: np.ndarray,
+                    applied: bool) -> tuple[np.ndarray, float]:
+    """(thrust on the grid, its sample step if it is the mixer's ``applied`` collective logged
+    slower than :data:`DT_MAX`, else 0: a command holds, an applied value is an instant's)."""
+    step = _step(t[np.isfinite(t)])
+    if applied and DT_MAX < step < math.inf:
         return _at_samples(tg, t, y), step
     return _hold(tg, t, y), 0.0
 
@@ -253,7 +254,8 @@ def flight_data(raw: RawLog) -> FlightData:
     def tt(s: Series) -> np.ndarray:
         return s.boot_s if boot else s.t
 
-    base, rates_why = _time_base(name, rates_s, pos, thr is raw.series.get(MIXER_THRUST), tt)
+    applied = thr is not None and thr is raw.series.get(MIXER_THRUST)
+    base, rates_why = _time_base(name, rates_s, pos, applied, tt)
     tr = tt(base)
     step = _step(tr)
     dt = step / math.ceil(step / DT_FINE - 1e-9) if step > DT_FINE else max(step, 1e-4)
@@ -274,7 +276,7 @@ def flight_data(raw: RawLog) -> FlightData:
                                                               strict=True)]))
     torque, sources_gyro = _gyro_lag(raw, torque, dt)
     thrust, thrust_step = ((np.full(len(tg), np.nan), 0.0) if thr is None else
-                           _thrust_on_grid(tg, tt(thr), thr.cols[thr_col]))
+                           _thrust_on_grid(tg, tt(thr), thr.cols[thr_col], applied))
     armed, armed_how = _armed(raw, t_log, offboard=cmd is not None and "sent" in cmd_name)
     if not np.any(armed):
         raise NoFlight(f"{name}: no flight (never armed in OFFBOARD / GUIDED, where the "
