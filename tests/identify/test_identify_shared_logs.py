@@ -65,12 +65,15 @@ def test_arducopter_is_recovered_from_its_dataflash_log(
     for k in ("hover_fraction", "thrust_eff", "torque_eff_x", "torque_eff_y"):
         assert got[k] == pytest.approx(want[k], rel=0.05), k
     assert got["torque_eff_z"] == pytest.approx(want["torque_eff_z"], rel=0.10)
-    assert got["tau"] < 0.0025
     md = (out / "identification.md").read_text()
     assert "MOTB ThrOut x compensation gain" in md and "INS_GYRO_FILTER 20 Hz" in md
     assert "yaw where the mixer applied it" in md
-    delay = next(line for line in md.splitlines() if line.startswith("| delay |"))
-    assert float(delay.split("|")[2].split("±")[0]) <= 0.0026
+
+    def row(name: str) -> float:  # the estimate itself (the base file's tau is 0 as well)
+        line = next(x for x in md.splitlines() if x.startswith(f"| {name} |"))
+        return float(line.split("|")[2].split("±")[0])
+
+    assert row("tau") < 0.0025 and row("delay") <= 0.0026
 
 
 @pytest.mark.parametrize("name", PYULOG_SAMPLES)
