@@ -233,7 +233,7 @@ class _RatePID:
         return self.target * self.g.ff
 
 
-class _LowPass2p:
+class LowPass2p:
     """``LowPassFilter2p`` (``DigitalBiquadFilter``): 2nd-order Butterworth on a 3-vector,
     started at the first sample (its ``reset(sample)``)."""
 
@@ -338,7 +338,7 @@ class ArduCopterATC:
         self.gains = gains
         self.vehicle = vehicle
         self._pids = (_RatePID(gains.rat_rll), _RatePID(gains.rat_pit), _RatePID(gains.rat_yaw))
-        self._gyro_filter = _LowPass2p(gains.ins_gyro_filter_hz)
+        self._gyro_filter = LowPass2p(gains.ins_gyro_filter_hz)
         self.reset()
 
     # -- limits in SI

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from smc_offboard.autopilots.ardupilot_atc import _LowPass2p, mix_plus
+from smc_offboard.autopilots.ardupilot_atc import LowPass2p, mix_plus
 from smc_offboard.identify.convention import torque_factors
 from smc_offboard.logs import segments, tracks
 from smc_offboard.logs.dataflash import MIXER_THRUST
@@ -337,13 +337,13 @@ def _gyro_lag(raw: RawLog, torque: np.ndarray, dt: float) -> tuple[np.ndarray, s
     """An ArduPilot DataFlash log's rates (RATE R/P/Y) are INS_GYRO_FILTER's output, a known
     2nd-order Butterworth low-pass H (LowPassFilter2p: about 11 ms of lag at 20 Hz): the
     commands go through the same H (the project's :class:`~smc_offboard.autopilots.
-    ardupilot_atc._LowPass2p`, restarted after each gap), so that the measured w' = K H u - D w
+    ardupilot_atc.LowPass2p`, restarted after each gap), so that the measured w' = K H u - D w
     holds and the fit's lag is the actuator's alone. Else unchanged, with ""."""
     fc = raw.params.get("INS_GYRO_FILTER", 0.0) if raw.format == "dataflash" else 0.0
     if not fc > 0.0 or not len(torque):
         return torque, ""
     out = np.full_like(torque, np.nan)
-    lpf, going = _LowPass2p(fc), False
+    lpf, going = LowPass2p(fc), False
     for i in np.flatnonzero(np.all(np.isfinite(torque), axis=1)):
         if not going or not np.isfinite(out[i - 1, 0]):
             lpf.reset()
