@@ -29,7 +29,7 @@ controllers: [sosmc_hw, px4_cascade]
 conditions: [field]
 samples: 10000
 seed: 2023
-chunk_size: 1250                   # 8 chunks, 4 per worker on 2; 2,500 flights per batch call
+chunk_size: 1250                   # 9 chunks (three per scenario: 1,250, 1,250, 833-834), one batch group each; 2,500 flights per batch call
 actuator: motors
 euler_rates: differentiated
 tolerance: {x: 0.2, y: 0.2, z: 0.2}
