@@ -30,7 +30,7 @@ ALLOWED: dict[str, set[str]] = {
     "tune": {"core", "conditions", "batch", "campaign"},
     "offboard": {"core", "model", "wire", "autopilots", "control", "sim", "analysis"},
     "smc_sitl": {"core", "model", "wire", "autopilots", "conditions", "sim"},
-    "identify": {"core", "wire", "logs"},
+    "identify": {"core", "wire", "logs", "autopilots"},
     "cli": {"core", "model", "wire", "autopilots", "conditions", "control", "analysis", "logs",
             "sim", "batch", "campaign", "offboard", "smc_sitl", "identify", "tune"},
 }
