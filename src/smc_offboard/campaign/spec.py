@@ -161,10 +161,11 @@ class Plan:
         """Every chunk's samples, ascending (:data:`CHUNK_LAYOUT`): the samples sorted by
         :func:`chunk_key` (then index), cut every ``chunk_size`` and where the scenario
         changes."""
-        size, n_sc = self.spec.chunk_size, len(self.scenarios)
-        order = sorted(range(self.spec.samples), key=lambda i: chunk_key(self, i))
+        size = self.spec.chunk_size
+        keys = [chunk_key(self, i) for i in range(self.spec.samples)]
+        order = sorted(range(self.spec.samples), key=lambda i: keys[i])
         out: list[tuple[int, ...]] = []
-        for _, alike in itertools.groupby(order, key=lambda i: i % n_sc):
+        for _, alike in itertools.groupby(order, key=lambda i: keys[i][0]):
             mine = list(alike)
             out += [tuple(sorted(mine[j:j + size])) for j in range(0, len(mine), size)]
         return tuple(out)
