@@ -16,12 +16,22 @@ import pytest
 from smc_offboard.cli.offboard import main as offboard_main
 from smc_offboard.offboard import scheduling
 
-#: the child: parse the flags as smc-offboard does, apply the process options, report
-#: this thread's slice and a forked child's, from /proc (not through the code under test)
+#: the child: back to the kernel's slice on SCHED_OTHER first (it inherits this worker's
+#: thread, which an in-process real-time flight before may have left with a 0.4 ms slice, and
+#: Python's sched_setscheduler, as test_rt_priority's fixture uses, keeps a custom slice), then
+#: parse the flags as smc-offboard does, apply the process options, report this thread's slice
+#: and a forked child's, from /proc (not through the code under test)
 _CHILD = """
-import json, subprocess, sys
+import ctypes, json, os, platform, struct, subprocess, sys
 from smc_offboard.cli.offboard import build_parser
 from smc_offboard.cli.offboard_options import apply_process_options
+from smc_offboard.offboard.scheduling import SYS_SCHED_SETATTR
+
+if platform.machine() in SYS_SCHED_SETATTR:  # sched_attr VER1, runtime 0: the kernel's slice
+    attr = struct.pack("IIQiIQQQII", 56, os.SCHED_OTHER, 0,
+                       os.getpriority(os.PRIO_PROCESS, 0), 0, 0, 0, 0, 0, 0)
+    ctypes.CDLL(None).syscall(SYS_SCHED_SETATTR[platform.machine()], 0,
+                              ctypes.create_string_buffer(attr), 0)
 
 def slice_ns(path):
     for line in open(path):
