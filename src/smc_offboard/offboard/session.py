@@ -176,10 +176,10 @@ class Session:
                              optional=True)
         self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
                              (link.MESSAGE_IDS["EXTENDED_SYS_STATE"], 2e5), optional=True)
-        if self.cfg.identify:  # the rate loop's torques for smc-log identify (if it streams it)
-            self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
-                                 (link.MESSAGE_IDS["ACTUATOR_CONTROL_TARGET"], interval_us),
-                                 optional=True)
+        if self.cfg.identify:  # for smc-log identify: the rate loop's torques (PX4), or the
+            for name in ("ACTUATOR_CONTROL_TARGET", "SERVO_OUTPUT_RAW"):  # motors (ArduPilot)
+                self.commands.submit(link.MAV_CMD_SET_MESSAGE_INTERVAL,
+                                     (link.MESSAGE_IDS[name], interval_us), optional=True)
 
     def exchange(self, until: Callable[[], bool], budget_s: float) -> None:
         """Serve the link (heartbeat, messages, parameter retries) until ``until()`` or
