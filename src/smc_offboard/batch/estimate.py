@@ -25,6 +25,7 @@ from smc_offboard.batch.seen import Seen
 from smc_offboard.batch.setup import SimSetup
 from smc_offboard.conditions import EstimateModel, stream
 from smc_offboard.conditions.schema import EstimateConditions
+from smc_offboard.core.params_check import ParamError
 
 #: Normals drawn per sample at a time (rows of 12).
 BLOCK = 64
@@ -65,7 +66,14 @@ class EstimateArrays:
 
     @staticmethod
     def of(setups: Sequence[SimSetup], h: float, n: int) -> EstimateArrays | None:
-        """The class's estimate, or None when every sample sees the truth."""
+        """The class's estimate, or None when every sample sees the truth; a ParamError for
+        a replayed error (``estimate.replay``: the scalar engine's alone)."""
+        replayed = next((s.conditions.name for s in setups
+                         if s.conditions.estimate.replay.series), None)
+        if replayed is not None:
+            raise ParamError(f"conditions {replayed}: estimate.replay (a recorded flight's "
+                             f"error) is not supported by the batch engine; use --engine "
+                             f"scalar")
         if all(s.conditions.estimate == EstimateConditions() for s in setups):
             return None
         return EstimateArrays(setups, h, n)

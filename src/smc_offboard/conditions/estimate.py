@@ -11,6 +11,8 @@ passes two first-order stages of the same tau, S(w) ~ 1 / (1 + w^2 tau^2)^2 (the
 std sqrt 2 times, the output's the same ``walk * sqrt(tau / 2)``): an error as smooth as an EKF's
 output, whose derivative has a std of about std / tau instead of growing as 1 / sqrt(dt).
 ``euler_rates`` (the "measured" Euler rates) are the true ones, delayed, plus the body-rate noise.
+With ``replay`` a recorded flight's error (:mod:`smc_offboard.conditions.replay`), aligned at
+this flight's take-off, is added to the bias: the random parts of such a file are zero.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from collections import deque
 
 import numpy as np
 
+from smc_offboard.conditions.replay import ReplayClock, load_series
 from smc_offboard.conditions.schema import EstimateConditions
 from smc_offboard.core.frames import wrap_pi
 from smc_offboard.core.types import VehicleState
@@ -37,7 +40,10 @@ class EstimateModel:
                               *cfg.att_bias_walk_rad_sqrt_s, *cfg.rate_bias_walk_rad_s_sqrt_s))
         self.offset = np.array((*cfg.pos_offset_m, *cfg.vel_offset_m_s, *cfg.att_offset_rad,
                                 0.0, 0.0, 0.0))
-        self.noisy = bool(self.sigma.any() or self.walk.any() or self.offset.any())
+        replay = cfg.replay
+        self.replay = load_series(replay.series) if replay.series else None
+        self.noisy = bool(self.sigma.any() or self.walk.any() or self.offset.any()
+                          or self.replay)
         self.lag_s = cfg.lag_s
         self.tau = cfg.bias_time_constant_s
         self.second_order = cfg.bias_order == 2 and self.tau > 0.0
@@ -55,6 +61,7 @@ class EstimateModel:
                 self._walked = 0.5 * self._stage + 0.5 * self.walk * math.sqrt(
                     self.tau / 2.0) * self.rng.standard_normal(12) * math.sqrt(2.0)
         self._t_bias: float | None = None
+        self._clock = ReplayClock(self.cfg.replay.align)
 
     def push(self, truth: VehicleState) -> None:
         """The true state at ``truth.t_s`` (with the true Euler rates, for "measured")."""
@@ -98,6 +105,9 @@ class EstimateModel:
             self._t_bias = t
         n = (self.sigma * self.rng.standard_normal(12)).tolist()
         b = (self._walked + self.offset).tolist()
+        if self.replay is not None:
+            r = self.replay.at(self._clock.since(t, s.pos_enu_m[2]))
+            b = [u + v for u, v in zip(b, r, strict=True)]
         p, v, e, w = s.pos_enu_m, s.vel_enu_m_s, s.euler_rad, s.rates_flu_rad_s
         rn = (n[9] + b[9], n[10] + b[10], n[11] + b[11])
         rates = s.euler_rates_rad_s

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from smc_offboard.conditions.replay import ReplayError, load_series
 from smc_offboard.core.params import PARAMS_DIR, Vec3
 from smc_offboard.core.params_check import ParamError, Where, build, num, read_yaml
 
@@ -27,6 +28,17 @@ def _vec(unit: str, hi: float, doc: str = "") -> Any:
 
 
 @dataclass(frozen=True)
+class ReplayConditions:
+    """A recorded flight's estimate error, added to the truth (:mod:`.replay`): ``series`` a
+    CSV of ``smc_offboard.logs.estimate_logs.replay_series`` (relative to the conditions file,
+    else to the params' or the shipped ``params/conditions``), aligned at the take-off
+    (``takeoff``) or the first state (``start``). Empty: no replay."""
+
+    series: str = ""
+    align: Literal["takeoff", "start"] = "takeoff"
+
+
+@dataclass(frozen=True)
 class EstimateConditions:
     """The state estimate a controller sees (an EKF2 / EKF3 output): per-axis white noise, a
     bias that random-walks (with ``bias_time_constant_s`` > 0 a first-order Gauss-Markov walk,
@@ -34,7 +46,8 @@ class EstimateConditions:
     ground truth), a constant offset (the signed mean error of a log, e.g. a velocity that
     disagrees with its own position) and the estimator's own lag (a pure delay of the truth).
     Position and velocity errors are independent, so the estimated velocity is not the
-    derivative of the estimated position, as in the real EKFs' logs."""
+    derivative of the estimated position, as in the real EKFs' logs. ``replay`` adds one
+    recorded flight's error on top (the file that asks for it zeroes the random parts)."""
 
     pos_sigma_m: Vec3 = _vec("m", 10.0, "ENU x, y, z")
     vel_sigma_m_s: Vec3 = _vec("m/s", 10.0, "ENU")
@@ -51,6 +64,7 @@ class EstimateConditions:
     vel_offset_m_s: Vec3 = num("m/s", -5.0, 5.0, default=_ZERO3, doc="constant, ENU")
     att_offset_rad: Vec3 = num("rad", -0.5, 0.5, default=_ZERO3, doc="roll, pitch, yaw")
     lag_s: float = num("s", 0.0, 1.0, default=0.0)
+    replay: ReplayConditions = field(default_factory=ReplayConditions)
 
 
 @dataclass(frozen=True)
@@ -193,4 +207,26 @@ def load_conditions(name_or_path: str, params_dir: Path = PARAMS_DIR) -> Conditi
     path = condition_path(name_or_path, params_dir)
     raw = _raw(path, params_dir, (path.resolve(),))
     raw.setdefault("name", path.stem)
-    return build(Conditions, raw, Where(str(path)))
+    c = build(Conditions, raw, Where(str(path)))
+    if c.estimate.replay.series:
+        replay = dataclasses.replace(c.estimate.replay,
+                                     series=_replay_path(c.estimate.replay.series, path,
+                                                         params_dir))
+        c = dataclasses.replace(c, estimate=dataclasses.replace(c.estimate, replay=replay))
+    return c
+
+
+def _replay_path(series: str, path: Path, params_dir: Path) -> str:
+    """The replay series' absolute path, checked readable; a ParamError naming the key."""
+    where = Where(str(path)).key("estimate").key("replay").key("series")
+    looked = list(dict.fromkeys(d / series for d in (path.parent, conditions_dir(params_dir),
+                                                     conditions_dir())))
+    found = next((p for p in looked if p.is_file()), None)
+    if found is None:
+        dirs = ", ".join(str(p.parent) for p in looked)
+        raise where.error(f"no such file {series!r} (looked in {dirs})")
+    try:
+        load_series(str(found.resolve()))
+    except ReplayError as exc:
+        raise where.error(str(exc)) from exc
+    return str(found.resolve())

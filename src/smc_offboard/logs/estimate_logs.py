@@ -242,3 +242,44 @@ def estimate_report(inputs: EstimateInputs, segment: str = "offboard") -> dict[s
                                          for q in inputs.missing},
             "conditions": {"estimate": ee.schema_values({q: v[0] for q, v in
                                                          measured.items()})}}
+
+
+#: The replayed error's sample interval (s): the truth's attitude and body rates are logged at
+#: 100 Hz (SIH), its position at 50 Hz.
+REPLAY_DT_S = 0.01
+REPLAY_HEADER = ("t_s,x_m,y_m,z_m,vx_m_s,vy_m_s,vz_m_s,roll_rad,pitch_rad,yaw_rad,"
+                 "p_rad_s,q_rad_s,r_rad_s")
+
+
+def replay_series(inputs: EstimateInputs, dt_s: float = REPLAY_DT_S) -> np.ndarray:
+    """The flight's ``estimate - truth`` (n, 13: time, ENU position, velocity, roll / pitch /
+    yaw, FLU body rates) on a uniform grid of ``dt_s``, for ``estimate.replay``: from the
+    take-off (the true height first 0.1 m above its first value, time 0) to the end of the
+    OFFBOARD / GUIDED segment or of the flight, whichever is first. The position is less its
+    ground offset (the frame's: GPS against truth in x, y, the z origin), which moves the
+    frame and not the tracking; :class:`NoWindow` without a take-off inside the segment."""
+    if not {"pos", "vel", "att", "rate"} <= set(inputs.pairs):
+        raise NoGroundTruth(f"{inputs.path}: no replay without the truth of all of "
+                            f"position, velocity, attitude and body rates")
+    w = inputs.windows.get("offboard")
+    t_est, est, t_tru, tru = inputs.pairs["pos"]
+    span = ee.ground_span(t_tru, tru[:, 2])
+    air = ee.airborne_span(t_tru, tru[:, 2], climb_m=0.1, settle_s=0.0)
+    if w is None or span is None or air is None or not w[0] - TRIM_S <= air[0] < w[1]:
+        raise NoWindow(f"{inputs.path}: no take-off inside the offboard segment to replay from")
+    window = (air[0], min(w[1] + TRIM_S, air[1]))
+    ground = np.asarray(ee.ground_offset(span, t_est, est, t_tru, tru))
+    cols = []
+    for q in ("pos", "vel", "att", "rate"):
+        e, _ = ee.error_on_grid(window, *inputs.pairs[q], angle=q == "att", dt=dt_s)
+        cols.append(e - ground if q == "pos" else e)
+    n = min(len(c) for c in cols)
+    return np.column_stack([np.arange(n) * dt_s, *(c[:n] for c in cols)])
+
+
+def write_replay(inputs: EstimateInputs, out: Path) -> Path:
+    """:func:`replay_series` as CSV (gzip when ``out`` ends in .gz), its source in the header."""
+    np.savetxt(out, replay_series(inputs), fmt="%.6g", delimiter=",",
+               header=f"estimate - truth of {inputs.path.name} (smc-log estimate, "
+                      f"estimate_logs.replay_series)\n{REPLAY_HEADER}")
+    return out
