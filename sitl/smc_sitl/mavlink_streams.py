@@ -8,6 +8,7 @@ import math
 import time
 from collections.abc import Callable
 
+from smc_offboard.autopilots.ardupilot_motors import output_to_pwm
 from smc_offboard.core import frames
 from smc_sitl.mavlink_dialect import Message, mav2
 from smc_sitl.telemetry import Telemetry
@@ -64,8 +65,11 @@ def _attitude_target(t: Telemetry) -> Message:
 
 
 def _servo_output_raw(t: Telemetry) -> Message:
-    pwm = [int(1000 + 1000 * o) for o in t.motor_outputs]
-    return mav2.MAVLink_servo_output_raw_message(t.time_boot_us & 0xFFFFFFFF, 0, *pwm,
+    """The motor outputs (0..1) as PWM over 1000..2000 us (PX4's PWM_MAIN_MIN / MAX, ArduPilot
+    SITL's MOT_PWM_MIN / MAX: ``output_to_pwm``), stamped now: outputs are written, not
+    sampled with the estimate."""
+    pwm = [output_to_pwm(o) for o in t.motor_outputs]
+    return mav2.MAVLink_servo_output_raw_message(t.now_us & 0xFFFFFFFF, 0, *pwm,
                                                  0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 

@@ -15,6 +15,7 @@ import math
 from pathlib import Path
 
 from smc_offboard.autopilots.ardupilot_atc import ArduCopterATC
+from smc_offboard.autopilots.ardupilot_motors import SPIN_ARM
 from smc_offboard.autopilots.ardupilot_target import ARMING_DELAY_S
 from smc_offboard.autopilots.px4_cascade import PositionControl
 from smc_offboard.core.frames import Quat, quat_from_euler
@@ -70,6 +71,7 @@ class ArduCopterFlight(FlightControl):
         self.sp_t = -math.inf
         self._z_t = 0.0
         self._timed_out_at: Vec3 | None = None
+        self._shut_down, self._idling = True, True
 
     def configure(self, cfg: SitlConfig, hover_throttle: float | None = None) -> None:
         """The shared loops, and a vertical loop limited to PILOT_SPEED_UP / DN for the pilot
@@ -100,6 +102,7 @@ class ArduCopterFlight(FlightControl):
     def update(self, mode: Mode, armed: bool, s: VehicleState, sp: Setpoint | None, dt: float,
                landed: bool) -> Command:
         since = self.clock.t_s - self.commander.armed_at_s
+        self._shut_down, self._idling = not armed or since < ARMING_DELAY_S, False
         if armed and landed and since < ARMING_DELAY_S + self.params.ap.arming.spool_time_s:
             return self._idle(s, quat_from_euler(s.euler_rad))
         if not armed or mode in (GUIDED_TAKEOFF, RTL):
@@ -247,8 +250,20 @@ class ArduCopterFlight(FlightControl):
         self.target = AttitudeTarget(out.q_sp, (0.0, 0.0, 0.0), throttle)
         return cmd
 
+    def motor_outputs(self) -> tuple[float, float, float, float]:
+        """``AP_MotorsMulticopter``'s ``_actuator`` of motors 1..4 (ArduPilot's order), what
+        ``output_to_pwm`` writes: 0 in SHUT_DOWN (disarmed, or within ARMING_DELAY_SEC:
+        ``Copter::motors_output`` does ``output_min``), MOT_SPIN_ARM at GROUND_IDLE (landed; the
+        spool ramps between the states are not modelled), else the attitude controller's."""
+        if self._shut_down:
+            return (0.0, 0.0, 0.0, 0.0)
+        if self._idling:
+            return (SPIN_ARM,) * 4
+        return self.atc.actuator if self.atc is not None else (0.0, 0.0, 0.0, 0.0)
+
     def _idle(self, s: VehicleState, q: Quat) -> Command:
         """Landed / disarmed: ``make_safe_ground_handling`` (motors at idle, no thrust)."""
+        self._idling = True
         self._reset()
         self.pos_target = None
         self.target = AttitudeTarget(q, (0.0, 0.0, 0.0), 0.0)

@@ -44,6 +44,7 @@ from smc_sitl.mavlink_streams import ENCODERS, STREAM_IDS, TRUTH_ENCODERS
 from smc_sitl.personalities.ardupilot.commander import ArduCopterCommander
 from smc_sitl.personalities.ardupilot.ekf import EkfTimeline
 from smc_sitl.personalities.ardupilot.flight import ArduCopterFlight
+from smc_sitl.personalities.ardupilot.outputs import ArduSnapshots
 from smc_sitl.personalities.ardupilot.params import (
     ArduCopterParams,
     ArduParamTable,
@@ -101,6 +102,7 @@ class ArduService(MavlinkService):
         self.tcp, self.ekf = tcp, ekf
         super().__init__(vehicle, [tcp, *outs], [f"mav{i + 1}" for i in range(len(outs) + 1)],
                          counters, **kw)
+        self.snapshots = ArduSnapshots(vehicle, counters)
 
     @property
     def ap(self) -> ArduCopterParams:
