@@ -7,8 +7,10 @@ over the spans where the vehicle flies.
 * normalised torques (FLU) and collective thrust 0..1: ACTUATOR_CONTROL_TARGET (the vehicle's),
   else the SET_ACTUATOR_CONTROL_TARGET sent to it (a tlog of ``smc-offboard --output
   actuator``), vehicle_torque_setpoint / vehicle_thrust_setpoint (ULog), RATE ROut, POut, YOut
-  and CTUN ThO (DataFlash); a missing collective falls back on the thrust of the rate or
-  attitude setpoints.
+  and CTUN ThO (DataFlash), else an ArduCopter's motors (SERVO_OUTPUT_RAW, RCOU) back through
+  its thrust curve and mixer (:mod:`~smc_offboard.identify.motors`: the applied torques and
+  collective); a missing collective falls back on the thrust of the rate or attitude
+  setpoints.
 
 A DataFlash log's applied collective (MOTB ThrOut through the mixer's compensation gain,
 :data:`~smc_offboard.logs.dataflash.MIXER_THRUST`) comes first: the commanded one (RATE AOut,
@@ -33,6 +35,7 @@ import numpy as np
 
 from smc_offboard.autopilots.ardupilot_atc import LowPass2p, mix_plus
 from smc_offboard.identify.convention import torque_factors
+from smc_offboard.identify.motors import motor_commands
 from smc_offboard.logs import segments, tracks
 from smc_offboard.logs.dataflash import MIXER_THRUST
 from smc_offboard.logs.reader import RawLog, Series
@@ -134,17 +137,18 @@ def _commands(raw: RawLog) -> tuple[Series | None, str]:
     sent = _sent_series(raw, "set_actuator_control")
     if sent is not None:
         return sent, "SET_ACTUATOR_CONTROL_TARGET (sent)"
-    return None, "none"
+    return motor_commands(raw)
 
 
-def _thrust_series(raw: RawLog, cmd: Series | None) -> tuple[Series | None, str, str]:
+def _thrust_series(raw: RawLog, cmd: Series | None, cmd_name: str) -> tuple[
+        Series | None, str, str]:
     """(series, column, name) of the collective thrust 0..1."""
     mixer = raw.series.get(MIXER_THRUST)
     if mixer is not None and np.count_nonzero(np.isfinite(mixer.cols["thrust"])) >= 8:
         return mixer, "thrust", raw.names.get(MIXER_THRUST, MIXER_THRUST)
     if cmd is not None and np.count_nonzero(np.isfinite(cmd.cols.get(
             "throttle", np.zeros(0)))) >= 8:
-        return cmd, "throttle", "throttle of the torque commands"
+        return cmd, "throttle", f"collective of {cmd_name}"
     alt = _vehicle_series(raw, "altitude")
     if alt is not None and np.count_nonzero(np.isfinite(alt.cols["thrust"])) >= 8:
         return alt, "thrust", "CTUN ThO"
@@ -247,7 +251,7 @@ def flight_data(raw: RawLog) -> FlightData:
         raise NoFlight(f"{name}: no local position (height) in the log: cannot tell where it "
                        "flies")
     cmd, cmd_name = _commands(raw)
-    thr, thr_col, thr_name = _thrust_series(raw, cmd)
+    thr, thr_col, thr_name = _thrust_series(raw, cmd, cmd_name)
     used = [s for s in (rates_s, att, pos, cmd, thr) if s is not None]
     boot = _clock(used)
 
