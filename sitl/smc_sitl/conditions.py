@@ -5,7 +5,9 @@
   battery sag, the real vehicle's mismatch) is stepped by :class:`smc_sitl.plant.Plant`.
 * Sensors -> estimate: the true state after every plant step is pushed into the condition's
   :class:`~smc_offboard.conditions.EstimateModel`; its output at the plant rate (the EKF's
-  output predictor) is what the inner loops fly on and what the telemetry carries. The
+  output predictor) is what the inner loops fly on and what the telemetry carries. With
+  ``estimate.replay`` that is a recorded flight's error, aligned at this flight's take-off
+  (the model sees it in the truth it is pushed: no hook in the personality). The
   landed / ground logic stays on the truth (a real vehicle's contact sensing does not ride on
   the position estimate's noise).
 * Link, outbound: the telemetry of a step carries the estimate sampled ``L`` ago, ``L =

@@ -2,17 +2,18 @@
 
 The real PX4 1.15 SIH and ArduCopter SITL flights of 2026-12-24 (``../shared/data/logs``,
 section 6, and the issue's table for the flights not in the logs), flown again on the
-personalities with the conditions fitted to those logs (``--conditions px4-sih`` /
-``ardupilot-sitl``) and the vehicles that carry the simulators' drag. The law is flown as it was
-flown there (``sosmc_hw`` without H13b / H15b), and scored as the offboard scores a real
-autopilot: the estimate it receives against the reference (``telemetry_rmse``). Each axis must be
-within 2x of the real autopilot's (or within 10 mm where both are under 20 mm), and the
-ratios' geometric mean within 1.25x. The estimate errors are random: one seed (the condition
-file's) is flown, and its per-axis figures spread by 1.5x and more over seeds (README, "The
-personalities against the real autopilots").
+personalities with the vehicles that carry the simulators' drag and the law as it was flown
+there (``sosmc_hw`` without H13b / H15b), scored as the offboard scores a real autopilot: the
+estimate it receives against the reference (``telemetry_rmse``). Each axis must be within 1.5x
+of the real autopilot's (or within 10 mm where both are under 20 mm), the issue's criterion.
+ArduCopter's rows fly ``ardupilot-sitl``; PX4's replay a recorded EKF2 error
+(``px4-sih-replay-*``: the row's own flight's ULog where the shared logs hold it, else the same
+path's), since one draw of the random ``px4-sih`` spreads wider than 1.5x over seeds
+(docs/results.md, "The personalities against the real autopilots").
 
-Then the law as shipped on the same worlds: on the Viviani path its max-axis RMSE at most 0.5x
-the autopilot's own position control's and at most 0.1 m; in s1 at most 1x.
+Then the law as shipped on the fitted random conditions (``px4-sih`` / ``ardupilot-sitl``,
+the world campaigns fly): on the Viviani path its max-axis RMSE at most 0.5x the autopilot's
+own position control's and at most 0.1 m; in s1 at most 1x.
 
 This file: the issue's table against the shared logs, and PX4's flights;
 ``test_personality_fidelity_ardupilot.py``: ArduCopter's (the flights: ``personality_flights``).
