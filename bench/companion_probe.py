@@ -11,7 +11,7 @@ against an ``smc-sitl --realtime --spawn scenario`` child started as soon as the
 
 * the UDP socket is replaced by a subclass whose ``recvfrom`` is a ``recvmsg`` asking for
   ``SO_TIMESTAMPNS``: the kernel's time of each datagram's arrival on the socket;
-* ``parse_buffer`` tags every message with that arrival time and the time it was parsed;
+* ``link.parse_datagram`` tags every message with that arrival time and the time it was parsed;
 * its ``sendto`` notes when it was called; ``MavlinkPort.send`` takes that time for each new
   setpoint (a repeat of the last one is not a control step), with the newest ATTITUDE /
   LOCAL_POSITION_NED it answers;
@@ -100,12 +100,12 @@ class Probe:
         #: message types taken out before the flight sees them (as if not streamed)
         self.drop: frozenset[str] = frozenset()
 
-    def tag(self, msgs: list[Any] | None) -> list[Any] | None:
+    def tag(self, msgs: list[Any]) -> list[Any]:
         t0 = time.perf_counter_ns()
         rx = self.sock.last_rx_ns if self.sock is not None else 0
         if self.drop and msgs:
             msgs = [m for m in msgs if m.get_type() not in self.drop]
-        for m in msgs or ():
+        for m in msgs:
             if m.get_type() in TELEMETRY:
                 self.pending = (rx, t0, int(m.time_boot_ms))
         self.own_ns += time.perf_counter_ns() - t0
@@ -170,8 +170,9 @@ def install(probe: Probe, sitl_cmd: list[str], children: list[subprocess.Popen[b
         sock.setblocking(False)
         sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
         conn.port = probe.sock = sock
-        parse = conn.mav.parse_buffer
-        conn.mav.parse_buffer = lambda data: probe.tag(parse(data))
+        parse = link.parse_datagram
+        link.parse_datagram = (  # type: ignore[assignment]
+            lambda mav, data, decoded=None: probe.tag(parse(mav, data, decoded)))
         port = sock.getsockname()[1]
         if "ardupilot" not in sitl_cmd:
             children.append(subprocess.Popen(

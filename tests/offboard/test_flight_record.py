@@ -26,6 +26,10 @@ class _Port:
         buf = link.pack(self.packer, msg).get_msgbuf()
         self.logged.extend(self.parser.parse_buffer(bytes(buf)) or ())
 
+    def log_smc(self, time_usec: int, data: Any) -> None:
+        self.logged.extend(self.parser.parse_buffer(link.smc_frame(self.packer, time_usec,
+                                                                   data)) or ())
+
 
 def test_each_logged_value_sits_under_its_own_name() -> None:
     """GIVEN a step whose every quantity has a distinct value WHEN it is logged THEN the

@@ -144,8 +144,8 @@ class FlightRecord:
                status.attitude_ref_rad[1], cmd.thrust_n, *cmd.torque_flu_nm,
                1.0 if sp.clipped else 0.0, *status.sigma, *status.error, *status.error_rate,
                *status.u_eq, *status.u_sw)
-        self.port.log_only(link.smc_array(  # SMC_FIELDS: the row with the phase second
-            int(s.t_s * 1e6), (t_ref, PHASES.get(phase, PHASE_BEFORE_TAKEOFF), *row[1:])))
+        self.port.log_smc(  # SMC_FIELDS: the row with the phase second
+            int(s.t_s * 1e6), (t_ref, PHASES.get(phase, PHASE_BEFORE_TAKEOFF), *row[1:]))
         if phase != "scenario":
             return
         self.recorder.append(row)

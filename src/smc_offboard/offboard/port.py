@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Container, Sequence
 from typing import Any
 
 from smc_offboard.wire import link
@@ -39,22 +40,28 @@ class MavlinkPort:
         return bool(getattr(signing, "sign_outgoing", False))
 
     def send(self, msg: Any) -> None:
-        self.conn.mav.send(msg)
-        if self.tlog is not None:
-            self.tlog.write(msg)
+        buf = link.send(self.conn, msg)
+        if self.tlog is not None and buf:
+            self.tlog.write_frame(buf)
 
     def log_only(self, msg: Any) -> None:
         """Record a message in the log without sending it (controller internals)."""
         if self.tlog is not None:
             self.tlog.write(link.pack(self.packer, msg))
 
-    def receive(self, timeout_s: float, spin_s: float = 0.0) -> list[Any]:
-        """Every message that arrives within ``timeout_s`` and all queued after it, logged."""
-        msgs = link.receive(self.conn, timeout_s, spin_s)
+    def log_smc(self, time_usec: int, data: Sequence[float]) -> None:
+        """The controller's internals into the log only: ``link.smc_array``'s frame."""
         if self.tlog is not None:
-            for msg in msgs:
-                if msg.get_type() != "BAD_DATA":
-                    self.tlog.write(msg)
+            self.tlog.write_frame(link.smc_frame(self.packer, time_usec, data))
+
+    def receive(self, timeout_s: float, spin_s: float = 0.0,
+                decoded: Container[int] | None = None) -> list[Any]:
+        """Every message that arrives within ``timeout_s`` and all queued after it, logged;
+        ``decoded``: the message ids decoded at once (None: all; the others' fields are
+        decoded when first read, :class:`~smc_offboard.wire.link.Frame`)."""
+        msgs = link.receive(self.conn, timeout_s, spin_s, decoded)
+        if self.tlog is not None and msgs:
+            self.tlog.write_many([m for m in msgs if m.get_type() != "BAD_DATA"])
         return msgs
 
 

@@ -53,6 +53,13 @@ ATTITUDE_PREFERRED_S = 0.5
 #: Say that the position estimate is awaited once it has not come for this long.
 ESTIMATE_NOTE_S = 2.0
 
+#: The messages whose fields :meth:`Session.on_message` reads: decoded on arrival in the
+#: spin; the rest (counted and logged only) only when read (:class:`link.Frame`).
+DISPATCHED = link.message_ids(
+    ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION",
+     "AUTOPILOT_VERSION", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "PARAM_VALUE", "STATUSTEXT",
+     "TIMESYNC", "ATTITUDE_TARGET", "HEARTBEAT", "COMMAND_ACK"))
+
 
 class Session:
     """The link to one autopilot and what it said: target, autopilot kind and version, armed
@@ -214,7 +221,7 @@ class Session:
             due = min(wake_at, self._next_heartbeat) - self.clock()
             wait, spin = (min(due, REALTIME_MAX_WAIT_S) if due > 0.0 else POLL_WAIT_S), 0.0
         self.tracker.not_newer = False
-        for msg in self.port.receive(wait, spin):
+        for msg in self.port.receive(wait, spin, DISPATCHED):
             self.on_message(msg)
         now = self.clock()
         self.commands.poll()

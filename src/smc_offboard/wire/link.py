@@ -18,7 +18,7 @@ import select
 import socket
 import struct
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Container, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -62,14 +62,16 @@ def signing_key(passphrase: str) -> bytes:
     return hashlib.sha256(passphrase.encode()).digest()
 
 
-def receive(conn: Any, timeout_s: float, spin_s: float = 0.0) -> list[Message]:
+def receive(conn: Any, timeout_s: float, spin_s: float = 0.0,
+            decoded: Container[int] | None = None) -> list[Message]:
     """Every message that arrives within ``timeout_s`` (then all that is already queued).
 
-    For a UDP listener it reads whole datagrams and parses each with one ``parse_buffer``
-    (a PX4-like peer packs one step's frames into one datagram), keeping mavutil's record of
-    the peers it replies to; the first ``spin_s`` of the wait polls instead of sleeping (a
-    lockstep peer answers within a fraction of a millisecond, less than a wake-up costs).
-    Any other connection goes through ``recv_match``.
+    For a UDP listener it reads whole datagrams and parses each with :func:`parse_datagram`
+    (a PX4-like peer packs one step's frames into one datagram; ``decoded``: the message ids
+    decoded at once, None for all), keeping mavutil's record of the peers it replies to; the
+    first ``spin_s`` of the wait polls instead of sleeping (a lockstep peer answers within a
+    fraction of a millisecond, less than a wake-up costs). Any other connection goes through
+    ``recv_match``.
     """
     sock = getattr(conn, "port", None)
     if not (isinstance(conn, mavutil.mavudp) and conn.udp_server
@@ -100,7 +102,109 @@ def receive(conn: Any, timeout_s: float, spin_s: float = 0.0) -> list[Message]:
             continue
         conn.clients.add(peer)
         conn.clients_last_alive[peer] = time.time()
-        out.extend(conn.mav.parse_buffer(data) or ())
+        out.extend(parse_datagram(conn.mav, data, decoded))
+
+
+_V2_MAGIC = mavlink.PROTOCOL_MARKER_V2
+_V2_FRAMING = mavlink.HEADER_LEN_V2 + 2  # the header and the CRC
+_SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
+_SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+
+
+class Frame:
+    """A received MAVLink 2 message whose CRC was checked and whose fields are decoded by
+    pymavlink (``MAVLink.decode``) only when first read: the header's getters and the wire
+    bytes (``get_msgbuf``) without decoding, for the messages the offboard only counts and
+    logs."""
+
+    __slots__ = ("_buf", "_mav", "_msg", "_type", "_msgid", "_seq", "_src")
+
+    def __init__(self, mav: MAVLink, buf: bytes, msgid: int) -> None:
+        self._buf, self._mav, self._msg, self._msgid = buf, mav, None, msgid
+        self._type = mavlink.mavlink_map[msgid].msgname
+        self._seq, self._src = buf[4], (buf[5], buf[6])
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_msgId(self) -> int:  # noqa: N802 (pymavlink's name)
+        return self._msgid
+
+    def get_seq(self) -> int:
+        return self._seq
+
+    def get_srcSystem(self) -> int:  # noqa: N802
+        return self._src[0]
+
+    def get_srcComponent(self) -> int:  # noqa: N802
+        return self._src[1]
+
+    def get_msgbuf(self) -> bytes:
+        return self._buf
+
+    def decoded(self) -> Message:
+        """pymavlink's message (decoded on the first call)."""
+        if self._msg is None:
+            self._msg = self._mav.decode(bytearray(self._buf))
+        return self._msg
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.decoded(), name)
+
+    def __str__(self) -> str:
+        return str(self.decoded())
+
+
+def _decode(mav: MAVLink, buf: bytearray) -> Message:
+    """One whole frame through pymavlink's ``decode``; an invalid one as ``BAD_DATA`` (its
+    ``robust_parsing``, as ``parse_buffer`` does)."""
+    try:
+        return mav.decode(buf)
+    except mavlink.MAVError as exc:
+        if not mav.robust_parsing:
+            raise
+        mav.total_receive_errors += 1
+        return mavlink.MAVLink_bad_data(buf, exc.message)
+
+
+def parse_datagram(mav: MAVLink, data: bytes, decoded: Container[int] | None = None) -> list[
+        Message]:
+    """The messages of one datagram, in order: its whole MAVLink 2 frames cut at their
+    lengths and each given to pymavlink's ``decode`` when its id is in ``decoded`` (None:
+    all), else kept as a :class:`Frame` once its CRC is right (a wrong one: ``decode``'s
+    ``BAD_DATA``). Anything else (a parser holding a partial frame, signing, MAVLink 1, an
+    unknown incompatibility flag, a cut frame, noise) goes from there to ``parse_buffer``."""
+    if mav.buf_len() or mav.signing.secret_key is not None:
+        return mav.parse_buffer(data) or []
+    out: list[Message] = []
+    i, n, known = 0, len(data), mavlink.mavlink_map
+    while i + _V2_FRAMING <= n and data[i] == _V2_MAGIC:
+        flags = data[i + 2]
+        if flags & ~_SIGNED:
+            break
+        end = i + _V2_FRAMING + data[i + 1] + (_SIGNATURE_LEN if flags & _SIGNED else 0)
+        if end > n:
+            break
+        msgid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
+        buf = data[i:end]
+        kind = known.get(msgid)
+        if (decoded is None or msgid in decoded or kind is None
+                or not _crc_ok(buf, kind.crc_extra, flags)):
+            out.append(_decode(mav, bytearray(buf)))
+        else:
+            out.append(Frame(mav, buf, msgid))
+        i = end
+    if i < n:
+        out.extend(mav.parse_buffer(data[i:]) or ())
+    return out
+
+
+def _crc_ok(buf: bytes, crc_extra: int, flags: int) -> bool:
+    """A whole MAVLink 2 frame's CRC (over the bytes after the magic and the message's CRC
+    extra) is right."""
+    end = len(buf) - (_SIGNATURE_LEN if flags & _SIGNED else 0) - 2
+    return bool(mavlink.x25crc(buf[1:end] + bytes((crc_extra,))).crc
+                == buf[end] | buf[end + 1] << 8)
 
 
 def serial_device(url: str) -> tuple[str, int]:
@@ -188,12 +292,23 @@ class TlogWriter:
         self.path = Path(path)
         self._f: IO[bytes] = open(self.path, "wb")  # noqa: SIM115
 
+    _STAMP = struct.Struct(">Q")
+
     def write(self, msg: Message, unix_time_s: float | None = None) -> None:
         buf = msg.get_msgbuf()
         if not buf:
             return
         usec = int((time.time() if unix_time_s is None else unix_time_s) * 1e6)
-        self._f.write(struct.pack(">Q", usec) + bytes(buf))
+        self._f.write(self._STAMP.pack(usec) + bytes(buf))
+
+    def write_many(self, msgs: Sequence[Message]) -> None:
+        """Messages received together, under one time stamp, in one write."""
+        stamp = self._STAMP.pack(int(time.time() * 1e6))
+        self._f.write(b"".join(stamp + bytes(buf) for m in msgs if (buf := m.get_msgbuf())))
+
+    def write_frame(self, buf: bytes) -> None:
+        """One frame's bytes, stamped now."""
+        self._f.write(self._STAMP.pack(int(time.time() * 1e6)) + buf)
 
     def flush(self) -> None:
         self._f.flush()
@@ -307,14 +422,70 @@ def smc_values(msg: Message) -> dict[str, float] | None:
 
 def smc_array(time_usec: int, data: Sequence[float]) -> Message:
     """A ``DEBUG_FLOAT_ARRAY`` carrying ``data``: :data:`SMC_FIELDS`' values in that order."""
+    return mavlink.MAVLink_debug_float_array_message(time_usec, _SMC_NAME, SMC_ARRAY_ID,
+                                                     [*_smc_data(data), *_SMC_PAD])
+
+
+def smc_frame(m: MAVLink, time_usec: int, data: Sequence[float]) -> bytes:
+    """:func:`smc_array`'s wire bytes as ``m`` packs them (its sequence number advances),
+    without building the message."""
+    buf = _SMC_FRAME.frame(m, time_usec, SMC_ARRAY_ID, _SMC_NAME, *_smc_data(data), *_SMC_PAD)
+    m.seq = (m.seq + 1) % 256
+    return buf
+
+
+def _smc_data(data: Sequence[float]) -> Sequence[float]:
     if len(data) != len(SMC_FIELDS):
         raise ValueError(f"{len(data)} values for the {len(SMC_FIELDS)} of SMC_FIELDS")
-    return mavlink.MAVLink_debug_float_array_message(time_usec, _SMC_NAME, SMC_ARRAY_ID,
-                                                     [*data, *_SMC_PAD])
+    return data
+
+
+class FramePacker:
+    """Unsigned MAVLink 2 frames of one message type from its payload's fields in wire order
+    (its pymavlink ``unpacker``'s), byte for byte as pymavlink's ``pack`` makes them: the
+    payload's trailing zero bytes cut (one kept), the CRC over the frame after the magic and
+    the type's CRC extra; no message object."""
+
+    _HEADER = struct.Struct("<BBBBBBBHB")
+    _CRC = struct.Struct("<H")
+
+    def __init__(self, kind: Any) -> None:
+        self._payload, self._id = kind.unpacker, kind.id
+        self._extra = bytes((kind.crc_extra,))
+
+    def frame(self, m: MAVLink, *fields: Any) -> bytes:
+        """The frame with ``m``'s identity and sequence number (the caller advances it)."""
+        payload = self._payload.pack(*fields).rstrip(b"\0") or b"\0"
+        body = self._HEADER.pack(_V2_MAGIC, len(payload), 0, 0, m.seq, m.srcSystem,
+                                 m.srcComponent, self._id & 0xFFFF, self._id >> 16) + payload
+        return body + self._CRC.pack(mavlink.x25crc(body[1:] + self._extra).crc)
 
 
 _SMC_NAME = SMC_ARRAY_NAME.encode()
 _SMC_PAD = (0.0,) * (58 - len(SMC_FIELDS))
+_SMC_FRAME = FramePacker(mavlink.MAVLink_debug_float_array_message)
+_SETPOINT = mavlink.MAVLink_set_attitude_target_message
+_SETPOINT_FRAME = FramePacker(_SETPOINT)
+
+
+def send(conn: Any, msg: Message) -> bytes:
+    """``conn.mav.send(msg)``, its wire bytes returned; an unsigned SET_ATTITUDE_TARGET (each
+    control step's setpoint) framed by :class:`FramePacker` (the same bytes, the message
+    object left unpacked)."""
+    mav = conn.mav
+    if type(msg) is not _SETPOINT or mav.signing.sign_outgoing:
+        mav.send(msg)
+        return bytes(msg.get_msgbuf())
+    q = msg.q
+    buf = _SETPOINT_FRAME.frame(mav, msg.time_boot_ms, q[0], q[1], q[2], q[3],
+                                msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate,
+                                msg.thrust, msg.target_system, msg.target_component,
+                                msg.type_mask)
+    mav.file.write(buf)
+    mav.seq = (mav.seq + 1) % 256
+    mav.total_packets_sent += 1
+    mav.total_bytes_sent += len(buf)
+    return buf
 
 
 STATUSTEXT_LEN = 50
@@ -420,6 +591,11 @@ MESSAGE_IDS = {"ATTITUDE": mavlink.MAVLINK_MSG_ID_ATTITUDE,
                "ATTITUDE_TARGET": mavlink.MAVLINK_MSG_ID_ATTITUDE_TARGET,
                "ACTUATOR_CONTROL_TARGET": mavlink.MAVLINK_MSG_ID_ACTUATOR_CONTROL_TARGET,
                "SERVO_OUTPUT_RAW": mavlink.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW}
+
+
+def message_ids(names: Sequence[str]) -> frozenset[int]:
+    """The MAVLink ids of the messages ``names`` (``HEARTBEAT``, ...)."""
+    return frozenset(getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in names)
 
 
 def mav_result_name(result: int) -> str:
