@@ -94,6 +94,8 @@ class ControlLoop:
         #: attitude outputs); None until read
         self.limits = Limits()
         self.scale: ThrustScale | None = None
+        #: the full scale with the thrust's from ``scale`` (once calibrated)
+        self._scaled_fs = self.fs
         self.params_read: dict[str, float] = {}
         self.rate_limiter = RateLimiter(self.limits)
         #: ArduCopter's integrated attitude target under the rates output, predicted
@@ -121,6 +123,7 @@ class ControlLoop:
         """The autopilot's limits and hover throttle for the setpoints; on ArduCopter's rates
         output, its attitude target predicted from its angle gains."""
         self.limits, self.scale, self.params_read = limits, scale, params_read
+        self._scaled_fs = replace(self.fs, thrust_n=scale.full_scale_n)
         self.rate_limiter = RateLimiter(limits)
         ses, gain = self.session, limits.attitude_gain
         if (ses.output == "rates" and ses.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA
@@ -286,8 +289,7 @@ class ControlLoop:
         assert output is not None
         if self.scale is None:
             return make_setpoint(output, cmd, status, self.fs)
-        fs = replace(self.fs, thrust_n=self.scale.full_scale_n)
-        sp = make_setpoint(output, cmd, status, fs, self.limits.tilt_max_rad,
+        sp = make_setpoint(output, cmd, status, self._scaled_fs, self.limits.tilt_max_rad,
                            self.limits.thrust_range, self._feedforward())
         if isinstance(sp, AttitudeSetpoint) and output == "rates":
             rates = sp.body_rates_frd_rad_s
@@ -299,7 +301,7 @@ class ControlLoop:
             rates = self.rate_limiter(rates, dt)
             if tgt is not None:
                 tgt.sent(frames.frd_to_flu(rates))
-            sp = replace(sp, body_rates_frd_rad_s=rates)
+            sp = AttitudeSetpoint(sp.type_mask, sp.q_ned_frd, rates, sp.thrust, sp.clipped)
         return sp
 
     def _arducopter_relaxed(self, s: VehicleState, phase: str, phase_t0: float) -> bool:
@@ -315,8 +317,10 @@ class ControlLoop:
         """The ``attitude`` output's Euler-rate feed-forward, for a controller that gives one
         (``sosmc_hw``): through ArduCopter's body rates, or PX4's yaw rate and the lead of its
         attitude P (:func:`~smc_offboard.offboard.outputs.attitude_feedforward`)."""
+        if self.session.output != "attitude":
+            return None
         law = getattr(self.ctrl, "inner", self.ctrl)  # --identify: the law inside
-        if self.session.output != "attitude" or not isinstance(law, HardwareSOSMC):
+        if not isinstance(law, HardwareSOSMC):
             return None
         style = ("body_rates" if self.session.autopilot == fm.MAV_AUTOPILOT_ARDUPILOTMEGA
                  else "lead")
