@@ -255,3 +255,22 @@ def test_no_segment_of_the_asked_kind_is_one_line_and_exit_2(
     rc = main(["estimate", str(SHARED_LOGS / name)])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and "did not fly" in err
+
+
+def test_replay_out_writes_the_series_a_conditions_file_replays(tmp_path, capsys) -> None:
+    """``--replay-out`` on the shared ULog: the series a conditions file's estimate.replay
+    loads, equal to the one shipped for that flight (itself checked against the ULog's topics
+    in test_conditions_replay); with two LOGs, one line and exit 2."""
+    from smc_offboard.conditions import load_conditions
+    from smc_offboard.conditions.replay import load_series
+
+    out = tmp_path / "viviani.csv.gz"
+    assert main(["estimate", str(PX4_ULG), "--replay-out", str(out)]) == 0
+    assert f"replay series: {out}" in capsys.readouterr().out
+    shipped = load_conditions("px4-sih-replay-sosmc_hw-rates-viviani").estimate.replay.series
+    got, want = load_series(str(out)), load_series(shipped)
+    assert got.dt_s == want.dt_s and len(got.rows) == len(want.rows)
+    assert np.allclose(got.rows, want.rows, rtol=1e-5, atol=1e-6)
+    assert main(["estimate", str(PX4_ULG), str(PX4_ULG), "--replay-out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--replay-out" in err[0] and "one LOG" in err[0], err

@@ -4,7 +4,7 @@ quality and figures.
     smc-log report LOG --out DIR [--json] [--html]  # metrics.json, figures, summary.txt
     smc-log compare A B ... --out DIR               # table.md (a row per log), overlaid figures
     smc-log summary LOG [--json]                    # counts, rates, link loss, modes, duration
-    smc-log estimate LOG [LOG ...] [--json] [--segment offboard|armed|all]
+    smc-log estimate LOG [LOG ...] [--json] [--segment offboard|armed|all] [--replay-out F]
                                                     # estimate vs SIH / SITL ground truth
     smc-log identify LOG [--mass-kg M] [--vehicle BASE] --out DIR
                                                     # vehicle.yaml, conditions.yaml from a flight
@@ -31,6 +31,7 @@ from smc_offboard.logs.estimate_logs import (
     NoWindow,
     estimate_report,
     read_inputs,
+    write_replay,
 )
 from smc_offboard.logs.evaluate import (
     EXIT_OK,
@@ -85,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
                           "interval, or the whole log; the first two while airborne")
     est.add_argument("--json", action="store_true",
                      help='print one JSON object last: {"logs": [one per log]}')
+    est.add_argument("--replay-out", type=Path, metavar="FILE",
+                     help="also write the flight's estimate - truth as a replay series "
+                          "(.csv or .csv.gz) for a conditions file's estimate.replay; one LOG")
     idn = sub.add_parser("identify", help="a vehicle file from the log's flight",
                          description="Hover fraction, thrust curve, torque effectiveness, "
                                      "actuator lag, damping and drag from where the vehicle "
@@ -263,15 +267,29 @@ def format_estimate(r: dict[str, Any]) -> str:
 
 
 def _cmd_estimate(args: argparse.Namespace) -> int:
+    if args.replay_out is not None and len(args.logs) != 1:
+        print(f"{PROG}: --replay-out writes one flight's series: give one LOG, not "
+              f"{len(args.logs)}", file=sys.stderr)
+        return EXIT_UNREADABLE
     results, codes = [], []
     for path in args.logs:
         try:
-            r = estimate_report(read_inputs(path), args.segment)
+            inputs = read_inputs(path)
+            r = estimate_report(inputs, args.segment)
+            if args.replay_out is not None:
+                write_replay(inputs, args.replay_out)
         except (Unreadable, NoGroundTruth, NoWindow) as exc:
             print(f"{PROG}: {exc}", file=sys.stderr)
             codes.append(EXIT_UNREADABLE)
             continue
+        except OSError as exc:
+            print(f"{PROG}: --replay-out {args.replay_out}: {exc.strerror or exc}",
+                  file=sys.stderr)
+            codes.append(EXIT_UNREADABLE)
+            continue
         print(format_estimate(r))
+        if args.replay_out is not None:
+            print(f"  replay series: {args.replay_out}")
         results.append(r)
         codes.append(EXIT_OK)
     if args.json:
