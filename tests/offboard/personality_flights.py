@@ -9,6 +9,7 @@ import concurrent.futures
 import json
 import os
 import shutil
+import statistics
 import subprocess
 from functools import cache
 from pathlib import Path
@@ -61,15 +62,15 @@ REPLAY = {
     ("px4", "sosmc_hw", "attitude", "s1"): "px4-sih-replay-sosmc_hw-attitude-s1",
     ("px4", "sosmc_hw", "rates", "s1"): "px4-sih-replay-sosmc_hw-attitude-s1",
     ("px4", "sosmc_hga", "rates", "s1"): "px4-sih-replay-sosmc_hw-attitude-s1",
-    ("px4", "px4_cascade", "position", "s1"): "px4-sih-replay-sosmc_hw-attitude-s1",
     ("px4", "px4_cascade", "position", "viviani"): "px4-sih-replay-px4_cascade-position-viviani",
 }
 
-#: Rows held to a looser bound than the issue's 1.5x, and why: PX4's position control in s1 has
-#: no recording (its flight is not in the logs, and the only s1 ULog is ``sosmc_hw``'s), and
-#: PX4's cascade turns that flight's x error into 0.37 m where ``sosmc_hw`` makes 0.18 of it
-#: (the real flight through its own error: 0.217). Another flight's error is another draw.
-LOOSER = {("px4", "px4_cascade", "position", "s1"): 2.0}
+#: The PX4 row with no recording of its own nor of its controller on its path (PX4's position
+#: control in s1: its flight is not in the logs): which error the real flight met is unknown,
+#: so it is flown through every recording and scored by the median per axis. Through one
+#: recording alone its x spans 0.23-0.37 m (the real flight: 0.217).
+UNRECORDED = ("px4", "px4_cascade", "position", "s1")
+RECORDINGS = sorted(set(REPLAY.values()))
 
 AUTOPILOT = {
     "px4": (["--px4-version", "1.15", "--vehicle", "px4-sihsim-quadx"], "px4-sih"),
@@ -123,17 +124,20 @@ def flight_params(root: Path, as_flown: bool) -> Path:
 Flight = tuple[str, str, str, str, bool, str]
 
 
-def row_flight(key: tuple[str, str, str, str]) -> Flight:
+def row_flights(key: tuple[str, str, str, str]) -> list[Flight]:
     """How a row of the table is flown: the law as flown then, on the autopilot's fitted
-    conditions, with PX4's recorded estimate error (:data:`REPLAY`)."""
-    return (*key, key[1] == "sosmc_hw", REPLAY.get(key, AUTOPILOT[key[0]][1]))
+    conditions, with PX4's recorded estimate error (:data:`REPLAY`; every recording for
+    :data:`UNRECORDED`)."""
+    if key == UNRECORDED:
+        return [(*key, False, r) for r in RECORDINGS]
+    return [(*key, key[1] == "sosmc_hw", REPLAY.get(key, AUTOPILOT[key[0]][1]))]
 
 
 def flights(autopilot: str) -> list[Flight]:
     """Every flight the autopilot's tests need: its table's rows, and the shipped law and the
     autopilot's own position control for the goals (on the fitted random conditions, the
     world campaigns fly)."""
-    rows = [row_flight(k) for k in REAL if k[0] == autopilot]
+    rows = [f for k in REAL if k[0] == autopilot for f in row_flights(k)]
     goals = [(autopilot, c, o, s, False, AUTOPILOT[autopilot][1]) for s in ("viviani", "s1")
              for c, o in (("px4_cascade", "position"), ("sosmc_hw", "rates"))]
     return sorted(set(rows + goals))
@@ -181,17 +185,17 @@ def fly_all(root: Path, autopilot: str) -> dict[Flight, dict[str, float]]:
 def check_flies_as_the_real_autopilot_did(autopilot: str,
                                           flown: dict[Flight, dict[str, float]]) -> None:
     """Issue 21's criterion: every row of the autopilot's table flown on its personality
-    (:func:`row_flight`) gives each axis within 1.5x of the real flight's RMSE (or within 10 mm
-    where both are under 20 mm); :data:`LOOSER`'s rows within their bound. PX4's rows replay a
-    recorded estimate error: the random model (``px4-sih``) spreads 1.5-4x per axis over seeds
-    on a 20-40 s flight, wider than the tolerance (docs/results.md, "The personalities against
-    the real autopilots")."""
+    (:func:`row_flights`; the median over them) gives each axis within 1.5x of the real
+    flight's RMSE (or within 10 mm where both are under 20 mm). PX4's rows replay a recorded
+    estimate error: the random model (``px4-sih``) spreads 1.5-4x per axis over seeds on a
+    20-40 s flight, wider than the tolerance (docs/results.md, "The personalities against the
+    real autopilots")."""
     outside = {}
     for key in sorted(k for k in REAL if k[0] == autopilot):
-        got, bound = flown[row_flight(key)], LOOSER.get(key, 1.5)
+        runs = [flown[f] for f in row_flights(key)]
         for axis, r in zip(("x", "y", "z"), real(key), strict=True):
-            ratio = _ratio(got[axis], r)
-            if not 1 / bound <= ratio <= bound:
+            ratio = _ratio(statistics.median(run[axis] for run in runs), r)
+            if not 1 / 1.5 <= ratio <= 1.5:
                 outside[(*key[1:], axis)] = round(ratio, 2)
     assert not outside, outside
 
