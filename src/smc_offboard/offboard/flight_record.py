@@ -147,6 +147,7 @@ class FlightRecord:
         self.port.log_smc(  # SMC_FIELDS: the row with the phase second
             int(s.t_s * 1e6), (t_ref, PHASES.get(phase, PHASE_BEFORE_TAKEOFF), *row[1:]))
         if phase != "scenario":
+            truth.settle()  # the samples deferred during the step, off its path
             return
         self.recorder.append(row)
         self.last_error = math.dist(s.pos_enu_m, ref.pos_enu_m)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 from smc_offboard.core.types import VehicleState
@@ -54,11 +55,12 @@ ATTITUDE_PREFERRED_S = 0.5
 ESTIMATE_NOTE_S = 2.0
 
 #: The messages whose fields :meth:`Session.on_message` reads: decoded on arrival in the
-#: spin; the rest (counted and logged only) only when read (:class:`link.Frame`).
+#: spin; the rest only when read (:class:`link.Frame`): those counted and logged only, and
+#: HIL_STATE_QUATERNION, the metrics' truth, decoded after the control step.
 DISPATCHED = link.message_ids(
-    ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "HIL_STATE_QUATERNION",
-     "AUTOPILOT_VERSION", "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "PARAM_VALUE", "STATUSTEXT",
-     "TIMESYNC", "ATTITUDE_TARGET", "HEARTBEAT", "COMMAND_ACK"))
+    ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "AUTOPILOT_VERSION",
+     "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "PARAM_VALUE", "STATUSTEXT", "TIMESYNC",
+     "ATTITUDE_TARGET", "HEARTBEAT", "COMMAND_ACK"))
 
 
 class Session:
@@ -293,10 +295,8 @@ class Session:
         if mtype in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"):
             self._on_telemetry(mtype, msg)
         elif mtype == "HIL_STATE_QUATERNION":
-            truth = None if self.home is None else link.hil_state_enu(msg, self.home)
-            if truth is not None:
-                t, pos, vel, euler, rates = truth
-                self.truth.add(VehicleState(t, pos, vel, euler, rates))
+            if self.home is not None:  # decoded after the step: the metrics' truth only
+                self.truth.defer(partial(_true_state, msg, self.home))
         elif mtype == "AUTOPILOT_VERSION":
             self.autopilot_version = (FirmwareVersion.decode(msg.flight_sw_version)
                                       or self.autopilot_version)
@@ -352,6 +352,12 @@ class Session:
                 self.custom_mode = ardupilot_actions.custom_mode_set(p)
             else:
                 self.custom_mode = px4_actions.custom_mode_set(p)
+
+
+def _true_state(msg: Any, home: link.Home) -> VehicleState | None:
+    """A HIL_STATE_QUATERNION as the simulator's true state about ``home`` (None: not finite)."""
+    truth = link.hil_state_enu(msg, home)
+    return None if truth is None else VehicleState(*truth)
 
 
 __all__ = ["ESTIMATE_NOTE_S", "LOCKSTEP_SPIN_S", "LOCKSTEP_TELEMETRY_TIMEOUT_S", "Session"]

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from smc_offboard.core.frames import wrap_pi
@@ -134,12 +135,33 @@ class TelemetryTracker:
 
 class TruthTracker:
     """A simulator's ground truth (HIL_STATE_QUATERNION): the last ``keep_s`` of true states,
-    read at a telemetry sample's time (:meth:`at`). Never given to the control law."""
+    read at a telemetry sample's time (:meth:`at`). Never given to the control law.
+
+    A sample may come as the way to make it (:meth:`defer`): it is made, in arrival order, by
+    :meth:`settle` or the next :meth:`at`, after the control step's setpoint has left."""
+
+    #: deferred samples held at most (then settled at once): a flight with no step for long
+    PENDING_MAX = 256
 
     def __init__(self, keep_s: float = 2.0) -> None:
         self.keep_s = keep_s
         self.samples: deque[VehicleState] = deque()
         self.received = 0
+        self._pending: list[Callable[[], VehicleState | None]] = []
+
+    def defer(self, make: Callable[[], VehicleState | None]) -> None:
+        """A true state (None: not usable) made when next read."""
+        self._pending.append(make)
+        if len(self._pending) >= self.PENDING_MAX:
+            self.settle()
+
+    def settle(self) -> None:
+        """Make the deferred samples, in arrival order."""
+        pending, self._pending = self._pending, []
+        for make in pending:
+            s = make()
+            if s is not None:
+                self.add(s)
 
     def add(self, s: VehicleState) -> None:
         """A true state; one not newer than the last is ignored (out of order)."""
@@ -155,6 +177,8 @@ class TruthTracker:
         """The true state at ``t_s``: a sample within 1 us, else interpolated linearly between
         the two around it (yaw across +-pi), else the nearest one within ``tol_s``; None if
         there is none."""
+        if self._pending:
+            self.settle()
         h = self.samples
         if not h:
             return None
