@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from smc_offboard.wire import link
+from smc_offboard.wire import framing, link
 from smc_offboard.wire.link import mavlink
 from smc_offboard.wire.log_schema import SMC_FIELDS
 
@@ -53,7 +53,7 @@ def _both(datagrams: list[bytes]) -> tuple[list[Any], list[Any]]:
     ours: list[Any] = []
     theirs: list[Any] = []
     for d in datagrams:
-        ours += link.parse_datagram(ours_mav, d, DECODED)
+        ours += framing.parse_datagram(ours_mav, d, DECODED)
         theirs += theirs_mav.parse_buffer(d) or []
     return ours, theirs
 
@@ -66,7 +66,7 @@ def test_a_datagram_parses_as_pymavlink_parses_it() -> None:
     ours, theirs = _both(datagrams)
     assert len(theirs) == 15
     _same(ours, theirs)
-    kinds = {m.get_type(): isinstance(m, link.Frame) for m in ours}
+    kinds = {m.get_type(): isinstance(m, framing.Frame) for m in ours}
     assert kinds == {"ATTITUDE": False, "HEARTBEAT": False, "HIGHRES_IMU": True,
                      "GLOBAL_POSITION_INT": True, "ATTITUDE_QUATERNION": True}
     imu = next(m for m in ours if m.get_type() == "HIGHRES_IMU")

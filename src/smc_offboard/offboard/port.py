@@ -58,7 +58,7 @@ class MavlinkPort:
                 decoded: Container[int] | None = None) -> list[Any]:
         """Every message that arrives within ``timeout_s`` and all queued after it, logged;
         ``decoded``: the message ids decoded at once (None: all; the others' fields are
-        decoded when first read, :class:`~smc_offboard.wire.link.Frame`)."""
+        decoded when first read, :class:`~smc_offboard.wire.framing.Frame`)."""
         msgs = link.receive(self.conn, timeout_s, spin_s, decoded)
         if self.tlog is not None and msgs:
             self.tlog.write_many([m for m in msgs if m.get_type() != "BAD_DATA"])
