@@ -38,6 +38,10 @@ GUIDED, LAND = 4, 9
 #: Targets sent ahead of the telemetry read back: the SITL steps while the client reads (one
 #: ordered TCP stream: a command is still handled after exactly the targets sent before it).
 WINDOW = 32
+#: The personality's motor PWM over ArduCopter's output range, as the real log's RCOU is read
+#: (:func:`read_dataflash`'s ``top``): MOT_PWM_MIN 1000 us and MOT_PWM_MIN + MOT_SPIN_MAX 0.95
+#: x (MOT_PWM_MAX 2000 - MOT_PWM_MIN), the defaults the shared log's PARM holds.
+PWM_MIN_US, PWM_TOP_US = 1000.0, 1950.0
 
 
 def shared_log(suffix: str) -> Path:
@@ -241,7 +245,7 @@ class Replay:
         s = np.array([row for row in self.servo if row[0] >= t_guided])
         w = a[:, 0] >= t_guided
         return Flown(a[w, 0] - t_guided, a[w, 1], a[w, 2], s[:, 0] - t_guided,
-                     (s[:, 1:] - 1000.0) / 1000.0)
+                     (s[:, 1:] - PWM_MIN_US) / (PWM_TOP_US - PWM_MIN_US))
 
     def _step(self, target: Any) -> None:
         """One target = one lockstep step = one ATTITUDE (the stream's period is the step)."""
