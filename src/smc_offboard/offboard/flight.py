@@ -138,15 +138,11 @@ class OffboardFlight:
         res = self.record.result(self.scenario_done, wall_s, link_stats(self.tracker.stats))
         version = None if ses.autopilot_version is None else str(ses.autopilot_version)
         return replace(res, output=ses.output or "", output_reason=ses.output_reason,
-                       autopilot_version=version, calibration=self.calibration(),
+                       autopilot_version=version, calibration=self.parameters.calibration(),
                        anchor_enu_m=ctl.anchor if ctl.anchored else None,
                        envelope_breach=None if self.breach is None else self.breach.as_json(),
                        shadow=None if self.shadow is None else self.shadow.result(
                            self.cfg.envelope))
-
-    def calibration(self) -> dict[str, Any] | None:
-        """metrics.json ``calibration`` (rates and attitude outputs), else None."""
-        return self.parameters.calibration()
 
     def restore_parameters(self) -> str | None:
         """Put back a parameter this flight set (also after an abort); what was done, or
