@@ -8,8 +8,9 @@ estimate it receives against the reference (``telemetry_rmse``). Each axis must 
 of the real autopilot's (or within 10 mm where both are under 20 mm), the issue's criterion.
 ArduCopter's rows fly ``ardupilot-sitl``; PX4's replay a recorded EKF2 error
 (``px4-sih-replay-*``: the row's own flight's ULog where the shared logs hold it, else the same
-path's; PX4's position control in s1, with neither, the median over all three), since one draw of the random ``px4-sih`` spreads wider than 1.5x over seeds
-(docs/results.md, "The personalities against the real autopilots").
+path's; PX4's position control in s1, with neither, the median over all three), since one draw
+of the random ``px4-sih`` spreads wider than 1.5x over seeds (docs/results.md, "The
+personalities against the real autopilots").
 
 Then the law as shipped on the fitted random conditions (``px4-sih`` / ``ardupilot-sitl``,
 the world campaigns fly): on the Viviani path its max-axis RMSE at most 0.5x the autopilot's
