@@ -241,6 +241,30 @@ def test_the_sitl_child_is_given_the_plant_rate_checked_before(monkeypatch):
     assert started[0][started[0].index("--lockstep-steps") + 1] == "5"
 
 
+@pytest.mark.parametrize("flags, flown", [
+    (["--vehicle", "holdout-30"], "holdout-30"),
+    (["--vehicle", "holdout-30", "--sitl-vehicle", "ardupilot-quad"], "ardupilot-quad"),
+])
+def test_the_sitl_flies_sitl_vehicle_else_vehicle(monkeypatch, flags, flown):
+    """GIVEN --sitl-vehicle (an identified file flown on the vehicle it came from) THEN the SITL
+    child is given that vehicle, else --vehicle's."""
+    started: list[list[str]] = []
+    monkeypatch.setattr(cli.subprocess, "Popen", lambda cmd, **kw: started.append(cmd))
+    cli._start_sitl(cli.build_parser().parse_args(["--sitl", *flags]), 14999, 500.0)
+    cmd = started[0]
+    assert cmd.count("--vehicle") == 1 and cmd[cmd.index("--vehicle") + 1] == flown
+
+
+@pytest.mark.parametrize("flags, words", [
+    (["--connect", "udpin:127.0.0.1:0", "--sitl-vehicle", "ardupilot-quad"], "needs --sitl"),
+    (["--sitl", "--sitl-vehicle", "no-such-quad"], "no-such-quad"),
+])
+def test_a_wrong_sitl_vehicle_is_one_line_and_exit_2(tmp_path, capsys, flags, words):
+    rc = cli.main([*flags, "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and words in err[0], err
+
+
 
 #: ``<repo>/../shared/data/logs``: real autopilots' logs (a copy of shared/ beside the clone).
 SHARED_LOGS = Path(__file__).resolve().parents[3] / "shared" / "data" / "logs"

@@ -186,6 +186,10 @@ def _add_link_options(p: argparse.ArgumentParser) -> None:
                    help="the vehicle flown: params/vehicles/NAME.yaml (e.g. ardupilot-quad, "
                         "px4-sihsim-quadx) or a YAML file; with --sitl also the SITL's "
                         "(default: the parameter directory's vehicle.yaml)")
+    p.add_argument("--sitl-vehicle", metavar="NAME|FILE",
+                   help="with --sitl: the SITL's vehicle when it is not the one the law is "
+                        "given (a vehicle file identified from a flight, flown on the vehicle "
+                        "it was identified from) (default: --vehicle's)")
     p.add_argument("--autopilot", choices=AUTOPILOTS,
                    help="with --sitl: the autopilot the SITL plays (ardupilot: ArduCopter, "
                         "reached over TCP) (default: px4)")
@@ -224,8 +228,9 @@ def _start_sitl(args: argparse.Namespace, port: int,
         cmd += ["--gcs-port", "0", "--api-port", "0", "--api-remote", f"127.0.0.1:{port}"]
     if args.px4_version is not None:
         cmd += ["--px4-version", args.px4_version]
-    if args.vehicle is not None:
-        cmd += ["--vehicle", args.vehicle]
+    sitl_vehicle = args.sitl_vehicle or args.vehicle
+    if sitl_vehicle is not None:
+        cmd += ["--vehicle", sitl_vehicle]
     if not args.realtime:
         cmd += ["--lockstep", "--lockstep-steps", str(max(1, round(plant_hz / args.rate)))]
     if args.conditions is not None:
@@ -345,6 +350,8 @@ def _usage_problem(args: argparse.Namespace) -> str | None:
         args.output = "position"
     if (args.conditions is not None or args.seed is not None) and not args.sitl:
         return "--conditions and --seed are the built-in SITL's: they need --sitl"
+    if args.sitl_vehicle is not None and not args.sitl:
+        return "--sitl-vehicle is the built-in SITL's vehicle: it needs --sitl"
     if (args.autopilot is not None or args.px4_version is not None) and not args.sitl:
         return ("--autopilot and --px4-version choose what the built-in SITL plays: they need "
                 "--sitl (a real autopilot says what it is)")
@@ -376,6 +383,8 @@ def _load(args: argparse.Namespace) -> _Inputs:
                   else None)
     scenario = params.load_scenario(args.scenario, args.params)
     vehicle = params.load_vehicle(args.params, args.vehicle)
+    if args.sitl and args.sitl_vehicle is not None:  # checked here, before the SITL starts
+        params.load_vehicle(args.params, args.sitl_vehicle)
     loop = params.load_position_loop(args.params)
     gains = params.load_gains(args.controller, args.params)
     plant_hz = _sitl_plant_hz(args.params) if args.sitl else None
