@@ -123,24 +123,299 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import NamedTuple
 
 from smc_offboard.control import attitude_solve
-from smc_offboard.control.flatmap import PositionLoop
-from smc_offboard.control.observers import PER_DT_CACHE, RobustDifferentiator, TranslationObserver
+from smc_offboard.control.filters import FilterStep, command_filter_step
+from smc_offboard.control.flatmap import PositionLoop, desired_tilt
+from smc_offboard.control.observers import (
+    PER_DT_CACHE,
+    AxisGains,
+    RedState,
+    RobustDifferentiator,
+    TranslationObserver,
+    TranslationState,
+    red_step,
+    translation_step,
+)
 from smc_offboard.control.saturation import clamp, limit_command
-from smc_offboard.control.super_twisting import SuperTwisting
-from smc_offboard.control.surfaces import SecondOrderSurface
+from smc_offboard.control.super_twisting import SuperTwisting, sta_control, sta_integrate
+from smc_offboard.control.surfaces import SecondOrderSurface, sig_half, surface_terms
 from smc_offboard.core.frames import wrap_pi
 from smc_offboard.core.params import PositionLoopParams, SOSMCHWGains, VehicleParams
-from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, VehicleState
+from smc_offboard.core.types import Command, ControlStatus, Reference, Vec3, Vec4, VehicleState
 from smc_offboard.model import allocation, dynamics
 
-#: the surfaces and boundary layers of one control period (:meth:`HardwareSOSMC._retune`)
-_Tuned = tuple[tuple[SecondOrderSurface, ...], tuple[float, float, float, float]]
+Trig = tuple[float, float, float, float]  # sin phi, cos phi, sin theta, cos theta
+Flags = tuple[bool, bool, bool, bool]
+
+
+class HWLaw(NamedTuple):
+    """The constants of :func:`hw_step` for every control period (numbers, tuples and attribute
+    holders only, so that :mod:`smc_offboard.sim.compiled` takes it as it is)."""
+
+    vehicle: VehicleParams  # the fields attitude_solve, allocation and limit_command read
+    drag_lin: Vec3  # the vehicle file's drag (H13b), used when ``drag``
+    drag_quad: Vec3
+    drag: bool
+    loop: PositionLoopParams  # the fields desired_tilt reads (the law's x-y gains)
+    min_tilt_cos: float
+    k1: Vec4  # super-twisting (H4-H6)
+    k2: Vec4
+    v_max: Vec4
+    red_k1: Vec3  # robust differentiators (H10)
+    red_k2: Vec3
+    red_periodic: tuple[bool, bool, bool]
+    bias_gain: float  # translational observer (H15b), its disturbance bound
+    dist_max: float
+    ff: Vec3  # the observed disturbance fed forward (H16)
+    t_lo: float  # thrust range (H7)
+    t_hi: float
+    yaw_reserve: float
+    rates_less_delta: float  # H17's delta_hat in the rate output (0: left out, H19)
+
+
+class HWPeriod(NamedTuple):
+    """The constants of :func:`hw_step` for one control period dt (H12, H14-H15, filters)."""
+
+    c: Vec4
+    delta: Vec4
+    eps: Vec4
+    obs: AxisGains
+    filter_step: FilterStep
+
+
+class HWState(NamedTuple):
+    """What :func:`hw_step` carries from one control step to the next."""
+
+    fresh: bool  # the attitude references start from the measured attitude (bumpless)
+    phi: tuple[float, float]  # the phi_ref command filter's (x, x')
+    theta: tuple[float, float]
+    sta_v: Vec4  # the super-twisting integrals
+    red: tuple[RedState, RedState, RedState]
+    obs: TranslationState
+    acc: Vec3  # known acceleration of the command held
+    wg: float  # W_G of the last command, through the nominal allocation
+    last: Command
+    limited: Flags  # channels whose command was limited at the last update
+    euler_rate_ff: Vec3  # (H18) the Euler-rate feed-forward of the attitude output
+
+
+def _finite3(a: Vec3) -> bool:
+    return math.isfinite(a[0]) and math.isfinite(a[1]) and math.isfinite(a[2])
+
+
+def _hold_status(r: Reference) -> ControlStatus:
+    """The status of a held command (an input that is not finite)."""
+    z4 = (0.0, 0.0, 0.0, 0.0)
+    return ControlStatus(z4, z4, z4, z4, z4, (0.0, 0.0, r.yaw_rad), (0.0, 0.0, 0.0))
+
+
+def _drag_acc(law: HWLaw, vel: Vec3, euler: Vec3) -> Vec3:
+    """(H13b) The vehicle file's drag as a world acceleration at velocity ``vel``: R D(R^T v)
+    / m, D per body axis -(k_lin + k_quad |v_b|) v_b (the plant's eqs 17-19)."""
+    m = law.vehicle.mass_kg
+    rows = dynamics.rotation(euler[0], euler[1], euler[2])
+    vb0 = rows[0][0] * vel[0] + rows[1][0] * vel[1] + rows[2][0] * vel[2]
+    vb1 = rows[0][1] * vel[0] + rows[1][1] * vel[1] + rows[2][1] * vel[2]
+    vb2 = rows[0][2] * vel[0] + rows[1][2] * vel[1] + rows[2][2] * vel[2]
+    kl, kq = law.drag_lin, law.drag_quad
+    f0 = dynamics.axis_drag(kl[0], kq[0], vb0) / m
+    f1 = dynamics.axis_drag(kl[1], kq[1], vb1) / m
+    f2 = dynamics.axis_drag(kl[2], kq[2], vb2) / m
+    return (rows[0][0] * f0 + rows[0][1] * f1 + rows[0][2] * f2,
+            rows[1][0] * f0 + rows[1][1] * f1 + rows[1][2] * f2,
+            rows[2][0] * f0 + rows[2][1] * f1 + rows[2][2] * f2)
+
+
+def _translation(law: HWLaw, per: HWPeriod, st: HWState, s: VehicleState, r: Reference,
+                 dt: float) -> tuple[TranslationState, Vec3, Vec3, Vec3, Vec3,
+                                     tuple[float, float, float], tuple[float, float, float]]:
+    """(H13-H16) The observer's next state, the observed position and velocity, the drag, the
+    disturbance fed forward and the attitude references (phi, theta: value, rate,
+    acceleration) of the x-y loop, the command filters started at the attitude (bumpless)."""
+    obs, pos, vel = translation_step(per.obs, law.bias_gain, law.dist_max, st.obs,
+                                     s.pos_enu_m, s.vel_enu_m_s, st.acc, dt)
+    phi, th, _ = s.euler_rad
+    drag = _drag_acc(law, vel, s.euler_rad) if law.drag else (0.0, 0.0, 0.0)
+    ff, d_obs = law.ff, obs.d
+    dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1], ff[2] * d_obs[2] + drag[2])
+    acc_ref = r.acc_enu_m_s2
+    r_xy = Reference(r.pos_enu_m, r.vel_enu_m_s, (acc_ref[0] - dist[0], acc_ref[1] - dist[1],
+                                                 acc_ref[2]), r.yaw_rad, r.yaw_rate_rad_s,
+                     r.yaw_acc_rad_s2)
+    fphi, fth = ((phi, 0.0), (th, 0.0)) if st.fresh else (st.phi, st.theta)
+    phi_c, theta_c = desired_tilt(law.loop, law.vehicle.gravity_m_s2, VehicleState(
+        s.t_s, pos, vel, s.euler_rad, s.rates_flu_rad_s, s.euler_rates_rad_s), r_xy)
+    k = per.filter_step
+    return (obs, pos, vel, drag, dist, command_filter_step(k, fphi[0], fphi[1], phi_c),
+            command_filter_step(k, fth[0], fth[1], theta_c))
+
+
+def _euler_rates(law: HWLaw, red: tuple[RedState, RedState, RedState], s: VehicleState,
+                 dt: float) -> tuple[Trig, float, Vec3, tuple[RedState, RedState, RedState]]:
+    """(H9-H11) (sin phi, cos phi, sin theta, cos theta), tan theta and the Euler rates:
+    W omega from the gyro plus the observed kinematic disturbance; the observers' states."""
+    phi, th, psi = s.euler_rad
+    P, Q, R = s.rates_flu_rad_s
+    sf, cf = math.sin(phi), math.cos(phi)
+    st, ct = math.sin(th), math.cos(th)
+    ct = math.copysign(max(abs(ct), 1e-6), ct)
+    tt = st / ct
+    qs_rc = Q * sf + R * cf
+    qc_rs = Q * cf - R * sf
+    k1, k2, per = law.red_k1, law.red_k2, law.red_periodic
+    r0, d0 = red_step(k1[0], k2[0], per[0], red[0], phi, P + qs_rc * tt, dt)
+    r1, d1 = red_step(k1[1], k2[1], per[1], red[1], th, qc_rs, dt)
+    r2, d2 = red_step(k1[2], k2[2], per[2], red[2], psi, qs_rc / ct, dt)
+    return (sf, cf, st, ct), tt, (d0, d1, d2), (r0, r1, r2)
+
+
+def _torque_command(law: HWLaw, thrust: float, trig: Trig, rates: Vec3, euler_d: Vec3,
+                    demand: Vec3, wg: float) -> tuple[bool, Command, Vec3]:
+    """(H3, H7-H8) (finite, the command inside the motor envelope for the demanded Euler
+    accelerations, the torques demanded); not finite: the demanded torques are not."""
+    v = law.vehicle
+    sf, cf, _, ct = trig
+    (b0, b1, _), omega_dot = attitude_solve.body_acceleration(trig, rates, euler_d, demand)
+    gyro = attitude_solve.gyroscopic(v, rates, wg)
+    tau_des = attitude_solve.torques(v, rates, omega_dot, wg)
+    if not (math.isfinite(thrust) and _finite3(tau_des)):
+        return False, Command(thrust, tau_des), tau_des
+    tau_dem = tau_des
+    cmd = limit_command(thrust, tau_des, v, law.yaw_reserve)
+    tz = cmd.torque_flu_nm[2]
+    if tz != tau_des[2] and abs(cf * ct) > 1e-3:
+        # yaw limited (H8): keep omega'_z at its limit and solve phi'', theta'' for
+        # omega'_x, omega'_y, so that the yaw shortfall stays in the psi channel
+        dR = (tz - gyro[2]) / v.izz_kg_m2
+        b2 = (dR + sf * b1) / (cf * ct)
+        dP, dQ, _ = attitude_solve.body_rates(trig, (b0, b1, b2))
+        tau_des = (v.ixx_kg_m2 * dP + gyro[0], v.iyy_kg_m2 * dQ + gyro[1], tau_des[2])
+        cmd = limit_command(thrust, tau_des, v, law.yaw_reserve)
+    return True, cmd, tau_dem
+
+
+def _blocked(sign_short: float, demand: float) -> float:
+    """A channel is held when it lost a share of its own demand (H6): +1, -1 or 0."""
+    tol = 1e-3 * abs(demand) + 1e-9
+    return 1.0 if sign_short < -tol else (-1.0 if sign_short > tol else 0.0)
+
+
+def _anti_windup(law: HWLaw, per: HWPeriod, v4: Vec4, thrust_des: float, cmd: Command,
+                 tau_dem: Vec3, trig: Trig, tt: float, demand: Vec3, sigma: Vec4,
+                 dt: float) -> tuple[Vec4, Flags]:
+    """(H6) Each super-twisting integral after the step unless its limit holds it that way;
+    which channels were held."""
+    v = law.vehicle
+    sf, cf, _, ct = trig
+    bz = 1.0 if thrust_des > law.t_hi else (-1.0 if thrust_des < law.t_lo else 0.0)
+    # Euler-acceleration shortfall W J^-1 (tau - tau_demanded) of the limited torques
+    dx = (cmd.torque_flu_nm[0] - tau_dem[0]) / v.ixx_kg_m2
+    dy = (cmd.torque_flu_nm[1] - tau_dem[1]) / v.iyy_kg_m2
+    dz = (cmd.torque_flu_nm[2] - tau_dem[2]) / v.izz_kg_m2
+    b1 = _blocked(dx + sf * tt * dy + cf * tt * dz, demand[0])
+    b2 = _blocked(cf * dy - sf * dz, demand[1])
+    b3 = _blocked((sf * dy + cf * dz) / ct, demand[2])
+    k1, k2, vm, eps = law.k1, law.k2, law.v_max, per.eps
+    out = (sta_integrate(k1[0], k2[0], vm[0], v4[0], sigma[0], eps[0], dt, bz),
+           sta_integrate(k1[1], k2[1], vm[1], v4[1], sigma[1], eps[1], dt, b1),
+           sta_integrate(k1[2], k2[2], vm[2], v4[2], sigma[2], eps[2], dt, b2),
+           sta_integrate(k1[3], k2[3], vm[3], v4[3], sigma[3], eps[3], dt, b3))
+    return out, (bz != 0.0, b1 != 0.0, b2 != 0.0, b3 != 0.0)
+
+
+def _rate_output(law: HWLaw, per: HWPeriod, trig: Trig, e: Vec4, phr_d: float, thr_d: float,
+                 r: Reference, z: Vec3) -> tuple[Vec3, Vec3]:
+    """(H17) The manifold rates less the observed kinematic disturbance ``z``, as body rates;
+    (H18) the attitude output's Euler-rate feed-forward."""
+    kd, c, dl = law.rates_less_delta, per.c, per.delta
+    rp = phr_d + -c[1] * sig_half(e[1], dl[1]) - kd * z[0]
+    rt = thr_d + -c[2] * sig_half(e[2], dl[2]) - kd * z[1]
+    ry = r.yaw_rate_rad_s + -c[3] * sig_half(e[3], dl[3]) - kd * z[2]
+    ff = (phr_d - z[0], thr_d - z[1], r.yaw_rate_rad_s - z[2])
+    return attitude_solve.body_rates(trig, (rp, rt, ry)), ff
+
+
+def _acceleration(law: HWLaw, cmd: Command, trig: Trig, psi: float, drag: Vec3) -> Vec3:
+    """The acceleration ``cmd`` gives at this attitude, for the next observer step."""
+    v = law.vehicle
+    sf, cf, st, ct = trig
+    sp, cp = math.sin(psi), math.cos(psi)
+    f = cmd.thrust_n / v.mass_kg
+    return (f * (cf * st * cp + sf * sp) + drag[0], f * (cf * st * sp - sf * cp)
+            + drag[1], f * cf * ct - v.gravity_m_s2 + drag[2])
+
+
+def _surfaces(law: HWLaw, per: HWPeriod, v4: Vec4, e: Vec4, ed: Vec4) -> tuple[
+        Vec4, Vec4, Vec4]:
+    """(H1)-(H2), (H4): sigma, e''_eq and the super-twisting control of the four channels."""
+    c, dl, eps, k1 = per.c, per.delta, per.eps, law.k1
+    s0, q0, _ = surface_terms(False, c[0], dl[0], e[0], ed[0])
+    s1, q1, _ = surface_terms(False, c[1], dl[1], e[1], ed[1])
+    s2, q2, _ = surface_terms(False, c[2], dl[2], e[2], ed[2])
+    s3, q3, _ = surface_terms(False, c[3], dl[3], e[3], ed[3])
+    return ((s0, s1, s2, s3), (q0, q1, q2, q3),
+            (sta_control(k1[0], v4[0], s0, eps[0]), sta_control(k1[1], v4[1], s1, eps[1]),
+             sta_control(k1[2], v4[2], s2, eps[2]), sta_control(k1[3], v4[3], s3, eps[3])))
+
+
+def inputs_finite(s: VehicleState, dt: float) -> bool:
+    """A control step can be taken: dt > 0 and the state finite (else the command is held)."""
+    return (dt > 0.0 and math.isfinite(dt) and _finite3(s.pos_enu_m) and _finite3(s.vel_enu_m_s)
+            and _finite3(s.euler_rad) and _finite3(s.rates_flu_rad_s))
+
+
+def hw_step(law: HWLaw, per: HWPeriod, st: HWState, s: VehicleState, r: Reference,
+            dt: float) -> tuple[Command, ControlStatus, HWState]:
+    """One control step of ``sosmc_hw`` (H1-H18) with the constants ``per`` of ``dt``: pure, and
+    plain arithmetic on attributes, so that the compiled loop runs this very function."""
+    if not inputs_finite(s, dt):
+        return st.last, _hold_status(r), st  # the wrapper should reject these; never let one in
+    v = law.vehicle
+    obs, pos, vel, drag, dist, (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = _translation(
+        law, per, st, s, r, dt)
+    fphi, fth = (phr, phr_d), (thr, thr_d)
+    phi, th, psi = s.euler_rad
+    trig, tt, euler_d, red = _euler_rates(law, st.red, s, dt)
+    phi_d, th_d, psi_d = euler_d
+    e = (pos[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
+    ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d, psi_d - r.yaw_rate_rad_s)
+    sigma, ueq, usw = _surfaces(law, per, st.sta_v, e, ed)
+    # altitude (H3): T = m (g + z''_ref + u_eq + u_sta) / (c_phi c_theta), in its range
+    cc = max(trig[1] * trig[3], law.min_tilt_cos)
+    acc_z = r.acc_enu_m_s2[2] - dist[2] + ueq[0] + usw[0]
+    thrust_des = v.mass_kg * (v.gravity_m_s2 + acc_z) / cc
+    thrust = clamp(thrust_des, law.t_lo, law.t_hi)
+    # attitude (H3): desired Euler accelerations -> omega' -> tau (errata: joint solve)
+    demand = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
+              r.yaw_acc_rad_s2 + ueq[3] + usw[3])
+    ok, cmd, tau_dem = _torque_command(law, thrust, trig, s.rates_flu_rad_s, euler_d, demand,
+                                       st.wg)
+    if not ok:  # the observers and filters have moved, the integrals and the command not
+        return st.last, _hold_status(r), HWState(
+            False, fphi, fth, st.sta_v, red, obs, st.acc, st.wg, st.last, st.limited,
+            st.euler_rate_ff)
+    sta_v, limited = _anti_windup(law, per, st.sta_v, thrust_des, cmd, tau_dem, trig, tt,
+                                  demand, sigma, dt)
+    rates_des, rate_ff = _rate_output(law, per, trig, e, phr_d, thr_d, r,
+                                      (red[0].z, red[1].z, red[2].z))
+    acc = _acceleration(law, cmd, trig, psi, drag)
+    tq = cmd.torque_flu_nm
+    wg = allocation.rotor_speed_sum(allocation.inverse((cmd.thrust_n, tq[0], tq[1], tq[2]), v))
+    status = ControlStatus(sigma, e, ed, ueq, usw, (phr, thr, r.yaw_rad), rates_des)
+    return cmd, status, HWState(False, fphi, fth, sta_v, red, obs, acc, wg, cmd, limited,
+                                rate_ff)
+
+
+#: the surfaces, boundary layers and step constants of one control period (:meth:`_retune`)
+_Tuned = tuple[tuple[SecondOrderSurface, ...], tuple[float, float, float, float], HWPeriod]
 
 
 class HardwareSOSMC:
-    """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside."""
+    """update(t, state, reference, dt) -> (Command, ControlStatus); no I/O inside
+    (:func:`hw_step` on the state its parts hold: the super-twisting channels, the
+    observers, the position loop's filters)."""
 
     name = "sosmc_hw"
     onboard = False  # runs on the companion computer, behind the telemetry link
@@ -172,9 +447,22 @@ class HardwareSOSMC:
         self._rates_less_delta = 1.0  # H17's delta_hat in the rate output (0: left out, H19)
         self._active = self.surfaces
         self._eps = (0.0, 0.0, 0.0, 0.0)
-        #: (surfaces, layers) of :meth:`_retune` per dt
+        self._period: HWPeriod | None = None
+        #: (surfaces, layers, step constants) of :meth:`_retune` per dt
         self._tuned: dict[float, _Tuned] = {}
+        self.law = self._make_law()
         self.reset()
+
+    def _make_law(self) -> HWLaw:
+        v, sta, red, o = self.vehicle, self.sta, self.observers, self.observer
+        return HWLaw(v, v.drag_linear_n_s_m, v.drag_quadratic_n_s2_m2, bool(self._drag),
+                     self.loop.p, self.min_tilt_cos, (sta[0].k1, sta[1].k1, sta[2].k1, sta[3].k1),
+                     (sta[0].k2, sta[1].k2, sta[2].k2, sta[3].k2),
+                     (sta[0].v_max, sta[1].v_max, sta[2].v_max, sta[3].v_max),
+                     (red[0].k1, red[1].k1, red[2].k1), (red[0].k2, red[1].k2, red[2].k2),
+                     (red[0].periodic, red[1].periodic, red[2].periodic), o.bias_gain,
+                     o.dist_max, self.gains.dist_feedforward, *self.thrust_range,
+                     self.gains.yaw_reserve_frac, self._rates_less_delta)
 
     def reset(self) -> None:
         """Forget every filter, integral and observer state; rotors assumed at hover."""
@@ -191,7 +479,7 @@ class HardwareSOSMC:
         self._last = Command(clamp(v.mass_kg * v.gravity_m_s2, *self.thrust_range),
                              (0.0, 0.0, 0.0))
         #: channels whose command was limited at the last update (z, phi, theta, psi)
-        self.limited: tuple[bool, bool, bool, bool] = (False, False, False, False)
+        self.limited: Flags = (False, False, False, False)
         #: (H18) the Euler-rate feed-forward of the attitude output at the last update
         self.euler_rate_ff: Vec3 = (0.0, 0.0, 0.0)
 
@@ -205,6 +493,7 @@ class HardwareSOSMC:
         so H17's delta_hat is left out."""
         self._slope_max = attitude_gain
         self._rates_less_delta = 0.0 if integrates_rates else 1.0
+        self.law = self._make_law()
         self._dt = -1.0
         self._tuned.clear()
 
@@ -214,201 +503,63 @@ class HardwareSOSMC:
         g = self.gains
         return max(dt, (0.5 * dt + g.loop_delay_s) / g.delay_margin)
 
-    def _hold(self, r: Reference) -> tuple[Command, ControlStatus]:
-        """The last command again (hover before the first), no state touched: the answer to
-        an input that is not finite."""
-        z4 = (0.0, 0.0, 0.0, 0.0)
-        return self._last, ControlStatus(z4, z4, z4, z4, z4, (0.0, 0.0, r.yaw_rad))
-
-    def _drag_acc(self, vel: Vec3, euler: Vec3) -> Vec3:
-        """(H13b) The vehicle file's drag as a world acceleration at velocity ``vel``: R D(R^T v)
-        / m, D per body axis -(k_lin + k_quad |v_b|) v_b (the plant's eqs 17-19)."""
-        v = self.vehicle
-        rows = dynamics.rotation(*euler)
-        vb = [rows[0][j] * vel[0] + rows[1][j] * vel[1] + rows[2][j] * vel[2] for j in range(3)]
-        f = [dynamics.axis_drag(kl, kq, u) / v.mass_kg for kl, kq, u in
-             zip(v.drag_linear_n_s_m, v.drag_quadratic_n_s2_m2, vb, strict=True)]
-        return (rows[0][0] * f[0] + rows[0][1] * f[1] + rows[0][2] * f[2],
-                rows[1][0] * f[0] + rows[1][1] * f[1] + rows[1][2] * f[2],
-                rows[2][0] * f[0] + rows[2][1] * f[1] + rows[2][2] * f[2])
-
-    # ------------------------------------------------------------------------------ update
-    def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
-            Command, ControlStatus]:
-        v = self.vehicle
-        if not (dt > 0.0 and math.isfinite(dt) and all(map(math.isfinite, (
-                *s.pos_enu_m, *s.vel_enu_m_s, *s.euler_rad, *s.rates_flu_rad_s)))):
-            return self._hold(r)  # the wrapper should reject these; never let one in
+    def period(self, dt: float) -> HWPeriod:
+        """The constants of :func:`hw_step` for a control held over ``dt`` > 0."""
         if dt != self._dt:
             self._retune(dt)
-        pos, vel, drag, dist, refs = self._translation(s, r, dt)
-        (phr, phr_d, phr_dd), (thr, thr_d, thr_dd) = refs
-        phi, th, psi = s.euler_rad
-        trig, tt, euler_d = self._euler_rates(s, dt)
-        phi_d, th_d, psi_d = euler_d
-        e = (pos[2] - r.pos_enu_m[2], phi - phr, th - thr, wrap_pi(psi - r.yaw_rad))
-        ed = (vel[2] - r.vel_enu_m_s[2], phi_d - phr_d, th_d - thr_d,
-              psi_d - r.yaw_rate_rad_s)
-        sigma = [0.0] * 4
-        ueq = [0.0] * 4
-        usw = [0.0] * 4
-        for i in range(4):
-            sigma[i], ueq[i] = self._active[i].evaluate(e[i], ed[i])  # (H1)-(H2)
-            usw[i] = self.sta[i].control(sigma[i], self._eps[i])  # (H4)
+        assert self._period is not None
+        return self._period
 
-        # altitude (H3): T = m (g + z''_ref + u_eq + u_sta) / (c_phi c_theta), in its range
-        cc = max(trig[1] * trig[3], self.min_tilt_cos)
-        acc_z = r.acc_enu_m_s2[2] - dist[2] + ueq[0] + usw[0]
-        t_lo, t_hi = self.thrust_range
-        thrust_des = v.mass_kg * (v.gravity_m_s2 + acc_z) / cc
-        thrust = clamp(thrust_des, t_lo, t_hi)
+    def state(self) -> HWState:
+        """The state :func:`hw_step` takes, as this law's parts hold it."""
+        pf, tf, red = self.loop.phi_filter, self.loop.theta_filter, self.observers
+        return HWState(self._fresh, (0.0 if pf._x is None else pf._x, pf._v),
+                       (0.0 if tf._x is None else tf._x, tf._v),
+                       (self.sta[0].v, self.sta[1].v, self.sta[2].v, self.sta[3].v),
+                       (red[0].state(), red[1].state(), red[2].state()), self.observer.state(),
+                       self._acc, self._wg, self._last, self.limited, self.euler_rate_ff)
 
-        # attitude (H3): desired Euler accelerations -> omega' -> tau (errata: joint solve)
-        demand = (phr_dd + ueq[1] + usw[1], thr_dd + ueq[2] + usw[2],
-                  r.yaw_acc_rad_s2 + ueq[3] + usw[3])
-        limited = self._torque_command(thrust, trig, s.rates_flu_rad_s, euler_d, demand)
-        if limited is None:
-            return self._hold(r)
-        cmd, tau_dem = limited
-        self._anti_windup(thrust_des, cmd, tau_dem, trig, tt, demand, sigma, dt)
-        rates_des = self._rate_output(trig, e, phr_d, thr_d, r)
-        self._acc = self._acceleration(cmd, trig, psi, drag)
-        self._wg = allocation.rotor_speed_sum(allocation.inverse(
-            (cmd.thrust_n, *cmd.torque_flu_nm), v))
-        status = ControlStatus(tuple(sigma), e, ed, tuple(ueq), tuple(usw),  # type: ignore[arg-type]
-                               (phr, thr, r.yaw_rad), rates_des)
-        self._last = cmd
+    def set_state(self, st: HWState) -> None:
+        """Hand ``st`` (of :func:`hw_step`) back to this law's parts."""
+        self._fresh = st.fresh
+        if not st.fresh:
+            pf, tf = self.loop.phi_filter, self.loop.theta_filter
+            (pf._x, pf._v), (tf._x, tf._v) = st.phi, st.theta
+        for sta, v in zip(self.sta, st.sta_v, strict=True):
+            sta.v = v
+        for red, rs in zip(self.observers, st.red, strict=True):
+            red.set_state(rs)
+        self.observer.set_state(st.obs)
+        self._acc, self._wg, self._last = st.acc, st.wg, st.last
+        self.limited, self.euler_rate_ff = st.limited, st.euler_rate_ff
+
+    def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
+            Command, ControlStatus]:
+        if not inputs_finite(s, dt):
+            return self._last, _hold_status(r)  # the wrapper should reject these
+        cmd, status, st = hw_step(self.law, self.period(dt), self.state(), s, r, dt)
+        self.set_state(st)
         return cmd, status
 
     def _retune(self, dt: float) -> None:
-        """The surfaces and boundary layers for a new control period (H12, H19), kept per
-        exact dt (a dt that changes at every step costs a lookup)."""
+        """The surfaces, boundary layers and step constants for a new control period (H12,
+        H14-H15, H19), kept per exact dt (a dt that changes at every step costs a lookup)."""
         tuned: _Tuned | None = self._tuned.get(dt) if dt != 0.0 else None  # 0.0, -0.0: one key
         if tuned is None:
             h = self.linear_horizon(dt)
             e0, e1, e2, e3 = (sta.layer_for(h) for sta in self.sta)
-            tuned = (tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
-                           zip(self.surfaces, (math.inf, *self._slope_max), strict=True)),
-                     (e0, e1, e2, e3))
+            active = tuple(surf.for_period(max(h, 1.0 / k)) for surf, k in
+                           zip(self.surfaces, (math.inf, *self._slope_max), strict=True))
+            a0, a1, a2, a3 = active
+            period = HWPeriod((a0.c, a1.c, a2.c, a3.c), (a0.delta, a1.delta, a2.delta, a3.delta),
+                              (e0, e1, e2, e3), self.observer._gains(dt),
+                              self.loop.phi_filter.step_coefficients(dt))
+            tuned = (active, (e0, e1, e2, e3), period)
             if len(self._tuned) >= PER_DT_CACHE:
                 self._tuned.clear()
             self._tuned[dt] = tuned
-        self._active, self._eps = tuned
+        self._active, self._eps, self._period = tuned
         self._dt = dt
 
-    def _translation(self, s: VehicleState, r: Reference, dt: float) -> tuple[
-            Vec3, Vec3, Vec3, Vec3, tuple[Vec3, Vec3]]:
-        """(H13-H16) Observed position and velocity, the drag, the disturbance fed forward
-        and the attitude references (phi, theta: value, rate, acceleration) of the x-y loop."""
-        pos, vel = self.observer.update(s.pos_enu_m, s.vel_enu_m_s, self._acc, dt)
-        phi, th, _ = s.euler_rad
-        drag = self._drag_acc(vel, s.euler_rad) if self._drag else (0.0, 0.0, 0.0)
-        ff = self.gains.dist_feedforward
-        d_obs = self.observer.d
-        dist = (ff[0] * d_obs[0] + drag[0], ff[1] * d_obs[1] + drag[1],
-                ff[2] * d_obs[2] + drag[2])
-        acc_ref = r.acc_enu_m_s2
-        r_xy = Reference(r.pos_enu_m, r.vel_enu_m_s, (acc_ref[0] - dist[0], acc_ref[1] - dist[1],
-                                                     acc_ref[2]), *r[3:])
-        if self._fresh:  # bumpless start: the attitude references leave from the attitude
-            self.loop.phi_filter.reset(phi)
-            self.loop.theta_filter.reset(th)
-            self._fresh = False
-        refs = self.loop.update(VehicleState(s.t_s, pos, vel, *s[3:]), r_xy, dt)
-        return pos, vel, drag, dist, refs
 
-    def _euler_rates(self, s: VehicleState, dt: float) -> tuple[
-            tuple[float, float, float, float], float, Vec3]:
-        """(H9-H11) (sin phi, cos phi, sin theta, cos theta), tan theta and the Euler rates:
-        W omega from the gyro plus the observed kinematic disturbance."""
-        phi, th, _ = s.euler_rad
-        P, Q, R = s.rates_flu_rad_s
-        sf, cf = math.sin(phi), math.cos(phi)
-        st, ct = math.sin(th), math.cos(th)
-        ct = math.copysign(max(abs(ct), 1e-6), ct)
-        tt = st / ct
-        qs_rc = Q * sf + R * cf
-        qc_rs = Q * cf - R * sf
-        w_omega = (P + qs_rc * tt, qc_rs, qs_rc / ct)
-        obs = self.observers
-        return (sf, cf, st, ct), tt, (obs[0].update(phi, w_omega[0], dt),
-                                      obs[1].update(th, w_omega[1], dt),
-                                      obs[2].update(s.euler_rad[2], w_omega[2], dt))
-
-    def _torque_command(self, thrust: float, trig: tuple[float, float, float, float],
-                        rates: Vec3, euler_d: Vec3, demand: Vec3) -> tuple[Command, Vec3] | None:
-        """(H3, H7-H8) The command inside the motor envelope for the demanded Euler
-        accelerations, and the torques demanded; None when they are not finite."""
-        v = self.vehicle
-        sf, cf, _, ct = trig
-        (b0, b1, _), omega_dot = attitude_solve.body_acceleration(trig, rates, euler_d, demand)
-        ixx, iyy, izz = v.ixx_kg_m2, v.iyy_kg_m2, v.izz_kg_m2
-        gyro = attitude_solve.gyroscopic(v, rates, self._wg)
-        tau_des = attitude_solve.torques(v, rates, omega_dot, self._wg)
-        if not all(map(math.isfinite, (thrust, *tau_des))):
-            return None
-        tau_dem = tau_des
-        cmd = limit_command(thrust, tau_des, v, self.gains.yaw_reserve_frac)
-        tz = cmd.torque_flu_nm[2]
-        if tz != tau_des[2] and abs(cf * ct) > 1e-3:
-            # yaw limited (H8): keep omega'_z at its limit and solve phi'', theta'' for
-            # omega'_x, omega'_y, so that the yaw shortfall stays in the psi channel
-            dR = (tz - gyro[2]) / izz
-            b2 = (dR + sf * b1) / (cf * ct)
-            dP, dQ, _ = attitude_solve.body_rates(trig, (b0, b1, b2))
-            tau_des = (ixx * dP + gyro[0], iyy * dQ + gyro[1], tau_des[2])
-            cmd = limit_command(thrust, tau_des, v, self.gains.yaw_reserve_frac)
-        return cmd, tau_dem
-
-    def _anti_windup(self, thrust_des: float, cmd: Command, tau_dem: Vec3,
-                     trig: tuple[float, float, float, float], tt: float, demand: Vec3,
-                     sigma: list[float], dt: float) -> None:
-        """(H6) Integrate each super-twisting channel unless its limit holds it that way."""
-        v = self.vehicle
-        sf, cf, _, ct = trig
-        t_lo, t_hi = self.thrust_range
-        blocked = [0.0] * 4
-        if thrust_des > t_hi:
-            blocked[0] = 1.0
-        elif thrust_des < t_lo:
-            blocked[0] = -1.0
-        # Euler-acceleration shortfall W J^-1 (tau - tau_demanded) of the limited torques
-        dx = (cmd.torque_flu_nm[0] - tau_dem[0]) / v.ixx_kg_m2
-        dy = (cmd.torque_flu_nm[1] - tau_dem[1]) / v.iyy_kg_m2
-        dz = (cmd.torque_flu_nm[2] - tau_dem[2]) / v.izz_kg_m2
-        short = (dx + sf * tt * dy + cf * tt * dz, cf * dy - sf * dz, (sf * dy + cf * dz) / ct)
-        for i in range(3):  # a channel is held when it lost a share of its own demand
-            tol = 1e-3 * abs(demand[i]) + 1e-9
-            if short[i] < -tol:
-                blocked[i + 1] = 1.0
-            elif short[i] > tol:
-                blocked[i + 1] = -1.0
-        for i in range(4):
-            self.sta[i].integrate(sigma[i], self._eps[i], dt, blocked[i])
-        self.limited = (blocked[0] != 0.0, blocked[1] != 0.0, blocked[2] != 0.0,
-                        blocked[3] != 0.0)
-
-    def _rate_output(self, trig: tuple[float, float, float, float],
-                     e: tuple[float, float, float, float], phr_d: float, thr_d: float,
-                     r: Reference) -> Vec3:
-        """(H17) The manifold rates less the observed kinematic disturbance, as body rates;
-        (H18) the attitude output's Euler-rate feed-forward."""
-        obs, kd = self.observers, self._rates_less_delta
-        rp = phr_d + self._active[1].manifold_rate(e[1]) - kd * obs[0].z
-        rt = thr_d + self._active[2].manifold_rate(e[2]) - kd * obs[1].z
-        ry = r.yaw_rate_rad_s + self._active[3].manifold_rate(e[3]) - kd * obs[2].z
-        self.euler_rate_ff = (phr_d - obs[0].z, thr_d - obs[1].z, r.yaw_rate_rad_s - obs[2].z)
-        return attitude_solve.body_rates(trig, (rp, rt, ry))
-
-    def _acceleration(self, cmd: Command, trig: tuple[float, float, float, float], psi: float,
-                      drag: Vec3) -> Vec3:
-        """The acceleration ``cmd`` gives at this attitude, for the next observer step."""
-        v = self.vehicle
-        sf, cf, st, ct = trig
-        sp, cp = math.sin(psi), math.cos(psi)
-        f = cmd.thrust_n / v.mass_kg
-        return (f * (cf * st * cp + sf * sp) + drag[0], f * (cf * st * sp - sf * cp)
-                + drag[1], f * cf * ct - v.gravity_m_s2 + drag[2])
-
-
-__all__ = ["HardwareSOSMC"]
+__all__ = ["HWLaw", "HWPeriod", "HWState", "HardwareSOSMC", "hw_step"]

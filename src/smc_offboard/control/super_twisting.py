@@ -20,6 +20,24 @@ def sgn(x: float, eps: float) -> float:
     return x / math.sqrt(x * x + eps * eps)
 
 
+def sta_control(k1: float, v: float, sigma: float, eps: float) -> float:
+    """u = -k1 sig_eps(sigma) + v (H4)."""
+    return -k1 * sig(sigma, eps) + v
+
+
+def sta_integrate(k1: float, k2: float, v_max: float, v: float, sigma: float, eps: float,
+                  dt: float, blocked: float) -> float:
+    """v after one step of v' = -k2 sgn_eps(sigma) (H5), held where the step pushes further into
+    a limit (``blocked`` +1: output at its upper limit, -1: lower, 0: none) or while reaching,
+    and kept within +-v_max (H6)."""
+    if k1 * abs(sig(sigma, eps)) > v_max:
+        return v  # reaching: the proportional term alone exceeds any disturbance v may hold
+    dv = -k2 * sgn(sigma, eps) * dt
+    if dv * blocked > 0.0:
+        return v
+    return clamp(v + dv, -v_max, v_max)
+
+
 class SuperTwisting:
     """u = -k1 sig(sigma) + v, v' = -k2 sgn(sigma), |v| <= v_max (eqs H4-H6)."""
 
@@ -39,14 +57,9 @@ class SuperTwisting:
         return max(self.layer, (self.k1 * dt) ** 2)
 
     def control(self, sigma: float, eps: float) -> float:
-        return -self.k1 * sig(sigma, eps) + self.v
+        return sta_control(self.k1, self.v, sigma, eps)
 
     def integrate(self, sigma: float, eps: float, dt: float, blocked: float) -> None:
         """v += -k2 sgn(sigma) dt unless the step pushes further into a limit: ``blocked`` is
-        +1 (output at its upper limit), -1 (lower) or 0."""
-        if self.k1 * abs(sig(sigma, eps)) > self.v_max:
-            return  # reaching: the proportional term alone exceeds any disturbance v may hold
-        dv = -self.k2 * sgn(sigma, eps) * dt
-        if dv * blocked > 0.0:
-            return
-        self.v = clamp(self.v + dv, -self.v_max, self.v_max)
+        +1 (output at its upper limit), -1 (lower) or 0 (:func:`sta_integrate`)."""
+        self.v = sta_integrate(self.k1, self.k2, self.v_max, self.v, sigma, eps, dt, blocked)
