@@ -19,13 +19,115 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from smc_offboard.conditions.replay import ReplayClock, load_series
 from smc_offboard.conditions.schema import EstimateConditions
 from smc_offboard.core.frames import wrap_pi
-from smc_offboard.core.types import VehicleState
+from smc_offboard.core.types import Vec3, VehicleState
+
+#: a truth this close after the lag counts as old enough (float times of a grid)
+LAG_SLACK_S = 1e-12
+
+
+def lag_passed(t_next: float, t_now: float, lag_s: float) -> bool:
+    """The truth after the oldest one kept, at ``t_next``, is at least ``lag_s`` old at
+    ``t_now``: the oldest one is dropped."""
+    return t_next <= t_now - lag_s + LAG_SLACK_S
+
+
+class EstimateConstants(NamedTuple):
+    """What :func:`estimate_of` takes of an :class:`EstimateModel` (arrays of 12: position,
+    velocity, attitude, body rates)."""
+
+    sigma: np.ndarray
+    walk: np.ndarray
+    offset: np.ndarray
+    walks: bool  # any walk
+    tau: float
+    second_order: bool
+
+
+class BiasState(NamedTuple):
+    """The walked bias, the first stage of a second-order walk, the time of the last walk."""
+
+    walked: np.ndarray
+    stage: np.ndarray
+    walked_once: bool
+    t_bias: float
+
+
+def _walk(m: EstimateConstants, b: BiasState, dt: float, n12: np.ndarray) -> tuple[
+        np.ndarray, np.ndarray]:
+    """The bias (walked, stage) after ``dt`` on the normals ``n12``: a random walk, or a
+    Gauss-Markov process of time constant tau (stepped exactly), or two such stages."""
+    if m.tau > 0.0 and m.second_order:
+        a = math.exp(-dt / m.tau)
+        walked = a * b.walked + (1.0 - a) * b.stage
+        return walked, a * b.stage + m.walk * math.sqrt(m.tau * (1.0 - a * a)) * n12
+    if m.tau > 0.0:
+        a = math.exp(-dt / m.tau)
+        return a * b.walked + m.walk * math.sqrt(m.tau / 2.0 * (1.0 - a * a)) * n12, b.stage
+    return b.walked + m.walk * math.sqrt(dt) * n12, b.stage
+
+
+def _with_noise(rates: Vec3 | None, rn: Vec3) -> Vec3 | None:
+    """The Euler rates of the estimate: the lagged true ones plus the body-rate noise (a
+    function of its own so that numba drops the branch not taken)."""
+    if rates is None:
+        return None
+    return (rates[0] + rn[0], rates[1] + rn[1], rates[2] + rn[2])
+
+
+def estimate_of(m: EstimateConstants, b: BiasState, s: VehicleState, t: float, z: Any,
+                i: int, replay: np.ndarray, replayed: bool) -> tuple[VehicleState, BiasState,
+                                                                     int]:
+    """The noisy estimate at t of the lagged truth ``s``, the bias after it and the next of
+    the normals ``z`` (12 per walk, then 12 of noise: ``z[i:i + 12]``); ``replay``, when
+    ``replayed``, is added to the bias."""
+    if m.walks:
+        if b.walked_once and t > b.t_bias:
+            walked, stage = _walk(m, b, t - b.t_bias, z[i:i + 12])
+            i += 12
+            b = BiasState(walked, stage, True, t)
+        else:
+            b = BiasState(b.walked, b.stage, True, t)
+    n = m.sigma * z[i:i + 12]
+    i += 12
+    bb = b.walked + m.offset
+    if replayed:
+        bb = bb + replay
+    p, v, e, w = s.pos_enu_m, s.vel_enu_m_s, s.euler_rad, s.rates_flu_rad_s
+    n0, n1, n2, n3, n4, n5 = float(n[0]), float(n[1]), float(n[2]), float(n[3]), float(
+        n[4]), float(n[5])
+    n6, n7, n8 = float(n[6]), float(n[7]), float(n[8])
+    b0, b1, b2, b3, b4, b5 = float(bb[0]), float(bb[1]), float(bb[2]), float(bb[3]), float(
+        bb[4]), float(bb[5])
+    b6, b7, b8 = float(bb[6]), float(bb[7]), float(bb[8])
+    rn = (float(n[9]) + float(bb[9]), float(n[10]) + float(bb[10]), float(n[11]) + float(bb[11]))
+    return VehicleState(
+        t, (p[0] + n0 + b0, p[1] + n1 + b1, p[2] + n2 + b2),
+        (v[0] + n3 + b3, v[1] + n4 + b4, v[2] + n5 + b5),
+        (e[0] + n6 + b6, e[1] + n7 + b7, wrap_pi(e[2] + n8 + b8)),
+        (w[0] + rn[0], w[1] + rn[1], w[2] + rn[2]),
+        _with_noise(s.euler_rates_rad_s, rn)), b, i
+
+
+class _Normals:
+    """``rng.standard_normal(12)`` as :func:`estimate_of` reads its draws: ``z[i:i + 12]``, each
+    block once, in order."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+        self.drawn = 0
+
+    def __getitem__(self, k: slice) -> np.ndarray:
+        if k.start != self.drawn or k.stop - k.start != 12:
+            raise IndexError(f"normals {k} read out of order (next is {self.drawn})")
+        self.drawn = k.stop
+        return self.rng.standard_normal(12)
 
 
 class EstimateModel:
@@ -47,6 +149,8 @@ class EstimateModel:
         self.lag_s = cfg.lag_s
         self.tau = cfg.bias_time_constant_s
         self.second_order = cfg.bias_order == 2 and self.tau > 0.0
+        self._k = self.constants
+        self._no_replay = np.zeros(12)
         self.reset()
 
     def reset(self) -> None:
@@ -70,8 +174,7 @@ class EstimateModel:
             return
         hist = self._hist
         hist.append(truth)
-        cut = truth.t_s - self.lag_s
-        while len(hist) > 1 and hist[1].t_s <= cut + 1e-12:
+        while len(hist) > 1 and lag_passed(hist[1].t_s, truth.t_s, self.lag_s):
             hist.popleft()
 
     def true_lagged(self) -> VehicleState:
@@ -82,38 +185,27 @@ class EstimateModel:
             raise RuntimeError("EstimateModel.push was never called")
         return self._hist[0]
 
+    @property
+    def constants(self) -> EstimateConstants:
+        return EstimateConstants(self.sigma, self.walk, self.offset, bool(self.walk.any()),
+                                 self.tau, self.second_order)
+
+    @property
+    def bias(self) -> BiasState:
+        """The bias state :func:`estimate_of` takes."""
+        tb = self._t_bias
+        return BiasState(self._walked, self._stage, tb is not None, 0.0 if tb is None else tb)
+
     def estimate(self, t: float) -> VehicleState:
         """The estimate at ``t``: the lagged truth plus bias and noise, stamped ``t``."""
         s = self.true_lagged()
         if not self.noisy:
             return s if s.t_s == t else s._replace(t_s=t)
-        if self.walk.any():
-            if self._t_bias is not None and t > self._t_bias:
-                dt = t - self._t_bias
-                n12 = self.rng.standard_normal(12)
-                if self.tau > 0.0 and self.second_order:
-                    a = math.exp(-dt / self.tau)
-                    self._walked = a * self._walked + (1.0 - a) * self._stage
-                    self._stage = a * self._stage + self.walk * math.sqrt(
-                        self.tau * (1.0 - a * a)) * n12
-                elif self.tau > 0.0:
-                    a = math.exp(-dt / self.tau)
-                    self._walked = a * self._walked + self.walk * math.sqrt(
-                        self.tau / 2.0 * (1.0 - a * a)) * n12
-                else:
-                    self._walked += self.walk * math.sqrt(dt) * n12
-            self._t_bias = t
-        n = (self.sigma * self.rng.standard_normal(12)).tolist()
-        b = (self._walked + self.offset).tolist()
+        replay = self._no_replay
         if self.replay is not None:
-            r = self.replay.at(self._clock.since(t, s.pos_enu_m[2]))
-            b = [u + v for u, v in zip(b, r, strict=True)]
-        p, v, e, w = s.pos_enu_m, s.vel_enu_m_s, s.euler_rad, s.rates_flu_rad_s
-        rn = (n[9] + b[9], n[10] + b[10], n[11] + b[11])
-        rates = s.euler_rates_rad_s
-        return VehicleState(
-            t, (p[0] + n[0] + b[0], p[1] + n[1] + b[1], p[2] + n[2] + b[2]),
-            (v[0] + n[3] + b[3], v[1] + n[4] + b[4], v[2] + n[5] + b[5]),
-            (e[0] + n[6] + b[6], e[1] + n[7] + b[7], wrap_pi(e[2] + n[8] + b[8])),
-            (w[0] + rn[0], w[1] + rn[1], w[2] + rn[2]),
-            None if rates is None else (rates[0] + rn[0], rates[1] + rn[1], rates[2] + rn[2]))
+            replay = np.array(self.replay.at(self._clock.since(t, s.pos_enu_m[2])))
+        est, b, _ = estimate_of(self._k, self.bias, s, t, _Normals(self.rng), 0, replay,
+                                self.replay is not None)
+        self._walked, self._stage = b.walked, b.stage
+        self._t_bias = b.t_bias if b.walked_once else None
+        return est

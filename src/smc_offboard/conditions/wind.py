@@ -21,6 +21,7 @@ rotor plane, ``a_body_xy = -k (v_body - R^T w_enu)_xy`` (PX4 EKF2's EKF2_MCOEF m
 from __future__ import annotations
 
 import math
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -41,6 +42,47 @@ def dryden_low_altitude(altitude_m: float, w20_m_s: float) -> tuple[Vec3, Vec3]:
     return (s_uv, s_uv, s_w), (l_uv, l_uv, h * FT)
 
 
+class GustConstants(NamedTuple):
+    """What :func:`gust_step` takes of :class:`DrydenGusts`."""
+
+    a_u: float  # exp(-dt / tau_u)
+    k_u: float  # s_u sqrt(1 - a_u^2)
+    s_v: float
+    s_w: float
+    tau_v: float
+    tau_w: float
+    dt: float
+
+
+#: the Dryden state: u, and (x1, x2) of the lateral and vertical second-order shapes
+GustState = tuple[float, tuple[float, float], tuple[float, float]]
+
+
+def _shape_step(sigma: float, tau: float, dt: float, x1: float, x2: float, n: float) -> tuple[
+        float, float, float]:
+    """One Euler-Maruyama step of H_v (or H_w): (x1, x2, the gust)."""
+    s = sigma * sigma * tau  # white-noise intensity giving var(y) = sigma^2
+    t2 = tau * tau
+    x1n = x1 + dt * x2
+    x2n = x2 + dt * (-x1 - 2.0 * tau * x2) / t2 + math.sqrt(s * dt) / t2 * n
+    return x1n, x2n, x1n + math.sqrt(3.0) * tau * x2n
+
+
+def gust_step(k: GustConstants, st: GustState, n: Any) -> tuple[GustState, Vec3]:
+    """The gust state and velocity (u, v, w) after one step on the normals ``n[0:3]``."""
+    u = k.a_u * st[0] + k.k_u * n[0]
+    v1, v2, gv = _shape_step(k.s_v, k.tau_v, k.dt, st[1][0], st[1][1], n[1])
+    w1, w2, gw = _shape_step(k.s_w, k.tau_w, k.dt, st[2][0], st[2][1], n[2])
+    return (u, (v1, v2), (w1, w2)), (u, gv, gw)
+
+
+def wind_of(mean: Vec3, along: tuple[float, float], g: Vec3) -> Vec3:
+    """The ENU wind of the mean and the gust (u along the horizontal mean wind, v to its left)."""
+    u, v, w = g
+    ax, ay = along
+    return (mean[0] + u * ax - v * ay, mean[1] + u * ay + v * ax, mean[2] + w)
+
+
 class DrydenGusts:
     """Gust velocity (u along the mean wind, v lateral, w up), one :meth:`step` per dt."""
 
@@ -55,6 +97,7 @@ class DrydenGusts:
         self.a_u = math.exp(-dt_s / self.tau[0])
         self.u = self.s_u * rng.standard_normal()  # start in the stationary distribution
         self._x = [self._start(self.s_v, self.tau[1]), self._start(self.s_w, self.tau[2])]
+        self._k = self.constants
 
     def _start(self, sigma: float, tau: float) -> list[float]:
         # stationary covariance of x1' = x2, tau^2 x2' = -x1 - 2 tau x2 + n (intensity S):
@@ -63,20 +106,20 @@ class DrydenGusts:
         return [math.sqrt(s / (4 * tau)) * self.rng.standard_normal(),
                 math.sqrt(s / (4 * tau**3)) * self.rng.standard_normal()]
 
+    @property
+    def constants(self) -> GustConstants:
+        return GustConstants(self.a_u, self.s_u * math.sqrt(1.0 - self.a_u**2), self.s_v,
+                             self.s_w, self.tau[1], self.tau[2], self.dt)
+
+    @property
+    def state(self) -> GustState:
+        (v1, v2), (w1, w2) = self._x
+        return self.u, (v1, v2), (w1, w2)
+
     def step(self) -> Vec3:
-        n = self.rng.standard_normal(3)
-        self.u = self.a_u * self.u + self.s_u * math.sqrt(1.0 - self.a_u**2) * n[0]
-        out = [self.u]
-        dt = self.dt
-        for i, (sigma, tau) in enumerate(((self.s_v, self.tau[1]), (self.s_w, self.tau[2]))):
-            x1, x2 = self._x[i]
-            s = sigma * sigma * tau  # white-noise intensity giving var(y) = sigma^2
-            t2 = tau * tau
-            x1n = x1 + dt * x2
-            x2n = x2 + dt * (-x1 - 2.0 * tau * x2) / t2 + math.sqrt(s * dt) / t2 * n[i + 1]
-            self._x[i] = [x1n, x2n]
-            out.append(x1n + math.sqrt(3.0) * tau * x2n)
-        return (out[0], out[1], out[2])
+        st, out = gust_step(self._k, self.state, self.rng.standard_normal(3))
+        self.u, self._x = st[0], [list(st[1]), list(st[2])]
+        return out
 
 
 class Wind:
@@ -94,8 +137,5 @@ class Wind:
 
     def step(self) -> Vec3:
         if self.gusts is not None:
-            u, v, w = self.gusts.step()
-            ax, ay = self._along
-            m = self.mean
-            self.enu_m_s = (m[0] + u * ax - v * ay, m[1] + u * ay + v * ax, m[2] + w)
+            self.enu_m_s = wind_of(self.mean, self._along, self.gusts.step())
         return self.enu_m_s
