@@ -19,7 +19,7 @@ from smc_offboard.tune.run import evaluate_holdout, load_problem
 
 SMALL = ["--scenarios", "s1", "--conditions", "ideal", "--tune-duration", "2",
          "--holdout-duration", "2", "--popsize", "6", "--draws", "2", "--holdout-draws", "3",
-         "--budget", "24", "--sigma0", "0.5", "--workers", "0", "--no-figures", "--quiet"]
+         "--budget", "48", "--sigma0", "0.5", "--workers", "0", "--no-figures", "--quiet"]
 
 
 def _bad(argv: list[str], capsys: pytest.CaptureFixture[str], out: Path) -> str:
@@ -57,17 +57,27 @@ def test_a_small_tune_improves_a_bad_start_and_its_file_reproduces(
     obj = json.loads((out / "tune.json").read_text())
     h = obj["holdout"]
     assert h["objective_after"] < 0.8 * h["objective_before"]
-    assert (out / "tune.md").read_text().count("| s1 |") == 1
+    md = (out / "tune.md").read_text()
+    assert md.count("| s1 |") == 1
+    # the nominal flight (the file's vehicle, ideal) is scored beside the draws, both sides
+    row = h["scenarios"][0]
+    assert row["after"]["nominal_rmse_m"]["z"] < row["before"]["nominal_rmse_m"]["z"]
+    assert isinstance(h["better_everywhere"], bool) and "Better on every criterion" in md
     text = (out / "gains" / "sosmc_hw.yaml").read_text()
     assert "# vehicle: ardupilot-quad" in text and "# cma_version:" in text
     loaded = params.load_gains("sosmc_hw", out)
     # DIR is a parameter directory: the tuned vehicle as its vehicle.yaml, the rest copied
     assert params.load_vehicle(out) == params.load_vehicle(vehicle="ardupilot-quad")
     assert params.load_position_loop(out) == params.load_position_loop()
-    cfg = TuneConfig("ardupilot-quad", out, "ideal", ("s1",), 24, 6, 2, 3,
+    cfg = TuneConfig("ardupilot-quad", out, "ideal", ("s1",), 48, 6, 2, 3,
                      tune_duration_s=2.0, holdout_duration_s=2.0, workers=0,
                      start=start)
     p = load_problem(cfg)
-    again = score(evaluate_holdout(p, Evaluator(), [p.start, loaded]), cfg.limits)
+    draws, nominal = evaluate_holdout(p, Evaluator(), [p.start, loaded])
+    again = score(draws, cfg.limits, nominal, ref=0)
     assert again.objective[1] == pytest.approx(h["objective_after"], rel=1e-12)
     assert again.objective[0] == pytest.approx(h["objective_before"], rel=1e-12)
+    assert again.penalised[1] == pytest.approx(h["penalised_after"], rel=1e-12)
+    assert again.nominal_rmse is not None
+    assert again.nominal_rmse[0, 1, 2] == pytest.approx(row["after"]["nominal_rmse_m"]["z"],
+                                                        rel=1e-12)

@@ -16,6 +16,12 @@ class Limits:
     """Mean share of the law's commands the mixer had to change."""
     thrust_tv_max_1_s: float = 10.0
     """Mean thrust total variation / (m g), per second."""
+    scenario_max: float = 1.0
+    """Each scenario's robust error over the start gains' on the same draws (O1)."""
+    nominal_max: float = 1.0
+    """Each scenario's and axis's nominal RMSE over the start gains' (O2)."""
+    nominal_floor_m: float = 0.001
+    """(O2)'s reference RMSE is at least this (m): a sub-mm axis may grow to 1 mm."""
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,9 @@ Only the draws within the vehicle's authority are flown (:mod:`.authority`: the 
 the draw's wind plus a gust margin against the position loop's tilt limit, from the vehicle file
 and the draw alone): :func:`make_draws` scans the seed's indices in order and keeps the first
 ``count`` of them that every scenario's plant can hold, counting those it skipped.
+
+Beside the draws, :func:`nominal_setups`: each scenario flown once on the vehicle file itself
+under ``ideal`` conditions (the nominal flight of :mod:`.objective`'s constraint (O2)).
 """
 
 from __future__ import annotations
@@ -102,11 +105,11 @@ def within_authority(plans: Sequence[Plan], count: int, source: str) -> tuple[li
     return kept, i - len(kept)
 
 
-def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
-               scenarios: Sequence[str], seed: int, rate_hz: float, duration_s: float,
-               params_dir: Path, count: int) -> Draws:
-    """The plans of the first ``count`` draws of ``seed`` within authority; flights cut to
-    ``duration_s`` (0: whole)."""
+def _plans(vehicle: str, conditions_ref: str, scenarios: Sequence[str], seed: int,
+           rate_hz: float, duration_s: float, params_dir: Path,
+           parameters: dict[str, Any]) -> list[Plan]:
+    """One campaign plan per scenario of ``sosmc_hw`` on ``vehicle`` under ``conditions_ref``,
+    its samples drawn by ``parameters``; flights cut to ``duration_s`` (0: whole)."""
     plans: list[Plan] = []
     with tempfile.TemporaryDirectory(prefix="smc-tune-") as tmp:
         for sc in scenarios:
@@ -114,16 +117,33 @@ def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
                     "controllers": ["sosmc_hw"], "conditions": [conditions_ref],
                     "samples": 1, "seed": seed, "actuator": "motors",
                     "euler_rates": "differentiated", "control_rate_hz": rate_hz,
-                    "duration_s": duration_s, "vehicle": vehicle,
-                    "parameters": draw_parameters(conditions)}
+                    "duration_s": duration_s, "vehicle": vehicle, "parameters": parameters}
             path = Path(tmp) / f"draws-{len(plans)}.yaml"
             path.write_text(yaml.safe_dump(spec, sort_keys=False, allow_unicode=True))
-            plan = load_plan(path, params_dir)
-            # any number of samples: the draws are indexed past the spec's one
-            plans.append(dataclasses.replace(plan, spec=dataclasses.replace(
-                plan.spec, samples=10_000_000)))
+            plans.append(load_plan(path, params_dir))
+    return plans
+
+
+def make_draws(vehicle: str, conditions: Conditions, conditions_ref: str,
+               scenarios: Sequence[str], seed: int, rate_hz: float, duration_s: float,
+               params_dir: Path, count: int) -> Draws:
+    """The plans of the first ``count`` draws of ``seed`` within authority; flights cut to
+    ``duration_s`` (0: whole)."""
+    plans = [dataclasses.replace(plan, spec=dataclasses.replace(plan.spec, samples=10_000_000))
+             # any number of samples: the draws are indexed past the spec's one
+             for plan in _plans(vehicle, conditions_ref, scenarios, seed, rate_hz, duration_s,
+                                params_dir, draw_parameters(conditions))]
     kept, excluded = within_authority(plans, count, f"--conditions {conditions_ref}")
     return Draws(tuple(scenarios), tuple(plans), tuple(kept), excluded)
+
+
+def nominal_setups(vehicle: str, scenarios: Sequence[str], rate_hz: float, duration_s: float,
+                   params_dir: Path) -> list[SimSetup]:
+    """Per scenario, the nominal flight of constraint (O2) of :mod:`.objective`: the vehicle
+    file as the plant (nothing drawn), ``ideal`` conditions, flown as the draws are (the same
+    rate, actuator and cut, so in the same batch group)."""
+    return [setups(plan, 0)[0].setup for plan in _plans(
+        vehicle, "ideal", scenarios, 0, rate_hz, duration_s, params_dir, {})]
 
 
 def check_scenario(name: str, params_dir: Path) -> str:

@@ -9,8 +9,18 @@ scenario's spread taken within it, not between scenarios).
 
 Constraints, on the means over all of a candidate's flights: the share of commands the mixer
 had to change at most ``saturation_max``; the thrust command's total variation, divided by the
-hover thrust m g, at most ``thrust_tv_max_1_s`` (per second). A candidate that breaks one is
-penalised by ``PENALTY_M`` per unit of relative excess (v = sum of max(0, value / limit - 1)):
+hover thrust m g, at most ``thrust_tv_max_1_s`` (per second). Given a reference candidate r
+(the start gains, flown on the same draws), two more, relative to it:
+
+* (O1) per scenario k, the robust error R_k(c) <= ``scenario_max`` R_k(r): no scenario worse;
+* (O2) per scenario k and axis a, the nominal flight's RMSE (the vehicle file as the plant,
+  ideal conditions: the flight the gains were not tuned robust for) e_ka(c) <=
+  ``nominal_max`` max(e_ka(r), ``nominal_floor_m``): no axis worse where the vehicle flies as
+  its file says (an axis under the floor may grow to it). A nominal flight that left the bound
+  counts ``BOUND_M (2 - steps / total)`` on every axis.
+
+A candidate that breaks one is penalised by ``PENALTY_M`` per unit of relative excess
+(v = sum over the constraints, scenarios and axes of max(0, value / limit - 1)):
 f = J + PENALTY_M v, continuous, so the search slides back to the feasible side.
 """
 
@@ -41,12 +51,25 @@ class FlightArrays:
     """Thrust total variation / (m g) per second."""
 
 
+def axis_error(f: FlightArrays) -> np.ndarray:
+    """(..., 3): RMSE per axis, the bound-based penalty on every axis of an unbounded flight."""
+    worst = BOUND_M * (2.0 - np.asarray(f.steps, dtype=float) / max(f.total_steps, 1))
+    ok = f.bounded[..., None] & np.isfinite(f.rmse_xyz)
+    return np.where(ok, f.rmse_xyz, worst[..., None])
+
+
 def flight_error(f: FlightArrays) -> np.ndarray:
     """Max-axis RMSE per flight, the bound-based penalty for an unbounded one (docstring)."""
-    worst = BOUND_M * (2.0 - np.asarray(f.steps, dtype=float) / max(f.total_steps, 1))
-    with np.errstate(invalid="ignore"):
-        err = np.max(f.rmse_xyz, axis=-1)
-    return np.where(f.bounded & np.isfinite(err), err, worst)
+    return np.max(axis_error(f), axis=-1)
+
+
+def split_last(f: FlightArrays) -> tuple[FlightArrays, FlightArrays]:
+    """The draws and the last column (the nominal flight, flown in the same batch) apart."""
+    def part(sl: slice) -> FlightArrays:
+        return FlightArrays(f.rmse_xyz[:, sl], f.bounded[:, sl], f.steps[:, sl], f.total_steps,
+                            f.saturated_fraction[:, sl], f.thrust_tv_1_s[:, sl])
+
+    return part(slice(None, -1)), part(slice(-1, None))
 
 
 def robust(err: np.ndarray) -> np.ndarray:
@@ -67,15 +90,39 @@ class Score:
     thrust_tv: np.ndarray
     violation: np.ndarray
     penalised: np.ndarray
+    nominal_rmse: np.ndarray | None = None
+    """(scenarios, candidates, 3): the nominal flight's RMSE per axis (m), if flown."""
 
 
-def score(per_scenario: list[FlightArrays], limits: Limits) -> Score:
-    """The objective of each candidate over the scenarios' flights (module docstring)."""
+def _excess(value: np.ndarray, limit: float | np.ndarray) -> np.ndarray:
+    return np.maximum(0.0, value / limit - 1.0)
+
+
+def relative_excess(rob: np.ndarray, nominal: np.ndarray | None, ref: int,
+                    limits: Limits) -> np.ndarray:
+    """Per candidate, the excess of (O1) over the scenarios plus that of (O2) over the
+    scenarios and axes (``nominal``: (scenarios, candidates, 3) or None)."""
+    v = np.sum(_excess(rob, limits.scenario_max * np.maximum(rob[:, ref:ref + 1], 1e-9)),
+               axis=0)
+    if nominal is not None:
+        bound = limits.nominal_max * np.maximum(nominal[:, ref:ref + 1, :],
+                                                limits.nominal_floor_m)
+        v = v + np.sum(_excess(nominal, bound), axis=(0, 2))
+    return v
+
+
+def score(per_scenario: list[FlightArrays], limits: Limits,
+          nominal: list[FlightArrays] | None = None, ref: int | None = None) -> Score:
+    """The objective of each candidate over the scenarios' flights (module docstring);
+    ``nominal[k]``: scenario k's nominal flight (one column); ``ref``: the reference
+    candidate's index of (O1)-(O2) (None: those two not applied)."""
     rob = np.array([robust(flight_error(f)) for f in per_scenario])
     j = np.mean(rob, axis=0)
     sat = np.mean(np.concatenate([f.saturated_fraction for f in per_scenario], axis=-1),
                   axis=-1)
     tv = np.mean(np.concatenate([f.thrust_tv_1_s for f in per_scenario], axis=-1), axis=-1)
-    v = (np.maximum(0.0, sat / limits.saturation_max - 1.0)
-         + np.maximum(0.0, tv / limits.thrust_tv_max_1_s - 1.0))
-    return Score(rob, j, sat, tv, v, j + PENALTY_M * v)
+    v = _excess(sat, limits.saturation_max) + _excess(tv, limits.thrust_tv_max_1_s)
+    nom = None if nominal is None else np.array([axis_error(f)[:, 0, :] for f in nominal])
+    if ref is not None:
+        v = v + relative_excess(rob, nom, ref, limits)
+    return Score(rob, j, sat, tv, v, j + PENALTY_M * v, nom)

@@ -45,7 +45,8 @@ def gains_yaml(r: Result) -> str:
     prov = provenance(r)
     lines = ["# sosmc_hw gains tuned by `smc-sim tune` (CMA-ES, src/smc_offboard/tune/): robust",
              "# objective = mean over scenarios of (mean + 2 std over draws of max(RMSE x, y, z)),",
-             "# with saturation and thrust-variation constraints; before/after on held-out draws",
+             "# with saturation and thrust-variation constraints, and no scenario and no nominal",
+             "# (ideal) axis worse than the start's; before/after on held-out draws",
              "# in tune.md next to this directory.", "#"]
     lines += [f"# {k}: {v}" for k, v in prov.items()]
     body = yaml.safe_dump(gains_dict(r.tuned), sort_keys=False, default_flow_style=None,
@@ -71,10 +72,11 @@ def _mm(v: float | None) -> str:
 
 
 def _side(s: dict[str, Any]) -> str:
-    r = s["rmse_mean_m"]
+    r, n = s["rmse_mean_m"], s["nominal_rmse_m"]
     bad = f" ({s['unbounded']} unbounded)" if s["unbounded"] else ""
     return (f"{_mm(s['robust_m'])}{bad} | {_mm(r['x'])} / {_mm(r['y'])} / {_mm(r['z'])} | "
-            f"{100 * s['saturated_fraction']:.2f} % | {s['thrust_tv_1_s']:.2f}")
+            f"{100 * s['saturated_fraction']:.2f} % | {s['thrust_tv_1_s']:.2f} | "
+            f"{n['x'] * 1000:.2f} / {n['y'] * 1000:.2f} / {n['z'] * 1000:.2f}")
 
 
 def _ranges(indices: list[int]) -> str:
@@ -107,11 +109,19 @@ def tune_md(r: Result) -> str:
            f"held-out draws {_ranges(h['indices'])} of the seed flown.", "",
            "Robust: mean + 2 std over the draws of max(RMSE x, y, z), mm. RMSE: mean over the "
            "bounded draws, mm. Saturated: share of the law's commands the mixer had to change. "
-           "Thrust TV: total variation of the thrust command / (m g), per second.", "",
-           "| scenario | before: robust | RMSE x / y / z | saturated | thrust TV | after: robust "
-           "| RMSE x / y / z | saturated | thrust TV |", "|---|---|---|---|---|---|---|---|---|"]
+           "Thrust TV: total variation of the thrust command / (m g), per second. Nominal: "
+           "RMSE x / y / z (mm) of the whole flight on the vehicle file itself under `ideal`.",
+           "",
+           "| scenario | before: robust | RMSE x / y / z | saturated | thrust TV | nominal "
+           "| after: robust | RMSE x / y / z | saturated | thrust TV | nominal |",
+           "|---|---|---|---|---|---|---|---|---|---|---|"]
     for row in h["scenarios"]:
         out.append(f"| {row['scenario']} | {_side(row['before'])} | {_side(row['after'])} |")
+    lim = c.limits
+    out += ["", f"Better on every criterion (the objective and each scenario's robust error "
+            f"lower, no nominal axis above {lim.nominal_max:g} x max(before, "
+            f"{1000 * lim.nominal_floor_m:g} mm)): "
+            f"**{'yes' if h['better_everywhere'] else 'no'}**."]
     out += ["", "Before: " + (str(c.start) if c.start else "the project's hand gains") +
             "; after: `gains/sosmc_hw.yaml`. Convergence: `convergence.png`; every number: "
             "`tune.json`. This directory is a parameter directory (the other files copied from "

@@ -28,13 +28,14 @@ from typing import Any
 import cma
 import numpy as np
 
+from smc_offboard.batch import SimSetup
 from smc_offboard.conditions import load_conditions
 from smc_offboard.core import params
 from smc_offboard.core.params import SOSMCHWGains
 from smc_offboard.tune.config import TuneConfig
-from smc_offboard.tune.draws import Draws, check_scenario, make_draws
+from smc_offboard.tune.draws import Draws, check_scenario, make_draws, nominal_setups
 from smc_offboard.tune.evaluate import Evaluator, evaluator
-from smc_offboard.tune.objective import FlightArrays, score
+from smc_offboard.tune.objective import FlightArrays, Score, score, split_last
 from smc_offboard.tune.space import Space
 
 #: The held-out draws' seed is the tuning seed plus this.
@@ -43,7 +44,8 @@ HOLDOUT_OFFSET = 1_000_003
 
 @dataclass
 class Problem:
-    """A loaded tuning: the vehicle, conditions, gains and both sets of draws."""
+    """A loaded tuning: the vehicle, conditions, gains, both sets of draws and the nominal
+    flights (per scenario: cut as the tuning's, and whole as the held-out's)."""
 
     cfg: TuneConfig
     vehicle: params.VehicleParams
@@ -52,6 +54,8 @@ class Problem:
     space: Space
     tuning: Draws
     holdout: Draws
+    nominal_tuning: list[SimSetup]
+    nominal_holdout: list[SimSetup]
 
 
 def check(cfg: TuneConfig) -> None:
@@ -84,9 +88,13 @@ def load_problem(cfg: TuneConfig) -> Problem:
         return make_draws(cfg.vehicle, conditions, cfg.conditions, cfg.scenarios, seed,
                           cfg.rate_hz, duration, cfg.params_dir, count)
 
+    def nominal(duration: float) -> list[SimSetup]:
+        return nominal_setups(cfg.vehicle, cfg.scenarios, cfg.rate_hz, duration, cfg.params_dir)
+
     tuning = draws(cfg.seed, cfg.tune_duration_s, generations(cfg) * cfg.draws)
     return Problem(cfg, vehicle, hand, start, space, tuning,
-                   draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s, cfg.holdout_draws))
+                   draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s, cfg.holdout_draws),
+                   nominal(cfg.tune_duration_s), nominal(cfg.holdout_duration_s))
 
 
 def generations(cfg: TuneConfig) -> int:
@@ -139,7 +147,9 @@ def search(p: Problem, ev: Evaluator, tick: Tick) -> tuple[np.ndarray, list[Gene
         cands = [space.gains_at(np.asarray(x), p.start) for x in xs]
         mean = space.gains_at(np.asarray(es.mean), p.start)
         idx = range(g * cfg.draws, (g + 1) * cfg.draws)
-        sc = score(ev.run(p.tuning.base_setups(idx), [*cands, mean, p.start]), cfg.limits)
+        gains = [*cands, mean, p.start]
+        d, n = fly(ev, p.tuning, p.nominal_tuning, idx, gains)
+        sc = score(d, cfg.limits, n, ref=len(gains) - 1)
         f = sc.penalised
         es.tell(xs, f[:-2].tolist())
         rec = Generation(g + 1, (g + 1) * len(xs), float(np.min(f[:-2])),
@@ -150,35 +160,59 @@ def search(p: Problem, ev: Evaluator, tick: Tick) -> tuple[np.ndarray, list[Gene
     return np.asarray(es.result.xfavorite), history
 
 
-def holdout_table(p: Problem, arrays: list[FlightArrays]) -> dict[str, Any]:
-    """Before (start) / after (tuned) on the held-out draws: per scenario and overall."""
-    sc = score(arrays, p.cfg.limits)
+def fly(ev: Evaluator, draws: Draws, nominal: list[SimSetup], positions: range,
+        gains: list[SOSMCHWGains]) -> tuple[list[FlightArrays], list[FlightArrays]]:
+    """``gains`` on the draws at ``positions`` and on each scenario's nominal flight, in one
+    batch: per scenario the draws' flights and the nominal flight's."""
+    base = [[*row, nom] for row, nom in zip(draws.base_setups(positions), nominal, strict=True)]
+    parts = [split_last(f) for f in ev.run(base, gains)]
+    return [d for d, _ in parts], [n for _, n in parts]
+
+
+def _side(one: Score, f: FlightArrays, c: int) -> dict[str, Any]:
+    ok = f.bounded[c]
+    rmse = f.rmse_xyz[c][ok]
+    nominal = one.nominal_rmse
+    return {"robust_m": float(one.objective[c]),
+            "rmse_mean_m": {a: float(np.mean(rmse[:, i])) if len(rmse) else None
+                            for i, a in enumerate("xyz")},
+            "unbounded": int(np.sum(~ok)),
+            "saturated_fraction": float(one.saturation[c]),
+            "thrust_tv_1_s": float(one.thrust_tv[c]),
+            "nominal_rmse_m": None if nominal is None else dict(zip(
+                "xyz", nominal[0, c].tolist(), strict=True))}
+
+
+def holdout_table(p: Problem, arrays: list[FlightArrays],
+                  nominal: list[FlightArrays]) -> dict[str, Any]:
+    """Before (start, candidate 0) / after (tuned, 1) on the held-out draws and the nominal
+    flights: per scenario and overall; ``better_everywhere``: the overall objective and every
+    scenario's robust error lower, and no nominal axis worse than (O2) allows."""
+    lim = p.cfg.limits
+    sc = score(arrays, lim, nominal, ref=0)
     rows = []
     for k, name in enumerate(p.cfg.scenarios):
-        one = score([arrays[k]], p.cfg.limits)
-        f = arrays[k]
-        row: dict[str, Any] = {"scenario": name}
-        for c, label in enumerate(("before", "after")):
-            ok = f.bounded[c]
-            rmse = f.rmse_xyz[c][ok]
-            row[label] = {"robust_m": float(one.objective[c]),
-                          "rmse_mean_m": {a: float(np.mean(rmse[:, i])) if len(rmse) else None
-                                          for i, a in enumerate("xyz")},
-                          "unbounded": int(np.sum(~ok)),
-                          "saturated_fraction": float(one.saturation[c]),
-                          "thrust_tv_1_s": float(one.thrust_tv[c])}
-        rows.append(row)
+        one = score([arrays[k]], lim, [nominal[k]], ref=0)
+        rows.append({"scenario": name, "before": _side(one, arrays[k], 0),
+                     "after": _side(one, arrays[k], 1)})
+    rob = sc.robust_by_scenario
+    assert sc.nominal_rmse is not None
+    nom_ok = bool(np.all(sc.nominal_rmse[:, 1] <= lim.nominal_max * np.maximum(
+        sc.nominal_rmse[:, 0], lim.nominal_floor_m)))
     return {"draws": p.cfg.holdout_draws, "seed": p.cfg.seed + HOLDOUT_OFFSET,
             "indices": list(p.holdout.indices), "excluded": p.holdout.excluded,
             "tuning_excluded": p.tuning.excluded,
             "objective_before": float(sc.objective[0]), "objective_after": float(sc.objective[1]),
             "penalised_before": float(sc.penalised[0]), "penalised_after": float(sc.penalised[1]),
+            "better_everywhere": bool(sc.objective[1] < sc.objective[0]
+                                      and np.all(rob[:, 1] < rob[:, 0]) and nom_ok),
             "scenarios": rows}
 
 
-def evaluate_holdout(p: Problem, ev: Evaluator, gains: list[SOSMCHWGains]) -> list[FlightArrays]:
-    """``gains`` on the held-out draws, whole flights."""
-    return ev.run(p.holdout.base_setups(range(p.cfg.holdout_draws)), gains)
+def evaluate_holdout(p: Problem, ev: Evaluator, gains: list[SOSMCHWGains]
+                     ) -> tuple[list[FlightArrays], list[FlightArrays]]:
+    """``gains`` on the held-out draws and the whole nominal flights."""
+    return fly(ev, p.holdout, p.nominal_holdout, range(p.cfg.holdout_draws), gains)
 
 
 def tune(cfg: TuneConfig, tick: Tick, stage: Callable[[str], None]) -> Result:
@@ -189,6 +223,6 @@ def tune(cfg: TuneConfig, tick: Tick, stage: Callable[[str], None]) -> Result:
         u, history = search(p, ev, tick)
         tuned = p.space.gains_at(u, p.start)
         stage(f"scoring the start and the tuned gains on {cfg.holdout_draws} held-out draws")
-        hold = holdout_table(p, evaluate_holdout(p, ev, [p.start, tuned]))
+        hold = holdout_table(p, *evaluate_holdout(p, ev, [p.start, tuned]))
         workers = ev.workers
     return Result(p, tuned, history, hold, time.perf_counter() - started, workers)
