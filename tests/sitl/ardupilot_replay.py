@@ -222,13 +222,13 @@ class Replay:
         return int(self.recv("COMMAND_ACK", cond=lambda m: m.command == cmd).result)
 
     def fly(self, log: LoggedCommands) -> Flown:
-        """Streams on every step, the EKF's position estimate awaited (real time, before the
-        first target), then the logged commands from arming to LAND, one lockstep step each."""
+        """Streams on every step, the EKF's position estimate awaited (the clock stepped by the
+        first logged target, which ArduCopter ignores before GUIDED), then the logged commands
+        from arming to LAND, one lockstep step each."""
         for mid in (mav.MAVLINK_MSG_ID_ATTITUDE, mav.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW):
             assert self.command(mav.MAV_CMD_SET_MESSAGE_INTERVAL, mid,
                                 self.step_ms * 1000) == mav.MAV_RESULT_ACCEPTED
-        self.recv("STATUSTEXT", 30.0, lambda m: "is using GPS" in m.text)
-        self._step(log.at(log.arm_s))  # lockstep from here
+        self._await_ekf(log.at(log.arm_s))
         assert self.command(ARM, 1) == mav.MAV_RESULT_ACCEPTED, self.texts
         n_steps = int((log.land_s - log.arm_s) * 1000) // self.step_ms
         k_guided = int((log.guided_s - log.arm_s) * 1000) // self.step_ms
@@ -246,6 +246,14 @@ class Replay:
         w = a[:, 0] >= t_guided
         return Flown(a[w, 0] - t_guided, a[w, 1], a[w, 2], s[:, 0] - t_guided,
                      (s[:, 1:] - PWM_MIN_US) / (PWM_TOP_US - PWM_MIN_US))
+
+    def _await_ekf(self, target: Any, timeout_s: float = 60.0) -> None:
+        """Step the clock with ``target`` until the EKF uses GPS (its own simulated timeline)."""
+        end = time.monotonic() + timeout_s
+        while not any("is using GPS" in t for t in self.texts):
+            if time.monotonic() > end:
+                raise AssertionError(f"the EKF did not use GPS within {timeout_s} s")
+            self._step(target)
 
     def _step(self, target: Any) -> None:
         """One target = one lockstep step = one ATTITUDE (the stream's period is the step)."""

@@ -78,23 +78,11 @@ class ArduLoops(Loops):
         return super().run_realtime(speed, duration_s, spin_us)
 
     def run_lockstep(self, duration_s: float | None = None) -> None:
-        """Lockstep with the offboard client once its first target has come; before that the
-        vehicle boots and its EKF warms up in real time (ArduPilot's clock is its own: the
-        client waits for the EKF before it arms and sends targets)."""
-        if not self.wait_for_client():
-            return
-        svc, v = self.service, self.vehicle
-        pacer = Pacer(v.cfg.rates.dt_s, 1.0, spin_s=0.0)
-        svc.heartbeat()
-        svc.flush()
-        pacer.start()
-        end_us = None if duration_s is None else int(duration_s * 1e6)
-        while not self.stop and svc.setpoints_received == 0 and (
-                end_us is None or v.clock.t_us < end_us):
-            pacer.wait(self.wait_io, v.cfg.rates.idle_pace_s)
-            if svc.setpoints_received == 0:
-                self.step()
-        if not self.stop:
+        """Lockstep from the first client on: the clock stands still until that client's first
+        target and then steps with each (the EKF warms up in the client's steps). Booting in
+        real time until the first target, as this did, made the simulated time of that target,
+        hence every later event's phase, depend on the wall time the client took to get there."""
+        if self.wait_for_client():
             super().run_lockstep(duration_s)
 
 
