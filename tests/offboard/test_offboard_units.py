@@ -250,3 +250,48 @@ def test_in_lockstep_a_slow_simulator_is_not_lost_telemetry(vehicle, gains, posi
     realtime, lockstep = (f.tracker for f in flights)
     assert realtime.stale(102.0) is not None and lockstep.stale(102.0) is None
     assert lockstep.stale(100.0 + LOCKSTEP_TELEMETRY_TIMEOUT_S + 0.1) is not None
+
+
+def test_in_lockstep_the_first_setpoint_waits_for_a_slow_first_answer(vehicle, gains,
+                                                                     position_loop):
+    """GIVEN lockstep and no telemetry yet (the simulator's first step, slow on a loaded
+    machine) THEN the first setpoint goes once and again only after LOCKSTEP_FIRST_ANSWER_S,
+    not 0.1 s later (a second one would step the clock once more than the flight asked for:
+    the same flight gave other figures beside two busy loops); once the simulator has
+    answered, or in real time, the last setpoint goes again after 0.1 s without an answer."""
+    import dataclasses
+
+    from smc_offboard.core import params
+    from smc_offboard.offboard.config import FlightConfig
+    from smc_offboard.offboard.flight import LOCKSTEP_FIRST_ANSWER_S, OffboardFlight
+
+    class _Port:
+        tlog = None
+        address = "none"
+
+        def __init__(self) -> None:
+            self.sent: list[object] = []
+
+        def send(self, msg) -> None:
+            self.sent.append(msg)
+
+    cfg = FlightConfig(params.load_scenario("s1"), "sosmc")
+    assert LOCKSTEP_FIRST_ANSWER_S >= 1.0
+    sent = {}
+    for lockstep in (False, True):
+        port = _Port()
+        f = OffboardFlight(dataclasses.replace(cfg, lockstep=lockstep), port, vehicle,  # type: ignore[arg-type]
+                           gains["sosmc"], position_loop)
+        f.last_setpoint, f.phase = "neutral", "prestream"
+        for now in (100.0, 100.05, 100.5):
+            f._decide(now)
+        sent[lockstep] = len(port.sent)
+        if lockstep:
+            f._decide(100.0 + LOCKSTEP_FIRST_ANSWER_S + 0.1)
+            assert len(port.sent) == 2
+            f.tracker.attitude(0.004, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 102.2)
+            f.tracker.take_attitude_tick()
+            f._decide(102.25)
+            f._decide(102.35)
+            assert len(port.sent) == 3  # answered: 0.1 s again
+    assert sent == {False: 2, True: 1}

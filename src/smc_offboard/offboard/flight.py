@@ -55,6 +55,11 @@ from smc_offboard.wire.log_schema import ABORT_PREFIX, END_TEXT, START_PREFIX
 #: Phases flown in OFFBOARD / GUIDED only: out of it there, the flight has been taken over.
 TAKEN_OVER_PHASES = ("nav_takeoff", "takeoff", "scenario")
 
+#: The last setpoint goes again when nothing has answered it for this long ...
+RESEND_S = 0.1
+#: ... and in lockstep before the simulator's first telemetry, this long (:func:`resend_s`).
+LOCKSTEP_FIRST_ANSWER_S = 2.0
+
 
 def _measured_dt(dt: float, period: float) -> float:
     """The step's dt: the nominal period when the timestamps agree with it to within 5 %
@@ -62,6 +67,15 @@ def _measured_dt(dt: float, period: float) -> float:
     if abs(dt - period) <= 0.05 * period:
         return period
     return min(max(dt, 0.5 * period), 2.0 * period)
+
+
+def resend_s(lockstep: bool, answered: bool) -> float:
+    """How long the last setpoint waits for an answer before it goes again: :data:`RESEND_S`
+    (PX4's OFFBOARD wants 2 Hz at least; in lockstep a step whose telemetry the link's loss
+    model dropped has no answer). In lockstep before the simulator's first answer,
+    :data:`LOCKSTEP_FIRST_ANSWER_S`: the first step of a loaded machine can take over 0.1 s,
+    and a second setpoint then would step the clock once more than the flight asked for."""
+    return LOCKSTEP_FIRST_ANSWER_S if lockstep and not answered else RESEND_S
 
 
 class OffboardFlight:
@@ -230,17 +244,18 @@ class OffboardFlight:
         if self.phase == "holding" and not lockstep:
             return  # handed back: nothing more is sent
         if ((lockstep and not ready and tracker.take_attitude_tick())
-                or (lockstep and tracker.not_newer) or now - self.last_step_wall > 0.1):
+                or (lockstep and tracker.not_newer)
+                or now - self.last_step_wall > resend_s(lockstep, tracker.has_attitude())):
             self.port.send(self.last_setpoint)
             self.last_step_wall = now
 
     def _next_duty(self) -> float:
         """When (wall clock) :meth:`_decide` acts in real time with no new data: a step on a
-        new attitude alone, the setpoint repeated 0.1 s after the last one sent (none once
-        handed back)."""
+        new attitude alone, the setpoint repeated :func:`resend_s` after the last one sent
+        (none once handed back)."""
         if self.phase == "holding" and not self.cfg.lockstep:
             return math.inf
-        resend = self.last_step_wall + 0.1
+        resend = self.last_step_wall + resend_s(self.cfg.lockstep, self.tracker.has_attitude())
         if (self.tracker.has_state() and self.tracker.attitude_is_new()
                 and self.session.estimate_ready()):
             return min(resend, self.last_step_wall + 1.5 * self.period)
