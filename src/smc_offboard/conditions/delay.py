@@ -128,3 +128,9 @@ class DelayLine(Generic[T]):
         kept = link_keep(self._arrival, self._sent, self._msgs, count, t)
         del self._arrival[kept:], self._sent[kept:], self._msgs[kept:]
         return msg
+
+
+def periods_between(has_last: bool, last_t: float, t: float, period: float) -> int:
+    """Control periods from the last sample a consumer took (at ``last_t``) to one sent at
+    ``t``: at least 1, and 1 at the first."""
+    return 1 if not has_last else max(1, round((t - last_t) / period))

@@ -35,7 +35,18 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from smc_offboard.control import attitude_solve, filters, flatmap, sliding, surfaces
+from smc_offboard.conditions import delay, estimate, wind, world
+from smc_offboard.control import (
+    attitude_solve,
+    filters,
+    flatmap,
+    observers,
+    saturation,
+    sliding,
+    sosmc_hw,
+    super_twisting,
+    surfaces,
+)
 from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
 from smc_offboard.core import frames
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
@@ -48,7 +59,11 @@ from smc_offboard.sim.trajectories import TrajectoryFn
 #: The modules the loop draws from: numba may compile every function in them (where the loop
 #: calls it), and their sources key the cache.
 MODULES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
-           mixer, dynamics, integrator)
+           mixer, dynamics, integrator, saturation, super_twisting, observers, sosmc_hw, estimate,
+           delay, wind, world)
+
+#: The compiled loops beside this module's (:mod:`.compiled_hw`): compiled alike, in the key.
+LOOP_MODULES = ("smc_offboard.sim.compiled_hw",)
 
 #: Columns of a row, after ``history.COLUMNS``: what the plant got as thrust.
 ROW_WIDTH = 45
@@ -115,6 +130,41 @@ def _plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants
     return dx
 
 
+def record_truth(row: Any, t: float, x: Sequence[float]) -> None:
+    """The plant's state at t into a history row (``history.COLUMNS``)."""
+    vel = dynamics.world_velocity(x)
+    row[0] = t
+    for i in range(3):
+        row[1 + i] = x[i]
+        row[4 + i] = vel[i]
+        row[7 + i] = x[9 + i]
+        row[10 + i] = x[6 + i]
+
+
+def record_control(row: Any, rr: Any, cmd: Command, status: ControlStatus, saturated: bool,
+                   u: PlantInput) -> None:
+    """The reference ``rr`` (a row of the references), the command, the law's status, the
+    actuator's saturation and the thrust the plant got into a history row."""
+    tq = cmd.torque_flu_nm
+    for i in range(3):
+        row[13 + i] = rr[i]
+    row[16] = rr[9]
+    row[17] = status.attitude_ref_rad[0]
+    row[18] = status.attitude_ref_rad[1]
+    row[19] = cmd.thrust_n
+    row[20] = tq[0]
+    row[21] = tq[1]
+    row[22] = tq[2]
+    row[23] = 1.0 if saturated else 0.0
+    for i in range(4):
+        row[24 + i] = status.sigma[i]
+        row[28 + i] = status.error[i]
+        row[32 + i] = status.error_rate[i]
+        row[36 + i] = status.u_eq[i]
+        row[40 + i] = status.u_sw[i]
+    row[44] = u.thrust_n
+
+
 def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
           measured: bool, disturbed: Any, has_dist: bool, refs: Any, dist: Any,
           consts: PlantConstants, law: SlidingLaw, model: Any, real: Any, motors: bool,
@@ -152,30 +202,9 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
         if motors and (lagged or k % decimation == 0):
             u, saturated, omega, _ = motor_input(cmd.thrust_n, tq[0], tq[1], tq[2], model, real,
                                                  omega, h)
-        vel = dynamics.world_velocity(x)
         row = out[k]
-        row[0] = t
-        for i in range(3):
-            row[1 + i] = x[i]
-            row[4 + i] = vel[i]
-            row[7 + i] = x[9 + i]
-            row[10 + i] = x[6 + i]
-            row[13 + i] = rr[i]
-        row[16] = rr[9]
-        row[17] = status.attitude_ref_rad[0]
-        row[18] = status.attitude_ref_rad[1]
-        row[19] = cmd.thrust_n
-        row[20] = tq[0]
-        row[21] = tq[1]
-        row[22] = tq[2]
-        row[23] = 1.0 if saturated else 0.0
-        for i in range(4):
-            row[24 + i] = status.sigma[i]
-            row[28 + i] = status.error[i]
-            row[32 + i] = status.error_rate[i]
-            row[36 + i] = status.u_eq[i]
-            row[40 + i] = status.u_sw[i]
-        row[44] = u.thrust_n
+        record_truth(row, t, x)
+        record_control(row, rr, cmd, status, saturated, u)
         if k == n:
             return DONE, k + 1, (x, st, cmd, status, u, saturated, omega)
         x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),
@@ -186,12 +215,22 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
     return DONE, k1, (x, st, cmd, status, u, saturated, omega)
 
 
+_rows._loop = True  # type: ignore[attr-defined]
+
+
+def _loop_modules() -> tuple[Any, ...]:
+    """This module and the other compiled loops' (imported here: they import this one)."""
+    import importlib
+
+    return (sys.modules[__name__], *(importlib.import_module(m) for m in LOOP_MODULES))
+
+
 def _source_key() -> str:
     """A digest of what the compiled code is made of: its modules' sources and the versions."""
     import numba  # type: ignore[import-untyped,unused-ignore]
 
     h = hashlib.sha256(f"{numba.__version__} {sys.version}".encode())
-    for m in (*MODULES, sys.modules[__name__]):
+    for m in (*MODULES, *_loop_modules()):
         h.update(inspect.getsource(m).encode())
     return h.hexdigest()[:16]
 
@@ -203,17 +242,16 @@ def _cache_dir() -> Path:
 
 
 @functools.cache
-def _compiled() -> Callable[..., Any] | None:
-    """The compiled chunk of rows (:func:`_rows`), or None without numba."""
+def _registered() -> bool:
+    """numba told of every function the loops may call (False: numba is not installed)."""
     try:
-        import numba
-        from numba.core import config
         from numba.extending import overload, register_jitable
     except ImportError:
-        return None
-    for m in (*MODULES, sys.modules[__name__]):
+        return False
+    for m in (*MODULES, *_loop_modules()):
         for fn in vars(m).values():
-            if inspect.isfunction(fn) and fn.__module__ == m.__name__ and fn is not _rows:
+            if (inspect.isfunction(fn) and fn.__module__ == m.__name__
+                    and not getattr(fn, "_loop", False)):
                 register_jitable(fn)  # the function itself, unchanged for Python callers
 
     @overload(math.fmod)
@@ -221,6 +259,17 @@ def _compiled() -> Callable[..., Any] | None:
         def fmod(x: Any, y: Any, /) -> Any:
             return np.fmod(x, y)
         return fmod
+    return True
+
+
+def jit_loop(rows: Callable[..., Any]) -> Callable[..., Any] | None:
+    """``rows`` (a loop's chunk of rows, marked ``_loop``) compiled, cached on disk where it
+    can be; None without numba."""
+    if not _registered():
+        return None
+    import numba
+    from numba.core import config
+
     # the cache goes to a directory of its own, named by the sources' digest; where that
     # cannot be written, compile in memory (numba's other cache places know no digest)
     cache = _cache_dir()
@@ -230,14 +279,20 @@ def _compiled() -> Callable[..., Any] | None:
     except OSError:
         writable = False
     if not writable:
-        return numba.njit(_rows)  # type: ignore[no-any-return]
+        return numba.njit(rows)  # type: ignore[no-any-return]
     saved = config.CACHE_DIR  # type: ignore[attr-defined]
     try:
         config.CACHE_DIR = str(cache)  # type: ignore[attr-defined]
-        rows = numba.njit(_rows, cache=True)
+        jitted = numba.njit(rows, cache=True)
     finally:
         config.CACHE_DIR = saved  # type: ignore[attr-defined]
-    return rows
+    return jitted  # type: ignore[no-any-return]
+
+
+@functools.cache
+def _compiled() -> Callable[..., Any] | None:
+    """The compiled chunk of rows (:func:`_rows`), or None without numba."""
+    return jit_loop(_rows)
 
 
 def _reason(exc: Exception) -> str:
@@ -270,6 +325,27 @@ class Outcome(NamedTuple):
     result: int  # DONE, BAD_COMMAND (at row len(rows)) or BAD_STATE (after len(rows) rows)
 
 
+def tables(n: int, h: float, traj: TrajectoryFn,
+           dist: Callable[[float], tuple[float, ...] | None], has_dist: bool) -> tuple[
+               np.ndarray, np.ndarray]:
+    """The reference at each row (n + 1, 12) and the disturbance at each row's RK4 stage times
+    t, t + h/2, t + h (3 (n + 1), 12; zeros without one), as the Python loop evaluates them."""
+    refs = np.empty((n + 1, 12))
+    for k in range(n + 1):
+        r = traj(k * h)
+        refs[k] = (*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
+                   r.yaw_acc_rad_s2)
+    d = np.zeros((3 * (n + 1), 12))  # read at every row (zeros: no disturbance)
+    if has_dist:
+        h2 = 0.5 * h
+        for k in range(n + 1):
+            t = k * h  # the times the Python loop's RK4 stages are at
+            d[3 * k] = dist(t)
+            d[3 * k + 1] = dist(t + h2)
+            d[3 * k + 2] = dist(t + h)
+    return refs, d
+
+
 def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         traj: TrajectoryFn, dist: Callable[[float], tuple[float, ...] | None],
         disturbed: tuple[int, ...], consts: PlantConstants, law: SlidingLaw,
@@ -285,20 +361,8 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
     from numba.core.errors import NumbaError  # numba is there: _compiled() imported it
 
-    refs = np.empty((n + 1, 12))
-    for k in range(n + 1):
-        r = traj(k * h)
-        refs[k] = (*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
-                   r.yaw_acc_rad_s2)
+    refs, d = tables(n, h, traj, dist, bool(disturbed))
     has_dist = bool(disturbed)
-    d = np.zeros((3 * (n + 1), 12))  # read at every row (zeros: no disturbance)
-    if has_dist:
-        h2 = 0.5 * h
-        for k in range(n + 1):
-            t = k * h  # the times the Python loop's RK4 stages are at
-            d[3 * k] = dist(t)
-            d[3 * k + 1] = dist(t + h2)
-            d[3 * k + 2] = dist(t + h)
     motors = isinstance(act, MotorActuator)
     vm = _fields_of(_Vehicle, act.vehicle)
     real = act.real

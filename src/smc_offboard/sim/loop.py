@@ -18,12 +18,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
+from smc_offboard.conditions.delay import periods_between
 from smc_offboard.control import Controller, SlidingModeController, make_controller
+from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core.history import COLUMNS, Recorder
 from smc_offboard.core.params import PositionLoopParams, Scenario, VehicleParams, plant_params
 from smc_offboard.core.params_check import ParamError
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
-from smc_offboard.model.actuators import Actuator, make_actuator
+from smc_offboard.model.actuators import Actuator, IdealActuator, MotorActuator, make_actuator
 from smc_offboard.model.dynamics import (
     PlantConstants,
     PlantInput,
@@ -35,6 +37,7 @@ from smc_offboard.model.dynamics import (
 from smc_offboard.model.dynamics import euler_rates as euler_rates_of
 from smc_offboard.model.integrator import rk4_step
 from smc_offboard.sim import compiled as sim_compiled
+from smc_offboard.sim import compiled_hw as sim_compiled_hw
 from smc_offboard.sim.disturbances import disturbed_states, make_disturbance
 from smc_offboard.sim.estimation import EulerRateDifferentiator
 from smc_offboard.sim.trajectories import make_trajectory
@@ -182,13 +185,10 @@ def _prepare(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
                    differentiator, progress)
 
 
-def _simulate_compiled(fl: _Flight) -> SimResult:
-    """:func:`simulate`'s loop by :func:`smc_offboard.sim.compiled.run`, its result alike."""
-    h, n, decimation, real = fl.h, fl.n, fl.decimation, fl.real
-    period = h * decimation
-    assert isinstance(fl.ctrl, SlidingModeController)
-    out = sim_compiled.run(fl.x0, n, h, decimation, fl.measured, fl.traj, fl.dist, fl.disturbed,
-                           fl.consts, fl.ctrl.law_for(period), fl.act, fl.progress)
+def _result(fl: _Flight, out: sim_compiled.Outcome) -> SimResult:
+    """:func:`simulate`'s result of a compiled loop's rows; a divergence raised as the Python
+    loop raises it."""
+    h = fl.h
     columns = (*COLUMNS, "thrust_applied_n")
     history = {c: out.rows[:, i].copy() for i, c in enumerate(columns)}
     k = len(out.rows)
@@ -198,21 +198,61 @@ def _simulate_compiled(fl: _Flight) -> SimResult:
     if out.result == sim_compiled.BAD_STATE:
         raise SimulationDiverged(f"{fl.controller}: the plant state became non-finite at "
                                  f"t = {(k - 1) * h:.3f} s", k, history)
-    controls = n // decimation + 1  # each counted as sent, as the transparent loop does
-    real.telemetry.sent += controls
-    real.setpoints.sent += controls
     wall = time.perf_counter() - fl.started
-    return SimResult(history, wall, fl.scenario.name, fl.controller, fl.act.name, 1.0 / period,
-                     "measured" if fl.measured else "rebuilt", fl.conditions.name,
-                     fl.conditions.seed, fl.link_counts(), real.world.plant.max_thrust_n)
+    return SimResult(history, wall, fl.scenario.name, fl.controller, fl.act.name, 1.0 / fl.period,
+                     fl.euler_rates, fl.conditions.name, fl.conditions.seed, fl.link_counts(),
+                     fl.real.world.plant.max_thrust_n)
+
+
+def _simulate_compiled(fl: _Flight) -> SimResult:
+    """:func:`simulate`'s loop by :func:`smc_offboard.sim.compiled.run`, its result alike."""
+    h, n, decimation, real = fl.h, fl.n, fl.decimation, fl.real
+    assert isinstance(fl.ctrl, SlidingModeController)
+    out = sim_compiled.run(fl.x0, n, h, decimation, fl.measured, fl.traj, fl.dist, fl.disturbed,
+                           fl.consts, fl.ctrl.law_for(fl.period), fl.act, fl.progress)
+    if out.result == sim_compiled.DONE:
+        controls = n // decimation + 1  # each counted as sent, as the transparent loop does
+        real.telemetry.sent += controls
+        real.setpoints.sent += controls
+    return _result(fl, out)
+
+
+def _simulate_compiled_hw(fl: _Flight) -> SimResult | None:
+    """:func:`simulate`'s loop for ``sosmc_hw`` by :func:`smc_offboard.sim.compiled_hw.run_hw`;
+    None when the flight needs the Python loop (:data:`~.compiled_hw.NEEDS_PYTHON`)."""
+    assert isinstance(fl.ctrl, HardwareSOSMC)
+    act = fl.act
+    assert isinstance(act, IdealActuator | MotorActuator)
+    out = sim_compiled_hw.run_hw(fl.x0, fl.n, fl.h, fl.decimation, fl.traj, fl.dist,
+                                 fl.disturbed, fl.consts, fl.ctrl, act, fl.real, fl.hover,
+                                 fl.progress)
+    return None if out.result == sim_compiled_hw.NEEDS_PYTHON else _result(fl, out)
+
+
+def _compiled_kind(fl: _Flight) -> str:
+    """Which compiled loop covers ``fl`` ("paper", "hw"), or "" (the Python loop's turn): the
+    paper's laws under conditions that change only the plant with measured or rebuilt Euler
+    rates; ``sosmc_hw`` under every condition but a replayed estimate, any Euler rates (it
+    reads none: its own differentiator gives them, H9-H11)."""
+    if isinstance(fl.ctrl, HardwareSOSMC) and sim_compiled_hw.covers(fl.real):
+        return "hw"
+    covered = fl.transparent and not fl.real.world.active and fl.differentiator is None
+    return "paper" if covered and isinstance(fl.ctrl, SlidingModeController) else ""
 
 
 def _try_compiled(fl: _Flight, compiled: bool | None) -> SimResult | None:
     """The compiled loop's result where it covers ``fl`` (None: the Python loop's turn)."""
-    covered = fl.transparent and not fl.real.world.active and fl.differentiator is None
-    if covered and isinstance(fl.ctrl, SlidingModeController) and sim_compiled.available():
+    kind = _compiled_kind(fl)
+    if kind and sim_compiled.available():
         try:
-            return _simulate_compiled(fl)
+            if kind == "paper":
+                return _simulate_compiled(fl)
+            result = _simulate_compiled_hw(fl)
+            if result is None and compiled:
+                raise ValueError(f"{fl.controller}: a gap of more than "
+                                 f"{sim_compiled_hw.PERIODS} control periods between two "
+                                 "samples has no compiled loop")
+            return result
         except sim_compiled.NotCompiled as exc:
             if compiled:
                 raise
@@ -263,6 +303,10 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         result = _try_compiled(fl, compiled)
         if result is not None:
             return result
+        if _compiled_kind(fl) == "hw":  # its draws were taken: the flight built anew
+            fl = _prepare(scenario, controller, gains, vehicle, position_loop, actuator,
+                          decimation, progress, euler_rates, conditions)
+            fl.started = time.perf_counter()
     return _PythonLoop(fl).run()
 
 
@@ -355,7 +399,8 @@ class _PythonLoop:
     def _steps_since(self, t: float) -> int:
         """Control periods since the last sample the controller got (1 at the first)."""
         last, self.last_sample_t = self.last_sample_t, t
-        return 1 if last is None else max(1, round((t - last) / self.fl.period))
+        return periods_between(last is not None, 0.0 if last is None else last, t,
+                               self.fl.period)
 
     def _control_transparent(self, t: float, truth: VehicleState, ref: Reference) -> None:
         """A control step on the truth, its command applied at once; each message counted

@@ -1,0 +1,71 @@
+"""Steps per second of ``smc-sim`` for ``sosmc_hw`` under realistic conditions, compiled and in
+the Python loop (issue 23: compiled scalar ``sosmc_hw`` under ``field`` >= 100,000 steps/s).
+
+    .venv/bin/python bench/sim_hw_speed.py [--scenario s3] [--conditions field] [--rate 250]
+                                           [--actuator motors] [--seconds 20] [--repeat 3]
+
+What ``smc-sim --scenario s3 --controller sosmc_hw --actuator motors --rate 250 --conditions
+field`` runs: the whole ``simulate`` call (conditions built, draws taken, trajectory and
+disturbance tabled, the loop, the history recorded), per wall second and per CPU second of this
+process, best of ``--repeat``; the compiled loop after the time to compile it or load it from
+its cache. The time of day and the load average are printed beside the figures (the host's
+speed varies by the hour: run ``bench/law_step.py`` beside it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+
+from smc_offboard.conditions import load_conditions
+from smc_offboard.core import params
+from smc_offboard.sim import compiled as sim_compiled
+from smc_offboard.sim.loop import decimation_for, simulate
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="s3")
+    ap.add_argument("--conditions", default="field")
+    ap.add_argument("--rate", type=float, default=250.0, help="control rate (Hz)")
+    ap.add_argument("--actuator", choices=("ideal", "motors"), default="motors")
+    ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per run")
+    ap.add_argument("--repeat", type=int, default=3)
+    a = ap.parse_args()
+    vehicle, loop = params.load_vehicle(), params.load_position_loop()
+    gains = params.load_gains("sosmc_hw")
+    cond = load_conditions(a.conditions)
+    sc = dataclasses.replace(params.load_scenario(a.scenario), duration_s=a.seconds)
+    dec = decimation_for(sc, a.rate)
+    steps = round(sc.duration_s / sc.ts_s) + 1
+
+    print(f"{time.strftime('%H:%M:%S', time.gmtime())} UTC, load average "
+          f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    loops = [(False, "Python loop")]
+    if sim_compiled.available():
+        c0 = time.perf_counter()
+        simulate(dataclasses.replace(sc, duration_s=sc.ts_s), "sosmc_hw", gains, vehicle, loop,
+                 a.actuator, dec, conditions=cond, compiled=True)
+        print(f"compiled loop ready in {time.perf_counter() - c0:.2f} s (numba: compiled, or "
+              "loaded from its cache)")
+        loops.insert(0, (True, "compiled loop"))
+    else:
+        print("compiled loop: numba is not installed (pip install -e '.[campaign]')")
+    for compiled, what in loops:
+        best = best_cpu = 0.0
+        for _ in range(a.repeat):
+            c0, w0 = time.process_time(), time.perf_counter()
+            simulate(sc, "sosmc_hw", gains, vehicle, loop, a.actuator, dec, conditions=cond,
+                     compiled=compiled)
+            best = max(best, steps / (time.perf_counter() - w0))
+            best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+        goal = "; goal >= 100,000" if compiled else ""
+        print(f"smc-sim {what} ({sc.name} {a.seconds:g} s, sosmc_hw, {a.actuator}, "
+              f"{a.rate:g} Hz, {a.conditions}, recording): {best:,.0f} steps/s "
+              f"({best_cpu:,.0f} per CPU second{goal})")
+
+
+if __name__ == "__main__":
+    main()
