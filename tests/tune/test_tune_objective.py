@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import statistics
 
 import numpy as np
@@ -94,7 +95,8 @@ def test_no_scenario_and_no_nominal_axis_worse_than_the_reference_by_hand() -> N
     nom_a = _nominal([[0.009, 0.0009, 0.003], [1.0, 1.0, 1.0], [0.010, 0.0005, 0.002]],
                      [True, False, True])
     nom_b = _nominal([[0.02, 0.02, 0.02]] * 3, [True, True, True])
-    s = score([a, b], Limits(), [nom_a, nom_b], ref=2)
+    tight = Limits(scenario_max=1.0, nominal_max=1.0, nominal_floor_m=0.001)
+    s = score([a, b], tight, [nom_a, nom_b], ref=2)
     ra = [0.2 + 2 * 0.1, 0.2, 0.2 + 2 * (0.03 ** 0.5)]
     assert s.robust_by_scenario[0] == pytest.approx(ra)
     assert s.robust_by_scenario[1] == pytest.approx([0.3, 0.5, 0.4])
@@ -107,11 +109,12 @@ def test_no_scenario_and_no_nominal_axis_worse_than_the_reference_by_hand() -> N
     assert s.penalised == pytest.approx(s.objective + PENALTY_M * np.array([0.5, v1, 0.0]))
     assert s.nominal_rmse is not None
     assert s.nominal_rmse[0, 1].tolist() == [15.0, 15.0, 15.0]
-    loose = score([a, b], Limits(scenario_max=1.3, nominal_max=1.1), [nom_a, nom_b], ref=2)
+    loose = score([a, b], dataclasses.replace(tight, scenario_max=1.3, nominal_max=1.1),
+                  [nom_a, nom_b], ref=2)
     assert loose.violation[0] == pytest.approx(0.003 / (1.1 * 0.002) - 1)
     assert loose.violation[2] == 0.0
     # without a reference, neither applies
-    assert score([a, b], Limits(), [nom_a, nom_b]).violation.tolist() == [0.0, 0.0, 0.0]
+    assert score([a, b], tight, [nom_a, nom_b]).violation.tolist() == [0.0, 0.0, 0.0]
 
 
 def test_split_last_parts_the_draws_from_the_nominal_column() -> None:

@@ -18,7 +18,7 @@ class Limits:
     """Mean thrust total variation / (m g), per second."""
     scenario_max: float = 1.0
     """Each scenario's robust error over the start gains' on the same draws (O1)."""
-    nominal_max: float = 1.0
+    nominal_max: float = 1.1
     """Each scenario's and axis's nominal RMSE over the start gains' (O2)."""
     nominal_floor_m: float = 0.001
     """(O2)'s reference RMSE is at least this (m): a sub-mm axis may grow to 1 mm."""
@@ -33,14 +33,14 @@ class TuneConfig:
     conditions: str = "field"
     scenarios: tuple[str, ...] = ("s1", "s2", "s3")
     budget: int = 240
-    popsize: int = 20
+    popsize: int = 30
     draws: int = 24
     holdout_draws: int = 24
     seed: int = 1
     rate_hz: float = 250.0
     tune_duration_s: float = 8.0
     holdout_duration_s: float = 0.0
-    sigma0: float = 0.5
+    sigma0: float = 0.2
     workers: int = 3
     scheduler: str | None = None
     params_dir: Path = params.PARAMS_DIR
