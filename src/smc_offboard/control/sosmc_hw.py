@@ -536,10 +536,18 @@ class HardwareSOSMC:
     def update(self, t: float, s: VehicleState, r: Reference, dt: float) -> tuple[
             Command, ControlStatus]:
         if not inputs_finite(s, dt):
-            return self._last, _hold_status(r)  # the wrapper should reject these
+            return self._hold(r)  # the wrapper should reject these; never let one in
+        last = self._last
         cmd, status, st = hw_step(self.law, self.period(dt), self.state(), s, r, dt)
         self.set_state(st)
+        if cmd is last:  # held: the torques demanded were not finite
+            return self._hold(r)
         return cmd, status
+
+    def _hold(self, r: Reference) -> tuple[Command, ControlStatus]:
+        """The last command again (hover before the first): the answer to an input that is
+        not finite (:func:`hw_step` gives the same)."""
+        return self._last, _hold_status(r)
 
     def _retune(self, dt: float) -> None:
         """The surfaces, boundary layers and step constants for a new control period (H12,

@@ -2,8 +2,9 @@
 
 The paper's laws: ``sosmc``, ``fosmc`` or ``sosmc_hga``, with either actuator (ideal, or the
 mixer with motor lag), ``measured`` or ``rebuilt`` Euler rates, conditions that change only the
-plant (no estimate error, instant links, no wind or other extra terms). Everything else runs
-in :func:`~smc_offboard.sim.loop.simulate`'s Python loop.
+plant (no estimate error, instant links, no wind or other extra terms); ``sosmc_hw`` under
+every condition but a replayed estimate in :mod:`.compiled_hw`, which uses this module's
+helpers. Everything else runs in :func:`~smc_offboard.sim.loop.simulate`'s Python loop.
 
 Nothing here restates an equation: numba compiles the very functions the Python loop calls
 (the plant :func:`~smc_offboard.model.dynamics.derivatives`, the RK4 step, the control law
