@@ -344,7 +344,9 @@ def test_sigterm_mid_flight_asks_for_land_and_keeps_the_log(tmp_path):
     try:
         assert _wait_offboard(gcs, 25.0), "never reached OFFBOARD"
         off.send_signal(signal.SIGTERM)
-        assert off.wait(10) == 143
+        # it asks for LAND without waiting and writes what it has: beside two busy loops and
+        # another worker's flights that took over 10 s of wall time (returncode 143 after it)
+        assert off.wait(40) == 143
         err = off.stderr.read().strip().splitlines()
         assert err[0].startswith("smc-offboard: output actuator: PX4 1.13.3")  # the choice
         assert err[1:] == ["smc-offboard: terminated; asked the autopilot to land"], err
