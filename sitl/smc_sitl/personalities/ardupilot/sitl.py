@@ -79,9 +79,8 @@ class ArduLoops(Loops):
 
     def run_lockstep(self, duration_s: float | None = None) -> None:
         """Lockstep from the first client on: the clock stands still until that client's first
-        target and then steps with each (the EKF warms up in the client's steps). Booting in
-        real time until the first target, as this did, made the simulated time of that target,
-        hence every later event's phase, depend on the wall time the client took to get there."""
+        target and then steps with each (the EKF warms up in the client's steps), so that no
+        event's simulated time depends on how long the client took to send its first target."""
         if self.wait_for_client():
             super().run_lockstep(duration_s)
 
