@@ -52,16 +52,27 @@ from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
 from smc_offboard.core import frames
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 from smc_offboard.model import actuators, allocation, dynamics, integrator, mixer
-from smc_offboard.model.actuators import IdealActuator, MotorActuator, ideal_input, motor_input
-from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, euler_rates
+from smc_offboard.model.actuators import (
+    IdealActuator,
+    MotorActuator,
+    ideal_input,
+    motor_input,
+)
+from smc_offboard.model.dynamics import (
+    PlantConstants,
+    PlantInput,
+    derivatives,
+    euler_rates,
+)
 from smc_offboard.model.integrator import rk4_step12
+from smc_offboard.sim import disturbances, trajectories
 from smc_offboard.sim.trajectories import TrajectoryFn
 
 #: The modules the loop draws from: numba may compile every function in them (where the loop
 #: calls it), and their sources key the cache.
 MODULES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
            mixer, dynamics, integrator, saturation, super_twisting, observers, sosmc_hw, estimate,
-           delay, wind, world)
+           delay, wind, world, trajectories, disturbances)
 
 #: The compiled loops beside this module's (:mod:`.compiled_hw`): compiled alike, in the key.
 LOOP_MODULES = ("smc_offboard.sim.compiled_hw",)
@@ -142,14 +153,14 @@ def record_truth(row: Any, t: float, x: Sequence[float]) -> None:
         row[10 + i] = x[6 + i]
 
 
-def record_control(row: Any, rr: Any, cmd: Command, status: ControlStatus, saturated: bool,
-                   u: PlantInput) -> None:
-    """The reference ``rr`` (a row of the references), the command, the law's status, the
-    actuator's saturation and the thrust the plant got into a history row."""
+def record_control(row: Any, ref: Reference, cmd: Command, status: ControlStatus,
+                   saturated: bool, u: PlantInput) -> None:
+    """The reference, the command, the law's status, the actuator's saturation and the thrust
+    the plant got into a history row."""
     tq = cmd.torque_flu_nm
     for i in range(3):
-        row[13 + i] = rr[i]
-    row[16] = rr[9]
+        row[13 + i] = ref.pos_enu_m[i]
+    row[16] = ref.yaw_rad
     row[17] = status.attitude_ref_rad[0]
     row[18] = status.attitude_ref_rad[1]
     row[19] = cmd.thrust_n
@@ -205,7 +216,7 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
                                                  omega, h)
         row = out[k]
         record_truth(row, t, x)
-        record_control(row, rr, cmd, status, saturated, u)
+        record_control(row, ref, cmd, status, saturated, u)
         if k == n:
             return DONE, k + 1, (x, st, cmd, status, u, saturated, omega)
         x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),

@@ -11,7 +11,9 @@ loop calls (:func:`~smc_offboard.control.sosmc_hw.hw_step`; the conditions'
 the plant, RK4 and actuators), and this loop orders them as ``_PythonLoop._control_offboard``
 does: per plant step the truth (kept for the estimate's lag), on a control step an estimate sent
 on the telemetry link, a control step on each sample that arrives and its command sent on the
-setpoint link, the command that arrives applied through the actuator and the world.
+setpoint link, the command that arrives applied through the actuator and the world. The
+trajectory and the disturbances are evaluated in the loop (:func:`~.trajectories.reference_at`,
+:func:`~.disturbances.disturbance_at`, which the Python loop's closures call).
 
 Random draws: each source's Generator is the Python loop's (seeded alike by
 :class:`~smc_offboard.conditions.world.Realisation`); its draws are taken in Python before the
@@ -43,16 +45,42 @@ from smc_offboard.conditions.delay import (
     link_send,
     periods_between,
 )
-from smc_offboard.conditions.estimate import BiasState, EstimateConstants, estimate_of, lag_passed
+from smc_offboard.conditions.estimate import (
+    BiasState,
+    EstimateConstants,
+    estimate_of,
+    lag_passed,
+)
 from smc_offboard.conditions.wind import GustConstants, GustState, gust_step, wind_of
 from smc_offboard.conditions.world import WorldConstants, world_terms
-from smc_offboard.control.sosmc_hw import HardwareSOSMC, HWLaw, HWPeriod, HWState, hw_step
-from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
-from smc_offboard.model.actuators import IdealActuator, MotorActuator, ideal_input, motor_input
+from smc_offboard.control.sosmc_hw import (
+    HardwareSOSMC,
+    HWLaw,
+    HWPeriod,
+    HWState,
+    hw_step,
+)
+from smc_offboard.core.params import Scenario
+from smc_offboard.core.types import Command, ControlStatus, VehicleState
+from smc_offboard.model.actuators import (
+    IdealActuator,
+    MotorActuator,
+    ideal_input,
+    motor_input,
+)
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives
 from smc_offboard.model.integrator import rk4_step12
 from smc_offboard.sim import compiled as base
-from smc_offboard.sim.trajectories import TrajectoryFn
+from smc_offboard.sim.disturbances import (
+    DisturbanceConstants,
+    disturbance_at,
+    disturbance_constants,
+)
+from smc_offboard.sim.trajectories import (
+    TrajectoryConstants,
+    reference_at,
+    trajectory_constants,
+)
 
 #: The control periods between two samples whose constants are tabled (a longer gap, a run of
 #: lost messages: the Python loop flies it).
@@ -113,17 +141,17 @@ class _Constants(NamedTuple):
     no_replay: np.ndarray
     no_extra: tuple[float, ...]  # the world's extra terms where there are none
     disturbed: np.ndarray
+    traj: TrajectoryConstants
+    dist: DisturbanceConstants  # (arrays)
 
 
 class _Arrays(NamedTuple):
-    refs: np.ndarray  # (n + 1, 12) the reference per row
-    dist: np.ndarray  # (3 (n + 1), 12) the disturbance at each row's RK4 stage times
     normals: np.ndarray  # the estimate's draws
     tel_u: np.ndarray  # the links' draws
     sp_u: np.ndarray
     wind_n: np.ndarray  # the gusts' draws
     out: np.ndarray  # (n + 1, ROW_WIDTH) the history
-    tel_store: np.ndarray  # the estimates sent: t, pos, vel, euler, rates, row
+    tel_store: np.ndarray  # the estimates sent: t, pos, vel, euler, rates
     sp_store: np.ndarray  # the commands sent: thrust, torques
     tel_arr: np.ndarray  # pending on each link: arrival, send time, message
     tel_sent: np.ndarray
@@ -135,13 +163,24 @@ class _Arrays(NamedTuple):
     freg: np.ndarray
 
 
+def _plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
+                dk: DisturbanceConstants, disturbed: Any) -> list[float]:
+    """The Python loop's ``_rhs_plain``: x' of (14)-(25) with d(tt) added where it enters."""
+    dx = derivatives(xs, u, c)
+    if len(disturbed):
+        d = disturbance_at(dk, tt)
+        for i in disturbed:
+            dx[i] = dx[i] + d[i]
+    return dx
+
+
 def _plant_rate_world(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
-                      t: float, h: float, d0: Any, dm: Any, d1: Any, has_dist: bool,
-                      extra: Any, has_extra: bool) -> list[float]:
+                      dk: DisturbanceConstants, has_dist: bool, extra: Any,
+                      has_extra: bool) -> list[float]:
     """The Python loop's ``_rhs``: x' of (14)-(25) plus the disturbance d(tt) and the world's
-    extra terms (each given, None in the Python loop, when absent)."""
+    extra terms (each None in the Python loop when absent)."""
     if has_dist:
-        d = d0 if tt == t else (d1 if tt == t + h else dm)
+        d = disturbance_at(dk, tt)
         if has_extra:
             return derivatives(xs, u, c, (
                 d[0] + extra[0], d[1] + extra[1], d[2] + extra[2], d[3] + extra[3],
@@ -222,7 +261,6 @@ def _sample(cfg: _Setup, c: _Constants, a: _Arrays, k: int, t: float,
         row[4 + i] = est.vel_enu_m_s[i]
         row[7 + i] = est.euler_rad[i]
         row[10 + i] = est.rates_flu_rad_s[i]
-    row[13] = k
     _send(cfg.tel, a.tel_arr, a.tel_sent, a.tel_slot, a.tel_u, ireg, TEL, t, m)
     return bias
 
@@ -242,9 +280,7 @@ def _control(cfg: _Setup, c: _Constants, a: _Arrays, t: float, hst: HWState, cmd
     freg[_LAST_T] = s.t_s
     if steps > len(c.table):
         return NEEDS_PYTHON, hst, cmd, status
-    rr = a.refs[int(r[13])]  # the reference at the sample's time, traj(s.t_s)
-    ref = Reference((rr[0], rr[1], rr[2]), (rr[3], rr[4], rr[5]), (rr[6], rr[7], rr[8]),
-                    rr[9], rr[10], rr[11])
+    ref = reference_at(c.traj, s.t_s)  # the reference at the sample's time
     cmd, status, hst = hw_step(c.law, c.table[steps - 1], hst, s, ref, cfg.period * steps)
     tq = cmd.torque_flu_nm
     if not (math.isfinite(cmd.thrust_n) and math.isfinite(tq[0]) and math.isfinite(tq[1])
@@ -303,17 +339,14 @@ def _hw_rows(k0: int, k1: int, cfg: _Setup, c: _Constants, a: _Arrays, carry: An
         if result != base.DONE:
             return result, k, (x, hst, cmd, status, bias, act)
         act, u, extra, has_extra = _actuate(cfg, c, a, k, t, x, act)
-        base.record_control(row, a.refs[k], cmd, status, act[2], u)
+        base.record_control(row, reference_at(c.traj, t), cmd, status, act[2], u)
         if k == n:
             return base.DONE, k + 1, (x, hst, cmd, status, bias, act)
-        d0, dm, d1 = base._row(a.dist, 3 * k), base._row(a.dist, 3 * k + 1), base._row(
-            a.dist, 3 * k + 2)
         if cfg.world_active:
-            x = rk4_step12(_plant_rate_world, t, x, h, u, c.consts, t, h, d0, dm, d1,
-                           cfg.has_dist, extra, has_extra)
+            x = rk4_step12(_plant_rate_world, t, x, h, u, c.consts, c.dist, cfg.has_dist,
+                           extra, has_extra)
         else:
-            x = rk4_step12(base._plant_rate, t, x, h, u, c.consts, t, h, d0, dm, d1,
-                           c.disturbed)
+            x = rk4_step12(_plant_rate, t, x, h, u, c.consts, c.dist, c.disturbed)
         for v in x:
             if not math.isfinite(v):
                 return base.BAD_STATE, k + 1, (x, hst, cmd, status, bias, act)
@@ -363,7 +396,7 @@ def _setup(n: int, h: float, decimation: int, has_dist: bool, real: Realisation,
 
 
 def _constants(ctrl: HardwareSOSMC, period: float, consts: PlantConstants,
-               act: IdealActuator | MotorActuator, real: Realisation,
+               act: IdealActuator | MotorActuator, real: Realisation, sc: Scenario,
                disturbed: tuple[int, ...]) -> _Constants:
     vm = base._fields_of(base._Vehicle, act.vehicle)
     vr = vm if act.real is None else base._fields_of(base._Vehicle, act.real)
@@ -372,13 +405,20 @@ def _constants(ctrl: HardwareSOSMC, period: float, consts: PlantConstants,
     g = real.world.wind.gusts
     gusts = GustConstants(0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0) if g is None else _floats(
         g.constants)
+    dk = disturbance_constants(sc.disturbances)
+    def floats(v: Any) -> np.ndarray:
+        return np.array(v, dtype=float)
+    dist = DisturbanceConstants(np.array(dk.pulse, dtype=np.bool_), floats(dk.amplitude),
+                                floats(dk.start), floats(dk.stop), floats(dk.omega),
+                                floats(dk.phase), np.array(dk.pair_term, dtype=np.int64),
+                                np.array(dk.pair_channel, dtype=np.int64))
     return _Constants(law, table, consts, vm, vr, _floats(real.world.constants), gusts,
                       real.estimate.constants, np.zeros(12), (0.0,) * 12,
-                      np.array(disturbed, dtype=np.int64))
+                      np.array(disturbed, dtype=np.int64), trajectory_constants(sc.trajectory),
+                      dist)
 
 
-def _arrays(n: int, decimation: int, refs: np.ndarray, dist: np.ndarray,
-            real: Realisation) -> _Arrays:
+def _arrays(n: int, decimation: int, real: Realisation) -> _Arrays:
     """The tables, the draws (taken now from each source's Generator) and the buffers."""
     controls = n // decimation + 1
     est, tel, sp, gusts = real.estimate, real.telemetry, real.setpoints, real.world.wind.gusts
@@ -390,8 +430,8 @@ def _arrays(n: int, decimation: int, refs: np.ndarray, dist: np.ndarray,
     ireg = np.zeros(16, dtype=np.int64)
     ireg[TEL + _READY] = ireg[SP + _READY] = -1
     freg = np.array([0.0, -math.inf, -math.inf])
-    return _Arrays(refs, dist, normals, tel_u, sp_u, wind_n, np.empty((n + 1, base.ROW_WIDTH)),
-                   np.empty((controls, 14)), np.empty((controls, 4)), np.empty(controls),
+    return _Arrays(normals, tel_u, sp_u, wind_n, np.empty((n + 1, base.ROW_WIDTH)),
+                   np.empty((controls, 13)), np.empty((controls, 4)), np.empty(controls),
                    np.empty(controls), np.empty(controls, dtype=np.int64), np.empty(controls),
                    np.empty(controls), np.empty(controls, dtype=np.int64), ireg, freg)
 
@@ -412,23 +452,22 @@ def _initial(x0: Sequence[float], ctrl: HardwareSOSMC, act: IdealActuator | Moto
             (hover, PlantInput(0.0, 0.0, 0.0, 0.0, 0.0), False, omega, gst))
 
 
-def run_hw(x0: Sequence[float], n: int, h: float, decimation: int, traj: TrajectoryFn,
-           dist: Callable[[float], tuple[float, ...] | None], disturbed: tuple[int, ...],
-           consts: PlantConstants, ctrl: HardwareSOSMC, act: IdealActuator | MotorActuator,
-           real: Realisation, hover: Command,
+def run_hw(x0: Sequence[float], n: int, h: float, decimation: int, sc: Scenario,
+           disturbed: tuple[int, ...], consts: PlantConstants, ctrl: HardwareSOSMC,
+           act: IdealActuator | MotorActuator, real: Realisation, hover: Command,
            progress: Callable[[float], None] | None = None) -> base.Outcome:
     """Rows 0 .. n of the closed loop of ``ctrl`` (fresh) under ``real`` (as built for the
     flight; its links' counts are updated), as :func:`~smc_offboard.sim.loop.simulate`
-    records them; ``Outcome.result`` may be :data:`NEEDS_PYTHON`."""
+    records them, the scenario's trajectory and disturbances evaluated in the loop;
+    ``Outcome.result`` may be :data:`NEEDS_PYTHON`."""
     compiled = _compiled()
     if compiled is None:
         raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
     from numba.core.errors import NumbaError  # numba is there: _compiled() imported it
 
-    refs, d = base.tables(n, h, traj, dist, bool(disturbed))
     cfg = _setup(n, h, decimation, bool(disturbed), real, act)
-    c = _constants(ctrl, h * decimation, consts, act, real, disturbed)
-    a = _arrays(n, decimation, refs, d, real)
+    c = _constants(ctrl, h * decimation, consts, act, real, sc, disturbed)
+    a = _arrays(n, decimation, real)
     carry = _initial(x0, ctrl, act, real, hover)
     chunk = n + 1 if progress is None else max(1, (n + 1) // 50)
     k, result = 0, base.DONE

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple
 
 from smc_offboard.core.params import Disturbance, PulseDisturbance
 from smc_offboard.model.dynamics import FIRST_CHANNEL_EQ
@@ -16,28 +17,57 @@ from smc_offboard.model.dynamics import FIRST_CHANNEL_EQ
 DisturbanceFn = Callable[[float], tuple[float, ...] | None]
 
 
+class DisturbanceConstants(NamedTuple):
+    """The scenario's disturbances as numbers, per disturbance (pulse or sine, amplitude, pulse
+    start and stop, sine omega and phase), and the (disturbance, state index) pairs they enter
+    in order: sequences (tuples, or arrays for the compiled loop)."""
+
+    pulse: Any
+    amplitude: Any
+    start: Any
+    stop: Any
+    omega: Any
+    phase: Any
+    pair_term: Any
+    pair_channel: Any
+
+
+def disturbance_constants(ds: Sequence[Disturbance]) -> DisturbanceConstants:
+    """The numbers of ``ds``: pulse = amplitude on [start, stop), sine = amplitude
+    sin(omega t + phase)."""
+    pairs = [(m, c - FIRST_CHANNEL_EQ) for m, d in enumerate(ds) for c in d.channels]
+    return DisturbanceConstants(
+        tuple(isinstance(d, PulseDisturbance) for d in ds),
+        tuple(float(d.amplitude) for d in ds),
+        tuple(float(getattr(d, "start_s", 0.0)) for d in ds),
+        tuple(float(getattr(d, "stop_s", 0.0)) for d in ds),
+        tuple(float(getattr(d, "omega_rad_s", 0.0)) for d in ds),
+        tuple(float(getattr(d, "phase_rad", 0.0)) for d in ds),
+        tuple(m for m, _ in pairs), tuple(i for _, i in pairs))
+
+
+def disturbance_at(k: DisturbanceConstants, t: float) -> tuple[
+        float, float, float, float, float, float, float, float, float, float, float, float]:
+    """The 12 additive terms of the disturbances ``k`` at t, each added in order."""
+    out = [0.0] * 12
+    for j in range(len(k.pair_term)):
+        m = k.pair_term[j]
+        if k.pulse[m]:
+            val = k.amplitude[m] if k.start[m] <= t < k.stop[m] else 0.0
+        else:
+            val = k.amplitude[m] * math.sin(k.omega[m] * t + k.phase[m])
+        out[k.pair_channel[j]] += val
+    return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9],
+            out[10], out[11])
+
+
 def make_disturbance(ds: Sequence[Disturbance]) -> DisturbanceFn:
-    """t -> 12 additive terms for :func:`~smc_offboard.model.dynamics.derivatives` (None = 0)."""
+    """t -> 12 additive terms for :func:`~smc_offboard.model.dynamics.derivatives` (None = 0):
+    :func:`disturbance_at`."""
     if not ds:
         return lambda t: None
-    # per disturbance: pulse = amplitude on [start, stop), sine = amplitude sin(omega t + phase)
-    terms = [(isinstance(d, PulseDisturbance), d.amplitude, getattr(d, "start_s", 0.0),
-              getattr(d, "stop_s", 0.0), getattr(d, "omega_rad_s", 0.0),
-              getattr(d, "phase_rad", 0.0), [c - FIRST_CHANNEL_EQ for c in d.channels])
-             for d in ds]
-    sin = math.sin
-
-    def at(t: float) -> tuple[float, ...] | None:
-        out = [0.0] * 12
-        for pulse, amplitude, start, stop, omega, phase, channels in terms:
-            if pulse:
-                val = amplitude if start <= t < stop else 0.0
-            else:
-                val = amplitude * sin(omega * t + phase)
-            for i in channels:
-                out[i] += val
-        return tuple(out)
-    return at
+    k = disturbance_constants(ds)
+    return lambda t: disturbance_at(k, t)
 
 
 def disturbed_states(ds: Sequence[Disturbance]) -> tuple[int, ...]:

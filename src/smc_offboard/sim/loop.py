@@ -223,9 +223,8 @@ def _simulate_compiled_hw(fl: _Flight) -> SimResult | None:
     assert isinstance(fl.ctrl, HardwareSOSMC)
     act = fl.act
     assert isinstance(act, IdealActuator | MotorActuator)
-    out = sim_compiled_hw.run_hw(fl.x0, fl.n, fl.h, fl.decimation, fl.traj, fl.dist,
-                                 fl.disturbed, fl.consts, fl.ctrl, act, fl.real, fl.hover,
-                                 fl.progress)
+    out = sim_compiled_hw.run_hw(fl.x0, fl.n, fl.h, fl.decimation, fl.scenario, fl.disturbed,
+                                 fl.consts, fl.ctrl, act, fl.real, fl.hover, fl.progress)
     return None if out.result == sim_compiled_hw.NEEDS_PYTHON else _result(fl, out)
 
 

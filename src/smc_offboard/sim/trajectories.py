@@ -4,55 +4,90 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
-from smc_offboard.core.params import HelixTrajectory, HoverTrajectory, Trajectory, VivianiTrajectory
+from smc_offboard.core.params import (
+    HelixTrajectory,
+    Trajectory,
+    VivianiTrajectory,
+)
 from smc_offboard.core.types import Reference
 
 TrajectoryFn = Callable[[float], Reference]
 
+#: :class:`TrajectoryConstants`' kinds
+HELIX, VIVIANI, HOVER = 0, 1, 2
 
-def helix(p: HelixTrajectory) -> TrajectoryFn:
+
+class TrajectoryConstants(NamedTuple):
+    """A scenario's trajectory as numbers: its kind and what :func:`reference_at` takes of it
+    (so that the compiled loop, :mod:`smc_offboard.sim.compiled_hw`, evaluates it too)."""
+
+    kind: int
+    q: tuple[float, float, float, float, float, float, float, float, float, float]
+
+
+def trajectory_constants(p: Trajectory) -> TrajectoryConstants:
+    """The numbers of ``p``'s closure (:func:`make_trajectory`), computed once."""
+    if isinstance(p, HelixTrajectory):
+        r, w, vz = p.radius_m, p.omega_rad_s, p.climb_m_s
+        cx, cy, cz = p.center_enu_m
+        nrw, rw = -r * w, r * w
+        q: tuple[float, ...] = (r, w, vz, cx, cy, cz + p.z0_m, p.yaw_rad, nrw, rw, nrw * w)
+        kind = HELIX
+    elif isinstance(p, VivianiTrajectory):
+        a, w = p.a_m, p.omega_rad_s
+        naw = -a * w
+        q = (a, w, p.z0_m, p.yaw_rad, 2.0 * a, naw, a * w, naw * w, -0.5 * a * w * w, 0.0)
+        kind = VIVIANI
+    else:
+        q = (*p.pos_enu_m, p.yaw_rad, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        kind = HOVER
+    return TrajectoryConstants(kind, tuple(float(v) for v in q))  # type: ignore[arg-type]
+
+
+def helix_at(q: tuple[float, ...], t: float) -> Reference:
     """(x0 + r cos wt, y0 + r sin wt, z0 + vz t): scenario 1 (errata proposal)."""
-    r, w, vz = p.radius_m, p.omega_rad_s, p.climb_m_s
-    cx, cy, cz = p.center_enu_m
-    cz0, yaw = cz + p.z0_m, p.yaw_rad
-    nrw, rw = -r * w, r * w
-    nrww = nrw * w
-
-    def at(t: float) -> Reference:
-        c, s = math.cos(w * t), math.sin(w * t)
-        return Reference((cx + r * c, cy + r * s, cz0 + vz * t), (nrw * s, rw * c, vz),
-                         (nrww * c, nrww * s, 0.0), yaw)
-    return at
+    r, w, vz, cx, cy, cz0, yaw, nrw, rw, nrww = q
+    c, s = math.cos(w * t), math.sin(w * t)
+    return Reference((cx + r * c, cy + r * s, cz0 + vz * t), (nrw * s, rw * c, vz),
+                     (nrww * c, nrww * s, 0.0), yaw, 0.0, 0.0)
 
 
-def viviani(p: VivianiTrajectory) -> TrajectoryFn:
+def viviani_at(q: tuple[float, ...], t: float) -> Reference:
     """Viviani's curve: (a(1 + cos s), a sin s, z0 + 2a sin(s/2)), s = w t (errata)."""
-    a, w = p.a_m, p.omega_rad_s
-    z0, yaw = p.z0_m, p.yaw_rad
-    a2, naw, aw = 2.0 * a, -a * w, a * w
-    naww, hww = naw * w, -0.5 * a * w * w
-
-    def at(t: float) -> Reference:
-        s = w * t
-        c, sn = math.cos(s), math.sin(s)
-        ch, sh = math.cos(0.5 * s), math.sin(0.5 * s)
-        return Reference((a * (1.0 + c), a * sn, z0 + a2 * sh), (naw * sn, aw * c, aw * ch),
-                         (naww * c, naww * sn, hww * sh), yaw)
-    return at
+    a, w, z0, yaw, a2, naw, aw, naww, hww, _ = q
+    s = w * t
+    c, sn = math.cos(s), math.sin(s)
+    ch, sh = math.cos(0.5 * s), math.sin(0.5 * s)
+    return Reference((a * (1.0 + c), a * sn, z0 + a2 * sh), (naw * sn, aw * c, aw * ch),
+                     (naww * c, naww * sn, hww * sh), yaw, 0.0, 0.0)
 
 
-def hover(p: HoverTrajectory) -> TrajectoryFn:
-    ref = Reference(p.pos_enu_m, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), p.yaw_rad)
-    return lambda t: ref
+def hover_at(q: tuple[float, ...], t: float) -> Reference:
+    """A fixed point with fixed yaw."""
+    z3 = (0.0, 0.0, 0.0)
+    return Reference((q[0], q[1], q[2]), z3, z3, q[3], 0.0, 0.0)
+
+
+def reference_at(k: TrajectoryConstants, t: float) -> Reference:
+    """The reference of the trajectory ``k`` at t."""
+    if k.kind == HELIX:
+        return helix_at(k.q, t)
+    if k.kind == VIVIANI:
+        return viviani_at(k.q, t)
+    return hover_at(k.q, t)
 
 
 def make_trajectory(p: Trajectory) -> TrajectoryFn:
-    if isinstance(p, HelixTrajectory):
-        return helix(p)
-    if isinstance(p, VivianiTrajectory):
-        return viviani(p)
-    return hover(p)
+    """t -> the reference of ``p`` (:func:`reference_at`; a hover's one object)."""
+    k = trajectory_constants(p)
+    if k.kind == HOVER:
+        ref = hover_at(k.q, 0.0)
+        return lambda t: ref
+    at = helix_at if k.kind == HELIX else viviani_at
+    q = k.q
+    return lambda t: at(q, t)
 
 
 def transition(p0: tuple[float, float, float], yaw0: float, p1: tuple[float, float, float],
