@@ -19,9 +19,10 @@ import dataclasses
 import os
 import time
 
+from loop_timing import loop_rates
+
 from smc_offboard.conditions import load_conditions
 from smc_offboard.core import params
-from smc_offboard.sim import compiled as sim_compiled
 from smc_offboard.sim.loop import decimation_for, simulate
 
 
@@ -43,24 +44,12 @@ def main() -> None:
 
     print(f"{time.strftime('%H:%M:%S', time.gmtime())} UTC, load average "
           f"{os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    loops = [(False, "Python loop")]
-    if sim_compiled.available():
-        c0 = time.perf_counter()
-        simulate(dataclasses.replace(sc, duration_s=sc.ts_s), "sosmc_hw", gains, vehicle, loop,
-                 a.actuator, dec, conditions=cond, compiled=True)
-        print(f"compiled loop ready in {time.perf_counter() - c0:.2f} s (numba: compiled, or "
-              "loaded from its cache)")
-        loops.insert(0, (True, "compiled loop"))
-    else:
-        print("compiled loop: numba is not installed (pip install -e '.[campaign]')")
-    for compiled, what in loops:
-        best = best_cpu = 0.0
-        for _ in range(a.repeat):
-            c0, w0 = time.process_time(), time.perf_counter()
-            simulate(sc, "sosmc_hw", gains, vehicle, loop, a.actuator, dec, conditions=cond,
-                     compiled=compiled)
-            best = max(best, steps / (time.perf_counter() - w0))
-            best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+    def run(compiled: bool, warm_up: bool) -> None:
+        flown = dataclasses.replace(sc, duration_s=sc.ts_s) if warm_up else sc
+        simulate(flown, "sosmc_hw", gains, vehicle, loop, a.actuator, dec, conditions=cond,
+                 compiled=compiled)
+
+    for what, compiled, best, best_cpu in loop_rates(run, steps, a.repeat):
         goal = "; goal >= 100,000" if compiled else ""
         print(f"smc-sim {what} ({sc.name} {a.seconds:g} s, sosmc_hw, {a.actuator}, "
               f"{a.rate:g} Hz, {a.conditions}, recording): {best:,.0f} steps/s "

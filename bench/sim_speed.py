@@ -18,11 +18,12 @@ import dataclasses
 import os
 import time
 
+from loop_timing import loop_rates
+
 from smc_offboard.control import make_controller
 from smc_offboard.core import params
 from smc_offboard.model.dynamics import PlantConstants, PlantInput, derivatives, to_vehicle_state
 from smc_offboard.model.integrator import rk4_step
-from smc_offboard.sim import compiled as sim_compiled
 from smc_offboard.sim.loop import initial_state, simulate
 from smc_offboard.sim.trajectories import make_trajectory
 
@@ -41,23 +42,11 @@ def main() -> None:
     steps = round(sc.duration_s / sc.ts_s)
 
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    loops = [(False, "Python loop")]
-    if sim_compiled.available():
-        c0 = time.perf_counter()
-        simulate(dataclasses.replace(sc, duration_s=sc.ts_s), a.controller, gains, vehicle,
-                 loop, a.actuator, compiled=True)
-        print(f"compiled loop ready in {time.perf_counter() - c0:.2f} s (numba: compiled, or "
-              "loaded from its cache)")
-        loops.insert(0, (True, "compiled loop"))
-    else:
-        print("compiled loop: numba is not installed (pip install -e '.[campaign]')")
-    for compiled, what in loops:
-        best = best_cpu = 0.0
-        for _ in range(a.repeat):
-            c0, w0 = time.process_time(), time.perf_counter()
-            simulate(sc, a.controller, gains, vehicle, loop, a.actuator, compiled=compiled)
-            best = max(best, steps / (time.perf_counter() - w0))
-            best_cpu = max(best_cpu, steps / (time.process_time() - c0))
+    def run(compiled: bool, warm_up: bool) -> None:
+        flown = dataclasses.replace(sc, duration_s=sc.ts_s) if warm_up else sc
+        simulate(flown, a.controller, gains, vehicle, loop, a.actuator, compiled=compiled)
+
+    for what, _, best, best_cpu in loop_rates(run, steps, a.repeat):
         print(f"smc-sim {what} ({sc.name}, {a.controller}, {a.actuator}, recording): "
               f"{best:,.0f} steps/s ({best_cpu:,.0f} per CPU second; goal >= 50,000)")
 
