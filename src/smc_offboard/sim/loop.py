@@ -302,7 +302,7 @@ def simulate(scenario: Scenario, controller: str, gains: object, vehicle: Vehicl
         result = _try_compiled(fl, compiled)
         if result is not None:
             return result
-        if _compiled_kind(fl) == "hw":  # its draws were taken: the flight built anew
+        if _compiled_kind(fl) == "hw" and sim_compiled.available():  # draws taken: anew
             fl = _prepare(scenario, controller, gains, vehicle, position_loop, actuator,
                           decimation, progress, euler_rates, conditions)
             fl.started = time.perf_counter()
