@@ -3,9 +3,9 @@ a telemetry datagram's arrival to the setpoint that answers it, in real time aga
 ``smc-sitl --realtime`` over UDP on loopback, idle and beside busy loops.
 
     .venv/bin/python bench/companion_budget.py [--seconds 20] [--load 0 2] [--rate 250]
-        [--sitl px4-1.13 px4-1.15 ardupilot] [--output rates] [--nice 0] [--slice-us US]
-        [--no-figures] [--extra] [--breakdown] [--plain] [--profile 25] [--sitl-spin-us 200]
-        [--sitl-rt 10]
+        [--sitl px4-1.13 px4-1.15 ardupilot] [--output rates] [--nice 0] [--rt-priority N]
+        [--slice-us US] [--no-figures] [--extra] [--breakdown] [--plain] [--profile 25]
+        [--sitl-spin-us 200] [--sitl-rt 10]
 
 Each row is one flight of the default law (sosmc_hw, s1 cut to ``--seconds``, spawned at its
 start, no take-off or landing) flown by ``bench/companion_probe.py`` in its own process:
@@ -25,11 +25,12 @@ the scored phase (``SMC start`` .. ``SMC end``):
   answered (a step that skipped one or more periods of autopilot time).
 
 Goals (issue 24): p99 <= 1 ms and <= 15 % of one core. ``--extra`` adds the rows of what a user
-can change (no figures, 100 / 50 Hz, nice -10, SCHED_FIFO, ATTITUDE_QUATERNION not streamed,
-the actuator output); ``--breakdown`` one flight with the loop's parts timed; ``--plain`` a
-probe-free ``smc-offboard`` process's CPU for comparison; ``--profile N`` the cProfile of one
-scored phase (its overhead distorts the timing: read it for the shares). The machine's load
-average is printed with each row: other processes change the figures by tens of per cent.
+can change (no figures, 100 / 50 Hz, the normal scheduler (``--rt-priority 0``) with and without
+nice -10, ATTITUDE_QUATERNION not streamed, the actuator output); ``--breakdown`` one flight
+with the loop's parts timed; ``--plain`` a probe-free ``smc-offboard`` process's CPU for
+comparison; ``--profile N`` the cProfile of one scored phase (its overhead distorts the timing:
+read it for the shares). The machine's load average is printed with each row: other processes
+change the figures by tens of per cent.
 """
 
 from __future__ import annotations
@@ -67,7 +68,9 @@ class Row:
     rate: float = 250.0
     output: str = "rates"
     nice: int = 0
-    fifo: int = 0
+    #: smc-offboard's --rt-priority (None: its default, SCHED_FIFO 10 where permitted; 0: the
+    #: normal scheduler)
+    rt: int | None = None
     #: smc-offboard's --sched-slice-us (None: its default, 0: the kernel's slice)
     slice_us: int | None = None
     figures: bool = True
@@ -79,8 +82,8 @@ class Row:
             bits.insert(0, self.sitl)
         if self.nice:
             bits.append(f"nice {self.nice}")
-        if self.fifo:
-            bits.append(f"FIFO {self.fifo}")
+        if self.rt is not None:
+            bits.append(f"FIFO {self.rt}" if self.rt else "normal scheduler")
         if self.slice_us is not None:
             bits.append(f"slice {self.slice_us} us" if self.slice_us else "kernel's slice")
         if not self.figures:
@@ -105,7 +108,8 @@ def fly(row: Row, a: argparse.Namespace, breakdown: bool = False,
             result = Path(tmp) / "row.json"
             cmd = [sys.executable, str(PROBE), "--result", str(result), "--seconds",
                    f"{a.seconds:g}", "--rate", f"{row.rate:g}", "--output", row.output,
-                   "--nice", str(row.nice), "--fifo", str(row.fifo)]
+                   "--nice", str(row.nice)]
+            cmd += [] if row.rt is None else ["--rt-priority", str(row.rt)]
             cmd += (["--autopilot", "ardupilot"] if row.sitl == "ardupilot"
                     else ["--px4-version", row.sitl.removeprefix("px4-")])
             cmd += [] if row.figures else ["--no-figures"]
@@ -148,14 +152,14 @@ def line(row: Row, r: dict[str, Any]) -> str:
 
 
 def rows_of(a: argparse.Namespace) -> list[Row]:
-    rows = [Row(load, sitl, rate, output, nice, slice_us=slice_us, figures=not a.no_figures)
+    rows = [Row(load, sitl, rate, output, nice, rt, slice_us, figures=not a.no_figures)
             for sitl in a.sitl for load in a.load for output in a.output for rate in a.rate
-            for nice in a.nice for slice_us in a.slice_us]
+            for nice in a.nice for rt in a.rt_priority for slice_us in a.slice_us]
     if a.extra:
         busy = max(a.load) if a.load else 2
         rows += [Row(busy, figures=False), Row(0, rate=100.0), Row(busy, rate=100.0),
-                 Row(0, rate=50.0), Row(busy, nice=-10),
-                 Row(busy, fifo=10), Row(0, slice_us=0), Row(busy, slice_us=0),
+                 Row(0, rate=50.0), Row(busy, nice=-10, rt=0),
+                 Row(busy, rt=0), Row(0, slice_us=0), Row(busy, slice_us=0),
                  Row(0, drop=["ATTITUDE_QUATERNION"]),
                  Row(busy, drop=["ATTITUDE_QUATERNION"]), Row(0, output="actuator")]
     return rows
@@ -234,6 +238,9 @@ def main() -> None:
     p.add_argument("--output", nargs="+", default=["rates"],
                    choices=("rates", "attitude", "actuator"))
     p.add_argument("--nice", type=int, nargs="+", default=[0])
+    p.add_argument("--rt-priority", type=int, nargs="+", default=[None], metavar="N",
+                   help="smc-offboard's --rt-priority per row (default: its own, SCHED_FIFO 10 "
+                        "where permitted; 0: the normal scheduler)")
     p.add_argument("--slice-us", type=int, nargs="+", default=[None], metavar="US",
                    help="smc-offboard's --sched-slice-us per row (0: the kernel's slice; "
                         "default: smc-offboard's own)")

@@ -2,7 +2,7 @@
 worker of ``bench/companion_budget.py`` (one table row per run of this script).
 
     .venv/bin/python bench/companion_probe.py --result row.json [--seconds 20] [--rate 250]
-        [--output rates] [--nice 0] [--fifo 0] [--sched-slice-us US] [--no-figures]
+        [--output rates] [--nice 0] [--rt-priority N] [--sched-slice-us US] [--no-figures]
         [--breakdown] [--profile N] [--sitl-spin-us US] [--sitl-rt N] [--drop MSG] [--out DIR]
 
 ``smc-offboard`` (``cli.offboard.main``, unchanged) flies ``--connect udpin:127.0.0.1:PORT``
@@ -356,10 +356,10 @@ def run(a: argparse.Namespace) -> dict[str, Any]:
             argv.append("--no-figures")
         if a.sched_slice_us is not None:
             argv += ["--sched-slice-us", str(a.sched_slice_us)]
+        if a.rt_priority is not None:
+            argv += ["--rt-priority", str(a.rt_priority)]
         if a.nice:
             os.setpriority(os.PRIO_PROCESS, 0, a.nice)  # this process only (not the SITL's)
-        if a.fifo:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(a.fifo))
         cpu0, wall0 = time.process_time(), time.perf_counter()
         try:
             with contextlib.redirect_stdout(io.StringIO()):
@@ -398,8 +398,9 @@ def main() -> None:
                    help="the SITL's PX4 (default: smc-sitl's, 1.13; 1.14+ takes no actuator "
                         "output, and its estimator origin is not the ground: 1.14+ flights "
                         "start on the ground and take off before the scored phase)")
-    p.add_argument("--fifo", type=int, default=0, metavar="N",
-                   help="SCHED_FIFO priority N for this process (0: the normal scheduler)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="smc-offboard's --rt-priority (default: its own, SCHED_FIFO 10 in real "
+                        "time where permitted; 0: the normal scheduler)")
     p.add_argument("--drop", action="append", default=[], metavar="MSG",
                    help="discard this message type on arrival, as if it were not streamed")
     p.add_argument("--nice", type=int, default=0, help="setpriority of this process")

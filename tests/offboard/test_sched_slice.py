@@ -1,5 +1,6 @@
-"""``smc-offboard --sched-slice-us US``: on Linux 6.12+ a real-time flight asks for a 0.4 ms
-EEVDF slice by default (the kernel's in lockstep, with 0, or on SCHED_FIFO), reset in the
+"""``smc-offboard --sched-slice-us US``: on Linux 6.12+ a real-time flight on the normal
+scheduler asks for a 0.4 ms EEVDF slice by default (the kernel's in lockstep, with 0, or on
+SCHED_FIFO), reset in the
 children it starts; a value outside 0 / 100..100000, or one beside --rt-priority: one line and
 exit 2. Each case runs in a child process, so this one's scheduling is untouched."""
 
@@ -67,7 +68,9 @@ REALTIME = ("--connect", "udpin:127.0.0.1:0")
 
 
 def test_a_realtime_flight_asks_for_a_short_slice_and_its_children_do_not_inherit_it() -> None:
-    r = _applied(*REALTIME)
+    """On the normal scheduler (``--rt-priority 0``; by default the flight takes SCHED_FIFO
+    where permitted, and asks for the slice where not: test_rt_priority)."""
+    r = _applied(*REALTIME, "--rt-priority", "0")
     assert r["problem"] is None
     assert r["before"] is not None, "this kernel reports no EEVDF slice"
     if _kernel_takes_slices():

@@ -24,6 +24,7 @@ from smc_offboard.cli.offboard_options import (
     apply_process_options,
     envelope_of,
     is_lockstep,
+    restore_scheduler,
     safety_problem,
     url_problem,
 )
@@ -456,6 +457,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"smc-offboard: {problem}", file=sys.stderr)
         return EXIT_USAGE
     try:
+        return _open_and_fly(args)
+    finally:
+        restore_scheduler()
+
+
+def _open_and_fly(args: argparse.Namespace) -> int:
+    """The inputs read, the link and the log opened, then :func:`_fly`."""
+    try:
         inputs = _load(args)
     except params.ParamError as exc:
         print(f"smc-offboard: {exc}", file=sys.stderr)
@@ -508,6 +517,7 @@ def _fly(args: argparse.Namespace, inputs: _Inputs, conn: Any, url: str,
                     else "nothing was flying")
             print(f"smc-offboard: {reason}; {done}", file=sys.stderr)
         _restore(flight)
+        restore_scheduler()  # the results and figures are no real-time work
         tlog.close()
         _stop_child(child)
         child = None

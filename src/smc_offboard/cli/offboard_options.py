@@ -5,6 +5,7 @@ the check of a ``--connect`` string."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import sys
@@ -72,31 +73,50 @@ def _fence(text: str) -> dict[str, Any]:
 #: The EEVDF slice a real-time flight asks for by default, us (:mod:`..offboard.scheduling`):
 #: a little longer than a 250 Hz step's CPU on this project's 2-core machine.
 DEFAULT_SLICE_US = 400
+#: The SCHED_FIFO priority a real-time flight asks for by default. PX4 on Linux starts its own
+#: tasks at SCHED_FIFO and falls back to the normal scheduler where that is refused
+#: (``px4_task_spawn_cmd``); so does the offboard. 10 is below the kernel's interrupt threads
+#: (50) and the priority the budget bench's SITL stands for an autopilot at.
+DEFAULT_RT_PRIORITY = 10
+
+#: The policy and priority this process had before it took SCHED_FIFO, for
+#: :func:`restore_scheduler`; None when it took none.
+_before_fifo: tuple[int, int] | None = None
 
 
 def add_process_options(p: argparse.ArgumentParser) -> None:
     """--rt-priority, --sched-slice-us."""
-    p.add_argument("--rt-priority", type=int, default=0, metavar="N",
-                   help="run the offboard at SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE "
-                        "or root; a SITL child it starts is not given it: smc-sitl has its own "
-                        "--rt-priority) (default: the normal scheduler)")
+    p.add_argument("--rt-priority", type=int, default=None, metavar="N",
+                   help="run the flight at SCHED_FIFO priority N (1-99; needs CAP_SYS_NICE or "
+                        "root; exit 2 where refused); 0: the normal scheduler; a SITL child it "
+                        "starts is not given it (smc-sitl has its own --rt-priority) (default: "
+                        f"in real time SCHED_FIFO {DEFAULT_RT_PRIORITY} where permitted, as PX4 "
+                        "runs its own tasks on Linux, else the normal scheduler with "
+                        "--sched-slice-us; in lockstep the normal scheduler)")
     p.add_argument("--sched-slice-us", type=int, default=None, metavar="US",
                    help="on the normal scheduler, ask Linux 6.12+ for an EEVDF slice of US "
                         f"microseconds ({scheduling.SLICE_MIN_US}-{scheduling.SLICE_MAX_US}; "
                         "no privilege needed), so that a telemetry datagram wakes the offboard "
                         "at once beside a busy process; about 1.5x a control step's CPU; 0: "
-                        f"the kernel's slice (default: {DEFAULT_SLICE_US} in real time, the "
+                        "the kernel's slice; given, the flight stays on the normal scheduler "
+                        f"(default: {DEFAULT_SLICE_US} in real time without SCHED_FIFO, the "
                         "kernel's in lockstep)")
 
 
 def apply_process_options(args: argparse.Namespace) -> str | None:
     """Set what :func:`add_process_options` asked for; why not (one line), or None. A slice
     asked for that the kernel does not take (before Linux 6.12) is said on stderr and flown
-    without."""
+    without; the default SCHED_FIFO, where refused, silently falls back to the slice.
+    :func:`restore_scheduler` undoes SCHED_FIFO after the flight."""
     if args.sched_slice_us is not None and args.sched_slice_us != 0 and not (
             scheduling.SLICE_MIN_US <= args.sched_slice_us <= scheduling.SLICE_MAX_US):
         return (f"--sched-slice-us {args.sched_slice_us}: must be 0 or within "
                 f"{scheduling.SLICE_MIN_US}..{scheduling.SLICE_MAX_US}")
+    if args.rt_priority is None:  # the default: SCHED_FIFO in real time where permitted
+        if (is_lockstep(args) or args.sched_slice_us is not None or not _on_normal_scheduler()
+                or _take_fifo(DEFAULT_RT_PRIORITY) is not None):
+            _apply_slice(args)
+        return None
     if not args.rt_priority:
         _apply_slice(args)
         return None
@@ -104,13 +124,46 @@ def apply_process_options(args: argparse.Namespace) -> str | None:
         return "--sched-slice-us is the normal scheduler's: not with --rt-priority"
     if not 1 <= args.rt_priority <= 99:
         return f"--rt-priority {args.rt_priority}: must be within 1..99"
-    try:  # children started later (a SITL) get the normal scheduler back
-        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
-                              os.sched_param(args.rt_priority))
-    except (AttributeError, OSError) as exc:
-        return (f"--rt-priority {args.rt_priority}: SCHED_FIFO not permitted "
-                f"({exc.strerror if isinstance(exc, OSError) and exc.strerror else exc}; "
+    why = _take_fifo(args.rt_priority)
+    if why is not None:
+        return (f"--rt-priority {args.rt_priority}: SCHED_FIFO not permitted ({why}; "
                 f"needs CAP_SYS_NICE or root)")
+    return None
+
+
+def restore_scheduler() -> None:
+    """The scheduler this process had before :func:`apply_process_options` took SCHED_FIFO
+    (after the flight: figures and files are no real-time work, and an in-process caller, a
+    test, goes on as it was); nothing when it took none."""
+    global _before_fifo
+    if _before_fifo is None:
+        return
+    policy, priority = _before_fifo
+    _before_fifo = None
+    with contextlib.suppress(OSError):  # lowering a policy is always permitted
+        os.sched_setscheduler(0, policy, os.sched_param(priority))
+
+
+def _on_normal_scheduler() -> bool:
+    """This thread is on SCHED_OTHER (not, say, under ``chrt``: then it is left as it is)."""
+    try:
+        return (os.sched_getscheduler(0) & ~os.SCHED_RESET_ON_FORK) == os.SCHED_OTHER
+    except (AttributeError, OSError):
+        return False
+
+
+def _take_fifo(priority: int) -> str | None:
+    """SCHED_FIFO at ``priority``, reset on fork (children, a SITL, get the normal scheduler);
+    None when taken, else why not."""
+    global _before_fifo
+    try:
+        before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+        os.sched_setscheduler(0, os.SCHED_FIFO | os.SCHED_RESET_ON_FORK,
+                              os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        return exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+    if _before_fifo is None:
+        _before_fifo = before
     return None
 
 
