@@ -24,7 +24,7 @@ ALLOWED: dict[str, set[str]] = {
     "conditions": {"core", "model"},
     "control": {"core", "model", "autopilots"},
     "logs": {"core", "wire", "analysis"},
-    "sim": {"core", "model", "conditions", "control", "analysis"},
+    "sim": {"core", "model", "autopilots", "conditions", "control", "analysis"},
     "batch": {"core", "model", "conditions", "control", "analysis", "sim"},
     "campaign": {"core", "model", "conditions", "control", "analysis", "sim", "batch"},
     "tune": {"core", "conditions", "batch", "campaign"},

@@ -102,13 +102,12 @@ def test_what_it_does_not_cover_runs_in_python_unless_compiled_is_required() -> 
     with pytest.raises(ValueError, match="no compiled loop"):
         simulate(sc, "sosmc", gains, VEHICLE, LOOP, "motors", conditions=load_conditions(
             "px4-ekf"), compiled=True)
+    windy = load_conditions("windy")  # measured Euler rates in the world: the Python loop's
     with pytest.raises(ValueError, match="no compiled loop"):
-        simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", euler_rates="differentiated",
-                 compiled=True)
-    auto = simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", euler_rates="differentiated")
+        simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", conditions=windy, compiled=True)
+    auto = simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal", conditions=windy)
     assert_identical(auto.history, simulate(sc, "sosmc", gains, VEHICLE, LOOP, "ideal",
-                                            euler_rates="differentiated",
-                                            compiled=False).history)
+                                            conditions=windy, compiled=False).history)
 
 
 def test_the_cache_key_follows_every_source_it_is_compiled_from(

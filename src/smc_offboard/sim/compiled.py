@@ -2,9 +2,11 @@
 
 The paper's laws: ``sosmc``, ``fosmc`` or ``sosmc_hga``, with either actuator (ideal, or the
 mixer with motor lag), ``measured`` or ``rebuilt`` Euler rates, conditions that change only the
-plant (no estimate error, instant links, no wind or other extra terms); ``sosmc_hw`` under
-every condition but a replayed estimate in :mod:`.compiled_hw`, which uses this module's
-helpers. Everything else runs in :func:`~smc_offboard.sim.loop.simulate`'s Python loop.
+plant (no estimate error, instant links, no wind or other extra terms). Under every condition
+but a replayed estimate, in :mod:`.compiled_hw` (which uses this module's helpers):
+``sosmc_hw``, ``px4_cascade`` and the paper's laws with ``differentiated`` or ``rebuilt`` Euler
+rates. Everything else (measured Euler rates beyond the plant's conditions, a replayed
+estimate) runs in :func:`~smc_offboard.sim.loop.simulate`'s Python loop.
 
 Nothing here restates an equation: numba compiles the very functions the Python loop calls
 (the plant :func:`~smc_offboard.model.dynamics.derivatives`, the RK4 step, the control law
@@ -13,9 +15,11 @@ solve and allocation, the actuators' :func:`~smc_offboard.model.actuators.ideal_
 :func:`~smc_offboard.model.actuators.motor_input` with the mixer), registered with
 ``numba.extending.register_jitable``.
 numba's ``math`` functions are libm's, as Python's are, and it does not reorder floating-point
-operations, so the history is the Python loop's bit for bit (``tests/test_sim_compiled.py``).
-The trajectory and the disturbances are evaluated in Python before the loop (they are
-closures over the scenario), at exactly the times the Python loop evaluates them.
+operations, so the history is the Python loop's bit for bit (``tests/test_sim_compiled.py``);
+where Python's own arithmetic is not libm's (``math.hypot``, ``x ** 2``) :mod:`.exact_math`
+stands in. The trajectory and the disturbances are evaluated in the loop
+(:func:`~.trajectories.reference_at`, :func:`~.disturbances.disturbance_at`, the functions
+the Python loop's closures call) at the times the Python loop evaluates them.
 
 numba comes with the ``campaign`` extra; without it :func:`available` is False. The compiled
 code is cached on disk under a key of the sources it is compiled from, so an edit of any of
@@ -36,12 +40,14 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from smc_offboard.autopilots import px4_cascade as px4_loops
 from smc_offboard.conditions import delay, estimate, wind, world
 from smc_offboard.control import (
     attitude_solve,
     filters,
     flatmap,
     observers,
+    px4_cascade,
     saturation,
     sliding,
     sosmc_hw,
@@ -50,6 +56,7 @@ from smc_offboard.control import (
 )
 from smc_offboard.control.sliding import LawState, SlidingLaw, law_step
 from smc_offboard.core import frames
+from smc_offboard.core.params import Scenario
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 from smc_offboard.model import actuators, allocation, dynamics, integrator, mixer
 from smc_offboard.model.actuators import (
@@ -65,17 +72,29 @@ from smc_offboard.model.dynamics import (
     euler_rates,
 )
 from smc_offboard.model.integrator import rk4_step12
-from smc_offboard.sim import disturbances, trajectories
-from smc_offboard.sim.trajectories import TrajectoryFn
+from smc_offboard.sim import disturbances, estimation, exact_math, trajectories
+from smc_offboard.sim.disturbances import (
+    DisturbanceConstants,
+    disturbance_at,
+    disturbance_constants,
+)
+from smc_offboard.sim.trajectories import (
+    TrajectoryConstants,
+    reference_at,
+    trajectory_constants,
+)
 
 #: The modules the loop draws from: numba may compile every function in them (where the loop
 #: calls it), and their sources key the cache.
 MODULES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfaces, actuators,
            mixer, dynamics, integrator, saturation, super_twisting, observers, sosmc_hw, estimate,
-           delay, wind, world, trajectories, disturbances)
+           delay, wind, world, trajectories, disturbances, estimation, px4_loops, px4_cascade,
+           exact_math)
 
-#: The compiled loops beside this module's (:mod:`.compiled_hw`): compiled alike, in the key.
-LOOP_MODULES = ("smc_offboard.sim.compiled_hw",)
+#: The compiled loops beside this module's (:mod:`.compiled_hw`, the laws it flies in
+#: :mod:`.compiled_laws`): compiled alike, in the key.
+LOOP_MODULES = ("smc_offboard.sim.compiled_hw", "smc_offboard.sim.compiled_laws",
+                "smc_offboard.sim.compiled_setup")
 
 #: Columns of a row, after ``history.COLUMNS``: what the plant got as thrust.
 ROW_WIDTH = 45
@@ -124,22 +143,27 @@ def _numba_law(law: SlidingLaw, vehicle: _Vehicle) -> Any:
                         filter_step=floats(law.filter_step))
 
 
-def _row(a: Any, k: int) -> tuple[float, float, float, float, float, float, float, float,
-                                  float, float, float, float]:
-    """Row ``k`` of a (rows, 12) array as a tuple."""
-    return (a[k, 0], a[k, 1], a[k, 2], a[k, 3], a[k, 4], a[k, 5], a[k, 6], a[k, 7], a[k, 8],
-            a[k, 9], a[k, 10], a[k, 11])
-
-
-def _plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants, t: float,
-                h: float, d0: Any, dm: Any, d1: Any, disturbed: Any) -> list[float]:
-    """The Python loop's ``f``: x' of (14)-(25) with d(tt) added where it enters; d at the
-    stage times t, t + h/2 and t + h is given."""
+def plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
+               dk: DisturbanceConstants, disturbed: Any) -> list[float]:
+    """The Python loop's ``_rhs_plain``: x' of (14)-(25) with d(tt) added where it enters."""
     dx = derivatives(xs, u, c)
-    d = d0 if tt == t else (d1 if tt == t + h else dm)
-    for i in disturbed:
-        dx[i] = dx[i] + d[i]
+    if len(disturbed):
+        d = disturbance_at(dk, tt)
+        for i in disturbed:
+            dx[i] = dx[i] + d[i]
     return dx
+
+
+def disturbance_arrays(sc: Scenario) -> DisturbanceConstants:
+    """The scenario's disturbance constants as numba takes them (arrays)."""
+    dk = disturbance_constants(sc.disturbances)
+
+    def arr(v: Any) -> np.ndarray:
+        return np.array(v, dtype=float)
+    return DisturbanceConstants(np.array(dk.pulse, dtype=np.bool_), arr(dk.amplitude),
+                                arr(dk.start), arr(dk.stop), arr(dk.omega), arr(dk.phase),
+                                np.array(dk.pair_term, dtype=np.int64),
+                                np.array(dk.pair_channel, dtype=np.int64))
 
 
 def record_truth(row: Any, t: float, x: Sequence[float]) -> None:
@@ -178,8 +202,9 @@ def record_control(row: Any, ref: Reference, cmd: Command, status: ControlStatus
 
 
 def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
-          measured: bool, disturbed: Any, has_dist: bool, refs: Any, dist: Any,
-          consts: PlantConstants, law: SlidingLaw, model: Any, real: Any, motors: bool,
+          measured: bool, disturbed: Any, has_dist: bool, traj: TrajectoryConstants,
+          dk: DisturbanceConstants, consts: PlantConstants, law: SlidingLaw, model: Any,
+          real: Any, motors: bool,
           mismatch: bool, top: float, carry: Any, out: Any) -> tuple[int, int, Any]:
     """Rows k0 .. k1 - 1 of the closed loop into ``out``; (outcome, row, carry)."""
     x_in, st, cmd, status, u, saturated, omega = carry
@@ -188,16 +213,14 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
     x = list(x_in)  # the plant state as the RK4 step gives it (a list)
     for k in range(k0, k1):
         t = k * h
-        rr = refs[k]
-        ref = Reference((rr[0], rr[1], rr[2]), (rr[3], rr[4], rr[5]), (rr[6], rr[7], rr[8]),
-                        rr[9], rr[10], rr[11])
-        d0 = _row(dist, 3 * k)
+        ref = reference_at(traj, t)
         pos, eul, rates = (x[0], x[1], x[2]), (x[9], x[10], x[11]), (x[6], x[7], x[8])
         if k % decimation == 0:
             # two calls: with and without measured Euler rates, the states are of two types
             if measured:
                 tr = euler_rates(eul, rates)
                 if has_dist:
+                    d0 = disturbance_at(dk, t)
                     tr = (tr[0] + d0[9], tr[1] + d0[10], tr[2] + d0[11])
                 cmd, status, st = law_step(law, st, VehicleState(
                     t, pos, dynamics.world_velocity(x), eul, rates, tr), ref)
@@ -219,8 +242,7 @@ def _rows(k0: int, k1: int, n: int, h: float, decimation: int, period: float,
         record_control(row, ref, cmd, status, saturated, u)
         if k == n:
             return DONE, k + 1, (x, st, cmd, status, u, saturated, omega)
-        x = rk4_step12(_plant_rate, t, x, h, u, consts, t, h, d0, _row(dist, 3 * k + 1),
-                       _row(dist, 3 * k + 2), disturbed)
+        x = rk4_step12(plant_rate, t, x, h, u, consts, dk, disturbed)
         for v in x:
             if not math.isfinite(v):
                 return BAD_STATE, k + 1, (x, st, cmd, status, u, saturated, omega)
@@ -260,17 +282,23 @@ def _registered() -> bool:
         from numba.extending import overload, register_jitable
     except ImportError:
         return False
-    for m in (*MODULES, *_loop_modules()):
+    exact = (px4_loops.hypot, px4_loops.square)  # Python's arithmetic to the last bit
+    loops = _loop_modules()
+    for m in (*MODULES, *loops):
         for fn in vars(m).values():
-            if (inspect.isfunction(fn) and fn.__module__ == m.__name__
+            if (inspect.isfunction(fn) and fn.__module__ == m.__name__ and fn not in exact
                     and not getattr(fn, "_loop", False)):
                 register_jitable(fn)  # the function itself, unchanged for Python callers
+    overload(px4_loops.hypot)(lambda x, y: lambda x, y: exact_math.cpython_hypot(x, y))
+    overload(px4_loops.square)(lambda x: lambda x: exact_math.libm_square(x))
 
     @overload(math.fmod)
     def _fmod(x: Any, y: Any, /) -> Any:  # not in numba's math; fmod is exact, as libm's
         def fmod(x: Any, y: Any, /) -> Any:
             return np.fmod(x, y)
         return fmod
+    for m in loops:
+        getattr(m, "register_overloads", lambda: None)()
     return True
 
 
@@ -337,33 +365,12 @@ class Outcome(NamedTuple):
     result: int  # DONE, BAD_COMMAND (at row len(rows)) or BAD_STATE (after len(rows) rows)
 
 
-def tables(n: int, h: float, traj: TrajectoryFn,
-           dist: Callable[[float], tuple[float, ...] | None], has_dist: bool) -> tuple[
-               np.ndarray, np.ndarray]:
-    """The reference at each row (n + 1, 12) and the disturbance at each row's RK4 stage times
-    t, t + h/2, t + h (3 (n + 1), 12; zeros without one), as the Python loop evaluates them."""
-    refs = np.empty((n + 1, 12))
-    for k in range(n + 1):
-        r = traj(k * h)
-        refs[k] = (*r.pos_enu_m, *r.vel_enu_m_s, *r.acc_enu_m_s2, r.yaw_rad, r.yaw_rate_rad_s,
-                   r.yaw_acc_rad_s2)
-    d = np.zeros((3 * (n + 1), 12))  # read at every row (zeros: no disturbance)
-    if has_dist:
-        h2 = 0.5 * h
-        for k in range(n + 1):
-            t = k * h  # the times the Python loop's RK4 stages are at
-            d[3 * k] = dist(t)
-            d[3 * k + 1] = dist(t + h2)
-            d[3 * k + 2] = dist(t + h)
-    return refs, d
-
-
-def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
-        traj: TrajectoryFn, dist: Callable[[float], tuple[float, ...] | None],
+def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool, sc: Scenario,
         disturbed: tuple[int, ...], consts: PlantConstants, law: SlidingLaw,
         act: IdealActuator | MotorActuator,
         progress: Callable[[float], None] | None = None) -> Outcome:
-    """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.loop.simulate` records them.
+    """Rows 0 .. n of the closed loop, as :func:`~smc_offboard.sim.loop.simulate` records them,
+    the scenario's trajectory and disturbances evaluated in the loop.
 
     ``law`` is the controller's :class:`SlidingLaw` for the control period ``h * decimation``,
     ``act`` the actuator as reset for the flight (its vehicles, its rotors' state).
@@ -373,7 +380,7 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
     from numba.core.errors import NumbaError  # numba is there: _compiled() imported it
 
-    refs, d = tables(n, h, traj, dist, bool(disturbed))
+    traj, dk = trajectory_constants(sc.trajectory), disturbance_arrays(sc)
     has_dist = bool(disturbed)
     motors = isinstance(act, MotorActuator)
     vm = _fields_of(_Vehicle, act.vehicle)
@@ -395,7 +402,7 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool,
         try:
             result, k, carry = compiled(
                 k, min(k + chunk, n + 1), n, h, decimation, h * decimation, measured,
-                np.array(disturbed, dtype=np.int64), has_dist, refs, d, consts, claw, vm, vr,
+                np.array(disturbed, dtype=np.int64), has_dist, traj, dk, consts, claw, vm, vr,
                 motors, not motors and real is not None, top, (tuple(carry[0]), *carry[1:]),
                 out)
         except NumbaError as exc:

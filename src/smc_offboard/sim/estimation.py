@@ -8,26 +8,44 @@ simulator and the offboard process use this same estimator, so their results can
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 from smc_offboard.core.frames import wrap_pi
 from smc_offboard.core.types import Vec3
 
 
+class DifferenceState(NamedTuple):
+    """The last sample :func:`difference_step` took (``started``: there is one)."""
+
+    started: bool
+    t: float
+    e: Vec3
+
+
+def difference_step(st: DifferenceState, t: float, euler: Vec3) -> tuple[
+        bool, Vec3, DifferenceState]:
+    """(there is a rate, the rate over the last interval, the next state): no rate for the
+    first sample or a non-increasing t (pure, so that the compiled loop runs it)."""
+    prev = st.e
+    nxt = DifferenceState(True, t, euler)
+    if not st.started or not t > st.t:
+        return False, (0.0, 0.0, 0.0), nxt
+    dt = t - st.t
+    return True, ((euler[0] - prev[0]) / dt, (euler[1] - prev[1]) / dt,
+                  wrap_pi(euler[2] - prev[2]) / dt), nxt
+
+
 class EulerRateDifferentiator:
-    """(phi, theta, psi) samples -> (phi', theta', psi') by backward difference."""
+    """(phi, theta, psi) samples -> (phi', theta', psi') by backward difference
+    (:func:`difference_step` on the state this object holds)."""
 
     def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
-        self._t: float | None = None
-        self._e: Vec3 = (0.0, 0.0, 0.0)
+        self.state = DifferenceState(False, 0.0, (0.0, 0.0, 0.0))
 
     def update(self, t: float, euler: Vec3) -> Vec3 | None:
         """The rate over the last interval; None for the first sample or a non-increasing t."""
-        prev_t, prev = self._t, self._e
-        self._t, self._e = t, euler
-        if prev_t is None or not t > prev_t:
-            return None
-        dt = t - prev_t
-        return ((euler[0] - prev[0]) / dt, (euler[1] - prev[1]) / dt,
-                wrap_pi(euler[2] - prev[2]) / dt)
+        ok, rates, self.state = difference_step(self.state, t, euler)
+        return rates if ok else None

@@ -20,6 +20,7 @@ import numpy as np
 from smc_offboard.conditions import IDEAL, Conditions, Realisation
 from smc_offboard.conditions.delay import periods_between
 from smc_offboard.control import Controller, SlidingModeController, make_controller
+from smc_offboard.control.px4_cascade import PX4Cascade
 from smc_offboard.control.sosmc_hw import HardwareSOSMC
 from smc_offboard.core.history import COLUMNS, Recorder
 from smc_offboard.core.params import PositionLoopParams, Scenario, VehicleParams, plant_params
@@ -208,7 +209,7 @@ def _simulate_compiled(fl: _Flight) -> SimResult:
     """:func:`simulate`'s loop by :func:`smc_offboard.sim.compiled.run`, its result alike."""
     h, n, decimation, real = fl.h, fl.n, fl.decimation, fl.real
     assert isinstance(fl.ctrl, SlidingModeController)
-    out = sim_compiled.run(fl.x0, n, h, decimation, fl.measured, fl.traj, fl.dist, fl.disturbed,
+    out = sim_compiled.run(fl.x0, n, h, decimation, fl.measured, fl.scenario, fl.disturbed,
                            fl.consts, fl.ctrl.law_for(fl.period), fl.act, fl.progress)
     if out.result == sim_compiled.DONE:
         controls = n // decimation + 1  # each counted as sent, as the transparent loop does
@@ -218,25 +219,32 @@ def _simulate_compiled(fl: _Flight) -> SimResult:
 
 
 def _simulate_compiled_hw(fl: _Flight) -> SimResult | None:
-    """:func:`simulate`'s loop for ``sosmc_hw`` by :func:`smc_offboard.sim.compiled_hw.run_hw`;
+    """:func:`simulate`'s loop under conditions by :func:`smc_offboard.sim.compiled_hw.run_hw`;
     None when the flight needs the Python loop (:data:`~.compiled_hw.NEEDS_PYTHON`)."""
-    assert isinstance(fl.ctrl, HardwareSOSMC)
-    act = fl.act
+    ctrl, act = fl.ctrl, fl.act
+    assert isinstance(ctrl, HardwareSOSMC | SlidingModeController | PX4Cascade)
     assert isinstance(act, IdealActuator | MotorActuator)
     out = sim_compiled_hw.run_hw(fl.x0, fl.n, fl.h, fl.decimation, fl.scenario, fl.disturbed,
-                                 fl.consts, fl.ctrl, act, fl.real, fl.hover, fl.progress)
+                                 fl.consts, ctrl, act, fl.real, fl.hover, fl.euler_rates,
+                                 fl.progress)
     return None if out.result == sim_compiled_hw.NEEDS_PYTHON else _result(fl, out)
 
 
 def _compiled_kind(fl: _Flight) -> str:
-    """Which compiled loop covers ``fl`` ("paper", "hw"), or "" (the Python loop's turn): the
-    paper's laws under conditions that change only the plant with measured or rebuilt Euler
-    rates; ``sosmc_hw`` under every condition but a replayed estimate, any Euler rates (it
-    reads none: its own differentiator gives them, H9-H11)."""
-    if isinstance(fl.ctrl, HardwareSOSMC) and sim_compiled_hw.covers(fl.real):
-        return "hw"
-    covered = fl.transparent and not fl.real.world.active and fl.differentiator is None
-    return "paper" if covered and isinstance(fl.ctrl, SlidingModeController) else ""
+    """Which compiled loop covers ``fl`` ("paper", "hw"), or "" (the Python loop's turn):
+    "paper" (:mod:`.compiled`) the paper's laws under conditions that change only the plant
+    with measured or rebuilt Euler rates; "hw" (:mod:`.compiled_hw`) under every condition but
+    a replayed estimate ``sosmc_hw`` with any Euler rates (it reads none: its own
+    differentiator gives them, H9-H11), ``px4_cascade`` (it reads none) and the paper's laws
+    with differentiated or rebuilt ones (measured ones under an estimate or the world: the
+    Python loop)."""
+    ctrl = fl.ctrl
+    if isinstance(ctrl, SlidingModeController):
+        if fl.transparent and not fl.real.world.active and fl.differentiator is None:
+            return "paper"
+        return "hw" if not fl.measured and sim_compiled_hw.covers(fl.real) else ""
+    covered = isinstance(ctrl, HardwareSOSMC | PX4Cascade) and sim_compiled_hw.covers(fl.real)
+    return "hw" if covered else ""
 
 
 def _try_compiled(fl: _Flight, compiled: bool | None) -> SimResult | None:
