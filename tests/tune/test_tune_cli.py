@@ -1,5 +1,6 @@
 """``smc-sim tune``: bad input is one line and exit 2, nothing written; a small tune run (in
-this process) improves a deliberately bad start, and its gains file, read by the project's
+this process) improves a deliberately bad start, writes a point of the segment from the start to
+CMA-ES's mean no worse on the whole nominal flights, and its gains file, read by the project's
 loader, gives the reported objective again on re-evaluation."""
 
 from __future__ import annotations
@@ -63,6 +64,16 @@ def test_a_small_tune_improves_a_bad_start_and_its_file_reproduces(
     row = h["scenarios"][0]
     assert row["after"]["nominal_rmse_m"]["z"] < row["before"]["nominal_rmse_m"]["z"]
     assert isinstance(h["better_everywhere"], bool) and "Better on every criterion" in md
+    # what is written is a point of the segment start -> final mean, no nominal axis of the
+    # whole flights worse than (O2) allows: 1.1 x max(the start's, 1 mm)
+    sel = obj["selection"]
+    assert sel["fractions"][-1] == 0.0 and sel["chosen_fraction"] in sel["fractions"]
+    assert obj["best"] == sel["values"][sel["fractions"].index(sel["chosen_fraction"])]
+    assert sel["seed"] not in (1, h["seed"]) and len(sel["indices"]) == 3
+    for axis in "xyz":
+        assert row["after"]["nominal_rmse_m"][axis] <= 1.1 * max(
+            row["before"]["nominal_rmse_m"][axis], 0.001)
+    assert "| a | validation objective" in md
     text = (out / "gains" / "sosmc_hw.yaml").read_text()
     assert "# vehicle: ardupilot-quad" in text and "# cma_version:" in text
     loaded = params.load_gains("sosmc_hw", out)

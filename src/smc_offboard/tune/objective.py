@@ -63,13 +63,21 @@ def flight_error(f: FlightArrays) -> np.ndarray:
     return np.max(axis_error(f), axis=-1)
 
 
+def columns(f: FlightArrays, sl: slice) -> FlightArrays:
+    """The flights of the draws ``sl`` (every candidate's)."""
+    return FlightArrays(f.rmse_xyz[:, sl], f.bounded[:, sl], f.steps[:, sl], f.total_steps,
+                        f.saturated_fraction[:, sl], f.thrust_tv_1_s[:, sl])
+
+
+def candidates(f: FlightArrays, idx: list[int]) -> FlightArrays:
+    """The flights of the candidates ``idx``, in that order."""
+    return FlightArrays(f.rmse_xyz[idx], f.bounded[idx], f.steps[idx], f.total_steps,
+                        f.saturated_fraction[idx], f.thrust_tv_1_s[idx])
+
+
 def split_last(f: FlightArrays) -> tuple[FlightArrays, FlightArrays]:
     """The draws and the last column (the nominal flight, flown in the same batch) apart."""
-    def part(sl: slice) -> FlightArrays:
-        return FlightArrays(f.rmse_xyz[:, sl], f.bounded[:, sl], f.steps[:, sl], f.total_steps,
-                            f.saturated_fraction[:, sl], f.thrust_tv_1_s[:, sl])
-
-    return part(slice(None, -1)), part(slice(-1, None))
+    return columns(f, slice(None, -1)), columns(f, slice(-1, None))
 
 
 def robust(err: np.ndarray) -> np.ndarray:

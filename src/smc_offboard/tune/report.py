@@ -34,6 +34,8 @@ def provenance(r: Result) -> dict[str, Any]:
                                          "holdout": h["excluded"]},
             "rate_hz": c.rate_hz, "tune_duration_s": c.tune_duration_s,
             "holdout_duration_s": c.holdout_duration_s,
+            "validation_seed": r.selection["seed"],
+            "chosen_fraction": r.selection["chosen_fraction"],
             "start": str(c.start) if c.start else "the project's hand gains (params/gains)",
             "objective_before_m": h["objective_before"],
             "objective_after_m": h["objective_after"],
@@ -46,8 +48,10 @@ def gains_yaml(r: Result) -> str:
     lines = ["# sosmc_hw gains tuned by `smc-sim tune` (CMA-ES, src/smc_offboard/tune/): robust",
              "# objective = mean over scenarios of (mean + 2 std over draws of max(RMSE x, y, z)),",
              "# with saturation and thrust-variation constraints, and no scenario and no nominal",
-             "# (ideal) axis worse than the start's; before/after on held-out draws",
-             "# in tune.md next to this directory.", "#"]
+             "# (ideal) axis worse than the start's; written: the point of the segment from the",
+             "# start to CMA-ES's final mean (chosen_fraction) best on whole validation flights",
+             "# with no scenario and no whole nominal axis worse; before/after on held-out",
+             "# draws in tune.md next to this directory.", "#"]
     lines += [f"# {k}: {v}" for k, v in prov.items()]
     body = yaml.safe_dump(gains_dict(r.tuned), sort_keys=False, default_flow_style=None,
                           width=100)
@@ -64,7 +68,8 @@ def tune_json(r: Result) -> dict[str, Any]:
             "best": dict(zip(p.space.names, p.space.values(r.tuned).tolist(), strict=True)),
             "best_gains": gains_dict(r.tuned),
             "limits": dataclasses.asdict(p.cfg.limits),
-            "history": [dataclasses.asdict(g) for g in r.history], "holdout": r.holdout}
+            "history": [dataclasses.asdict(g) for g in r.history], "holdout": r.holdout,
+            "selection": r.selection}
 
 
 def _mm(v: float | None) -> str:
@@ -119,9 +124,10 @@ def tune_md(r: Result) -> str:
         out.append(f"| {row['scenario']} | {_side(row['before'])} | {_side(row['after'])} |")
     lim = c.limits
     out += ["", f"Better on every criterion (the objective and each scenario's robust error "
-            f"lower, no nominal axis above {lim.nominal_max:g} x max(before, "
+            f"lower, no whole nominal axis above {lim.nominal_max:g} x max(before, "
             f"{1000 * lim.nominal_floor_m:g} mm)): "
             f"**{'yes' if h['better_everywhere'] else 'no'}**."]
+    out += ["", *selection_md(r)]
     out += ["", "Before: " + (str(c.start) if c.start else "the project's hand gains") +
             "; after: `gains/sosmc_hw.yaml`. Convergence: `convergence.png`; every number: "
             "`tune.json`. This directory is a parameter directory (the other files copied from "
@@ -129,6 +135,26 @@ def tune_md(r: Result) -> str:
             f"`smc-offboard --controller sosmc_hw --params {r.problem.cfg.out}` flies these "
             "gains.", ""]
     return "\n".join(out)
+
+
+def selection_md(r: Result) -> list[str]:
+    """The choice on whole flights (tune/select.py) as a sentence and a table."""
+    s = r.selection
+    out = [f"Written: the point a = {s['chosen_fraction']:g} of the segment u(a) = u_start + a "
+           f"(u_mean - u_start) (a = 1: CMA-ES's final mean, 0: the start), the admissible one "
+           f"(no validation scenario's robust error above the start's, no whole nominal axis "
+           f"above {s['nominal_max']:g} x the start's or the floor) with the lowest "
+           f"objective on {s['draws']} validation draws (seed {s['seed']}, whole flights; the "
+           "held-out draws take no part in the choice).", "",
+           "| a | validation objective (mm) | constraint excess | admissible | "
+           + " | ".join(f"nominal {sc} x / y / z (mm)" for sc in s["nominal_rmse_m"]) + " |",
+           "|---|---|---|---|" + "---|" * len(s["nominal_rmse_m"])]
+    for i, a in enumerate(s["fractions"]):
+        nom = " | ".join(" / ".join(f"{1000 * v:.2f}" for v in rows[i])
+                         for rows in s["nominal_rmse_m"].values())
+        out.append(f"| {a:g} | {_mm(s['objective_m'][i])} | {s['violation'][i]:.3g} | "
+                   f"{'yes' if s['admissible'][i] else 'no'} | {nom} |")
+    return out
 
 
 def convergence_png(r: Result, path: Path) -> None:

@@ -13,8 +13,10 @@ the same draws (common random numbers: the ranking compares vehicles and noise a
 and the start give the convergence figure a like-for-like baseline). Draws differ between
 generations (the draws g D .. g D + D - 1 of the tuning seed's within the vehicle's authority,
 :mod:`.authority`), so the search does not fit a fixed
-sample; the result is the distribution's final mean, scored on draws of another seed
-(:data:`HOLDOUT_OFFSET`) on whole flights.
+sample. What is written is chosen on whole flights from the segment between the start and the
+distribution's final mean (:mod:`.select`: validation draws of a seed of their own,
+:data:`VALIDATION_OFFSET`, and the nominal flights), then scored on draws of another seed
+(:data:`HOLDOUT_OFFSET`) on whole flights, flown in the same batch.
 """
 
 from __future__ import annotations
@@ -35,17 +37,27 @@ from smc_offboard.core.params import SOSMCHWGains
 from smc_offboard.tune.config import TuneConfig
 from smc_offboard.tune.draws import Draws, check_scenario, make_draws, nominal_setups
 from smc_offboard.tune.evaluate import Evaluator, evaluator
-from smc_offboard.tune.objective import FlightArrays, Score, score, split_last
+from smc_offboard.tune.objective import (
+    FlightArrays,
+    Score,
+    candidates,
+    columns,
+    score,
+    split_last,
+)
+from smc_offboard.tune.select import FRACTIONS, Choice, choose, segment
 from smc_offboard.tune.space import Space
 
 #: The held-out draws' seed is the tuning seed plus this.
 HOLDOUT_OFFSET = 1_000_003
+#: The validation draws' seed (:mod:`.select`) is the tuning seed plus this.
+VALIDATION_OFFSET = 2_000_006
 
 
 @dataclass
 class Problem:
-    """A loaded tuning: the vehicle, conditions, gains, both sets of draws and the nominal
-    flights (per scenario: cut as the tuning's, and whole as the held-out's)."""
+    """A loaded tuning: the vehicle, conditions, gains, the three sets of draws and the
+    nominal flights (per scenario: cut as the tuning's, and whole as the held-out's)."""
 
     cfg: TuneConfig
     vehicle: params.VehicleParams
@@ -54,6 +66,7 @@ class Problem:
     space: Space
     tuning: Draws
     holdout: Draws
+    validation: Draws
     nominal_tuning: list[SimSetup]
     nominal_holdout: list[SimSetup]
 
@@ -94,6 +107,8 @@ def load_problem(cfg: TuneConfig) -> Problem:
     tuning = draws(cfg.seed, cfg.tune_duration_s, generations(cfg) * cfg.draws)
     return Problem(cfg, vehicle, hand, start, space, tuning,
                    draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s, cfg.holdout_draws),
+                   draws(cfg.seed + VALIDATION_OFFSET, cfg.holdout_duration_s,
+                         cfg.holdout_draws),
                    nominal(cfg.tune_duration_s), nominal(cfg.holdout_duration_s))
 
 
@@ -122,6 +137,7 @@ class Result:
     tuned: SOSMCHWGains
     history: list[Generation]
     holdout: dict[str, Any]
+    selection: dict[str, Any]
     wall_s: float
     workers: int
     cma_version: str = cma.__version__
@@ -187,7 +203,7 @@ def holdout_table(p: Problem, arrays: list[FlightArrays],
                   nominal: list[FlightArrays]) -> dict[str, Any]:
     """Before (start, candidate 0) / after (tuned, 1) on the held-out draws and the nominal
     flights: per scenario and overall; ``better_everywhere``: the overall objective and every
-    scenario's robust error lower, and no nominal axis worse than (O2) allows."""
+    scenario's robust error lower, and no whole nominal axis worse than (O2) allows."""
     lim = p.cfg.limits
     sc = score(arrays, lim, nominal, ref=0)
     rows = []
@@ -215,14 +231,52 @@ def evaluate_holdout(p: Problem, ev: Evaluator, gains: list[SOSMCHWGains]
     return fly(ev, p.holdout, p.nominal_holdout, range(p.cfg.holdout_draws), gains)
 
 
+def select_and_hold_out(p: Problem, ev: Evaluator, u_mean: np.ndarray
+                        ) -> tuple[SOSMCHWGains, dict[str, Any], dict[str, Any]]:
+    """The segment's points (:mod:`.select`, the start last) on the validation draws, the
+    held-out draws and the whole nominal flights, one batch per scenario; the chosen gains,
+    the held-out table of the start against them and the choice's record."""
+    space, n = p.space, p.cfg.holdout_draws
+    points = segment(space.to_unit(space.values(p.start)), u_mean)
+    gains = [*(space.gains_at(u, p.start) for u in points[:-1]), p.start]
+    base = [[*v, *h, nom] for v, h, nom in zip(
+        p.validation.base_setups(range(n)), p.holdout.base_setups(range(n)),
+        p.nominal_holdout, strict=True)]
+    flights = ev.run(base, gains)
+    nominal = [columns(f, slice(-1, None)) for f in flights]
+    ref = len(gains) - 1
+    ch = choose([columns(f, slice(0, n)) for f in flights], nominal, p.cfg.limits, ref)
+    pick = [ref, ch.index]
+    hold = holdout_table(p, [candidates(columns(f, slice(n, 2 * n)), pick) for f in flights],
+                         [candidates(f, pick) for f in nominal])
+    return gains[ch.index], hold, selection_record(p, ch, gains)
+
+
+def selection_record(p: Problem, ch: Choice, gains: list[SOSMCHWGains]) -> dict[str, Any]:
+    """tune.json's ``selection``: per point of the segment, its tuned values, validation J,
+    excess and whole nominal RMSE; the chosen fraction."""
+    values = [dict(zip(p.space.names, p.space.values(g).tolist(), strict=True)) for g in gains]
+    return {"seed": p.cfg.seed + VALIDATION_OFFSET, "draws": p.cfg.holdout_draws,
+            "values": values,
+            "indices": list(p.validation.indices), "fractions": list(FRACTIONS),
+            "chosen_fraction": FRACTIONS[ch.index],
+            "nominal_max": p.cfg.limits.nominal_max,
+            "objective_m": ch.objective.tolist(), "violation": ch.violation.tolist(),
+            "admissible": ch.admissible.tolist(),
+            "nominal_rmse_m": {sc: ch.nominal_rmse[k].tolist()
+                               for k, sc in enumerate(p.cfg.scenarios)}}
+
+
 def tune(cfg: TuneConfig, tick: Tick, stage: Callable[[str], None]) -> Result:
-    """Load, search, score on held-out draws; nothing written (see :mod:`.report`)."""
+    """Load, search, choose on whole flights, score on held-out draws; nothing written (see
+    :mod:`.report`)."""
     started = time.perf_counter()
     p = load_problem(cfg)
     with evaluator(cfg.workers, cfg.scheduler) as ev:
         u, history = search(p, ev, tick)
-        tuned = p.space.gains_at(u, p.start)
-        stage(f"scoring the start and the tuned gains on {cfg.holdout_draws} held-out draws")
-        hold = holdout_table(p, *evaluate_holdout(p, ev, [p.start, tuned]))
+        stage(f"choosing between the start and the final mean on {cfg.holdout_draws} "
+              f"validation draws and the nominal flights, and scoring on {cfg.holdout_draws} "
+              "held-out draws (whole flights)")
+        tuned, hold, sel = select_and_hold_out(p, ev, u)
         workers = ev.workers
-    return Result(p, tuned, history, hold, time.perf_counter() - started, workers)
+    return Result(p, tuned, history, hold, sel, time.perf_counter() - started, workers)
