@@ -15,10 +15,10 @@ import dataclasses
 import math
 import re
 from collections.abc import Callable, Mapping
-from typing import Any, Protocol, get_args, get_type_hints
+from typing import Any, Protocol, get_args
 
 from smc_offboard.core import params
-from smc_offboard.core.params_check import ParamError, Where, convert, spec
+from smc_offboard.core.params_check import ParamError, Where, convert, spec, type_hints
 
 Token = str | int | None  # field name, index, or None for [*]
 Leaf = Callable[[float, Any, Mapping[str, Any], Where], float]
@@ -106,7 +106,7 @@ def update(obj: Any, tokens: tuple[Token, ...], leaf: Leaf, tp: Any,
             raise where.error(f"{show((*done, tok))} does not exist ({kind}: "
                               f"{', '.join(fields)})")
         f = fields[tok]
-        new = update(getattr(obj, tok), rest, leaf, get_type_hints(type(obj))[tok],
+        new = update(getattr(obj, tok), rest, leaf, type_hints(type(obj))[tok],
                      f.metadata, where, (*done, tok), loose)
         return dataclasses.replace(obj, **{tok: new})
     if not isinstance(obj, tuple):

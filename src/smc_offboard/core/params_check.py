@@ -8,6 +8,7 @@ raising one :class:`ParamError` that names the file and the key path (:class:`Wh
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 import typing
@@ -65,8 +66,15 @@ class Where:
         return ParamError(f"{where}: {msg}")
 
 
+@functools.cache
+def type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints(cls)``, evaluated once per class (a campaign asks per sample and
+    field; read-only)."""
+    return get_type_hints(cls)
+
+
 def _kind(cls: Any) -> str:
-    return str(get_args(get_type_hints(cls)["kind"])[0])
+    return str(get_args(type_hints(cls)["kind"])[0])
 
 
 def _check_bounds(value: float, meta: typing.Mapping[str, Any], where: Where) -> None:
@@ -134,7 +142,7 @@ def convert(tp: Any, raw: Any, meta: typing.Mapping[str, Any], where: Where) -> 
 def build(cls: type[T], raw: Any, where: Where) -> T:
     if not isinstance(raw, dict):
         raise where.error(f"expected a mapping, got {raw!r}")
-    hints = get_type_hints(cls)
+    hints = type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
     unknown = sorted(str(k) for k in set(raw) - set(fields))
     if unknown:
@@ -164,7 +172,7 @@ def read_yaml(path: Path) -> Any:
 
 def check_overrides(cls: type, overrides: dict[str, Any], where: Where) -> dict[str, Any]:
     """Validate a partial mapping of ``cls`` fields (type and bounds of each key)."""
-    hints = get_type_hints(cls)
+    hints = type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     out = {}
     for key, raw in overrides.items():
