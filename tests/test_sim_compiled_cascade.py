@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from test_sim_compiled_hw import assert_identical
 
 from smc_offboard.conditions import IDEAL, Conditions, load_conditions
 from smc_offboard.core import params
@@ -37,15 +38,6 @@ def fly(controller: str, conditions: Conditions, compiled: bool | None, scenario
     sc = dc.replace(params.load_scenario(scenario), duration_s=duration)
     return simulate(sc, controller, params.load_gains(controller), VEHICLE, LOOP,
                     conditions=conditions, compiled=compiled, **kw)  # type: ignore[arg-type]
-
-
-def assert_identical(a: SimResult, b: SimResult) -> None:
-    assert a.history.keys() == b.history.keys()
-    for k in a.history:
-        assert a.history[k].shape == b.history[k].shape, k
-        assert np.array_equal(a.history[k], b.history[k]), (
-            k, np.max(np.abs(a.history[k] - b.history[k])))
-    assert a.link == b.link
 
 
 def _magnitudes(n: int) -> np.ndarray:
