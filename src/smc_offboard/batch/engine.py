@@ -51,6 +51,7 @@ from smc_offboard.batch.setup import Outcome, SimSetup, run_scalar
 from smc_offboard.batch.sliding_class import sliding_law
 from smc_offboard.control.sliding import PAPER_CONTROLLERS
 from smc_offboard.core.params import PX4CascadeGains, SOSMCHGAGains, SOSMCHWGains
+from smc_offboard.sim import compiled as sim_compiled
 from smc_offboard.sim.loop import EULER_RATE_SOURCES
 
 #: Samples stepped together at most: numpy's arrays stay in cache (fastest near 2-4 thousand).
@@ -119,3 +120,15 @@ def run_batch(setups: Sequence[SimSetup], threads: int = 1) -> list[Outcome]:
         for i, o in zip(part, res, strict=True):
             out[i] = o
     return [o for o in out if o is not None]
+
+
+def run_apart(setups: Sequence[SimSetup]) -> list[Outcome]:
+    """The :class:`Outcome` of flights that share little (few per batch group, many rows each,
+    as a tuning's whole nominal flights): each through :func:`run_scalar`, whose compiled loop
+    flies a lone flight several times faster than the engine steps a small group, where numba
+    is there; else :func:`run_batch`. The same outcomes either way, the RMSE to rounding (summed in
+    another order; ``tests/test_batch.py``)."""
+    if sim_compiled.available():
+        return [run_scalar(s) for s in setups]
+    return run_batch(setups)
+

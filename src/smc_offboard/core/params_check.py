@@ -66,10 +66,14 @@ class Where:
         return ParamError(f"{where}: {msg}")
 
 
-@functools.cache
 def type_hints(cls: type) -> dict[str, Any]:
     """``typing.get_type_hints(cls)``, evaluated once per class (a campaign asks per sample and
     field; read-only)."""
+    return _type_hints(cls)
+
+
+@functools.cache
+def _type_hints(cls: Any) -> dict[str, Any]:
     return get_type_hints(cls)
 
 

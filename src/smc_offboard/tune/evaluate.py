@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_offboard.batch import SimSetup, run_batch_commands
+from smc_offboard.batch import SimSetup, run_apart, run_batch_commands
 from smc_offboard.core.params import ParamError, SOSMCHWGains
 from smc_offboard.tune.objective import FlightArrays
 
@@ -41,6 +41,20 @@ def fly(base: Sequence[SimSetup], gains: Sequence[SOSMCHWGains]) -> dict[str, np
     return {k: v.reshape(shape + v.shape[1:]) for k, v in out.items()}
 
 
+def fly_apart(base: Sequence[SimSetup], gains: Sequence[SOSMCHWGains]) -> dict[str, np.ndarray]:
+    """:func:`fly` for flights that share no batch group (a scenario's whole nominal flight):
+    :func:`~smc_offboard.batch.run_apart`, RMSE and bound only (no command statistics: NaN)."""
+    flights = [dataclasses.replace(s, gains=g) for g in gains for s in base]
+    res = run_apart(flights)
+    shape = (len(gains), len(base))
+    nan = np.full(len(res), np.nan)
+    out = {"rmse_xyz": np.array([[o.rmse[a] for a in "xyz"] for o in res]),
+           "bounded": np.array([o.bounded for o in res]),
+           "steps": np.array([o.steps for o in res]),
+           "saturated_fraction": nan, "thrust_tv_1_s": nan}
+    return {k: v.reshape(shape + v.shape[1:]) for k, v in out.items()}
+
+
 def _arrays(parts: list[dict[str, np.ndarray]], total_steps: int) -> FlightArrays:
     cat = {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}
     return FlightArrays(cat["rmse_xyz"], cat["bounded"], cat["steps"], total_steps,
@@ -55,23 +69,35 @@ class Evaluator:
         self.workers = 1 if client is None else max(
             1, len(client.scheduler_info()["workers"]))
 
-    def run(self, base: Sequence[Sequence[SimSetup]],
-            gains: Sequence[SOSMCHWGains]) -> list[FlightArrays]:
-        """Per scenario (``base[k]``: its draws' setups), the flights of every candidate."""
-        split = max(1, math.ceil(self.workers / max(1, len(base))))
-        size = math.ceil(len(gains) / split)
-        jobs = [(k, list(gains[lo:lo + size])) for k in range(len(base))
-                for lo in range(0, len(gains), size)]
+    def run(self, base: Sequence[Sequence[SimSetup]], gains: Sequence[SOSMCHWGains],
+            apart: Sequence[Sequence[SimSetup]] | None = None) -> list[FlightArrays]:
+        """Per scenario (``base[k]``: its draws' setups), the flights of every candidate; then,
+        given ``apart`` (per scenario, flights that share no batch group: its whole nominal
+        flight), theirs by :func:`fly_apart`, each scenario's candidates shared over every
+        worker (a lone flight costs its own steps, not a group's rows). All are submitted at
+        once, so the lone flights fill the workers the batches leave idle."""
+        batched = self._jobs(base, gains, fly, max(1, math.ceil(self.workers / max(1, len(base)))))
+        lone = self._jobs(apart or [], gains, fly_apart, self.workers)
+        jobs = batched + lone
         if self.client is None:
-            results = [fly(base[k], g) for k, g in jobs]
+            results = [fn(rows, g) for _, fn, rows, g in jobs]
         else:
-            futures = [self.client.submit(fly, list(base[k]), g, pure=False) for k, g in jobs]
+            futures = [self.client.submit(fn, rows, g, pure=False) for _, fn, rows, g in jobs]
             results = self.client.gather(futures)
-        out = []
-        for k in range(len(base)):
-            parts = [r for (kk, _), r in zip(jobs, results, strict=True) if kk == k]
-            out.append(_arrays(parts, base[k][0].steps))
+        nb, out = len(batched), []
+        for sets, made, part in ((base, batched, results[:nb]), (apart or [], lone, results[nb:])):
+            for k in range(len(sets)):
+                got = [r for job, r in zip(made, part, strict=True) if job[0] == k]
+                out.append(_arrays(got, sets[k][0].steps))
         return out
+
+    @staticmethod
+    def _jobs(base: Sequence[Sequence[SimSetup]], gains: Sequence[SOSMCHWGains], fn: Any,
+              split: int) -> list[tuple[int, Any, list[SimSetup], list[SOSMCHWGains]]]:
+        """(scenario, function, its setups, a share of the candidates): ``split`` shares."""
+        size = math.ceil(len(gains) / split)
+        return [(k, fn, list(base[k]), list(gains[lo:lo + size])) for k in range(len(base))
+                for lo in range(0, len(gains), size)]
 
 
 @contextmanager

@@ -10,7 +10,9 @@ and is the usual choice for tuning controllers in simulation. ``cma`` is pure Py
 
 Each generation flies popsize candidates, the distribution's mean and the starting gains, all on
 the same draws (common random numbers: the ranking compares vehicles and noise alike; the mean
-and the start give the convergence figure a like-for-like baseline). Draws differ between
+and the start give the convergence figure a like-for-like baseline), and each on the nominal
+flights, whole (:meth:`.Evaluator.run`'s ``apart``: the compiled scalar loop), so that (O2) sees
+what the written gains will be judged by, not the tuning's cut. Draws differ between
 generations (the draws g D .. g D + D - 1 of the tuning seed's within the vehicle's authority,
 :mod:`.authority`), so the search does not fit a fixed
 sample. What is written is chosen on whole flights from the segment between the start and the
@@ -57,7 +59,7 @@ VALIDATION_OFFSET = 2_000_006
 @dataclass
 class Problem:
     """A loaded tuning: the vehicle, conditions, gains, the three sets of draws and the
-    nominal flights (per scenario: cut as the tuning's, and whole as the held-out's)."""
+    nominal flights (per scenario, as long as the held-out ones: whole by default)."""
 
     cfg: TuneConfig
     vehicle: params.VehicleParams
@@ -67,8 +69,7 @@ class Problem:
     tuning: Draws
     holdout: Draws
     validation: Draws
-    nominal_tuning: list[SimSetup]
-    nominal_holdout: list[SimSetup]
+    nominal: list[SimSetup]
 
 
 def check(cfg: TuneConfig) -> None:
@@ -109,7 +110,7 @@ def load_problem(cfg: TuneConfig) -> Problem:
                    draws(cfg.seed + HOLDOUT_OFFSET, cfg.holdout_duration_s, cfg.holdout_draws),
                    draws(cfg.seed + VALIDATION_OFFSET, cfg.holdout_duration_s,
                          cfg.holdout_draws),
-                   nominal(cfg.tune_duration_s), nominal(cfg.holdout_duration_s))
+                   nominal(cfg.holdout_duration_s))
 
 
 def generations(cfg: TuneConfig) -> int:
@@ -164,7 +165,9 @@ def search(p: Problem, ev: Evaluator, tick: Tick) -> tuple[np.ndarray, list[Gene
         mean = space.gains_at(np.asarray(es.mean), p.start)
         idx = range(g * cfg.draws, (g + 1) * cfg.draws)
         gains = [*cands, mean, p.start]
-        d, n = fly(ev, p.tuning, p.nominal_tuning, idx, gains)
+        base = p.tuning.base_setups(idx)
+        flown = ev.run(base, gains, apart=[[nom] for nom in p.nominal])
+        d, n = flown[:len(base)], flown[len(base):]
         sc = score(d, cfg.limits, n, ref=len(gains) - 1)
         f = sc.penalised
         es.tell(xs, f[:-2].tolist())
@@ -228,7 +231,7 @@ def holdout_table(p: Problem, arrays: list[FlightArrays],
 def evaluate_holdout(p: Problem, ev: Evaluator, gains: list[SOSMCHWGains]
                      ) -> tuple[list[FlightArrays], list[FlightArrays]]:
     """``gains`` on the held-out draws and the whole nominal flights."""
-    return fly(ev, p.holdout, p.nominal_holdout, range(p.cfg.holdout_draws), gains)
+    return fly(ev, p.holdout, p.nominal, range(p.cfg.holdout_draws), gains)
 
 
 def select_and_hold_out(p: Problem, ev: Evaluator, u_mean: np.ndarray
@@ -241,7 +244,7 @@ def select_and_hold_out(p: Problem, ev: Evaluator, u_mean: np.ndarray
     gains = [*(space.gains_at(u, p.start) for u in points[:-1]), p.start]
     base = [[*v, *h, nom] for v, h, nom in zip(
         p.validation.base_setups(range(n)), p.holdout.base_setups(range(n)),
-        p.nominal_holdout, strict=True)]
+        p.nominal, strict=True)]
     flights = ev.run(base, gains)
     nominal = [columns(f, slice(-1, None)) for f in flights]
     ref = len(gains) - 1

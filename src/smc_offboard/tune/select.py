@@ -1,17 +1,18 @@
 """What ``smc-sim tune`` writes: one of the gains on the segment from the start to CMA-ES's final
 mean, chosen on whole flights (numbers only: no flight).
 
-The search scores candidates on flights cut to ``tune_duration_s``; a gain set that wins the
-first seconds may lose later (``px4-sihsim-quadx``, 24 Dec: nominal s3 x-y 21.9 -> 39.6 mm over
-the whole 40 s, within (O2) over the 8 s cut). So the final mean m is not written as it is: the points
+The search scores candidates on draws cut to ``tune_duration_s`` (the nominal flights it flies
+whole); a gain set that wins the first seconds of the draws may lose later, and the final mean
+m was never flown itself. So m is not written as it is: the points
 u(a) = u_start + a (m - u_start) for a in :data:`FRACTIONS` (unit space, :mod:`.space`) fly whole
 flights of every scenario: the validation draws (a seed of their own, neither the tuning's nor
 the held-out's) and the nominal flight. Admissible: a point with no constraint of
 :func:`.objective.score` broken against the start (a = 0), the search's rules on whole flights:
 no validation scenario's robust error above the start's (O1), no whole nominal axis above
-``Limits.nominal_max`` x max(the start's, ``nominal_floor_m``) (O2), saturation and thrust variation within their limits. Chosen: the admissible point with
-the lowest validation objective J; the start when no other is admissible (then the start is
-written). The held-out draws take no part in the choice.
+``Limits.nominal_max`` x max(the start's, ``nominal_floor_m``) (O2), saturation and thrust
+variation within their limits. Chosen: the admissible point with the lowest validation
+objective J; the start when no other is admissible (then the start is written). The held-out
+draws take no part in the choice.
 """
 
 from __future__ import annotations
