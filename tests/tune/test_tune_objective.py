@@ -106,7 +106,10 @@ def test_no_scenario_and_no_nominal_axis_worse_than_the_reference_by_hand() -> N
     # 10 m x 1.5 = 15 m on every axis, against 10, 1 (the floor) and 2 mm
     v1 = 0.25 + (15 / 0.010 - 1) + (15 / 0.001 - 1) + (15 / 0.002 - 1)
     assert s.violation == pytest.approx([0.5, v1, 0.0])
-    assert s.penalised == pytest.approx(s.objective + PENALTY_M * np.array([0.5, v1, 0.0]))
+    # the penalty per unit: 1 m, or 10 x the reference's objective (0.47 m here) where more
+    j_ref = (ra[2] + 0.4) / 2
+    assert s.objective[2] == pytest.approx(j_ref)
+    assert s.penalised == pytest.approx(s.objective + 10 * j_ref * np.array([0.5, v1, 0.0]))
     assert s.nominal_rmse is not None
     assert s.nominal_rmse[0, 1].tolist() == [15.0, 15.0, 15.0]
     loose = score([a, b], dataclasses.replace(tight, scenario_max=1.3, nominal_max=1.1),

@@ -19,9 +19,11 @@ hover thrust m g, at most ``thrust_tv_max_1_s`` (per second). Given a reference 
   its file says (an axis under the floor may grow to it). A nominal flight that left the bound
   counts ``BOUND_M (2 - steps / total)`` on every axis.
 
-A candidate that breaks one is penalised by ``PENALTY_M`` per unit of relative excess
+A candidate that breaks one is penalised by P per unit of relative excess
 (v = sum over the constraints, scenarios and axes of max(0, value / limit - 1)):
-f = J + PENALTY_M v, continuous, so the search slides back to the feasible side.
+f = J + P v, continuous, so the search slides back to the feasible side. P is ``PENALTY_M``,
+or ``PENALTY_REF`` J(r) where that is more: on a vehicle whose draws diverge (J of metres) a
+fixed 1 m per unit let a 25 % worse nominal axis cost less than the draws it won.
 """
 
 from __future__ import annotations
@@ -33,8 +35,10 @@ import numpy as np
 from smc_offboard.batch.setup import BOUND_M
 from smc_offboard.tune.config import Limits
 
-#: Objective added per unit of relative constraint excess (m).
+#: Objective added per unit of relative constraint excess (m), at least.
 PENALTY_M = 1.0
+#: ... or this many times the reference candidate's objective, where that is more.
+PENALTY_REF = 10.0
 
 
 @dataclass(frozen=True)
@@ -89,7 +93,7 @@ def robust(err: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Score:
-    """Per candidate: J, the constraint means and excess, and f = J + PENALTY_M v."""
+    """Per candidate: J, the constraint means and excess, and f = J + P v (module docstring)."""
 
     robust_by_scenario: np.ndarray
     """(scenarios, candidates)."""
@@ -131,6 +135,8 @@ def score(per_scenario: list[FlightArrays], limits: Limits,
     tv = np.mean(np.concatenate([f.thrust_tv_1_s for f in per_scenario], axis=-1), axis=-1)
     v = _excess(sat, limits.saturation_max) + _excess(tv, limits.thrust_tv_max_1_s)
     nom = None if nominal is None else np.array([axis_error(f)[:, 0, :] for f in nominal])
+    penalty = PENALTY_M
     if ref is not None:
         v = v + relative_excess(rob, nom, ref, limits)
-    return Score(rob, j, sat, tv, v, j + PENALTY_M * v, nom)
+        penalty = max(PENALTY_M, PENALTY_REF * float(j[ref]))
+    return Score(rob, j, sat, tv, v, j + penalty * v, nom)
