@@ -1,18 +1,14 @@
 """Shared fixtures: the shipped parameter files, loaded once per session; the lockstep SITL's
 parameter directory; the in-process offboard's lockstep wait without its poll. The longest test
-files collected first (:data:`FIRST`); ``alone`` tests run while no other test does; a compiled
-loop's specialisation compiled by one process at a time (:func:`one_compile_at_a_time`)."""
+files collected first (:data:`FIRST`); ``alone`` tests run while no other test does."""
 
 from __future__ import annotations
 
 import fcntl
-import hashlib
-import os
 import shutil
-from collections.abc import Callable, Generator, Iterator
+from collections.abc import Generator, Iterator
 from contextlib import ExitStack, contextmanager
 from pathlib import Path
-from typing import Any
 
 import pytest
 import yaml
@@ -45,42 +41,6 @@ def _flock(path: Path, mode: int) -> Iterator[None]:
             yield
         finally:
             fcntl.flock(f, fcntl.LOCK_UN)
-
-
-def one_compile_at_a_time() -> None:
-    """The compiled loops (``sim.compiled.jit_loop``) compile each specialisation (one per law
-    kind; 15-90 s each on a cold cache) holding an flock of its own beside numba's disk cache:
-    the two pytest-xdist workers, which meet the same ones in different files (the loopback
-    flights' reference and the batch engine's scalar simulator both need the paper laws'), would
-    otherwise compile one twice at once; the second now waits and loads the first's from the
-    cache. Different specialisations still compile side by side. The compiled code is numba's,
-    untouched."""
-    try:
-        from smc_offboard.sim import compiled
-    except ImportError:
-        return
-    jit = compiled.jit_loop
-
-    def jit_loop(rows: Callable[..., Any]) -> Callable[..., Any] | None:
-        d = jit(rows)
-        if d is None or not hasattr(d, "compile"):
-            return d
-        cache, compile_ = compiled._cache_dir(), d.compile
-        if not os.access(cache, os.W_OK):  # numba compiles in memory: no cache to share
-            return d
-
-        def compile(sig: Any) -> Any:
-            name = hashlib.sha256(f"{rows.__module__}.{rows.__qualname__} {sig}".encode())
-            with _flock(cache / f"compile-{name.hexdigest()[:16]}.lock", fcntl.LOCK_EX):
-                return compile_(sig)
-
-        d.compile = compile
-        return d
-
-    compiled.jit_loop = jit_loop
-
-
-one_compile_at_a_time()
 
 
 @pytest.hookimpl(wrapper=True)

@@ -28,6 +28,7 @@ them compiles anew (``SMC_OFFBOARD_CACHE``, default ``~/.cache/smc-offboard``).
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import hashlib
 import inspect
@@ -326,7 +327,27 @@ def jit_loop(rows: Callable[..., Any]) -> Callable[..., Any] | None:
         jitted = numba.njit(rows, cache=True)
     finally:
         config.CACHE_DIR = saved  # type: ignore[attr-defined]
+    _one_compile_at_a_time(jitted, rows, cache)
     return jitted  # type: ignore[no-any-return]
+
+
+def _one_compile_at_a_time(jitted: Any, rows: Callable[..., Any], cache: Path) -> None:
+    """Each specialisation of ``jitted`` compiled under an flock of its own beside the cache:
+    two processes that need the same one at once (``smc-sim bench``'s or a campaign's workers,
+    the test suite's) compile it once, the second waits and loads it from the cache; different
+    specialisations still compile side by side. The compiled code is numba's, untouched."""
+    compile_ = jitted.compile
+
+    def compile(sig: Any) -> Any:
+        name = hashlib.sha256(f"{rows.__module__}.{rows.__qualname__} {sig}".encode())
+        with (cache / f"compile-{name.hexdigest()[:16]}.lock").open("a") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            try:
+                return compile_(sig)
+            finally:
+                fcntl.flock(f, fcntl.LOCK_UN)
+
+    jitted.compile = compile
 
 
 @functools.cache
