@@ -14,10 +14,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from smc_offboard.autopilots.ardupilot_motors import PWM_MAX_US, PWM_MIN_US, mixer_outputs
+from smc_offboard.autopilots.ardupilot_motors import mixer_outputs
 from smc_offboard.core.params import PARAMS_DIR, ArduCopterATCGains, load
 from smc_offboard.logs import segments
-from smc_offboard.logs.reader import RawLog, Series
+from smc_offboard.logs.reader import RawLog, Series, mot_pwm_range
 from smc_offboard.wire.flight_modes import MAV_AUTOPILOT_ARDUPILOTMEGA
 
 #: FRAME_CLASS 1 (quad), FRAME_TYPE 0 (plus): the mixer the inversion knows.
@@ -30,8 +30,7 @@ def _chain(params: dict[str, float]) -> tuple[tuple[float, float, float, float, 
     g = load(PARAMS_DIR / "gains" / "ardupilot_atc.yaml", ArduCopterATCGains)
     names = ("MOT_THST_EXPO", "MOT_SPIN_MIN", "MOT_SPIN_MAX", "MOT_PWM_MIN", "MOT_PWM_MAX")
     have = [n for n in names if n in params]
-    pwm_min = params.get("MOT_PWM_MIN", 0.0) or float(PWM_MIN_US)
-    pwm_max = params.get("MOT_PWM_MAX", 0.0) or float(PWM_MAX_US)
+    pwm_min, pwm_max = mot_pwm_range(params)
     vals = (params.get("MOT_THST_EXPO", g.mot_thst_expo),
             params.get("MOT_SPIN_MIN", g.mot_spin_min),
             params.get("MOT_SPIN_MAX", g.mot_spin_max), pwm_min, pwm_max)

@@ -33,7 +33,14 @@ from typing import Any
 import numpy as np
 
 from smc_offboard.logs import frames_np, states
-from smc_offboard.logs.reader import MOTOR_COLUMNS, SERIES_COLUMNS, RawLog, Series, StatusText
+from smc_offboard.logs.reader import (
+    MOTOR_COLUMNS,
+    SERIES_COLUMNS,
+    RawLog,
+    Series,
+    StatusText,
+    mot_pwm_range,
+)
 
 HEAD = b"\xa3\x95"
 FMT_TYPE = 0x80
@@ -314,8 +321,7 @@ def _outputs(ix: _Index, series: dict[str, Series], t0: int, names: dict[str, st
           for i in range(1, 9)}
     _put(series, "servo_output", rcou["TimeUS"], t0, {k: v for k, v in us.items()
                                                        if v is not None})
-    lo = params.get("MOT_PWM_MIN", 0.0) or 1000.0
-    hi = params.get("MOT_PWM_MAX", 0.0) or 2000.0
+    lo, hi = mot_pwm_range(params)
     motors = {}
     for i, c in enumerate(MOTOR_COLUMNS[:n_motors], start=1):
         v = us.get(f"servo{i}_us")

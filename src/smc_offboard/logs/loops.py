@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smc_offboard.logs import tracks
-from smc_offboard.logs.reader import MOTOR_COLUMNS, RawLog, Series
+from smc_offboard.logs.reader import MOTOR_COLUMNS, PWM_MAX_US, PWM_MIN_US, RawLog, Series
 from smc_offboard.logs.segments import Vehicle
 from smc_offboard.wire.log_schema import PHASES
 
@@ -34,8 +34,7 @@ LOOPS: dict[str, tuple[tuple[str, ...], str, bool]] = {
     "rate": (("p", "q", "r"), "rad/s", False),
     "altitude": (("alt",), "m", False),
 }
-#: A PWM output counts as a motor between these (us); 0 means unused.
-PWM_MIN_US, PWM_MAX_US = 1000.0, 2000.0
+#: A PWM output counts as a motor between PWM_MIN_US and PWM_MAX_US; 0 means unused.
 #: A channel that never goes this far above PWM_MIN is not a motor; below PWM_MIN by more than
 #: PWM_DISARMED_US (PX4's 900 us disarmed, 0 unused) a motor is off, not at its lower limit.
 PWM_DRIVEN_US, PWM_DISARMED_US = 100.0, 50.0

@@ -24,6 +24,16 @@ from smc_offboard.wire import link
 from smc_offboard.wire.log_schema import SMC_FIELDS
 
 MOTOR_COLUMNS = tuple(f"m{i}" for i in range(1, 9))
+#: A motor's PWM range (us) where a log does not give one: PX4's PWM_MAIN_MIN / MAX defaults
+#: and ArduPilot SITL's (MOT_PWM_MIN / MAX 0: RC3_MIN / MAX, 1000 / 2000).
+PWM_MIN_US, PWM_MAX_US = 1000.0, 2000.0
+
+
+def mot_pwm_range(params: dict[str, float]) -> tuple[float, float]:
+    """ArduPilot's MOT_PWM_MIN / MOT_PWM_MAX of a log's parameters; absent or 0 (ArduPilot's
+    "use RC3's range"): :data:`PWM_MIN_US` / :data:`PWM_MAX_US`."""
+    return (params.get("MOT_PWM_MIN", 0.0) or PWM_MIN_US,
+            params.get("MOT_PWM_MAX", 0.0) or PWM_MAX_US)
 
 #: Columns of each series after ``t``, ``src`` (sysid * 256 + compid) and ``boot_s``.
 SERIES_COLUMNS: dict[str, tuple[str, ...]] = {
