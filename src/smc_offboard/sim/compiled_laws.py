@@ -13,11 +13,21 @@
   :func:`~smc_offboard.control.px4_cascade.cascade_step`.
 
 Each is what the controller's ``update`` runs, on the state its parts hold (``state()``).
+
+The constants of 1 .. ``periods`` periods are a 2-D float64 array, a row each
+(:func:`~.flat_tuples.pack`), and the step rebuilds the named tuple of the row it uses
+(:func:`~.flat_tuples.unpack`, after the first period's, ``template``): numba compiles a run-time
+index into a tuple of 64 named tuples as a 64-way switch copying the whole structure, most of the
+loop's cold compile; the round trip through float64 is exact, so the step is the same bit for
+bit.
 """
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
+
+import numpy as np
+import numpy.typing as npt
 
 from smc_offboard.control.px4_cascade import CascadeLaw, PX4Cascade, cascade_step
 from smc_offboard.control.sliding import LawState, SlidingLaw, SlidingModeController, law_step
@@ -25,17 +35,21 @@ from smc_offboard.control.sosmc_hw import HardwareSOSMC, HWLaw, HWPeriod, hw_ste
 from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleState
 from smc_offboard.sim import compiled as base
 from smc_offboard.sim.estimation import DifferenceState, difference_step
+from smc_offboard.sim.flat_tuples import pack, unpack
+from smc_offboard.sim.flat_tuples import register_overloads as register_unpack
 
 Controller = HardwareSOSMC | SlidingModeController | PX4Cascade
 
 
 class HWLoopLaw(NamedTuple):
     law: HWLaw
-    table: tuple[HWPeriod, ...]  # the constants of 1, 2, ... control periods
+    table: npt.NDArray[np.float64]  # the HWPeriod of 1, 2, ... control periods, a row each
+    template: HWPeriod  # what a row is unpacked as (the first period's)
 
 
 class PaperLoopLaw(NamedTuple):
-    table: tuple[SlidingLaw, ...]  # the law of 1, 2, ... control periods
+    table: npt.NDArray[np.float64]  # the SlidingLaw of 1, 2, ... control periods, a row each
+    template: SlidingLaw  # what a row is unpacked as (the first period's)
     differentiated: bool  # the Euler rates by backward difference, else rebuilt (W omega)
 
 
@@ -44,12 +58,12 @@ Step = tuple[Command, ControlStatus, Any]
 
 def _hw(lc: HWLoopLaw, st: Any, s: VehicleState, r: Reference, steps: int,
         period: float) -> Step:
-    return hw_step(lc.law, lc.table[steps - 1], st, s, r, period * steps)
+    return hw_step(lc.law, unpack(lc.template, lc.table[steps - 1]), st, s, r, period * steps)
 
 
 def _paper(lc: PaperLoopLaw, st: tuple[LawState, DifferenceState], s: VehicleState,
            r: Reference, steps: int, period: float) -> Step:
-    law = lc.table[steps - 1]
+    law = unpack(lc.template, lc.table[steps - 1])
     lst, dst = st
     if lc.differentiated:
         ok, rates, dst = difference_step(dst, s.t_s, s.euler_rad)
@@ -80,8 +94,11 @@ law_step_at._loop = True  # type: ignore[attr-defined]  # numba's: register_over
 
 
 def register_overloads() -> None:
-    """numba told of :func:`law_step_at`: the step of the constants' type."""
+    """numba told of :func:`law_step_at`: the step of the constants' type (and of
+    :func:`~.flat_tuples.unpack`)."""
     from numba.extending import overload
+
+    register_unpack()
 
     def impl(lc: Any) -> Any:  # typing and implementation alike unannotated (numba)
         step = STEPS[lc.instance_class]
@@ -108,13 +125,12 @@ def loop_law(ctrl: Controller, period: float, euler_rates: str, periods: int) ->
     if isinstance(ctrl, HardwareSOSMC):
         law = floats(ctrl.law._replace(vehicle=base._fields_of(base._Vehicle, ctrl.vehicle),
                                        loop=base._fields_of(base._Loop, ctrl.loop.p)))
-        return HWLoopLaw(law, tuple(floats(ctrl.period(period * s))
-                                    for s in range(1, periods + 1)))
+        table = [floats(ctrl.period(period * s)) for s in range(1, periods + 1)]
+        return HWLoopLaw(law, pack(table), table[0])
     if isinstance(ctrl, SlidingModeController):
         v = base._fields_of(base._Vehicle, ctrl.vehicle)
-        return PaperLoopLaw(tuple(base._numba_law(ctrl.law_for(period * s), v)
-                                  for s in range(1, periods + 1)),
-                            euler_rates == "differentiated")
+        laws = [base._numba_law(ctrl.law_for(period * s), v) for s in range(1, periods + 1)]
+        return PaperLoopLaw(pack(laws), laws[0], euler_rates == "differentiated")
     return floats(ctrl.law)
 
 
