@@ -29,7 +29,8 @@ controllers: [sosmc_hw, px4_cascade]
 conditions: [field]
 samples: 10000
 seed: 2023
-chunk_size: 1250                   # 9 chunks (three per scenario: 1,250, 1,250, 833-834), one batch group each; 2,500 flights per batch call
+chunk_size: 1667                   # 6 chunks, two per scenario: on 2 workers each flies one of s1, s2, s3
+                                   # (LPT); 3,334 flights per batch call share the engine's per-row work
 actuator: motors
 euler_rates: differentiated
 tolerance: {x: 0.2, y: 0.2, z: 0.2}
