@@ -93,9 +93,9 @@ MODULES = (allocation, frames, attitude_solve, filters, flatmap, sliding, surfac
            exact_math)
 
 #: The compiled loops beside this module's (:mod:`.compiled_hw`, the laws it flies in
-#: :mod:`.compiled_laws`): compiled alike, in the key.
+#: :mod:`.compiled_laws`, their tables' :mod:`.flat_tuples`): compiled alike, in the key.
 LOOP_MODULES = ("smc_offboard.sim.compiled_hw", "smc_offboard.sim.compiled_laws",
-                "smc_offboard.sim.compiled_setup")
+                "smc_offboard.sim.compiled_setup", "smc_offboard.sim.flat_tuples")
 
 #: Columns of a row, after ``history.COLUMNS``: what the plant got as thrust.
 ROW_WIDTH = 45

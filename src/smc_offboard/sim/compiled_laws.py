@@ -36,7 +36,6 @@ from smc_offboard.core.types import Command, ControlStatus, Reference, VehicleSt
 from smc_offboard.sim import compiled as base
 from smc_offboard.sim.estimation import DifferenceState, difference_step
 from smc_offboard.sim.flat_tuples import pack, unpack
-from smc_offboard.sim.flat_tuples import register_overloads as register_unpack
 
 Controller = HardwareSOSMC | SlidingModeController | PX4Cascade
 
@@ -94,11 +93,9 @@ law_step_at._loop = True  # type: ignore[attr-defined]  # numba's: register_over
 
 
 def register_overloads() -> None:
-    """numba told of :func:`law_step_at`: the step of the constants' type (and of
-    :func:`~.flat_tuples.unpack`)."""
+    """numba told of :func:`law_step_at`: the step of the constants' type
+    (:func:`~.flat_tuples.unpack`'s own ``register_overloads`` runs as a loop module's)."""
     from numba.extending import overload
-
-    register_unpack()
 
     def impl(lc: Any) -> Any:  # typing and implementation alike unannotated (numba)
         step = STEPS[lc.instance_class]
