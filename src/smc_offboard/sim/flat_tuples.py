@@ -134,7 +134,6 @@ def _structure_of_type(t: Any) -> Structure:
 
 
 @functools.cache
-@functools.cache
 def register_overloads() -> None:
     """numba told of :func:`unpack`: the :func:`unpacker` of the template's type (once: the
     loops' registration and a caller's own alike)."""
