@@ -35,6 +35,7 @@ def mot_pwm_range(params: dict[str, float]) -> tuple[float, float]:
     return (params.get("MOT_PWM_MIN", 0.0) or PWM_MIN_US,
             params.get("MOT_PWM_MAX", 0.0) or PWM_MAX_US)
 
+
 #: Columns of each series after ``t``, ``src`` (sysid * 256 + compid) and ``boot_s``.
 SERIES_COLUMNS: dict[str, tuple[str, ...]] = {
     "attitude": ("phi", "theta", "psi", "p", "q", "r"),
