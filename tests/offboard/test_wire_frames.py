@@ -1,13 +1,18 @@
 """The hot path's own MAVLink framing against pymavlink's: ``parse_datagram`` gives what
-``parse_buffer`` gives (the undecoded ``Frame``s' fields decoded by pymavlink when read), and
-``smc_frame`` the bytes pymavlink packs."""
+``parse_buffer`` gives (the undecoded ``Frame``s' fields decoded by pymavlink when read, the
+telemetry's read from its struct: the same values, truncated payloads too), and ``smc_frame``
+the bytes pymavlink packs."""
 
 from __future__ import annotations
 
 import math
+import random
+import struct
 from typing import Any
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from smc_offboard.wire import framing, link
 from smc_offboard.wire.link import mavlink
@@ -66,9 +71,10 @@ def test_a_datagram_parses_as_pymavlink_parses_it() -> None:
     ours, theirs = _both(datagrams)
     assert len(theirs) == 15
     _same(ours, theirs)
-    kinds = {m.get_type(): isinstance(m, framing.Frame) for m in ours}
-    assert kinds == {"ATTITUDE": False, "HEARTBEAT": False, "HIGHRES_IMU": True,
-                     "GLOBAL_POSITION_INT": True, "ATTITUDE_QUATERNION": True}
+    kinds = {m.get_type(): type(m).__name__ for m in ours}
+    assert kinds == {"ATTITUDE": "AttitudeFrame", "HEARTBEAT": "MAVLink_heartbeat_message",
+                     "HIGHRES_IMU": "Frame", "GLOBAL_POSITION_INT": "Frame",
+                     "ATTITUDE_QUATERNION": "AttitudeQuaternionFrame"}
     imu = next(m for m in ours if m.get_type() == "HIGHRES_IMU")
     assert imu.zacc == pytest.approx(-9.8, rel=1e-6) and imu.fields_updated == 0x1FFF
 
@@ -88,6 +94,69 @@ def test_damaged_cut_and_foreign_bytes_go_as_pymavlink_takes_them() -> None:
     ours, theirs = _both(datagrams)
     assert "BAD_DATA" in {m.get_type() for m in theirs}
     _same(ours, theirs)
+
+
+def _frame_of(kind: Any, payload: bytes, seq: int = 7) -> bytes:
+    """A MAVLink 2 frame of ``kind`` carrying ``payload`` as it is (truncated or not), with its
+    CRC as the protocol defines it (X.25 over the frame after the magic, then the CRC extra)."""
+    head = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq, 1, 1, kind.id & 0xFFFF,
+                       kind.id >> 16) + payload
+    crc = mavlink.x25crc(head[1:] + bytes((kind.crc_extra,))).crc
+    return head + struct.pack("<H", crc)
+
+
+def _same_fields(ours: Any, theirs: Any) -> None:
+    """Every field of pymavlink's message, by repr (NaN, -0.0 and the type: int, float, list)."""
+    assert ours.get_type() == theirs.get_type()
+    for name in theirs.get_fieldnames():
+        assert repr(getattr(ours, name)) == repr(getattr(theirs, name)), name
+
+
+_TELEMETRY = [mavlink.mavlink_map[i] for i in sorted(link.message_ids(framing.FIELDS_DECODED))]
+
+
+@settings(max_examples=200, deadline=None)
+@given(kind=st.sampled_from(_TELEMETRY), data=st.data())
+def test_the_telemetry_read_from_its_struct_is_what_pymavlink_decodes(kind: Any,
+                                                                      data: Any) -> None:
+    """GIVEN a frame of each type of FIELDS_DECODED with any payload bytes (NaN, infinities,
+    extremes) cut to any length (MAVLink 2 drops trailing zeros) WHEN parsed by parse_datagram
+    THEN a frame read from the struct, every field as pymavlink's parse_buffer decodes it."""
+    size = kind.unpacker.size
+    payload = data.draw(st.binary(min_size=1, max_size=size))
+    buf = _frame_of(kind, payload)
+    (ours,) = framing.parse_datagram(link.packer(), buf, ())
+    (theirs,) = link.packer().parse_buffer(buf)
+    assert type(ours).__name__ != "Frame" and isinstance(ours, framing.Frame)
+    _same_fields(ours, theirs)
+
+
+def test_any_message_without_char_fields_reads_as_pymavlink_decodes_it() -> None:
+    """GIVEN every message type of the dialect without char fields (arrays of several sizes,
+    extensions) and a random payload each, full and cut WHEN read by fields_frame_class's frame
+    THEN every field as pymavlink decodes it; a type with char fields is refused."""
+    rng = random.Random(25)
+    kinds = [k for k in mavlink.mavlink_map.values() if "char" not in k.fieldtypes]
+    assert len(kinds) > 150
+    for kind in kinds:
+        cls = framing.fields_frame_class(kind)
+        size = kind.unpacker.size
+        for n in (size, rng.randint(1, size)):
+            buf = _frame_of(kind, rng.randbytes(n))
+            _same_fields(cls(None, buf, kind.id), link.packer().decode(bytearray(buf)))
+    with pytest.raises(ValueError, match="char"):
+        framing.fields_frame_class(mavlink.mavlink_map[mavlink.MAVLINK_MSG_ID_STATUSTEXT])
+
+
+def test_a_telemetry_frame_with_a_wrong_crc_is_bad_data() -> None:
+    """GIVEN an ATTITUDE frame whose CRC is off by one WHEN parsed THEN BAD_DATA, as
+    parse_buffer gives, and nothing read from its struct."""
+    kind = mavlink.mavlink_map[mavlink.MAVLINK_MSG_ID_ATTITUDE]
+    buf = bytearray(_frame_of(kind, bytes(range(1, 29))))
+    buf[-1] ^= 1
+    (ours,) = framing.parse_datagram(link.packer(), bytes(buf), ())
+    (theirs,) = link.packer().parse_buffer(bytes(buf))
+    assert ours.get_type() == theirs.get_type() == "BAD_DATA"
 
 
 @pytest.mark.parametrize("values", [[0.0] * len(SMC_FIELDS),

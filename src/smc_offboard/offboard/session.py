@@ -55,8 +55,9 @@ ATTITUDE_PREFERRED_S = 0.5
 ESTIMATE_NOTE_S = 2.0
 
 #: The messages whose fields :meth:`Session.on_message` reads: decoded on arrival in the
-#: spin; the rest only when read (:class:`~smc_offboard.wire.framing.Frame`): those counted
-#: and logged only, and HIL_STATE_QUATERNION, the metrics' truth, decoded after the step.
+#: spin (the telemetry from its struct, :data:`~smc_offboard.wire.framing.FIELDS_DECODED`); the
+#: rest only when read (:class:`~smc_offboard.wire.framing.Frame`): those counted and logged
+#: only, and HIL_STATE_QUATERNION, the metrics' truth, read after the step.
 DISPATCHED = link.message_ids(
     ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "AUTOPILOT_VERSION",
      "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "PARAM_VALUE", "STATUSTEXT", "TIMESYNC",

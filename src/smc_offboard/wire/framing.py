@@ -1,13 +1,15 @@
-"""MAVLink 2 framing on the control step's path, beside pymavlink (which stays the parser of
-every field read and the encoder of everything else): :func:`parse_datagram` cuts a datagram
-into whole frames and hands pymavlink's ``decode`` only those whose fields are read at once,
-the rest kept as :class:`Frame` (decoded by pymavlink when first read); :class:`FramePacker`
+"""MAVLink 2 framing on the control step's path, beside pymavlink (the encoder of everything
+else and the decoder of all but the telemetry): :func:`parse_datagram` cuts a datagram into
+whole frames; the telemetry of :data:`FIELDS_DECODED` it reads with the message's own struct
+and pymavlink's layout of its fields (:class:`Frame` subclasses, 1-2 us instead of
+``decode``'s 6-13), hands pymavlink's ``decode`` the others whose fields are read at once, and
+keeps the rest as :class:`Frame` (decoded by pymavlink when first read); :class:`FramePacker`
 frames one message type from a cached struct, byte for byte as pymavlink packs it."""
 
 from __future__ import annotations
 
 import struct
-from collections.abc import Container
+from collections.abc import Callable, Container
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
@@ -65,6 +67,52 @@ class Frame:
         return str(self.decoded())
 
 
+#: The telemetry read on every control step (and the simulator's truth), decoded by
+#: :func:`fields_frame_class`'s frames: the fields pymavlink's ``decode`` gives, from its own
+#: layout of each message (``tests/offboard/test_wire_frames.py`` compares them).
+FIELDS_DECODED = ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED",
+                  "HIL_STATE_QUATERNION")
+
+
+def _field(i: int) -> property:
+    return property(lambda f: f._t[i])
+
+
+def _array(i: int, n: int) -> property:
+    return property(lambda f: list(f._t[i:i + n]))
+
+
+def fields_frame_class(kind: Any) -> type[Frame]:
+    """A :class:`Frame` of the message type ``kind`` whose fields are read from its payload
+    as pymavlink's ``decode`` reads them: the payload zero-extended to the struct's size
+    (MAVLink 2 truncation), unpacked in wire order, each field taken by pymavlink's ``orders``
+    and ``lengths`` (an array as a list); only for types without char fields (text stays
+    pymavlink's to decode)."""
+    if any(t == "char" for t in kind.fieldtypes):
+        raise ValueError(f"{kind.msgname}: char fields are pymavlink's to decode")
+    unpacker, size = kind.unpacker, kind.unpacker.size
+    fields: dict[str, Any] = {"__slots__": ("_t",)}
+    for i, name in enumerate(kind.fieldnames):
+        order = kind.orders[i]
+        n, tip = kind.lengths[order], sum(kind.lengths[:order])
+        fields[name] = _field(tip) if n == 1 else _array(tip, n)
+
+    def __init__(self: Any, mav: MAVLink, buf: bytes, msgid: int) -> None:  # noqa: N807
+        Frame.__init__(self, mav, buf, msgid)
+        end = len(buf) - (_SIGNATURE_LEN if buf[2] & _SIGNED else 0) - 2
+        payload = buf[mavlink.HEADER_LEN_V2:end]
+        self._t = unpacker.unpack(payload.ljust(size, b"\0") if len(payload) < size
+                                  else payload[:size])
+    fields["__init__"] = __init__
+    return type(f"{kind.msgname.title().replace('_', '')}Frame", (Frame,), fields)
+
+
+#: The frame class of each message id of :data:`FIELDS_DECODED`.
+_FIELDS_FRAMES: dict[int, Callable[[MAVLink, bytes, int], Frame]] = {
+    kind.id: fields_frame_class(kind) for kind in mavlink.mavlink_map.values()
+    if kind.msgname in FIELDS_DECODED}
+
+
 def _decode(mav: MAVLink, buf: bytearray) -> Message:
     """One whole frame through pymavlink's ``decode``; an invalid one as ``BAD_DATA`` (its
     ``robust_parsing``, as ``parse_buffer`` does)."""
@@ -80,9 +128,10 @@ def _decode(mav: MAVLink, buf: bytearray) -> Message:
 def parse_datagram(mav: MAVLink, data: bytes, decoded: Container[int] | None = None) -> list[
         Message]:
     """The messages of one datagram, in order: its whole MAVLink 2 frames cut at their
-    lengths and each given to pymavlink's ``decode`` when its id is in ``decoded`` (None:
-    all), else kept as a :class:`Frame` once its CRC is right (a wrong one: ``decode``'s
-    ``BAD_DATA``). Anything else (a parser holding a partial frame, signing, MAVLink 1, an
+    lengths and, once the CRC is right (a wrong one: ``decode``'s ``BAD_DATA``), the telemetry
+    of :data:`FIELDS_DECODED` read from its struct, the others given to pymavlink's ``decode``
+    when the id is in ``decoded``, else kept as a :class:`Frame` (``decoded`` None: every one
+    through ``decode``). Anything else (a parser holding a partial frame, signing, MAVLink 1, an
     unknown incompatibility flag, a cut frame, noise) goes from there to ``parse_buffer``."""
     if mav.buf_len() or mav.signing.secret_key is not None:
         return mav.parse_buffer(data) or []
@@ -98,11 +147,12 @@ def parse_datagram(mav: MAVLink, data: bytes, decoded: Container[int] | None = N
         msgid = data[i + 7] | data[i + 8] << 8 | data[i + 9] << 16
         buf = data[i:end]
         kind = known.get(msgid)
-        if (decoded is None or msgid in decoded or kind is None
+        fast = _FIELDS_FRAMES.get(msgid)
+        if (decoded is None or (fast is None and msgid in decoded) or kind is None
                 or not _crc_ok(buf, kind.crc_extra, flags)):
             out.append(_decode(mav, bytearray(buf)))
         else:
-            out.append(Frame(mav, buf, msgid))
+            out.append((fast or Frame)(mav, buf, msgid))
         i = end
     if i < n:
         out.extend(mav.parse_buffer(data[i:]) or ())
@@ -137,4 +187,4 @@ class FramePacker:
                                  m.srcComponent, self._id & 0xFFFF, self._id >> 16) + payload
         return body + self._CRC.pack(mavlink.x25crc(body[1:] + self._extra).crc)
 
-__all__ = ["Frame", "FramePacker", "parse_datagram"]
+__all__ = ["FIELDS_DECODED", "Frame", "FramePacker", "fields_frame_class", "parse_datagram"]
