@@ -191,8 +191,8 @@ class _Flight:
         trig = self.trig
         assert trig is not None
         world = self.world
-        dx = _derivatives(xs, self.u if world is None else self.u_world, self.consts, None,
-                          trig.sin, trig.cos)
+        dx = list(_derivatives(xs, self.u if world is None else self.u_world, self.consts,
+                               None, trig.sin, trig.cos))
         dist = self.disturbance(t)
         extra = self.extra
         if world is None or (extra is None and not dist):

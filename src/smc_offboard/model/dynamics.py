@@ -87,12 +87,15 @@ def axis_drag(k_lin: Any, k_quad: Any, v: Any) -> Any:
 
 def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
                 d: Sequence[Any] | None = None, sin: Any = math.sin, cos: Any = math.cos) -> (
-        list[Any]):
-    """x' = f(x, u) of eqs (14)-(25); ``d`` (12 values or None) is added channel by channel.
+        tuple[Any, ...]):
+    """x' = f(x, u) of eqs (14)-(25), a 12-tuple; ``d`` (12 values or None) is added channel by
+    channel.
 
     Plain arithmetic: with ``sin=np.sin, cos=np.cos`` every state, input, constant and ``d``
     may be a numpy array of shape (N,) (the batch engine, :mod:`smc_offboard.batch`), with the
     same operations in the same order, so each sample's result is the scalar one bit for bit.
+    A tuple, not a list: in the compiled loop a list is an allocation and reference counts,
+    four times per plant step.
     """
     _, _, _, vu, vv, vw, P, Q, R, phi, th, psi = x
     (inv_mass, g, a1, b1, d1, inv_ixx, inv_iyy, inv_izz, a2, b2,
@@ -103,7 +106,7 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
     thrust, tau_x, tau_y, tau_z, wg = u
     qs_rc = Q * sf + R * cf
     sf_st, cf_st = sf * st, cf * st
-    out = [
+    out = (
         ct * cp * vu + (sf_st * cp - cf * sp) * vv + (cf_st * cp + sf * sp) * vw,  # (14)
         ct * sp * vu + (sf_st * sp + cf * cp) * vv + (cf_st * sp - sf * cp) * vw,  # (15)
         -st * vu + sf * ct * vv + cf * ct * vw,  # (16)
@@ -116,12 +119,12 @@ def derivatives(x: Sequence[Any], u: PlantInput, c: PlantConstants,
         P + qs_rc * st / ct,  # (23)
         Q * cf - R * sf,  # (24)
         qs_rc / ct,  # (25)
-    ]
+    )
     if d is None:
         return out
-    return [out[0] + d[0], out[1] + d[1], out[2] + d[2], out[3] + d[3], out[4] + d[4],
+    return (out[0] + d[0], out[1] + d[1], out[2] + d[2], out[3] + d[3], out[4] + d[4],
             out[5] + d[5], out[6] + d[6], out[7] + d[7], out[8] + d[8], out[9] + d[9],
-            out[10] + d[10], out[11] + d[11]]
+            out[10] + d[10], out[11] + d[11])
 
 
 def rotation(phi: Any, theta: Any, psi: Any, sin: Any = math.sin, cos: Any = math.cos) -> (

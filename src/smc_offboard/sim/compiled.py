@@ -145,26 +145,29 @@ def _numba_law(law: SlidingLaw, vehicle: _Vehicle) -> Any:
 
 
 def plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
-               dk: DisturbanceConstants, disturbed: Any) -> list[float]:
+               dk: DisturbanceConstants, disturbed: Any) -> tuple[float, ...]:
     """The Python loop's ``_rhs_plain``: x' of (14)-(25) with d(tt) added where it enters."""
     dx = derivatives(xs, u, c)
-    if len(disturbed):
-        d = disturbance_at(dk, tt)
-        for i in disturbed:
-            dx[i] = dx[i] + d[i]
-    return dx
+    if not len(disturbed):
+        return dx
+    d = disturbance_at(dk, tt)
+    out = list(dx)
+    for i in disturbed:
+        out[i] = out[i] + d[i]
+    return (out[0], out[1], out[2], out[3], out[4], out[5], out[6], out[7], out[8], out[9],
+            out[10], out[11])
 
 
-def disturbance_arrays(sc: Scenario) -> DisturbanceConstants:
-    """The scenario's disturbance constants as numba takes them (arrays)."""
-    dk = disturbance_constants(sc.disturbances)
+#: The disturbances and (disturbance, state) pairs the compiled loop's constants are padded
+#: to: the shipped scenarios' (at most 2 and 6) share one numba type; more compile anew.
+DISTURBANCE_TERMS, DISTURBANCE_PAIRS = 4, 16
 
-    def arr(v: Any) -> np.ndarray:
-        return np.array(v, dtype=float)
-    return DisturbanceConstants(np.array(dk.pulse, dtype=np.bool_), arr(dk.amplitude),
-                                arr(dk.start), arr(dk.stop), arr(dk.omega), arr(dk.phase),
-                                np.array(dk.pair_term, dtype=np.int64),
-                                np.array(dk.pair_channel, dtype=np.int64))
+
+def padded_disturbances(sc: Scenario) -> DisturbanceConstants:
+    """The scenario's disturbance constants as numba takes them: tuples of fixed length
+    (:data:`DISTURBANCE_TERMS`, :data:`DISTURBANCE_PAIRS`). Arrays would cost the loop a
+    reference count at each of the four evaluations per plant step, about a third of it."""
+    return disturbance_constants(sc.disturbances, DISTURBANCE_TERMS, DISTURBANCE_PAIRS)
 
 
 def record_truth(row: Any, t: float, x: Sequence[float]) -> None:
@@ -401,7 +404,7 @@ def run(x0: Sequence[float], n: int, h: float, decimation: int, measured: bool, 
         raise RuntimeError("the compiled loop needs numba (pip install -e '.[campaign]')")
     from numba.core.errors import NumbaError  # numba is there: _compiled() imported it
 
-    traj, dk = trajectory_constants(sc.trajectory), disturbance_arrays(sc)
+    traj, dk = trajectory_constants(sc.trajectory), padded_disturbances(sc)
     has_dist = bool(disturbed)
     motors = isinstance(act, MotorActuator)
     vm = _fields_of(_Vehicle, act.vehicle)

@@ -108,7 +108,7 @@ NEEDS_PYTHON = 3
 
 def _plant_rate_world(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
                       dk: DisturbanceConstants, has_dist: bool, extra: Any,
-                      has_extra: bool) -> list[float]:
+                      has_extra: bool) -> tuple[float, ...]:
     """The Python loop's ``_rhs``: x' of (14)-(25) plus the disturbance d(tt) and the world's
     extra terms (each None in the Python loop when absent)."""
     if has_dist:

@@ -84,7 +84,7 @@ class Constants(NamedTuple):
     no_extra: tuple[float, ...]  # the world's extra terms where there are none
     disturbed: np.ndarray
     traj: TrajectoryConstants
-    dist: DisturbanceConstants  # (arrays)
+    dist: DisturbanceConstants  # (padded tuples)
 
 
 class Arrays(NamedTuple):
@@ -133,7 +133,7 @@ def constants(consts: PlantConstants, act: IdealActuator | MotorActuator, real: 
     return Constants(consts, vm, vr, floats(real.world.constants), gusts,
                      real.estimate.constants, np.zeros(12), (0.0,) * 12,
                       np.array(disturbed, dtype=np.int64), trajectory_constants(sc.trajectory),
-                      base.disturbance_arrays(sc))
+                      base.padded_disturbances(sc))
 
 
 def arrays(n: int, decimation: int, real: Realisation, onboard: bool) -> Arrays:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 from smc_offboard.core.params import Disturbance, PulseDisturbance
 from smc_offboard.model.dynamics import FIRST_CHANNEL_EQ
@@ -20,37 +20,42 @@ DisturbanceFn = Callable[[float], tuple[float, ...] | None]
 class DisturbanceConstants(NamedTuple):
     """The scenario's disturbances as numbers, per disturbance (pulse or sine, amplitude, pulse
     start and stop, sine omega and phase), and the (disturbance, state index) pairs they enter
-    in order: sequences (tuples, or arrays for the compiled loop)."""
+    in order, the first ``n_pairs`` of them: tuples (padded for the compiled loop)."""
 
-    pulse: Any
-    amplitude: Any
-    start: Any
-    stop: Any
-    omega: Any
-    phase: Any
-    pair_term: Any
-    pair_channel: Any
+    pulse: tuple[bool, ...]
+    amplitude: tuple[float, ...]
+    start: tuple[float, ...]
+    stop: tuple[float, ...]
+    omega: tuple[float, ...]
+    phase: tuple[float, ...]
+    pair_term: tuple[int, ...]
+    pair_channel: tuple[int, ...]
+    n_pairs: int
 
 
-def disturbance_constants(ds: Sequence[Disturbance]) -> DisturbanceConstants:
+def disturbance_constants(ds: Sequence[Disturbance], terms: int = 0,
+                          pairs_at_least: int = 0) -> DisturbanceConstants:
     """The numbers of ``ds``: pulse = amplitude on [start, stop), sine = amplitude
-    sin(omega t + phase)."""
+    sin(omega t + phase); the tuples padded (zeros, never read) to at least ``terms``
+    disturbances and ``pairs_at_least`` pairs, so that numba compiles one type for scenarios
+    of different disturbances."""
     pairs = [(m, c - FIRST_CHANNEL_EQ) for m, d in enumerate(ds) for c in d.channels]
+    more = max(terms - len(ds), 0)
+    pad = (0,) * max(pairs_at_least - len(pairs), 0)
+
+    def col(name: str) -> tuple[float, ...]:
+        return tuple(float(getattr(d, name, 0.0)) for d in ds) + (0.0,) * more
     return DisturbanceConstants(
-        tuple(isinstance(d, PulseDisturbance) for d in ds),
-        tuple(float(d.amplitude) for d in ds),
-        tuple(float(getattr(d, "start_s", 0.0)) for d in ds),
-        tuple(float(getattr(d, "stop_s", 0.0)) for d in ds),
-        tuple(float(getattr(d, "omega_rad_s", 0.0)) for d in ds),
-        tuple(float(getattr(d, "phase_rad", 0.0)) for d in ds),
-        tuple(m for m, _ in pairs), tuple(i for _, i in pairs))
+        tuple(isinstance(d, PulseDisturbance) for d in ds) + (False,) * more,
+        col("amplitude"), col("start_s"), col("stop_s"), col("omega_rad_s"), col("phase_rad"),
+        tuple(m for m, _ in pairs) + pad, tuple(i for _, i in pairs) + pad, len(pairs))
 
 
 def disturbance_at(k: DisturbanceConstants, t: float) -> tuple[
         float, float, float, float, float, float, float, float, float, float, float, float]:
     """The 12 additive terms of the disturbances ``k`` at t, each added in order."""
     out = [0.0] * 12
-    for j in range(len(k.pair_term)):
+    for j in range(k.n_pairs):
         m = k.pair_term[j]
         if k.pulse[m]:
             val = k.amplitude[m] if k.start[m] <= t < k.stop[m] else 0.0

@@ -12,7 +12,7 @@ import dataclasses
 import math
 import time
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -372,7 +372,7 @@ class _PythonLoop:
                          1.0 / fl.period, fl.euler_rates, fl.conditions.name, fl.conditions.seed,
                          fl.link_counts(), fl.real.world.plant.max_thrust_n)
 
-    def _rhs(self, t: float, xs: State) -> State:
+    def _rhs(self, t: float, xs: State) -> Sequence[float]:
         """The plant's derivatives with the disturbance and the world's extra terms."""
         d = self.fl.dist(t)
         extra = self.extra
@@ -380,15 +380,17 @@ class _PythonLoop:
             d = extra if d is None else tuple(a + b for a, b in zip(d, extra, strict=True))
         return derivatives(xs, self.u, self.fl.consts, d)  # type: ignore[arg-type]
 
-    def _rhs_plain(self, t: float, xs: State) -> State:
+    def _rhs_plain(self, t: float, xs: State) -> Sequence[float]:
         """No extra terms ever: the disturbance added where it enters."""
         dx = derivatives(xs, self.u, self.fl.consts)  # type: ignore[arg-type]
         disturbed = self.fl.disturbed
-        if disturbed:
-            d = self.fl.dist(t)
-            for i in disturbed:
-                dx[i] = dx[i] + d[i]  # type: ignore[index]
-        return dx
+        if not disturbed:
+            return dx
+        d = self.fl.dist(t)
+        out = list(dx)
+        for i in disturbed:
+            out[i] = out[i] + d[i]  # type: ignore[index]
+        return out
 
     def _truth(self, t: float) -> VehicleState:
         """The plant's state at t, with its true Euler rates (disturbance included) when the
