@@ -75,6 +75,24 @@ def test_the_compiled_loop_records_the_python_loops_history_bit_for_bit(
     assert np.ptp(jit.history["tau_x_nm"]) > 1e-3
 
 
+def test_more_disturbances_than_the_padding_fly_as_in_the_python_loop() -> None:
+    """GIVEN a scenario of 5 disturbances on 18 (disturbance, state) pairs, beyond the compiled
+    loop's padding (4 and 16: a type of its own) WHEN flown compiled and in Python THEN the
+    same history bit for bit, and the disturbances moved the flight."""
+    extra = [params.SineDisturbance("sine", 0.2 * (k + 1), 1.0 + k, (20, 21, 22), 0.1 * k)
+             for k in range(4)]
+    extra.append(params.PulseDisturbance("pulse", 0.5, 0.2, 0.8, tuple(range(14, 20))))
+    sc = dc.replace(params.load_scenario("s1"), duration_s=1.0, disturbances=tuple(extra))
+    assert len(sc.disturbances) > sim_compiled.DISTURBANCE_TERMS
+    assert sum(len(d.channels) for d in extra) > sim_compiled.DISTURBANCE_PAIRS
+    gains = params.load_gains("sosmc")
+    py, jit = (simulate(sc, "sosmc", gains, VEHICLE, LOOP, compiled=c) for c in (False, True))
+    assert_identical(py.history, jit.history)
+    calm = simulate(dc.replace(sc, disturbances=()), "sosmc", gains, VEHICLE, LOOP,
+                    compiled=True)
+    assert not np.array_equal(calm.history["tau_x_nm"], jit.history["tau_x_nm"])
+
+
 def test_progress_is_reported_in_chunks_without_changing_the_flight() -> None:
     seen: list[float] = []
     with_progress = fly("s3", "sosmc", True, progress=seen.append)

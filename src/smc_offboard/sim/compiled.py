@@ -159,7 +159,7 @@ def plant_rate(tt: float, xs: Sequence[float], u: PlantInput, c: PlantConstants,
 
 
 #: The disturbances and (disturbance, state) pairs the compiled loop's constants are padded
-#: to: the shipped scenarios' (at most 2 and 6) share one numba type; more compile anew.
+#: to: the shipped scenarios' (at most 1 and 5) share one numba type; more compile anew.
 DISTURBANCE_TERMS, DISTURBANCE_PAIRS = 4, 16
 
 
