@@ -15,6 +15,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -23,7 +24,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from smc_offboard.core import params  # noqa: E402
 from smc_offboard.wire import link  # noqa: E402
-from smc_offboard.wire.log_schema import END_TEXT, START_PREFIX  # noqa: E402
+from smc_offboard.wire.log_schema import END_TEXT, PHASES, START_PREFIX  # noqa: E402
 
 # alone: a real-time flight's pre-flight round trip (p99 <= 15 ms for PX4 1.13's actuator output)
 # failed with the other xdist worker's lockstep flights beside it (p99 17-105 ms)
@@ -88,6 +89,18 @@ def _texts(tlog: Path) -> list[str]:
     return out
 
 
+def _scenario_rows(tlog: Path) -> list[float]:
+    """The scenario time of each of the tlog's SMC rows (DEBUG_FLOAT_ARRAY) of the scored
+    phase, in order."""
+    log = mavutil.mavlink_connection(str(tlog))
+    out = []
+    while (m := log.recv_match(type="DEBUG_FLOAT_ARRAY")) is not None:
+        v = link.smc_values(m)
+        if v is not None and v["phase"] == PHASES["scenario"]:
+            out.append(v["t_s"])
+    return out
+
+
 def _status_lines(lines: list[str]) -> list[tuple[float, str, str]]:
     found = [_STATUS.search(x) for x in lines]
     return [(float(m.group(1)), m.group(2), m.group(4)) for m in found if m is not None]
@@ -133,3 +146,8 @@ def test_interrupted_mid_scenario_marks_the_scored_phase_incomplete(tmp_path):
     assert any(t.startswith(START_PREFIX) for t in texts)
     assert END_TEXT not in texts
     assert any(t.startswith("SMC aborted: interrupted at t=") for t in texts), texts
+    # the tlog is flushed on a timer, not per step: Ctrl-C still leaves every logged row in it
+    rows = _scenario_rows(out / "flight.tlog")
+    scored = np.load(out / "history.npz")["t_s"]
+    assert len(rows) == len(scored) > 50
+    assert rows == pytest.approx(list(scored), abs=1e-5)

@@ -221,7 +221,7 @@ class ControlLoop:
             sp: Setpoint = position_setpoint(_shifted(ref, self.anchor))
             return Step(s, t_ref, ref, NO_COMMAND, NO_STATUS, sp)
         if self.cfg.euler_rates == "differentiated":
-            s = s._replace(euler_rates_rad_s=self.differentiator.update(s.t_s, s.euler_rad))
+            s = VehicleState(*s[:5], self.differentiator.update(s.t_s, s.euler_rad))
         t_ref, ref = self._reference(s, phase, phase_t0, step_s)
         cmd, status = self.ctrl.update(t_ref, s, ref, dt)
         if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):

@@ -109,8 +109,8 @@ class Envelope:
         if phase not in CHECKED_PHASES:
             return None
         x, y, z = s.pos_enu_m
-        about = s._replace(pos_enu_m=(x - takeoff_point[0], y - takeoff_point[1],
-                                      z - takeoff_point[2]))
+        about = VehicleState(s.t_s, (x - takeoff_point[0], y - takeoff_point[1],
+                                     z - takeoff_point[2]), *s[2:])
         for b in (self._attitude(s, phase), self._position(about, phase),
                   self._tracking(s, ref, phase),
                   self._saturation(s, pinned if phase == "scenario"

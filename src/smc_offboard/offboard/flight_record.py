@@ -155,8 +155,8 @@ class FlightRecord:
         if seen is None:
             return
         p = seen.pos_enu_m
-        seen = seen._replace(pos_enu_m=(p[0] - truth_anchor[0], p[1] - truth_anchor[1],
-                                        p[2] - truth_anchor[2]))
+        seen = VehicleState(seen.t_s, (p[0] - truth_anchor[0], p[1] - truth_anchor[1],
+                                       p[2] - truth_anchor[2]), *seen[2:])
         self.truth_recorder.append((t_ref, *seen.pos_enu_m, *seen.vel_enu_m_s,
                                     *seen.euler_rad, *seen.rates_flu_rad_s, *row[13:]))
         if self.telemetry_is_truth and not matches_truth(s, seen):

@@ -185,12 +185,12 @@ class TruthTracker:
         after = next((i for i in range(len(h) - 1, -1, -1) if h[i].t_s < t_s - EXACT_S), None)
         after = 0 if after is None else after + 1  # first sample at or after t_s - 1 us
         if after < len(h) and abs(h[after].t_s - t_s) <= EXACT_S:
-            return h[after]._replace(t_s=t_s)
+            return VehicleState(t_s, *h[after][1:])
         if 0 < after < len(h):
             a, b = h[after - 1], h[after]
             return _interpolate(a, b, (t_s - a.t_s) / (b.t_s - a.t_s), t_s)
         near = h[0] if after == 0 else h[-1]
-        return near._replace(t_s=t_s) if abs(near.t_s - t_s) <= tol_s else None
+        return VehicleState(t_s, *near[1:]) if abs(near.t_s - t_s) <= tol_s else None
 
 
 #: Two time stamps this close are the same instant (ms telemetry against us ground truth).

@@ -159,12 +159,17 @@ def parse_datagram(mav: MAVLink, data: bytes, decoded: Container[int] | None = N
     return out
 
 
+#: pymavlink's CRC function (fastcrc's CRC-16/MCRF4XX) when it has it, else None
+_MCRF4XX: Callable[[bytes, int], int] | None = getattr(mavlink, "mcrf4xx", None)
+
+
 def _crc_ok(buf: bytes, crc_extra: int, flags: int) -> bool:
     """A whole MAVLink 2 frame's CRC (over the bytes after the magic and the message's CRC
     extra) is right."""
     end = len(buf) - (_SIGNATURE_LEN if flags & _SIGNED else 0) - 2
-    return bool(mavlink.x25crc(buf[1:end] + bytes((crc_extra,))).crc
-                == buf[end] | buf[end + 1] << 8)
+    data = buf[1:end] + bytes((crc_extra,))
+    crc = mavlink.x25crc(data).crc if _MCRF4XX is None else _MCRF4XX(data, 0xFFFF)
+    return bool(crc == buf[end] | buf[end + 1] << 8)
 
 
 class FramePacker:
@@ -185,6 +190,8 @@ class FramePacker:
         payload = self._payload.pack(*fields).rstrip(b"\0") or b"\0"
         body = self._HEADER.pack(_V2_MAGIC, len(payload), 0, 0, m.seq, m.srcSystem,
                                  m.srcComponent, self._id & 0xFFFF, self._id >> 16) + payload
-        return body + self._CRC.pack(mavlink.x25crc(body[1:] + self._extra).crc)
+        data = body[1:] + self._extra
+        crc = mavlink.x25crc(data).crc if _MCRF4XX is None else _MCRF4XX(data, 0xFFFF)
+        return body + self._CRC.pack(crc)
 
 __all__ = ["FIELDS_DECODED", "Frame", "FramePacker", "fields_frame_class", "parse_datagram"]
