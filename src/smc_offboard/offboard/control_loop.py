@@ -48,6 +48,7 @@ from smc_offboard.wire import flight_modes as fm
 from smc_offboard.wire import link
 
 _NAN = math.nan
+_isfinite = math.isfinite
 #: The logged command and internals of a step in which the offboard computes none.
 NO_COMMAND = Command(_NAN, (_NAN, _NAN, _NAN))
 NO_STATUS = ControlStatus((_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4, (_NAN,) * 4,
@@ -224,7 +225,9 @@ class ControlLoop:
             s = VehicleState(*s[:5], self.differentiator.update(s.t_s, s.euler_rad))
         t_ref, ref = self._reference(s, phase, phase_t0, step_s)
         cmd, status = self.ctrl.update(t_ref, s, ref, dt)
-        if not all(math.isfinite(v) for v in (cmd.thrust_n, *cmd.torque_flu_nm)):
+        tau = cmd.torque_flu_nm
+        if not (_isfinite(cmd.thrust_n) and _isfinite(tau[0]) and _isfinite(tau[1])
+                and _isfinite(tau[2])):
             raise NonFiniteCommand(s.t_s)
         sp = self._make_setpoint(s, cmd, status, dt, phase, phase_t0)
         return Step(s, t_ref, ref, cmd, status, sp)

@@ -62,6 +62,8 @@ DISPATCHED = link.message_ids(
     ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED", "AUTOPILOT_VERSION",
      "HOME_POSITION", "GPS_GLOBAL_ORIGIN", "PARAM_VALUE", "STATUSTEXT", "TIMESYNC",
      "ATTITUDE_TARGET", "HEARTBEAT", "COMMAND_ACK"))
+#: The telemetry a control step is made of (:meth:`Session._on_telemetry`).
+_TELEMETRY = frozenset(("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"))
 
 
 class Session:
@@ -285,15 +287,15 @@ class Session:
     # ------------------------------------------------------------------ dispatch
     def on_message(self, msg: Any) -> None:
         """Count a message of the autopilot's and update what it says."""
-        mtype = msg.get_type()
+        mtype, stats = msg.get_type(), self.tracker.stats
         if mtype == "BAD_DATA":
-            self.tracker.stats.count("BAD_DATA")
+            stats.count("BAD_DATA")
             return
         if self.target is None or (msg.get_srcSystem(), msg.get_srcComponent()) != self.target:
             return
-        self.tracker.stats.count(mtype)
-        self.tracker.stats.sequence(msg.get_seq())
-        if mtype in ("ATTITUDE", "ATTITUDE_QUATERNION", "LOCAL_POSITION_NED"):
+        stats.count(mtype)
+        stats.sequence(msg.get_seq())
+        if mtype in _TELEMETRY:
             self._on_telemetry(mtype, msg)
         elif mtype == "HIL_STATE_QUATERNION":
             if self.home is not None:  # decoded after the step: the metrics' truth only

@@ -21,6 +21,8 @@ _V2_MAGIC = mavlink.PROTOCOL_MARKER_V2
 _V2_FRAMING = mavlink.HEADER_LEN_V2 + 2  # the header and the CRC
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
+#: Each known message id's name.
+_NAMES = {msgid: kind.msgname for msgid, kind in mavlink.mavlink_map.items()}
 
 
 class Frame:
@@ -33,7 +35,7 @@ class Frame:
 
     def __init__(self, mav: MAVLink, buf: bytes, msgid: int) -> None:
         self._buf, self._mav, self._msg, self._msgid = buf, mav, None, msgid
-        self._type = mavlink.mavlink_map[msgid].msgname
+        self._type = _NAMES[msgid]
         self._seq, self._src = buf[4], (buf[5], buf[6])
 
     def get_type(self) -> str:
