@@ -182,6 +182,9 @@ class TruthTracker:
         h = self.samples
         if not h:
             return None
+        last = h[-1]  # the usual case: the newest sample, the telemetry's own instant
+        if abs(last.t_s - t_s) <= EXACT_S and (len(h) == 1 or h[-2].t_s < t_s - EXACT_S):
+            return VehicleState(t_s, *last[1:])
         after = next((i for i in range(len(h) - 1, -1, -1) if h[i].t_s < t_s - EXACT_S), None)
         after = 0 if after is None else after + 1  # first sample at or after t_s - 1 us
         if after < len(h) and abs(h[after].t_s - t_s) <= EXACT_S:
