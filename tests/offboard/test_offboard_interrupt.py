@@ -146,7 +146,7 @@ def test_interrupted_mid_scenario_marks_the_scored_phase_incomplete(tmp_path):
     assert any(t.startswith(START_PREFIX) for t in texts)
     assert END_TEXT not in texts
     assert any(t.startswith("SMC aborted: interrupted at t=") for t in texts), texts
-    # the tlog is flushed on a timer, not per step: Ctrl-C still leaves every logged row in it
+    # Ctrl-C leaves every logged row in the tlog
     rows = _scenario_rows(out / "flight.tlog")
     scored = np.load(out / "history.npz")["t_s"]
     assert len(rows) == len(scored) > 50

@@ -222,7 +222,7 @@ class OffboardFlight:
         self.session.check_link(now)
         self.record.show_status(now, self.phase, self.status_text)
         if self.port.tlog is not None:
-            self.port.tlog.flush_due(now)
+            self.port.tlog.flush()
 
     def _decide(self, now: float) -> None:
         """A control step when the telemetry for one is in, else the last setpoint again when

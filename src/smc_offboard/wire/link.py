@@ -5,8 +5,7 @@ the only modules here that import pymavlink.
   serial devices), MAVLink 2 signed with a passphrase's key if given; :func:`receive` reads
   what arrives; :class:`LogStream` reads ``.tlog`` files with mavutil's ``mavlogfile``.
 * :class:`TlogWriter` writes a MAVProxy-compatible ``.tlog`` (8-byte big-endian microseconds
-  since the Unix epoch, then the raw frame), flushed by its owner every
-  :data:`TLOG_FLUSH_S` and when closed.
+  since the Unix epoch, then the raw frame), flushed by its owner once per loop iteration.
 * The codec functions translate messages to and from the paper's frames through
   :mod:`smc_offboard.core.frames` and are pure (no sockets): they are tested without a link.
 """
@@ -182,25 +181,16 @@ class LogStream:
         self._conn.close()
 
 
-#: How often the offboard's loop hands the ``.tlog``'s buffer to the kernel (:meth:`TlogWriter.
-#: flush_due`): a write system call per loop iteration cost more than the rest of its I/O.
-TLOG_FLUSH_S = 0.1
-
-
 class TlogWriter:
     """Append messages to a ``.tlog`` with wall-clock timestamps.
 
-    The offboard's loop calls :meth:`flush_due` once per iteration: the buffer goes to the
-    kernel every :data:`TLOG_FLUSH_S` (or when its 8 KB fill, about every 15 steps at 250 Hz);
-    Ctrl-C, SIGTERM and any exception end in :meth:`close`, which writes the rest, so those
-    keep everything; only a process killed outright (SIGKILL, a crash of the interpreter) loses
-    the unflushed tail, at most the last :data:`TLOG_FLUSH_S` (and 8 KB).
+    The owner calls :meth:`flush` once per loop iteration (the offboard flight does, after each
+    control step), so a crash or Ctrl-C keeps everything written up to the last iteration.
     """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._f: IO[bytes] = open(self.path, "wb")  # noqa: SIM115
-        self._next_flush = -math.inf
 
     _STAMP = struct.Struct(">Q")
 
@@ -222,13 +212,6 @@ class TlogWriter:
 
     def flush(self) -> None:
         self._f.flush()
-
-    def flush_due(self, now_s: float) -> None:
-        """:meth:`flush` when :data:`TLOG_FLUSH_S` has passed since the last one by this call
-        (``now_s``: a monotonic clock's seconds)."""
-        if now_s >= self._next_flush:
-            self._next_flush = now_s + TLOG_FLUSH_S
-            self._f.flush()
 
     def close(self) -> None:
         if not self._f.closed:
