@@ -33,6 +33,9 @@ BLOCK = 64
 
 def libm_exp(v: Arr) -> Arr:
     """``math.exp`` of each value (computed once per distinct value)."""
+    first = v.flat[0] if v.size else 0.0
+    if v.size and bool((v == first).all()):  # one value (the usual row): no sort
+        return np.full(v.shape, math.exp(float(first)))
     u, inv = np.unique(v, return_inverse=True)
     return np.array([math.exp(a) for a in u.tolist()])[inv.reshape(v.shape)]
 
@@ -95,63 +98,76 @@ class EstimateArrays:
         self.mode = np.array([0 if m.tau == 0.0 else 2 if m.second_order else 1
                               for m in models])
         self.t_bias = np.full(self.n_samples, np.nan)
-        self.buf = np.empty((self.n_samples, BLOCK, 12))
+        self.buf = np.empty((BLOCK, self.n_samples, 12))  # draw-major: a row's reads are near
         self.cur = np.full(self.n_samples, BLOCK)
         self.ring: Arr | None = None
+        self._every = np.arange(self.n_samples)  # the positions, to index by a slice or mask
 
     def take(self, pos: Arr) -> EstimateArrays:
         """These models for the samples at ``pos`` only, their state and streams kept."""
         out = copy.copy(self)
         out.n_samples = len(pos)
+        out._every = np.arange(len(pos))
         out.rngs = [self.rngs[i] for i in pos]
-        for name in ("noisy", "walks", "tau", "mode", "t_bias", "buf", "cur", "lag_id"):
+        for name in ("noisy", "walks", "tau", "mode", "t_bias", "cur", "lag_id"):
             if hasattr(self, name):
                 setattr(out, name, getattr(self, name)[pos])
+        out.buf = self.buf[:, pos]
         for name in ("sigma", "walk", "offset", "walked", "stage"):
             setattr(out, name, getattr(self, name)[:, pos])
         if self.ring is not None:
             out.ring = self.ring[:, :, pos]
         return out
 
-    def _normals(self, j: Arr) -> Arr:
-        """The next standard_normal(12) of each sample at ``j``: (12, len(j))."""
-        cur = self.cur
-        for i in j[cur[j] >= BLOCK].tolist():
-            self.buf[i] = self.rngs[i].standard_normal((BLOCK, 12))
+    def _normals(self, j: Arr | slice) -> Arr:
+        """The next standard_normal(12) of each sample at ``j`` (a slice: all): (12, n)."""
+        cur, buf = self.cur, self.buf
+        at = self._every[j]
+        for i in at[cur[j] >= BLOCK].tolist():
+            buf[:, i] = self.rngs[i].standard_normal((BLOCK, 12))
             cur[i] = 0
-        out = self.buf.reshape(-1, 12)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
+        out = buf.reshape(-1, 12)[cur[j] * self.n_samples + at]  # buf[cur[j], j], one index
         cur[j] += 1
         return out.T
 
-    def push(self, k: int, truth: Seen) -> None:
-        """The class's true state at row k (every row, when any sample lags)."""
-        s = truth.stack()
+    def push(self, k: int, truth: Arr, idx: Arr | None) -> None:
+        """The class's true state at row k (every row, when any sample lags): the columns
+        ``idx`` (None: all) of the group's truth stack."""
         if self.ring is None:
-            self.ring = np.empty((self.ring_size, *s.shape))
-        self.ring[k % self.ring_size] = s
+            self.ring = np.empty((self.ring_size, len(truth), self.n_samples))
+        slot = self.ring[k % self.ring_size]
+        if idx is None:
+            slot[...] = truth
+        else:
+            np.take(truth, idx, axis=1, out=slot)
 
     def _lagged(self, k: int, pos: Arr | None, now: Seen | None) -> Arr:
         """The lagged truth of the samples at ``pos`` (None: all) as a stack."""
         if not self.lagged:
             assert now is not None
-            return now.stack()
-        assert self.ring is not None
+            s = now.stack()
+            return s.copy() if s is now.stacked else s  # written in place by the caller
+        ring = self.ring
+        assert ring is not None
+        if len(self.back) == 1:  # one lag: one slot of the ring, (12, n) contiguous
+            slot = ring[(k - int(self.back[0, k])) % self.ring_size]
+            return slot.copy() if pos is None else slot[:, pos]
         j = np.arange(self.n_samples) if pos is None else pos
         back = self.back[self.lag_id[j], k]
-        return self.ring[(k - back) % self.ring_size, :, j].T
+        return ring[(k - back) % self.ring_size, :, j].T
 
     def estimate(self, k: int, t: float, pos: Arr | None, now: Seen | None) -> Seen:
         """EstimateModel.estimate(t) of the samples at ``pos`` (None: all): ``now`` their truth
         at row k (None when the truth was pushed)."""
         s = self._lagged(k, pos, now)
-        j = np.arange(self.n_samples) if pos is None else np.asarray(pos)
+        j: Arr | slice = slice(None) if pos is None else np.asarray(pos)
         is_noisy = self.noisy[j]
         if not is_noisy.any():
             return Seen.of_stack(s)
         walks = self.walks[j]
-        self._walk(t, j if walks.all() else j[walks])
+        self._walk(t, j if walks.all() else self._every[j][walks])
         every = bool(is_noisy.all())
-        noisy = j if every else j[is_noisy]
+        noisy = j if every else self._every[j][is_noisy]
         n = self.sigma[:, noisy] * self._normals(noisy)
         b = self.walked[:, noisy] + self.offset[:, noisy]
         est = s if every else s[:, is_noisy]  # s is a new array: written in place
@@ -166,22 +182,29 @@ class EstimateArrays:
             s[:, is_noisy] = est
         return Seen.of_stack(s)
 
-    def _walk(self, t: float, w: Arr) -> None:
-        """The bias walk of the samples at ``w`` (those that walk) to time t."""
-        tb = self.t_bias[w]
+    def _walk(self, t: float, w: Arr | slice) -> None:
+        """The bias walk of the samples at ``w`` (those that walk; a slice: all) to time t."""
+        tb = self.t_bias[w].copy()  # a view where w is a slice: written below
         stepped = ~np.isnan(tb) & (t > tb)
         self.t_bias[w] = t
-        go = w[stepped]
-        if not len(go):
+        every = bool(stepped.all())
+        go = w if every else self._every[w][stepped]
+        if not every and not len(go):
             return
-        dt = t - tb[stepped]
+        dt = t - tb if every else t - tb[stepped]
         n12 = self._normals(go)
         walk, tau, mode = self.walk[:, go], self.tau[go], self.mode[go]
         a = libm_exp(-dt / np.where(tau > 0.0, tau, 1.0))
-        walked, stage = self.walked[:, go], self.stage[:, go]
-        new = np.where(mode == 1, a * walked + walk * np.sqrt(tau / 2.0 * (1.0 - a * a)) * n12,
-                       walked + walk * np.sqrt(dt) * n12)
-        second = mode == 2
+        walked, stage = self.walked[:, go], self.stage[:, go]  # views where go is a slice
+        second, first = mode == 2, mode == 1
+        if second.all():  # np.where(second, ...) below, without the branches not taken
+            new = a * walked + (1.0 - a) * stage
+            self.stage[:, go] = a * stage + walk * np.sqrt(tau * (1.0 - a * a)) * n12
+            self.walked[:, go] = new
+            return
+        one = a * walked + walk * np.sqrt(tau / 2.0 * (1.0 - a * a)) * n12 if first.any() else None
+        new = one if first.all() else walked + walk * np.sqrt(dt) * n12 if one is None else (
+            np.where(first, one, walked + walk * np.sqrt(dt) * n12))
         if second.any():
             new = np.where(second, a * walked + (1.0 - a) * stage, new)
             stage = np.where(second, a * stage + walk * np.sqrt(tau * (1.0 - a * a)) * n12,

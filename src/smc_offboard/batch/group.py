@@ -18,7 +18,7 @@ from smc_offboard.batch.disturbance import DisturbanceArrays
 from smc_offboard.batch.estimate import EstimateArrays
 from smc_offboard.batch.hardware_class import HardwareClass
 from smc_offboard.batch.offboard_link import OffboardLinks, reference_at
-from smc_offboard.batch.seen import Seen
+from smc_offboard.batch.seen import RowTruth, Seen
 from smc_offboard.batch.setup import AXES, BOUND_M, Outcome, SimSetup, unbounded
 from smc_offboard.batch.sliding_class import SlidingClass
 from smc_offboard.batch.trig import Trig
@@ -132,8 +132,7 @@ class _Flight:
         self.inputs = [np.zeros(N) for _ in range(5)]  # T, tau, W_G of every sample (scattered)
         self.inputs_of: PlantInput | None = None  # u when it is made of ``inputs``
         self.phi_ref, self.theta_ref = np.zeros(N), np.zeros(N)
-        self.dist = group.dist
-        self.consts = group.consts
+        self.dist, self.consts = group.dist, group.consts
         self.u: PlantInput | None = None
         self.world = group.world
         if self.world is not None:
@@ -146,8 +145,8 @@ class _Flight:
         self.errs, self.sq = np.empty((len(AXES), N)), np.empty((len(AXES), N))
         self.dead = np.full(N, -1)
         self.trig: Trig | None = None
-        self.t_prev = 0.0
-        self.dt_prev = 0.0
+        self.row_truth = RowTruth()
+        self.t_prev = self.dt_prev = 0.0
 
     def run(self) -> list[Outcome]:
         h, n = self.h, self.n
@@ -211,7 +210,8 @@ class _Flight:
         """Control class ``lp`` on row k: the samples due get a command; their plant input (the
         whole class's when its motors lag) goes into the group's."""
         if lp.sensor is not None and lp.sensor.lagged:  # EstimateModel.push
-            lp.sensor.push(k, self._truth(lp, lp.idx, t))
+            lp.sensor.push(k, self.row_truth.stack(k, self.x, self.trig, self.disturbance(t),
+                                                   lp.reads_euler_rates), lp.idx)
         if lp.links is not None:
             self._control_linked(lp, k, t)
             return

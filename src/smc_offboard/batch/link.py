@@ -57,7 +57,7 @@ class LinkArrays:
     def reset(self) -> None:
         N = self.n_samples
         self.rngs = [stream(seed, self.source) for seed in self.seeds]
-        self.buf = np.empty((N, BLOCK))
+        self.buf = np.empty((BLOCK, N))  # draw-major: a row's reads are near
         self.cur = np.full(N, BLOCK)
         #: messages in flight by the row before which none arrives: (samples, arrival, sent,
         #: payload (size, n)) each
@@ -68,11 +68,11 @@ class LinkArrays:
 
     def _uniforms(self, j: Arr) -> Arr:
         """The next random() of each sample at ``j``."""
-        cur = self.cur
+        cur, buf = self.cur, self.buf
         for i in j[cur[j] >= BLOCK].tolist():
-            self.buf[i] = self.rngs[i].random(BLOCK)
+            buf[:, i] = self.rngs[i].random(BLOCK)
             cur[i] = 0
-        out = self.buf.reshape(-1)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
+        out = buf.reshape(-1)[cur[j] * self.n_samples + j]  # buf[cur[j], j], one index
         cur[j] += 1
         return out
 

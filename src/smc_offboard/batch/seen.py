@@ -4,7 +4,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,7 @@ class Seen:
     rates: Vec
     euler_rates: Vec | None
     trig: Trig
+    stacked: Arr | None = field(default=None, repr=False, compare=False)  # of_stack's array
 
     @classmethod
     def of_truth(cls, x: list[Arr], trig: Trig, d: dict[int, Arr], measured: bool) -> Seen:
@@ -48,7 +49,10 @@ class Seen:
                    rates, trig)  # type: ignore[arg-type]
 
     def stack(self) -> Arr:
-        """(12, N), or (15, N) with the Euler rates: position, velocity, attitude, rates."""
+        """(12, N), or (15, N) with the Euler rates: position, velocity, attitude, rates (the
+        array :meth:`of_stack` was given, not to be written)."""
+        if self.stacked is not None:
+            return self.stacked
         parts = [*self.pos, *self.vel, *self.euler, *self.rates]
         if self.euler_rates is not None:
             parts += self.euler_rates
@@ -59,9 +63,30 @@ class Seen:
         """The inverse of :meth:`stack` (the sines and cosines computed afresh)."""
         euler = (s[6], s[7], s[8])
         return cls((s[0], s[1], s[2]), (s[3], s[4], s[5]), euler, (s[9], s[10], s[11]),
-                   (s[12], s[13], s[14]) if len(s) == 15 else None, Trig(euler))
+                   (s[12], s[13], s[14]) if len(s) == 15 else None, Trig(euler), s)
 
     def plant_like(self) -> list[Any]:
         """The plant state's list layout with the body velocity left out (position, rates and
         attitude at their places), for laws written on plant states."""
         return [*self.pos, None, None, None, *self.rates, *self.euler]
+
+
+class RowTruth:
+    """The truth stack (:meth:`Seen.stack` of :meth:`Seen.of_truth`) of a group's whole state at
+    a row, computed once for every control class that pushes it (each takes its columns)."""
+
+    def __init__(self) -> None:
+        self.row = -1
+        self.stacks: dict[bool, Arr] = {}
+
+    def stack(self, k: int, x: list[Arr], trig: Trig | None, d: dict[int, Arr],
+              measured: bool) -> Arr:
+        """Row k's truth of plant state ``x`` (all the group's samples; ``trig`` its angles'):
+        (12 or 15, N)."""
+        assert trig is not None
+        if k != self.row:
+            self.row, self.stacks = k, {}
+        got = self.stacks.get(measured)
+        if got is None:
+            got = self.stacks[measured] = Seen.of_truth(x, trig, d, measured).stack()
+        return got
