@@ -106,6 +106,36 @@ def atan2(y: Arr, x: Arr) -> Arr:
                        yb.size).reshape(yb.shape)
 
 
+def _sincos_into(a: Arr, s: Arr, c: Arr) -> None:
+    """``s[i], c[i] = math.sin(a[i]), math.cos(a[i])``: the loop numba compiles
+    (:func:`compiled_sincos`; LLVM makes the pair one call of libm's ``sincos``, whose values
+    are its ``sin``'s and ``cos``'s)."""
+    for i in range(a.size):
+        s[i] = math.sin(a[i])
+        c[i] = math.cos(a[i])
+
+
+@functools.cache
+def compiled_sincos() -> Callable[[Arr, Arr, Arr], None] | None:
+    """:func:`_sincos_into` compiled by numba, or None without it (as :func:`compiled_atan2`)."""
+    try:
+        import numba  # type: ignore[import-untyped,unused-ignore]
+    except ImportError:
+        return None
+    return numba.njit(_sincos_into, cache=False)  # type: ignore[no-any-return]
+
+
+def sincos(a: Any) -> tuple[Any, Any]:
+    """``(np.sin(a), np.cos(a))``, the same values (libm's): for a float array of one axis in
+    one compiled loop where numba is installed (about 2x faster), else numpy's."""
+    loop = compiled_sincos()
+    if loop is None or not isinstance(a, np.ndarray) or a.ndim != 1 or a.dtype != np.float64:
+        return np.sin(a), np.cos(a)
+    s, c = np.empty(a.shape), np.empty(a.shape)
+    loop(a, s, c)
+    return s, c
+
+
 def wrap_pi(a: Arr) -> Arr:
     """:func:`smc_offboard.core.frames.wrap_pi` elementwise."""
     w = np.fmod(a + math.pi, 2.0 * math.pi)

@@ -20,6 +20,7 @@ import numpy as np
 from smc_offboard.batch.arrays import Arr, atan2
 from smc_offboard.batch.arrays import col as _col
 from smc_offboard.batch.setup import SimSetup
+from smc_offboard.batch.trig import Trig
 from smc_offboard.core import frames
 from smc_offboard.core.params import PX4CascadeGains, VehicleParams
 
@@ -138,7 +139,8 @@ class Cascade:
             tuple[tuple[Arr, Arr, Arr, Arr], Arr, Arr]):
         """PX4Cascade.update: ((T, tau), phi_sp, theta_sp)."""
         phi, th, psi = x[9], x[10], x[11]
-        q = quat_from_euler(phi, th, psi, np.sin, np.cos)
+        pairs = Trig(())  # each angle's sine and cosine in one call
+        q = quat_from_euler(phi, th, psi, pairs.sin, pairs.cos)
         yaw_sp = _finite_or(r.yaw_rad, psi)
         q_sp, thrust = self._position((x[0], x[1], x[2]), tuple(vel), q, r, yaw_sp, dt)
         rates_sp = self._attitude(q, q_sp)
@@ -188,8 +190,9 @@ class Cascade:
         z_now = _quat_rotate(q, (0.0, 0.0, 1.0))
         thrust = fx * z_now[0] + fy * z_now[1] + fz * z_now[2]
         thrust = np.minimum(np.maximum(thrust, 0.0), self.max_thrust)
+        pairs = Trig(())
         trig: tuple[Any, Any] = (math.sin, math.cos) if isinstance(yaw_sp, float) else (
-            np.sin, np.cos)
+            pairs.sin, pairs.cos)
         return attitude_from_thrust_dir(z_b, yaw_sp, *trig), thrust
 
     def _attitude(self, q: tuple[Arr, ...], q_sp: tuple[Arr, ...]) -> tuple[Arr, Arr, Arr]:
