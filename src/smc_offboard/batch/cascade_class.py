@@ -43,10 +43,12 @@ class CascadeClass(ControlClass):
         link = self.ref_link
         assert link is not None
         everyone = np.arange(self.n_samples)
-        link.send(everyone, t, np.repeat(np.array(flat_reference(r), dtype=float)[:, None],
-                                         self.n_samples, axis=1))
-        took, msg = link.receive(t)
-        self.held = np.where(took, msg, self.held)
+        link.send(everyone, t, np.broadcast_to(np.array(flat_reference(r), dtype=float)[:, None],
+                                               (12, self.n_samples)))
+        took, msg = link.receive_picked(t)
+        if len(took):
+            self.held = self.held.copy()  # the last reference's rows stay as they were
+            self.held[:, took] = msg
         return reference_of(self.held)
 
     def control(self, t: float, seen: Seen) -> tuple[Arr, Arr, Arr, Arr]:

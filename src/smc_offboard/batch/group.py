@@ -288,22 +288,22 @@ class _Flight:
             sel = lp.idx if pos is None else pos if lp.idx is None else lp.idx[pos]
             links.telemetry.send(np.arange(lp.n_samples) if pos is None else pos, t,
                                  self._seen(lp, pos, sel, k, t).stack())
-        took, msg = links.telemetry.receive(t)
-        if took.any():
-            recv = np.flatnonzero(took)
+        recv, msg = links.telemetry.receive_picked(t)
+        if len(recv):
             t_msg = links.telemetry.last_sent[recv]
             ctl = lp.receivers(recv, links.steps(recv, t_msg))
             ctl.ref = reference_at(self.traj, t_msg)
-            cmd = ctl.control(t_msg, Seen.of_stack(np.ascontiguousarray(msg[:, recv])))
+            cmd = ctl.control(t_msg, Seen.of_stack(msg))
             sel = recv if lp.idx is None else lp.idx[recv]
             self._check(cmd, sel, k)
             self.phi_ref[sel], self.theta_ref[sel] = ctl.phi_ref, ctl.theta_ref
             ctl.store_state(lp, recv)
             links.setpoints.send(recv, t, np.array(cmd))
-        took, got = links.setpoints.receive(t)
-        changed = k == 0 or bool(took.any())
-        if changed:
-            links.applied = np.where(took, got, links.applied)
+        took, got = links.setpoints.receive_picked(t)
+        changed = k == 0 or bool(len(took))
+        if len(took):
+            links.applied = links.applied.copy()  # its rows may be held by the plant input
+            links.applied[:, took] = got
         applied = (links.applied[0], links.applied[1], links.applied[2], links.applied[3])
         if lp.lagged:
             if changed:

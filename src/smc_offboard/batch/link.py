@@ -116,15 +116,26 @@ class LinkArrays:
     def receive(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
         taken (size, N); garbage where none was)."""
-        top = int(math.floor((t + 1e-12) / self.h)) + 1
-        due = [r for r in self.pending if r <= top]
+        j, msg = self.receive_picked(t)
         took = np.zeros(self.n_samples, dtype=bool)
         out = np.empty((self.size, self.n_samples))
+        took[j] = True
+        out[:, j] = msg
+        return took, out
+
+    def receive_picked(self, t: float) -> tuple[Arr, Arr]:
+        """DelayLine.receive(t) of every sample: (the samples that took a message, ascending;
+        their messages (size, len)), as :meth:`receive` without the full arrays."""
+        top = int(math.floor((t + 1e-12) / self.h)) + 1
+        due = [r for r in self.pending if r <= top]
         if not due:
-            return took, out
+            return _NONE, np.empty((self.size, 0))
         parts = [p for r in due for p in self.pending.pop(r)]
-        j, arrival, sent = (np.concatenate([p[i] for p in parts]) for i in range(3))
-        msg = np.concatenate([p[3] for p in parts], axis=1)
+        if len(parts) == 1:
+            j, arrival, sent, msg = parts[0]
+        else:
+            j, arrival, sent = (np.concatenate([p[i] for p in parts]) for i in range(3))
+            msg = np.concatenate([p[3] for p in parts], axis=1)
         arrived = arrival <= t + 1e-12
         if not arrived.all():  # looked at again on the next receive
             later = ~arrived
@@ -137,7 +148,8 @@ class LinkArrays:
         newest[:-1] = mine[1:] != mine[:-1]
         pick = pick[newest]
         j = j[pick]
-        took[j] = True
         self.last_sent[j] = sent[pick]
-        out[:, j] = msg[:, pick]
-        return took, out
+        return j, msg[:, pick]
+
+
+_NONE = np.zeros(0, dtype=int)
