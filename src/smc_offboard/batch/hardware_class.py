@@ -108,7 +108,7 @@ class HardwareClass(ControlClass):
                  models: Sequence[VehicleParams], plants: Sequence[VehicleParams]) -> None:
         super().__init__(setups, idx, models, plants)
         self.dt = np.array([self.h * s.decimation for s in setups], dtype=float)
-        self.periodic = PeriodTable(self.n_samples, self._period_constants)
+        self.periodic = PeriodTable(self.n_samples, self._period_constants, _PERIODIC)
         one = self.periodic.at(1, np.arange(self.n_samples))  # (N,), or (channel, N)
         self.c, self.d2, self.k1, self.k2 = one["c"], one["d2"], one["k1"], one["k2"]  # H1, H12
         self.v_max, self.eps = one["v_max"], one["eps"]  # super-twisting (H4-H6, H12)

@@ -5,6 +5,7 @@ its command sent over the setpoint link and held by the actuator as received."""
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -30,10 +31,17 @@ def reference_of(v: Arr) -> Reference:
                      v[9], v[10], v[11])  # type: ignore[arg-type]
 
 
+@functools.lru_cache(maxsize=256)
+def _flat_at(traj: Callable[[float], Reference], t: float) -> list[Any]:
+    """:func:`flat_reference` of ``traj(t)`` (a message's time recurs over the rows until it
+    arrives: remembered)."""
+    return flat_reference(traj(t))
+
+
 def reference_at(traj: Callable[[float], Reference], t: Arr) -> Reference:
     """The trajectory at each sample's time ``t`` (evaluated once per distinct time)."""
     times, inv = np.unique(t, return_inverse=True)
-    table = np.array([flat_reference(traj(a)) for a in times.tolist()], dtype=float)
+    table = np.array([_flat_at(traj, a) for a in times.tolist()], dtype=float)
     return reference_of(table[inv.reshape(-1)].T)
 
 

@@ -24,8 +24,9 @@ class PeriodTable:
     (every number of every name, (rows, N)) per multiple, so that the numbers of some samples
     are one gather."""
 
-    def __init__(self, n_samples: int, compute: Compute) -> None:
-        self.n_samples, self.compute = n_samples, compute
+    def __init__(self, n_samples: int, compute: Compute, first: Sequence[str] = ()) -> None:
+        """``first``: the names asked for together most (their rows first, one slice)."""
+        self.n_samples, self.compute, self.first = n_samples, compute, tuple(first)
         self.tables: dict[int, tuple[Arr, Arr]] = {}
         self.layout: dict[str, tuple[int, int, tuple[int, ...]]] = {}
         self._rows: dict[tuple[str, ...] | None, Rows] = {}
@@ -41,7 +42,8 @@ class PeriodTable:
         got = self.compute(steps, new.tolist())
         if not self.layout:
             lo = 0
-            for name, v in got.items():
+            for name in (*self.first, *(n for n in got if n not in self.first)):
+                v = got[name]
                 size = math.prod(v.shape[:-1])
                 self.layout[name] = (lo, lo + size, v.shape[:-1])
                 lo += size
