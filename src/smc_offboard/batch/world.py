@@ -104,6 +104,7 @@ class WorldArrays:
         self.buf = np.empty((BLOCK, len(gusts), 3))  # draw-major: a row's reads are adjacent
         self.cur = np.full(len(gusts), BLOCK)
         self.gusty_idx = np.flatnonzero(self.gusty)
+        self.every_gusty = bool(self.gusty.all())
 
     def take(self, pos: Arr) -> WorldArrays:
         """These worlds for the samples at ``pos`` only (their state and streams kept)."""
@@ -122,6 +123,7 @@ class WorldArrays:
                 v = [v[i] for i in pos]
             setattr(out, k, v)
         out.gusty_idx = np.flatnonzero(out.gusty)
+        out.every_gusty = bool(out.gusty.all())
         return out
 
     def _normals(self) -> Arr:
@@ -130,7 +132,10 @@ class WorldArrays:
         for i in j[cur[j] >= BLOCK].tolist():
             buf[:, i] = self.rngs[i].standard_normal((BLOCK, 3))
             cur[i] = 0
-        out = buf.reshape(-1, 3)[cur[j] * buf.shape[1] + j]  # buf[cur[j], j], one index
+        if self.every_gusty and cur[0] == cur.min() == cur.max():  # in step: one slot, a view
+            out = buf[cur[0]]
+        else:
+            out = buf.reshape(-1, 3)[cur[j] * buf.shape[1] + j]  # buf[cur[j], j], one index
         cur[j] += 1
         return out.T
 
@@ -139,7 +144,7 @@ class WorldArrays:
         m = self.mean
         if not len(self.gusty_idx):
             return m[0], m[1], m[2]
-        j = self.gusty_idx
+        j: Arr | slice = slice(None) if self.every_gusty else self.gusty_idx  # views if all
         n = self._normals()
         self.u[j] = self.a_u[j] * self.u[j] + self.c_u[j] * n[0]
         out = [self.u[j]]
@@ -153,11 +158,13 @@ class WorldArrays:
             out.append(x1n + self.lead[i][j] * x2n)
         u, v, w = out
         ax, ay = self.along[0][j], self.along[1][j]
-        e = [m[0].copy(), m[1].copy(), m[2].copy()]
-        e[0][j] = m[0][j] + u * ax - v * ay
-        e[1][j] = m[1][j] + u * ay + v * ax
-        e[2][j] = m[2][j] + w
-        return e[0], e[1], e[2]
+        gusts = (m[0][j] + u * ax - v * ay, m[1][j] + u * ay + v * ax, m[2][j] + w)
+        if self.every_gusty:
+            return gusts
+        e = (m[0].copy(), m[1].copy(), m[2].copy())
+        for a, g in zip(e, gusts, strict=True):
+            a[j] = g
+        return e
 
     def begin_step(self, t: float, x: list[Arr], u: Any, sin: Any = np.sin,
                    cos: Any = np.cos) -> tuple[Any, list[Arr] | None]:
