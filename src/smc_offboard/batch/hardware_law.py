@@ -93,7 +93,8 @@ class TranslationArrays:
             mine[:, pos] = part
 
     def load(self, state: tuple[Arr, ...]) -> None:
-        self.p, self.v, self.d, self.b = (a.copy() for a in state)
+        """The state of :meth:`take` at an index array (fresh arrays: kept, not copied)."""
+        self.p, self.v, self.d, self.b = state
 
 
 class DifferentiatorArrays:
@@ -148,7 +149,8 @@ class DifferentiatorArrays:
             mine[:, pos] = part
 
     def load(self, state: tuple[Arr, ...]) -> None:
-        self.x, self.z, self.u = (a.copy() for a in state)
+        """The state of :meth:`take` at an index array (fresh arrays: kept, not copied)."""
+        self.x, self.z, self.u = state
 
 
 def sig(x: Arr, eps: Arr) -> Arr:

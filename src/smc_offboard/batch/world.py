@@ -167,9 +167,10 @@ class WorldArrays:
         return e
 
     def begin_step(self, t: float, x: list[Arr], u: Any, sin: Any = np.sin,
-                   cos: Any = np.cos) -> tuple[Any, list[Arr] | None]:
-        """World.begin_step of every sample: (the input, the 12 extra terms or None);
-        ``sin``, ``cos``: numpy's, or those of the row's angles computed once (``Trig``)."""
+                   cos: Any = np.cos) -> tuple[Any, list[Any] | None]:
+        """World.begin_step of every sample: (the input, the 12 extra terms (0.0 where no
+        sample has one) or None); ``sin``, ``cos``: numpy's, or those of the row's angles
+        computed once (``Trig``)."""
         if self.battery.any():
             k = np.maximum(0.05, self.scale0 - self.drop * t)
             b = self.battery
@@ -182,8 +183,7 @@ class WorldArrays:
                                 np.where(b, u[4] * sk, u[4]))
         if not self.extra.any():
             return u, None
-        zero = np.zeros(len(self.mass))
-        extra = [zero] * 12
+        extra: list[Any] = [0.0] * 12  # 0.0 where no term: the same sums as with zeros
         if self.windy.any():
             w = self._wind()
             r = _rotation(x[9], x[10], x[11], sin, cos)
