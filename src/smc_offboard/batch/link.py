@@ -7,14 +7,15 @@ does: nothing but ``random()``, one per message when it can be lost, one more pe
 when it jitters. A Generator's ``random(B)`` gives the numbers of B successive ``random()``
 calls, so each sample's uniforms are drawn in blocks of B and read one at a time. An instant
 link is a line without delay, loss or draws (what the scalar one's ready message gives).
-Messages in flight are kept by a row before their arrival, so that a receive looks only at
-those that may have arrived.
+Messages in flight are kept by send, each send's by arrival, so that a receive takes a slice
+of those that have arrived.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -59,9 +60,9 @@ class LinkArrays:
         self.rngs = [stream(seed, self.source) for seed in self.seeds]
         self.buf = np.empty((BLOCK, N))  # draw-major: a row's reads are near
         self.cur = np.full(N, BLOCK)
-        #: messages in flight by the row before which none arrives: (samples, arrival, sent,
-        #: payload (size, n)) each
-        self.pending: dict[int, list[tuple[Arr, Arr, Arr, Arr]]] = {}
+        #: messages in flight, per send: [samples, arrivals (ascending), send time, payloads
+        #: (size, n), how many have been taken]
+        self.pending: list[list[Any]] = []
         self.last_sent = np.full(N, -math.inf)
         self.sent = np.zeros(N, dtype=int)
         self.lost = np.zeros(N, dtype=int)
@@ -104,14 +105,8 @@ class LinkArrays:
             js = j[shaky]
             delay[shaky] = delay[shaky] + self.jitter[js] * self._uniforms(js)
         arrival = t + delay
-        row = np.floor((arrival - 1e-12) / self.h).astype(int) - 1  # never after its arrival
-        order = np.argsort(row, kind="stable")  # by row, each row's messages in send order
-        rows = row[order]
-        cut = np.flatnonzero(rows[1:] != rows[:-1]) + 1
-        j, arrival, msg = j[order], arrival[order], msg[:, order]
-        for lo, hi in zip([0, *cut.tolist()], [*cut.tolist(), len(j)], strict=True):
-            self.pending.setdefault(int(rows[lo]), []).append(
-                (j[lo:hi], arrival[lo:hi], np.full(hi - lo, t), msg[:, lo:hi]))
+        order = np.argsort(arrival, kind="stable")  # by arrival (ties in send order)
+        self.pending.append([j[order], arrival[order], t, msg[:, order], 0])
 
     def receive(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
@@ -126,22 +121,23 @@ class LinkArrays:
     def receive_picked(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (the samples that took a message, ascending;
         their messages (size, len)), as :meth:`receive` without the full arrays."""
-        top = int(math.floor((t + 1e-12) / self.h)) + 1
-        due = [r for r in self.pending if r <= top]
-        if not due:
+        lim = t + 1e-12
+        parts = []
+        for p in self.pending:  # each send's messages that have arrived: a slice
+            arrival, lo = p[1], p[4]
+            if arrival[lo] <= lim:
+                hi = p[4] = int(np.searchsorted(arrival, lim, side="right"))
+                parts.append((p[0][lo:hi], p[2], p[3][:, lo:hi]))
+        if not parts:
             return _NONE, np.empty((self.size, 0))
-        parts = [p for r in due for p in self.pending.pop(r)]
+        self.pending = [p for p in self.pending if p[4] < len(p[1])]
         if len(parts) == 1:
-            j, arrival, sent, msg = parts[0]
+            j, sent, msg = parts[0][0], np.full(len(parts[0][0]), parts[0][1]), parts[0][2]
         else:
-            j, arrival, sent = (np.concatenate([p[i] for p in parts]) for i in range(3))
-            msg = np.concatenate([p[3] for p in parts], axis=1)
-        arrived = arrival <= t + 1e-12
-        if not arrived.all():  # looked at again on the next receive
-            later = ~arrived
-            self.pending.setdefault(top, []).append((j[later], arrival[later], sent[later],
-                                                     msg[:, later]))
-        pick = np.flatnonzero(arrived & (sent > self.last_sent[j]))  # the fresh messages
+            j = np.concatenate([p[0] for p in parts])
+            sent = np.repeat([p[1] for p in parts], [len(p[0]) for p in parts])
+            msg = np.concatenate([p[2] for p in parts], axis=1)
+        pick = np.flatnonzero(sent > self.last_sent[j])  # the fresh messages
         pick = pick[np.lexsort((sent[pick], j[pick]))]  # the newest of each sample last
         mine = j[pick]
         newest = np.ones(len(pick), dtype=bool)
