@@ -188,9 +188,11 @@ class EstimateArrays:
         stepped = ~np.isnan(tb) & (t > tb)
         self.t_bias[w] = t
         every = bool(stepped.all())
-        go = w if every else self._every[w][stepped]
-        if not every and not len(go):
-            return
+        go: Arr | slice = w
+        if not every:
+            go = self._every[w][stepped]
+            if not len(go):
+                return
         dt = t - tb if every else t - tb[stepped]
         n12 = self._normals(go)
         walk, tau, mode = self.walk[:, go], self.tau[go], self.mode[go]
