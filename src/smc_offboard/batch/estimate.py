@@ -98,7 +98,7 @@ class EstimateArrays:
         self.mode = np.array([0 if m.tau == 0.0 else 2 if m.second_order else 1
                               for m in models])
         self.t_bias = np.full(self.n_samples, np.nan)
-        self.buf = np.empty((BLOCK, self.n_samples, 12))  # draw-major: a row's reads are near
+        self.buf = np.empty((self.n_samples, BLOCK, 12))
         self.cur = np.full(self.n_samples, BLOCK)
         self.ring: Arr | None = None
         self._every = np.arange(self.n_samples)  # the positions, to index by a slice or mask
@@ -112,7 +112,7 @@ class EstimateArrays:
         for name in ("noisy", "walks", "tau", "mode", "t_bias", "cur", "lag_id"):
             if hasattr(self, name):
                 setattr(out, name, getattr(self, name)[pos])
-        out.buf = self.buf[:, pos]
+        out.buf = self.buf[pos]
         for name in ("sigma", "walk", "offset", "walked", "stage"):
             setattr(out, name, getattr(self, name)[:, pos])
         if self.ring is not None:
@@ -124,9 +124,9 @@ class EstimateArrays:
         cur, buf = self.cur, self.buf
         at = self._every[j]
         for i in at[cur[j] >= BLOCK].tolist():
-            buf[:, i] = self.rngs[i].standard_normal((BLOCK, 12))
+            buf[i] = self.rngs[i].standard_normal((BLOCK, 12))
             cur[i] = 0
-        out = buf.reshape(-1, 12)[cur[j] * self.n_samples + at]  # buf[cur[j], j], one index
+        out = buf.reshape(-1, 12)[at * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out.T
 

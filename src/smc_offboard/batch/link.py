@@ -58,7 +58,7 @@ class LinkArrays:
     def reset(self) -> None:
         N = self.n_samples
         self.rngs = [stream(seed, self.source) for seed in self.seeds]
-        self.buf = np.empty((BLOCK, N))  # draw-major: a row's reads are near
+        self.buf = np.empty((N, BLOCK))
         self.cur = np.full(N, BLOCK)
         #: messages in flight, per send: [samples, arrivals (ascending), send time, payloads
         #: (size, n), how many have been taken]
@@ -71,9 +71,9 @@ class LinkArrays:
         """The next random() of each sample at ``j``."""
         cur, buf = self.cur, self.buf
         for i in j[cur[j] >= BLOCK].tolist():
-            buf[:, i] = self.rngs[i].random(BLOCK)
+            buf[i] = self.rngs[i].random(BLOCK)
             cur[i] = 0
-        out = buf.reshape(-1)[cur[j] * self.n_samples + j]  # buf[cur[j], j], one index
+        out = buf.reshape(-1)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out
 

@@ -101,7 +101,7 @@ class WorldArrays:
         self.lead = [per(lambda g, i=i: sqrt3 * g.tau[i]) for i in (1, 2)]
         self.x = [[per(lambda g, i=i, j=j: g._x[i][j]) for j in (0, 1)] for i in (0, 1)]
         self.dt = per(lambda g: g.dt)
-        self.buf = np.empty((BLOCK, len(gusts), 3))  # draw-major: a row's reads are adjacent
+        self.buf = np.empty((len(gusts), BLOCK, 3))
         self.cur = np.full(len(gusts), BLOCK)
         self.gusty_idx = np.flatnonzero(self.gusty)
         self.every_gusty = bool(self.gusty.all())
@@ -110,9 +110,7 @@ class WorldArrays:
         """These worlds for the samples at ``pos`` only (their state and streams kept)."""
         out = object.__new__(WorldArrays)
         for k, v in vars(self).items():
-            if k == "buf":
-                v = v[:, pos]
-            elif isinstance(v, np.ndarray) and k != "gusty_idx":
+            if isinstance(v, np.ndarray) and k != "gusty_idx":
                 v = v[..., pos] if v.ndim == 2 and k in ("lin", "quad", "mean", "along") else (
                     v[pos])
             elif k in ("tau", "t2", "two_tau", "noise", "lead"):
@@ -130,12 +128,9 @@ class WorldArrays:
         """The next standard_normal(3) of each gusty sample: (3, gusty)."""
         j, cur, buf = self.gusty_idx, self.cur, self.buf
         for i in j[cur[j] >= BLOCK].tolist():
-            buf[:, i] = self.rngs[i].standard_normal((BLOCK, 3))
+            buf[i] = self.rngs[i].standard_normal((BLOCK, 3))
             cur[i] = 0
-        if self.every_gusty and cur[0] == cur.min() == cur.max():  # in step: one slot, a view
-            out = buf[cur[0]]
-        else:
-            out = buf.reshape(-1, 3)[cur[j] * buf.shape[1] + j]  # buf[cur[j], j], one index
+        out = buf.reshape(-1, 3)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out.T
 
