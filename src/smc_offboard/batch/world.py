@@ -104,6 +104,7 @@ class WorldArrays:
         self.buf = np.empty((len(gusts), BLOCK, 3))
         self.cur = np.full(len(gusts), BLOCK)
         self.gusty_idx = np.flatnonzero(self.gusty)
+        self.every_gusty = bool(self.gusty.all())
 
     def take(self, pos: Arr) -> WorldArrays:
         """These worlds for the samples at ``pos`` only (their state and streams kept)."""
@@ -120,15 +121,16 @@ class WorldArrays:
                 v = [v[i] for i in pos]
             setattr(out, k, v)
         out.gusty_idx = np.flatnonzero(out.gusty)
+        out.every_gusty = bool(out.gusty.all())
         return out
 
     def _normals(self) -> Arr:
         """The next standard_normal(3) of each gusty sample: (3, gusty)."""
-        j, cur = self.gusty_idx, self.cur
+        j, cur, buf = self.gusty_idx, self.cur, self.buf
         for i in j[cur[j] >= BLOCK].tolist():
-            self.buf[i] = self.rngs[i].standard_normal((BLOCK, 3))
+            buf[i] = self.rngs[i].standard_normal((BLOCK, 3))
             cur[i] = 0
-        out = self.buf.reshape(-1, 3)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
+        out = buf.reshape(-1, 3)[j * BLOCK + cur[j]]  # buf[j, cur[j]], one index
         cur[j] += 1
         return out.T
 
@@ -137,7 +139,7 @@ class WorldArrays:
         m = self.mean
         if not len(self.gusty_idx):
             return m[0], m[1], m[2]
-        j = self.gusty_idx
+        j: Arr | slice = slice(None) if self.every_gusty else self.gusty_idx  # views if all
         n = self._normals()
         self.u[j] = self.a_u[j] * self.u[j] + self.c_u[j] * n[0]
         out = [self.u[j]]
@@ -151,16 +153,19 @@ class WorldArrays:
             out.append(x1n + self.lead[i][j] * x2n)
         u, v, w = out
         ax, ay = self.along[0][j], self.along[1][j]
-        e = [m[0].copy(), m[1].copy(), m[2].copy()]
-        e[0][j] = m[0][j] + u * ax - v * ay
-        e[1][j] = m[1][j] + u * ay + v * ax
-        e[2][j] = m[2][j] + w
-        return e[0], e[1], e[2]
+        gusts = (m[0][j] + u * ax - v * ay, m[1][j] + u * ay + v * ax, m[2][j] + w)
+        if self.every_gusty:
+            return gusts
+        e = (m[0].copy(), m[1].copy(), m[2].copy())
+        for a, g in zip(e, gusts, strict=True):
+            a[j] = g
+        return e
 
     def begin_step(self, t: float, x: list[Arr], u: Any, sin: Any = np.sin,
-                   cos: Any = np.cos) -> tuple[Any, list[Arr] | None]:
-        """World.begin_step of every sample: (the input, the 12 extra terms or None);
-        ``sin``, ``cos``: numpy's, or those of the row's angles computed once (``Trig``)."""
+                   cos: Any = np.cos) -> tuple[Any, list[Any] | None]:
+        """World.begin_step of every sample: (the input, the 12 extra terms (0.0 where no
+        sample has one) or None); ``sin``, ``cos``: numpy's, or those of the row's angles
+        computed once (``Trig``)."""
         if self.battery.any():
             k = np.maximum(0.05, self.scale0 - self.drop * t)
             b = self.battery
@@ -173,8 +178,7 @@ class WorldArrays:
                                 np.where(b, u[4] * sk, u[4]))
         if not self.extra.any():
             return u, None
-        zero = np.zeros(len(self.mass))
-        extra = [zero] * 12
+        extra: list[Any] = [0.0] * 12  # 0.0 where no term: the same sums as with zeros
         if self.windy.any():
             w = self._wind()
             r = _rotation(x[9], x[10], x[11], sin, cos)
