@@ -21,8 +21,6 @@ _V2_MAGIC = mavlink.PROTOCOL_MARKER_V2
 _V2_FRAMING = mavlink.HEADER_LEN_V2 + 2  # the header and the CRC
 _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _SIGNATURE_LEN = mavlink.MAVLINK_SIGNATURE_BLOCK_LEN
-#: Each known message id's name.
-_NAMES = {msgid: kind.msgname for msgid, kind in mavlink.mavlink_map.items()}
 
 
 class Frame:
@@ -35,7 +33,8 @@ class Frame:
 
     def __init__(self, mav: MAVLink, buf: bytes, msgid: int) -> None:
         self._buf, self._mav, self._msg, self._msgid = buf, mav, None, msgid
-        self._type = _NAMES[msgid]
+        # the map read now, not at import: smc_sitl adds classes to it (PROTOCOL_VERSION)
+        self._type = mavlink.mavlink_map[msgid].msgname
         self._seq, self._src = buf[4], (buf[5], buf[6])
 
     def get_type(self) -> str:
