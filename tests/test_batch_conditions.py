@@ -218,7 +218,11 @@ def test_link_arrays_are_the_scalar_delay_lines() -> None:
             links.send(j, t, np.array([np.full(len(j), t), j.astype(float)]))
             for i in j.tolist():
                 lines[i].send(t, (t, float(i)))
-            took, got = links.receive(t)
+            recv, msg = links.receive_picked(t)
+            took = np.zeros(len(setups), dtype=bool)
+            took[recv] = True
+            got = np.full((2, len(setups)), np.nan)
+            got[:, recv] = msg
             for i, line in enumerate(lines):
                 m = line.receive(t)
                 assert (m is not None) == took[i], (source, k, i)

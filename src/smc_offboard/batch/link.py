@@ -108,19 +108,9 @@ class LinkArrays:
         order = np.argsort(arrival, kind="stable")  # by arrival (ties in send order)
         self.pending.append([j[order], arrival[order], t, msg[:, order], 0])
 
-    def receive(self, t: float) -> tuple[Arr, Arr]:
-        """DelayLine.receive(t) of every sample: (whether it took a message (N,), the messages
-        taken (size, N); garbage where none was)."""
-        j, msg = self.receive_picked(t)
-        took = np.zeros(self.n_samples, dtype=bool)
-        out = np.empty((self.size, self.n_samples))
-        took[j] = True
-        out[:, j] = msg
-        return took, out
-
     def receive_picked(self, t: float) -> tuple[Arr, Arr]:
         """DelayLine.receive(t) of every sample: (the samples that took a message, ascending;
-        their messages (size, len)), as :meth:`receive` without the full arrays."""
+        their messages (size, len))."""
         lim = t + 1e-12
         parts = []
         for p in self.pending:  # each send's messages that have arrived: a slice
