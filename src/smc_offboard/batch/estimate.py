@@ -204,9 +204,14 @@ class EstimateArrays:
             self.stage[:, go] = a * stage + walk * np.sqrt(tau * (1.0 - a * a)) * n12
             self.walked[:, go] = new
             return
-        one = a * walked + walk * np.sqrt(tau / 2.0 * (1.0 - a * a)) * n12 if first.any() else None
-        new = one if first.all() else walked + walk * np.sqrt(dt) * n12 if one is None else (
-            np.where(first, one, walked + walk * np.sqrt(dt) * n12))
+        # mode 1 (Gauss-Markov) and the rest (random walk), each computed only where taken
+        markov = (a * walked + walk * np.sqrt(tau / 2.0 * (1.0 - a * a)) * n12
+                  if first.any() else None)
+        plain = None if first.all() else walked + walk * np.sqrt(dt) * n12
+        if markov is None or plain is None:
+            new = plain if markov is None else markov
+        else:
+            new = np.where(first, markov, plain)
         if second.any():
             new = np.where(second, a * walked + (1.0 - a) * stage, new)
             stage = np.where(second, a * stage + walk * np.sqrt(tau * (1.0 - a * a)) * n12,
